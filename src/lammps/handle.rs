@@ -1,0 +1,213 @@
+//! The owned LAMMPS handle and the one checked path every call goes through.
+
+use std::ffi::{c_char, c_int, c_void, CStr, CString};
+use std::ptr::NonNull;
+
+use super::external::Anchor;
+use super::{sys, LammpsError, Result, Tag};
+
+/// One LAMMPS instance. Closed when dropped; the closures given to `fix external` live as long.
+pub struct Lammps {
+    ptr: NonNull<c_void>,
+    pub(super) anchors: Vec<Box<Anchor>>,
+}
+
+/// What the loaded LAMMPS library was built with.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BuildInfo {
+    /// `lammps_version`: the release date as YYYYMMDD.
+    pub version: i32,
+    /// Built with C++ exceptions: errors come back as messages instead of `exit()`.
+    pub has_exceptions: bool,
+    pub has_mpi: bool,
+    pub packages: Vec<String>,
+    /// Where build.rs found the library (`venv`, `pkg-config`, `LAMMPS_DIR`).
+    pub source: &'static str,
+}
+
+pub(super) fn cstring(s: &str) -> Result<CString> {
+    CString::new(s).map_err(|_| LammpsError::Argument(format!("interior NUL byte in {s:?}")))
+}
+
+impl Lammps {
+    /// Opens LAMMPS with the command-line `args` (without the program name).
+    pub fn open(args: &[&str]) -> Result<Self> {
+        let cargs = std::iter::once("peribridge")
+            .chain(args.iter().copied())
+            .map(cstring)
+            .collect::<Result<Vec<_>>>()?;
+        let mut argv: Vec<*mut c_char> = cargs.iter().map(|s| s.as_ptr() as *mut c_char).collect();
+        // SAFETY: argv holds argc pointers to NUL-terminated strings that outlive the call;
+        // LAMMPS copies what it keeps. A null communicator pointer is allowed.
+        let raw = unsafe {
+            sys::lammps_open_no_mpi(argv.len() as c_int, argv.as_mut_ptr(), std::ptr::null_mut())
+        };
+        let ptr = NonNull::new(raw).ok_or_else(|| LammpsError::Open(format!("arguments {args:?}")))?;
+        let lmp = Lammps { ptr, anchors: Vec::new() };
+        lmp.check("(open)")?;
+        lmp.check_int_sizes()?;
+        Ok(lmp)
+    }
+
+    /// Opens LAMMPS with no screen or log output.
+    pub fn open_quiet() -> Result<Self> {
+        Self::open(&["-screen", "none", "-log", "none", "-nocite"])
+    }
+
+    pub(super) fn raw(&self) -> *mut c_void {
+        self.ptr.as_ptr()
+    }
+
+    /// Turns a pending LAMMPS error into [`LammpsError::Command`] for `command`.
+    pub(super) fn check(&self, command: &str) -> Result<()> {
+        // SAFETY: the handle is valid for the lifetime of self.
+        if unsafe { sys::lammps_has_error(self.raw()) } == 0 {
+            return Ok(());
+        }
+        let mut buf = vec![0u8; 4096];
+        // SAFETY: buf is writable for buf.len() bytes; LAMMPS NUL-terminates within that size.
+        unsafe {
+            sys::lammps_get_last_error_message(self.raw(), buf.as_mut_ptr() as *mut c_char, buf.len() as c_int)
+        };
+        let message = CStr::from_bytes_until_nul(&buf)
+            .map(|s| s.to_string_lossy().trim().to_string())
+            .unwrap_or_else(|_| "(unreadable LAMMPS message)".into());
+        Err(LammpsError::Command { command: command.to_string(), message })
+    }
+
+    fn check_int_sizes(&self) -> Result<()> {
+        for (setting, expected) in [("tagint", std::mem::size_of::<Tag>()), ("bigint", 8)] {
+            let actual = self.extract_setting(setting);
+            if actual as usize != expected {
+                return Err(LammpsError::IntSize { setting, actual, expected });
+            }
+        }
+        Ok(())
+    }
+
+    /// Executes one LAMMPS command; an error carries LAMMPS's message and the command.
+    pub fn command(&mut self, cmd: &str) -> Result<()> {
+        let c = cstring(cmd)?;
+        // SAFETY: valid handle and NUL-terminated command; the returned pointer is LAMMPS's own
+        // and not freed by us.
+        unsafe { sys::lammps_command(self.raw(), c.as_ptr()) };
+        self.check(cmd)?;
+        self.take_callback_failure(cmd)
+    }
+
+    /// Executes each non-empty line of `script` (or each item) as one command, stopping at the
+    /// first error.
+    pub fn commands<'a>(&mut self, lines: impl IntoIterator<Item = &'a str>) -> Result<()> {
+        for block in lines {
+            for line in block.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with('#')) {
+                self.command(line)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// `lammps_extract_setting`: an integer setting (`dimension`, `nlocal`, `tagint` …), -1 if
+    /// unknown.
+    pub fn extract_setting(&self, name: &str) -> i32 {
+        let Ok(c) = cstring(name) else { return -1 };
+        // SAFETY: valid handle and NUL-terminated name.
+        unsafe { sys::lammps_extract_setting(self.raw(), c.as_ptr()) }
+    }
+
+    /// A global scalar of LAMMPS (`dt`, `ntimestep`, `boxlo` …) as f64, if it exists and is numeric.
+    pub fn extract_global(&self, name: &str) -> Option<f64> {
+        let c = cstring(name).ok()?;
+        // SAFETY: valid handle and name; the pointer is used at once, before any other call,
+        // and read with the data type LAMMPS reports for it.
+        unsafe {
+            let kind = sys::lammps_extract_global_datatype(self.raw(), c.as_ptr());
+            let p = sys::lammps_extract_global(self.raw(), c.as_ptr());
+            if p.is_null() {
+                return None;
+            }
+            match kind {
+                k if k == sys::_LMP_DATATYPE_CONST::LAMMPS_DOUBLE as i32 => Some(*(p as *const f64)),
+                k if k == sys::_LMP_DATATYPE_CONST::LAMMPS_INT as i32 => Some(*(p as *const i32) as f64),
+                k if k == sys::_LMP_DATATYPE_CONST::LAMMPS_INT64 as i32 => Some(*(p as *const i64) as f64),
+                _ => None,
+            }
+        }
+    }
+
+    /// The current time step number.
+    pub fn timestep(&self) -> i64 {
+        self.extract_global("ntimestep").map_or(0, |v| v as i64)
+    }
+
+    /// Total number of atoms.
+    pub fn natoms(&self) -> usize {
+        // SAFETY: valid handle.
+        unsafe { sys::lammps_get_natoms(self.raw()) as usize }
+    }
+
+    /// A thermo keyword (`pe`, `ke`, `etotal` …) evaluated now.
+    pub fn thermo(&mut self, keyword: &str) -> Result<f64> {
+        let c = cstring(keyword)?;
+        // SAFETY: valid handle and keyword.
+        let v = unsafe { sys::lammps_get_thermo(self.raw(), c.as_ptr()) };
+        self.check(&format!("thermo {keyword}"))?;
+        Ok(v)
+    }
+
+    /// Creates atoms with ids, types, positions and (optionally) velocities; all must be inside
+    /// the box. Returns an error naming how many were lost otherwise.
+    pub fn create_atoms(&mut self, ids: &[Tag], types: &[i32], x: &[[f64; 3]], v: Option<&[[f64; 3]]>) -> Result<()> {
+        let n = ids.len();
+        if types.len() != n || x.len() != n || v.is_some_and(|v| v.len() != n) {
+            return Err(LammpsError::Argument("create_atoms: ids, types, x (and v) differ in length".into()));
+        }
+        let vp = v.map_or(std::ptr::null(), |v| v.as_ptr() as *const f64);
+        // SAFETY: every array holds n entries (x and v n×3 contiguous); image flags may be null.
+        let created = unsafe {
+            sys::lammps_create_atoms(self.raw(), n as c_int, ids.as_ptr(), types.as_ptr(), x.as_ptr() as *const f64, vp, std::ptr::null(), 0)
+        };
+        self.check("create_atoms (library)")?;
+        if created as usize != n {
+            return Err(LammpsError::Argument(format!("create_atoms: {created} of {n} atoms created (the others are outside the box)")));
+        }
+        Ok(())
+    }
+
+    /// What this LAMMPS library was built with.
+    pub fn build_info(&self) -> BuildInfo {
+        // SAFETY: plain queries; the buffer is writable for its length and NUL-terminated by LAMMPS.
+        unsafe {
+            let count = sys::lammps_config_package_count();
+            let mut packages = Vec::with_capacity(count.max(0) as usize);
+            for i in 0..count {
+                let mut buf = [0u8; 128];
+                if sys::lammps_config_package_name(i, buf.as_mut_ptr() as *mut c_char, buf.len() as c_int) != 0 {
+                    if let Ok(s) = CStr::from_bytes_until_nul(&buf) {
+                        packages.push(s.to_string_lossy().into_owned());
+                    }
+                }
+            }
+            BuildInfo {
+                version: sys::lammps_version(self.raw()),
+                has_exceptions: sys::lammps_config_has_exceptions() != 0,
+                has_mpi: sys::lammps_config_has_mpi_support() != 0,
+                packages,
+                source: env!("PERIBRIDGE_LAMMPS_SOURCE"),
+            }
+        }
+    }
+
+    /// Asks a running `run` to stop at the next step boundary.
+    pub(super) fn force_timeout(handle: *mut c_void) {
+        // SAFETY: called from the trampoline with the live handle of the running instance.
+        unsafe { sys::lammps_force_timeout(handle) }
+    }
+}
+
+impl Drop for Lammps {
+    fn drop(&mut self) {
+        // SAFETY: the handle came from lammps_open_no_mpi and is closed exactly once; the
+        // callback anchors are dropped after this, when LAMMPS can no longer call them.
+        unsafe { sys::lammps_close(self.raw()) };
+    }
+}

@@ -1,0 +1,6 @@
+//! peribridge: concurrent multiscale simulation of solids after Tong & Li (2016), with LAMMPS
+//! moving the atoms and peribridge the transition zone and the peridynamic far field.
+#![deny(unsafe_code)]
+// The binding module is the one exception: it is the only place that talks to C.
+#[allow(unsafe_code)]
+pub mod lammps;
