@@ -4,3 +4,8 @@
 // The binding module is the one exception: it is the only place that talks to C.
 #[allow(unsafe_code)]
 pub mod lammps;
+pub mod lattice;
+pub mod material;
+pub mod md;
+pub mod scene;
+pub mod units;

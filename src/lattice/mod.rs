@@ -1,0 +1,115 @@
+//! Lattices of the scenes: the chain (1-D), the triangular lattice (2-D, the basal plane of hcp)
+//! and fcc (3-D), each a Bravais lattice with nearest-neighbour distance `a0`. Sites are given
+//! by integer coordinates n in the primitive basis: X = Σ_d n_d a_d.
+
+use serde::{Deserialize, Serialize};
+
+/// The kind of lattice of a scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LatticeKind {
+    Chain,
+    Triangular,
+    Fcc,
+}
+
+/// A Bravais lattice: its dimension and primitive vectors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lattice {
+    pub kind: LatticeKind,
+    pub a0: f64,
+    /// Primitive vectors a_1..a_dim (unused rows are zero).
+    pub basis: [[f64; 3]; 3],
+}
+
+impl Lattice {
+    pub fn new(kind: LatticeKind, a0: f64) -> Self {
+        let h = 3f64.sqrt() / 2.0;
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        let basis = match kind {
+            LatticeKind::Chain => [[a0, 0.0, 0.0], [0.0; 3], [0.0; 3]],
+            LatticeKind::Triangular => [[a0, 0.0, 0.0], [0.5 * a0, h * a0, 0.0], [0.0; 3]],
+            // Primitive fcc vectors with |a_d| = a0 (the nearest-neighbour distance).
+            LatticeKind::Fcc => [[0.0, s * a0, s * a0], [s * a0, 0.0, s * a0], [s * a0, s * a0, 0.0]],
+        };
+        Lattice { kind, a0, basis }
+    }
+
+    /// Spatial dimension of the lattice.
+    pub fn dim(&self) -> usize {
+        match self.kind {
+            LatticeKind::Chain => 1,
+            LatticeKind::Triangular => 2,
+            LatticeKind::Fcc => 3,
+        }
+    }
+
+    /// Volume (length in 1-D, area in 2-D) per site.
+    pub fn site_volume(&self) -> f64 {
+        let [a, b, c] = self.basis;
+        match self.dim() {
+            1 => a[0],
+            2 => (a[0] * b[1] - a[1] * b[0]).abs(),
+            _ => (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])).abs(),
+        }
+    }
+
+    /// Reference position of the site with integer coordinates `n`.
+    pub fn position(&self, n: [i64; 3]) -> [f64; 3] {
+        let mut x = [0.0; 3];
+        for d in 0..self.dim() {
+            for (k, xk) in x.iter_mut().enumerate() {
+                *xk += n[d] as f64 * self.basis[d][k];
+            }
+        }
+        x
+    }
+
+    /// All lattice vectors R ≠ 0 with |R| < `cutoff`: the bonds of one site (Eq. 21).
+    pub fn bonds(&self, cutoff: f64) -> Vec<[f64; 3]> {
+        let reach = (cutoff / self.a0 * 2.0).ceil() as i64 + 1;
+        let range = |d: usize| if d < self.dim() { -reach..=reach } else { 0..=0 };
+        let mut out = Vec::new();
+        for i in range(0) {
+            for j in range(1) {
+                for k in range(2) {
+                    let r = self.position([i, j, k]);
+                    let len = norm(r);
+                    if len > 0.0 && len < cutoff {
+                        out.push(r);
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+pub fn norm(r: [f64; 3]) -> f64 {
+    (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coordination_numbers() {
+        // Nearest neighbours only (cutoff between the first and second shells).
+        assert_eq!(Lattice::new(LatticeKind::Chain, 2.0).bonds(3.0).len(), 2);
+        assert_eq!(Lattice::new(LatticeKind::Triangular, 2.0).bonds(3.0).len(), 6);
+        assert_eq!(Lattice::new(LatticeKind::Fcc, 2.0).bonds(2.5).len(), 12);
+        // Second shell of fcc at √2 a0 (6 sites), of the triangular lattice at √3 a0 (6).
+        assert_eq!(Lattice::new(LatticeKind::Fcc, 2.0).bonds(3.0).len(), 18);
+        assert_eq!(Lattice::new(LatticeKind::Triangular, 2.0).bonds(3.6).len(), 12);
+    }
+
+    #[test]
+    fn site_volumes() {
+        let a = 2.0f64;
+        assert!((Lattice::new(LatticeKind::Triangular, a).site_volume() - a * a * 3f64.sqrt() / 2.0).abs() < 1e-12);
+        // fcc: cubic constant √2 a0, 4 sites per cube.
+        let cube = (2f64.sqrt() * a).powi(3);
+        assert!((Lattice::new(LatticeKind::Fcc, a).site_volume() - cube / 4.0).abs() < 1e-12);
+    }
+}

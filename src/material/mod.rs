@@ -1,0 +1,152 @@
+//! Interatomic pair potentials with an analytic Rust form, and the Cauchy–Born energy density
+//! of a Bravais lattice made of them (Eqs. 21, 22). The LAMMPS `pair_style` of a scene stays the
+//! reference: [`check`] compares the two on deformed periodic cells.
+
+pub mod check;
+
+use serde::{Deserialize, Serialize};
+
+/// A pair potential φ(r) and its first two derivatives, zero beyond `cutoff` (no shift, as
+/// LAMMPS's `morse` and `lj/cut` without `pair_modify shift`).
+pub trait PairPotential: Send + Sync {
+    fn energy(&self, r: f64) -> f64;
+    /// φ'(r) (the pair force is −φ').
+    fn d1(&self, r: f64) -> f64;
+    /// φ''(r).
+    fn d2(&self, r: f64) -> f64;
+    fn cutoff(&self) -> f64;
+}
+
+/// Morse: φ(r) = D (e^{−2a(r−r0)} − 2 e^{−a(r−r0)}) (Eq. 30; the paper's α is `a`), evaluated as
+/// D((1 − e^{−a(r−r0)})² − 1) so that small strains keep their digits.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Morse {
+    pub d: f64,
+    pub a: f64,
+    pub r0: f64,
+    pub cutoff: f64,
+}
+
+impl PairPotential for Morse {
+    fn energy(&self, r: f64) -> f64 {
+        if r >= self.cutoff {
+            return 0.0;
+        }
+        let om = -(-self.a * (r - self.r0)).exp_m1(); // 1 − e^{−a(r−r0)}, accurate near r0
+        self.d * (om * om - 1.0)
+    }
+    fn d1(&self, r: f64) -> f64 {
+        if r >= self.cutoff {
+            return 0.0;
+        }
+        let e = (-self.a * (r - self.r0)).exp();
+        2.0 * self.d * self.a * e * (1.0 - e)
+    }
+    fn d2(&self, r: f64) -> f64 {
+        if r >= self.cutoff {
+            return 0.0;
+        }
+        let e = (-self.a * (r - self.r0)).exp();
+        2.0 * self.d * self.a * self.a * e * (2.0 * e - 1.0)
+    }
+    fn cutoff(&self) -> f64 {
+        self.cutoff
+    }
+}
+
+/// Lennard-Jones 12-6: φ(r) = 4ε((σ/r)¹² − (σ/r)⁶).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LennardJones {
+    pub epsilon: f64,
+    pub sigma: f64,
+    pub cutoff: f64,
+}
+
+impl PairPotential for LennardJones {
+    fn energy(&self, r: f64) -> f64 {
+        if r >= self.cutoff {
+            return 0.0;
+        }
+        let s6 = (self.sigma / r).powi(6);
+        4.0 * self.epsilon * (s6 * s6 - s6)
+    }
+    fn d1(&self, r: f64) -> f64 {
+        if r >= self.cutoff {
+            return 0.0;
+        }
+        let s6 = (self.sigma / r).powi(6);
+        4.0 * self.epsilon * (-12.0 * s6 * s6 + 6.0 * s6) / r
+    }
+    fn d2(&self, r: f64) -> f64 {
+        if r >= self.cutoff {
+            return 0.0;
+        }
+        let s6 = (self.sigma / r).powi(6);
+        4.0 * self.epsilon * (156.0 * s6 * s6 - 42.0 * s6) / (r * r)
+    }
+    fn cutoff(&self) -> f64 {
+        self.cutoff
+    }
+}
+
+/// The analytic form of a scene's potential, as written in `[material.analytic]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum AnalyticPotential {
+    Morse { d: f64, a: f64, r0: f64, cutoff: f64 },
+    LennardJones { epsilon: f64, sigma: f64, cutoff: f64 },
+}
+
+impl AnalyticPotential {
+    pub fn build(&self) -> Box<dyn PairPotential> {
+        match *self {
+            AnalyticPotential::Morse { d, a, r0, cutoff } => Box::new(Morse { d, a, r0, cutoff }),
+            AnalyticPotential::LennardJones { epsilon, sigma, cutoff } => Box::new(LennardJones { epsilon, sigma, cutoff }),
+        }
+    }
+}
+
+/// Cauchy–Born energy per site of a Bravais lattice under the deformation `f` (row-major 3×3):
+/// ½ Σ_k φ(|F R_k|) over the bonds `bonds` of one site (Eq. 21 times Ω₀).
+pub fn cauchy_born_site_energy(pot: &dyn PairPotential, bonds: &[[f64; 3]], f: &[[f64; 3]; 3]) -> f64 {
+    0.5 * bonds.iter().map(|r| pot.energy(crate::lattice::norm(mat_vec(f, *r)))).sum::<f64>()
+}
+
+pub fn mat_vec(f: &[[f64; 3]; 3], r: [f64; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|i| f[i][0] * r[0] + f[i][1] * r[1] + f[i][2] * r[2])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check_derivatives(p: &dyn PairPotential, rs: &[f64]) {
+        for &r in rs {
+            let h = 1e-5;
+            let fd1 = (p.energy(r + h) - p.energy(r - h)) / (2.0 * h);
+            let fd2 = (p.d1(r + h) - p.d1(r - h)) / (2.0 * h);
+            // Central differences: error O(h²)·φ''' ≈ 1e-10 relative at these scales.
+            assert!((fd1 - p.d1(r)).abs() <= 1e-7 * (1.0 + p.d1(r).abs()), "φ' at {r}: {fd1} vs {}", p.d1(r));
+            assert!((fd2 - p.d2(r)).abs() <= 1e-6 * (1.0 + p.d2(r).abs()), "φ'' at {r}: {fd2} vs {}", p.d2(r));
+        }
+    }
+
+    #[test]
+    fn morse_derivatives_and_minimum() {
+        let m = Morse { d: 0.0965, a: 2.71, r0: 2.878, cutoff: 10.0 };
+        check_derivatives(&m, &[2.5, 2.878, 3.1, 4.0]);
+        assert_eq!(m.d1(m.r0), 0.0);
+        assert!((m.energy(m.r0) + m.d).abs() < 1e-16);
+        // φ''(r0) = 2 D a².
+        assert!((m.d2(m.r0) - 2.0 * 0.0965 * 2.71 * 2.71).abs() < 1e-14);
+    }
+
+    #[test]
+    fn lj_derivatives_and_minimum() {
+        let lj = LennardJones { epsilon: 0.0104, sigma: 3.4, cutoff: 20.0 };
+        check_derivatives(&lj, &[3.3, 3.8, 5.0]);
+        let rmin = 2f64.powf(1.0 / 6.0) * 3.4;
+        assert!(lj.d1(rmin).abs() < 1e-15);
+        assert!((lj.energy(rmin) + 0.0104).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,59 @@
+//! The LAMMPS side of a scene: the set-up commands (units, box, potential verbatim), atoms
+//! created from the scene's sites, and per-atom energies relative to the perfect lattice.
+
+use crate::lammps::{Lammps, Result, Tag};
+use crate::scene::Scene;
+
+/// Per-atom energy computes every sampler reads.
+pub const PE_COMPUTE: &str = "pe_atom";
+pub const KE_COMPUTE: &str = "ke_atom";
+
+/// The header of every LAMMPS instance of a scene, up to (not including) `create_box`:
+/// `metal` units and free (shrink-wrapped) boundaries on the lattice's axes, periodic on the
+/// others (atoms lie at 0 there and the box is wider than the cutoff, so no atom sees an image).
+pub fn header(dim: usize) -> Vec<String> {
+    let bound: Vec<&str> = (0..3).map(|d| if d < dim { "s" } else { "p" }).collect();
+    vec![
+        "units metal".into(),
+        format!("dimension {}", if dim == 2 { 2 } else { 3 }),
+        format!("boundary {}", bound.join(" ")),
+        "atom_style atomic".into(),
+        "atom_modify map array sort 0 0.0".into(),
+    ]
+}
+
+/// The potential lines of the scene, verbatim, after `create_box`.
+pub fn potential(scene: &Scene) -> Vec<String> {
+    let mut v = vec![format!("mass * {}", scene.material.mass), format!("pair_style {}", scene.material.pair_style)];
+    v.extend(scene.material.pair_coeff.iter().map(|c| format!("pair_coeff {c}")));
+    v
+}
+
+/// Opens LAMMPS with the scene's sites (reference positions) as atoms 1..=N in an open box
+/// (shrink-wrapped on the lattice axes), the potential and the time step.
+pub fn open_scene(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> Result<Lammps> {
+    let mut lmp = Lammps::open_quiet()?;
+    let cut = 2.0 * scene.lattice.a0 + 10.0;
+    let mut lo = [-cut; 3];
+    let mut hi = [cut; 3];
+    for x in sites {
+        for d in 0..dim {
+            lo[d] = lo[d].min(x[d] - 1.0);
+            hi[d] = hi[d].max(x[d] + 1.0);
+        }
+    }
+    if dim == 2 {
+        (lo[2], hi[2]) = (-0.5, 0.5);
+    }
+    lmp.commands(header(dim).iter().map(String::as_str))?;
+    lmp.command(&format!("region domain block {} {} {} {} {} {} units box", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))?;
+    lmp.command("create_box 1 domain")?;
+    lmp.commands(potential(scene).iter().map(String::as_str))?;
+    lmp.command(&format!("timestep {}", scene.time.md_step))?;
+    lmp.command("neigh_modify every 1 delay 0 check yes")?;
+    let ids: Vec<Tag> = (1..=sites.len() as Tag).collect();
+    lmp.create_atoms(&ids, &vec![1; sites.len()], sites, None)?;
+    lmp.command(&format!("compute {PE_COMPUTE} all pe/atom"))?;
+    lmp.command(&format!("compute {KE_COMPUTE} all ke/atom"))?;
+    Ok(lmp)
+}

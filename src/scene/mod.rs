@@ -1,0 +1,200 @@
+//! Scene files: TOML, `deny_unknown_fields`, a `version` key. A scene names the lattice, the
+//! material (the LAMMPS `pair_style`/`pair_coeff` lines used verbatim, and optionally their
+//! analytic Rust form for Cauchy–Born), the regions, the initial condition, the time steps and
+//! the outputs. All quantities are in LAMMPS `metal` units (see [`crate::units`]).
+
+mod geometry;
+mod validate;
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+pub use geometry::{Geometry, Region, Site};
+pub use validate::SceneError;
+
+use crate::lattice::LatticeKind;
+use crate::material::AnalyticPotential;
+
+/// The scene format version this build reads.
+pub const SCENE_VERSION: u32 = 1;
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Must be [`SCENE_VERSION`].
+    pub version: u32,
+    /// Names the run directory (`runs/<name>-<mode>`).
+    pub name: String,
+    pub lattice: LatticeSpec,
+    pub material: MaterialSpec,
+    pub regions: RegionsSpec,
+    pub initial: InitialCondition,
+    pub time: TimeSpec,
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LatticeSpec {
+    pub kind: LatticeKind,
+    /// Nearest-neighbour distance (Å).
+    pub a0: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    /// Atomic mass (g/mol).
+    pub mass: f64,
+    /// The LAMMPS `pair_style` arguments, verbatim (e.g. `"morse 4.317"`).
+    pub pair_style: String,
+    /// The LAMMPS `pair_coeff` arguments, one entry per command, verbatim.
+    pub pair_coeff: Vec<String>,
+    /// The same potential in analytic form, for the Cauchy–Born material; checked against
+    /// LAMMPS's energy of deformed periodic cells before every run.
+    #[serde(default)]
+    pub analytic: Option<AnalyticPotential>,
+}
+
+/// Where the regions lie.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Layout {
+    /// 1-D: A from the free left end (x = 0), then T, then M to the right (the paper's Fig. 6).
+    OneSided,
+    /// A at the centre, T around it, M around both (the paper's Fig. 11).
+    Centered,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionsSpec {
+    /// `one_sided` (default for the chain) or `centered` (default otherwise).
+    #[serde(default)]
+    pub layout: Option<Layout>,
+    /// Atoms of the atomistic region A along each lattice axis.
+    pub atomistic: Vec<usize>,
+    /// Atoms of one supercell (and one PD cell) along each lattice axis: the PD spacing is
+    /// `cell × a0` on the super-lattice.
+    pub cell: Vec<usize>,
+    /// Thickness of the transition zone T, in cells.
+    pub transition_cells: usize,
+    /// How many of T's cells, next to M, filter or absorb.
+    pub filter_cells: usize,
+    /// The PD grid. `one_sided`: points to the right of T (the paper's 150). `centered`: the
+    /// whole grid along each axis, of which A ∪ T is cut out (the paper's 160 × 160).
+    pub macro_points: Vec<usize>,
+}
+
+/// The initial displacement (and velocity) of every atom and PD point.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum InitialCondition {
+    /// Eqs. (32)/(33): u = A e^{−r²/2σ²}(1 + b cos 2πr/H) for r ≤ L_c, else 0, zero velocity;
+    /// r is the distance from the pulse centre (1-D: x; 2-D: radial, along r̂).
+    GaussianPulse {
+        amplitude: f64,
+        sigma: f64,
+        modulation: f64,
+        wavelength: f64,
+        cutoff: f64,
+        /// Pulse centre (Å); default: x = 0 for `one_sided`, the centre of A for `centered`.
+        #[serde(default)]
+        center: Option<Vec<f64>>,
+    },
+    /// A narrow-band packet u = A e^{−(x−x₀)²/2s²} cos(k(x−x₀)) moving in +x with the chain's
+    /// dispersion relation (section 4, wavepacket1d).
+    Wavepacket { amplitude: f64, width: f64, center: f64, wavenumber: f64 },
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// Δt_a, LAMMPS's `timestep` (ps).
+    pub md_step: f64,
+    /// Δt_m of the PD body (ps); also the unit of `output.profiles`.
+    pub macro_step: f64,
+    /// Time steps of the transition cells' variables (ps).
+    #[serde(default)]
+    pub transition: Option<TransitionSteps>,
+    /// Length of the run (ps).
+    pub duration: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransitionSteps {
+    /// Δt_r of the cell centres r_α.
+    pub r: f64,
+    /// Δt_φ of the cell deformations φ_α.
+    pub phi: f64,
+    /// Δt_s of the internal coordinates S_i.
+    pub s: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Profile (1-D) or field (2-D, 3-D) snapshots, in macro steps Δt_m.
+    #[serde(default)]
+    pub profiles: Vec<u64>,
+    /// Interval of the energy samples (ps); default 100 MD steps.
+    #[serde(default)]
+    pub energy_interval: Option<f64>,
+    /// Also write a LAMMPS dump (for OVITO) every this many MD steps.
+    #[serde(default)]
+    pub dump_every: Option<u64>,
+    /// Times (ps) at which the residual energy in A is reported besides the end.
+    #[serde(default)]
+    pub residual_times: Vec<f64>,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec { profiles: Vec::new(), energy_interval: None, dump_every: None, residual_times: Vec::new() }
+    }
+}
+
+impl Scene {
+    /// Reads and validates a scene file.
+    pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SceneError::new("(file)", format!("cannot read {}: {e}", path.display())))?;
+        Self::parse(&text)
+    }
+
+    /// Parses and validates scene text.
+    pub fn parse(text: &str) -> Result<Scene, SceneError> {
+        let scene: Scene = toml::from_str(text).map_err(SceneError::from_toml)?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    pub fn layout(&self) -> Layout {
+        self.regions.layout.unwrap_or(match self.lattice.kind {
+            LatticeKind::Chain => Layout::OneSided,
+            _ => Layout::Centered,
+        })
+    }
+
+    /// MD steps per macro step Δt_m (validated to be an integer).
+    pub fn md_steps_per_macro(&self) -> u64 {
+        (self.time.macro_step / self.time.md_step).round() as u64
+    }
+
+    /// Total MD steps of the run.
+    pub fn md_steps(&self) -> u64 {
+        (self.time.duration / self.time.md_step).round() as u64
+    }
+
+    /// MD steps between energy samples.
+    pub fn energy_every(&self) -> u64 {
+        self.output.energy_interval.map_or(100, |t| (t / self.time.md_step).round() as u64)
+    }
+
+    pub fn geometry(&self) -> Geometry {
+        Geometry::new(self)
+    }
+}
