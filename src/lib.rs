@@ -4,8 +4,13 @@
 // The binding module is the one exception: it is the only place that talks to C.
 #[allow(unsafe_code)]
 pub mod lammps;
+pub mod baseline;
+pub mod diagnostics;
+pub mod error;
+pub mod initial;
 pub mod lattice;
 pub mod material;
 pub mod md;
+pub mod output;
 pub mod scene;
 pub mod units;

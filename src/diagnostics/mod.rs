@@ -1,0 +1,86 @@
+//! Diagnostics of a run: region energies (half-bond split, relative to the perfect lattice),
+//! coarse-grained displacements on the PD cells, and the wave speed (DESIGN.md section 4).
+
+use serde::Serialize;
+
+use crate::scene::{Geometry, Region};
+
+/// Energies (eV, kinetic + potential above the perfect lattice) of A, T and M at one time.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct EnergySample {
+    pub t: f64,
+    pub regions: [f64; 3],
+}
+
+impl EnergySample {
+    pub fn total(&self) -> f64 {
+        self.regions.iter().sum()
+    }
+}
+
+/// Sums per-site energies by region. `pe` and `pe_ref` are LAMMPS's per-atom energies
+/// (pair energies split half and half between the two atoms of a bond) now and in the
+/// perfect lattice.
+pub fn region_energies(geometry: &Geometry, ke: &[f64], pe: &[f64], pe_ref: &[f64]) -> [f64; 3] {
+    let mut e = [0.0; 3];
+    for (i, s) in geometry.sites.iter().enumerate() {
+        e[s.region as usize] += ke[i] + (pe[i] - pe_ref[i]);
+    }
+    e
+}
+
+/// Mean displacement of the sites of each PD cell.
+pub fn coarse_grain(geometry: &Geometry, u: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let mut sum = vec![[0.0; 3]; geometry.cell_centres.len()];
+    let mut count = vec![0usize; sum.len()];
+    for (s, ui) in geometry.sites.iter().zip(u) {
+        for d in 0..3 {
+            sum[s.cell][d] += ui[d];
+        }
+        count[s.cell] += 1;
+    }
+    sum.iter().zip(&count).map(|(s, &c)| s.map(|v| v / c.max(1) as f64)).collect()
+}
+
+/// Displacement-weighted centroid Σ X u / Σ u along x: for a pulse whose spectrum lies at
+/// k a0 ≪ 1 it moves at the long-wave speed (the modulation's share of Σ u is e^{−(kσ)²/2}).
+pub fn centroid_x(geometry: &Geometry, u: &[[f64; 3]]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (s, ui) in geometry.sites.iter().zip(u) {
+        num += s.x[0] * ui[0];
+        den += ui[0];
+    }
+    num / den
+}
+
+/// Least-squares slope of y against x.
+pub fn slope(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (mx, my) = points.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0 / n, b + p.1 / n));
+    let (sxy, sxx) = points.iter().fold((0.0, 0.0), |(a, b), p| (a + (p.0 - mx) * (p.1 - my), b + (p.0 - mx).powi(2)));
+    sxy / sxx
+}
+
+/// Energy left in A at time `t` relative to the initial total: the residual energy ε_res.
+pub fn residual_at(samples: &[EnergySample], t: f64) -> Option<f64> {
+    let e0 = samples.first()?.total();
+    let s = samples.iter().min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))?;
+    Some(s.regions[Region::Atomistic as usize] / e0)
+}
+
+/// Largest |E(t) − E(0)| / E(0) over the samples.
+pub fn energy_drift(samples: &[EnergySample]) -> f64 {
+    let e0 = samples.first().map_or(1.0, EnergySample::total);
+    samples.iter().map(|s| ((s.total() - e0) / e0).abs()).fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slope_of_a_line() {
+        let pts: Vec<(f64, f64)> = (0..10).map(|i| (i as f64, 3.0 * i as f64 - 2.0)).collect();
+        assert!((slope(&pts) - 3.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,13 @@
+//! The two kinds of failure the command line tells apart: bad input (exit code 2, nothing
+//! written) and a run that failed (exit code 1).
+
+/// The input — scene, potential, LAMMPS commands — cannot be run; the message says why.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+impl InputError {
+    pub fn from(e: impl std::fmt::Display) -> anyhow::Error {
+        InputError(e.to_string()).into()
+    }
+}

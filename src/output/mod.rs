@@ -1,0 +1,86 @@
+//! Run directories (DESIGN.md section 6): written under a temporary name beside the target and
+//! renamed when complete, so a failed or killed run leaves no half-written outputs.
+
+pub mod plot;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+
+/// A run directory being written.
+pub struct RunDir {
+    tmp: PathBuf,
+    target: PathBuf,
+    force: bool,
+    done: bool,
+}
+
+impl RunDir {
+    /// Starts `target`; refuses an existing one unless `force`.
+    pub fn create(target: &Path, force: bool) -> Result<Self> {
+        if target.exists() && !force {
+            bail!("run directory {} exists: choose another with --out, or pass --force to replace it", target.display());
+        }
+        let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+        let name = target.file_name().context("run directory has no name")?.to_string_lossy();
+        let tmp = parent.join(format!(".{name}.partial-{}", std::process::id()));
+        if tmp.exists() {
+            std::fs::remove_dir_all(&tmp)?;
+        }
+        std::fs::create_dir(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        Ok(RunDir { tmp, target: target.to_path_buf(), force, done: false })
+    }
+
+    /// Path of a file inside the (temporary) directory.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.tmp.join(name)
+    }
+
+    /// Writes a CSV file with a header line and rows of numbers.
+    pub fn write_csv(&self, name: &str, header: &[&str], rows: impl IntoIterator<Item = Vec<f64>>) -> Result<()> {
+        let mut s = header.join(",");
+        s.push('\n');
+        for row in rows {
+            let cells: Vec<String> = row.iter().map(|v| format!("{v:.10e}")).collect();
+            let _ = writeln!(s, "{}", cells.join(","));
+        }
+        std::fs::write(self.path(name), s).with_context(|| format!("writing {name}"))
+    }
+
+    pub fn write_json(&self, name: &str, value: &impl serde::Serialize) -> Result<()> {
+        let text = serde_json::to_string_pretty(value)?;
+        std::fs::write(self.path(name), text + "\n").with_context(|| format!("writing {name}"))
+    }
+
+    /// Renames the finished directory to its target and returns the target.
+    pub fn finish(mut self) -> Result<PathBuf> {
+        if self.target.exists() && self.force {
+            std::fs::remove_dir_all(&self.target).with_context(|| format!("replacing {}", self.target.display()))?;
+        }
+        std::fs::rename(&self.tmp, &self.target).with_context(|| format!("renaming to {}", self.target.display()))?;
+        self.done = true;
+        Ok(self.target.clone())
+    }
+}
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_dir_all(&self.tmp);
+        }
+    }
+}
+
+/// Reads a CSV written by [`RunDir::write_csv`]: its header and rows.
+pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header = lines.next().context("empty CSV")?.split(',').map(str::to_string).collect();
+    let rows = lines
+        .filter(|l| !l.is_empty())
+        .map(|l| l.split(',').map(|c| c.trim().parse::<f64>().with_context(|| format!("{}: bad number {c:?}", path.display()))).collect())
+        .collect::<Result<_>>()?;
+    Ok((header, rows))
+}
