@@ -36,16 +36,14 @@ fn main() {
     println!("cargo:rerun-if-changed=build.rs");
 
     let manifest = PathBuf::from(env::var("CARGO_MANIFEST_DIR").unwrap());
-    let venv = env::var_os("PERIBRIDGE_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| manifest.join(".venv"));
+    let venv = env::var_os("PERIBRIDGE_VENV").map(PathBuf::from).unwrap_or_else(|| manifest.join(".venv"));
 
-    let found = from_lammps_dir()
-        .or_else(from_pkg_config)
-        .or_else(|| from_venv(&venv))
-        .unwrap_or_else(|| {
-            panic!("\n\nperibridge: no LAMMPS library found (looked at LAMMPS_DIR, `pkg-config liblammps`, {}).\n  To fix: {SETUP_HINT}\n", venv.display())
-        });
+    let found = from_lammps_dir().or_else(from_pkg_config).or_else(|| from_venv(&venv)).unwrap_or_else(|| {
+        panic!(
+            "\n\nperibridge: no LAMMPS library found (looked at LAMMPS_DIR, `pkg-config liblammps`, {}).\n  To fix: {SETUP_HINT}\n",
+            venv.display()
+        )
+    });
 
     let header = found.include_dir.join("library.h");
     println!("cargo:rerun-if-changed={}", header.display());
@@ -100,10 +98,7 @@ fn has_lib(dir: &Path) -> bool {
 
 fn from_lammps_dir() -> Option<Found> {
     let root = PathBuf::from(env::var_os("LAMMPS_DIR")?);
-    let include_dir = ["include/lammps", "include", "src"]
-        .iter()
-        .map(|d| root.join(d))
-        .find(|d| d.join("library.h").exists());
+    let include_dir = ["include/lammps", "include", "src"].iter().map(|d| root.join(d)).find(|d| d.join("library.h").exists());
     let lib_dir = ["lib", "lib64", ".", "build"].iter().map(|d| root.join(d)).find(|d| has_lib(d));
     match (include_dir, lib_dir) {
         (Some(include_dir), Some(lib_dir)) => {
@@ -204,7 +199,9 @@ fn find_libclang(venv: &Path) -> Option<PathBuf> {
         .filter_map(|e| e.ok())
         .map(|e| e.path().join("lib"))
         .filter(|p| p.to_string_lossy().contains("llvm-"))
-        .filter(|p| std::fs::read_dir(p).is_ok_and(|mut d| d.any(|f| f.is_ok_and(|f| f.file_name().to_string_lossy().starts_with("libclang")))))
+        .filter(|p| {
+            std::fs::read_dir(p).is_ok_and(|mut d| d.any(|f| f.is_ok_and(|f| f.file_name().to_string_lossy().starts_with("libclang"))))
+        })
         .collect();
     llvm.sort();
     llvm.pop()

@@ -181,7 +181,13 @@ fn progress_bar(total: u64, show: bool, name: &str) -> indicatif::ProgressBar {
     bar
 }
 
-fn write_outputs(scene: &Scene, geometry: &Geometry, dir: &RunDir, samples: &[EnergySample], profiles: &[(u64, Vec<[f64; 3]>)]) -> Result<()> {
+fn write_outputs(
+    scene: &Scene,
+    geometry: &Geometry,
+    dir: &RunDir,
+    samples: &[EnergySample],
+    profiles: &[(u64, Vec<[f64; 3]>)],
+) -> Result<()> {
     let dim = geometry.lattice.dim();
     dir.write_csv(
         "energy.csv",
@@ -211,14 +217,22 @@ fn write_outputs(scene: &Scene, geometry: &Geometry, dir: &RunDir, samples: &[En
     let mut series: Vec<Series> =
         (0..3).map(|r| Series::new(format!("E_{} / E0", names[r]), samples.iter().map(|s| (s.t, s.regions[r] / e0)).collect())).collect();
     series.push(Series::new("E_total / E0", samples.iter().map(|s| (s.t, s.total() / e0)).collect()));
-    line_plot(&dir.path("energy.png"), &Axes { title: &format!("{}: region energies (pure MD)", scene.name), x: "t (ps)", y: "E / E(0)", marks: &[] }, &series)?;
+    line_plot(
+        &dir.path("energy.png"),
+        &Axes { title: &format!("{}: region energies (pure MD)", scene.name), x: "t (ps)", y: "E / E(0)", marks: &[] },
+        &series,
+    )?;
     if dim == 1 && !profiles.is_empty() {
         let series: Vec<Series> = profiles
             .iter()
             .map(|(step, u)| Series::new(format!("{step} Δt_m"), geometry.sites.iter().zip(u).map(|(s, u)| (s.x[0], u[0])).collect()))
             .collect();
         let marks = region_marks(geometry);
-        line_plot(&dir.path("profiles.png"), &Axes { title: &format!("{}: displacement (pure MD)", scene.name), x: "x (Å)", y: "u (Å)", marks: &marks }, &series)?;
+        line_plot(
+            &dir.path("profiles.png"),
+            &Axes { title: &format!("{}: displacement (pure MD)", scene.name), x: "x (Å)", y: "u (Å)", marks: &marks },
+            &series,
+        )?;
     }
     Ok(())
 }
@@ -230,7 +244,15 @@ pub fn region_marks(geometry: &Geometry) -> Vec<f64> {
     vec![(a - 0.5) * a0, (t - 0.5) * a0]
 }
 
-fn summary(scene: &Scene, geometry: &Geometry, lmp: &Lammps, samples: &[EnergySample], centroid: &[(f64, f64)], wall: f64, lammps_seconds: f64) -> serde_json::Value {
+fn summary(
+    scene: &Scene,
+    geometry: &Geometry,
+    lmp: &Lammps,
+    samples: &[EnergySample],
+    centroid: &[(f64, f64)],
+    wall: f64,
+    lammps_seconds: f64,
+) -> serde_json::Value {
     let md_steps = scene.md_steps();
     let mut metrics = json!({
         "residual_energy": diagnostics::residual_at(samples, scene.time.duration),
@@ -242,12 +264,8 @@ fn summary(scene: &Scene, geometry: &Geometry, lmp: &Lammps, samples: &[EnergySa
         "lammps_seconds": lammps_seconds,
         "coupler_seconds": 0.0,
     });
-    let residuals: serde_json::Map<String, serde_json::Value> = scene
-        .output
-        .residual_times
-        .iter()
-        .map(|&t| (format!("{t}"), json!(diagnostics::residual_at(samples, t))))
-        .collect();
+    let residuals: serde_json::Map<String, serde_json::Value> =
+        scene.output.residual_times.iter().map(|&t| (format!("{t}"), json!(diagnostics::residual_at(samples, t)))).collect();
     metrics["residual_energy_at"] = residuals.into();
     if geometry.lattice.dim() == 1 {
         if let Some(c) = wave_speed(scene, centroid) {

@@ -2,12 +2,12 @@
 //! moving the atoms and peribridge the transition zone and the peridynamic far field.
 #![deny(unsafe_code)]
 // The binding module is the one exception: it is the only place that talks to C.
-#[allow(unsafe_code)]
-pub mod lammps;
 pub mod baseline;
 pub mod diagnostics;
 pub mod error;
 pub mod initial;
+#[allow(unsafe_code)]
+pub mod lammps;
 pub mod lattice;
 pub mod material;
 pub mod md;

@@ -31,9 +31,7 @@ enum Command {
         quiet: bool,
     },
     /// Validate a scene and check its analytic potential against LAMMPS; writes nothing.
-    Check {
-        scene: PathBuf,
-    },
+    Check { scene: PathBuf },
 }
 
 fn load(path: &PathBuf) -> anyhow::Result<Scene> {
@@ -53,7 +51,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     println!("  {key:<22} {}", m[key]);
                 }
             }
-            println!("  plots: {0}/energy.png{1}", outcome.dir.display(), if s.lattice.kind == peribridge::lattice::LatticeKind::Chain { format!(", {}/profiles.png", outcome.dir.display()) } else { String::new() });
+            println!(
+                "  plots: {0}/energy.png{1}",
+                outcome.dir.display(),
+                if s.lattice.kind == peribridge::lattice::LatticeKind::Chain {
+                    format!(", {}/profiles.png", outcome.dir.display())
+                } else {
+                    String::new()
+                }
+            );
             Ok(())
         }
         Command::Check { scene } => {

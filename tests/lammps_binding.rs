@@ -8,8 +8,7 @@ use peribridge::lammps::{Lammps, LammpsError};
 /// A small 3-D Morse fcc block, 4×4×4 cells (256 atoms), periodic, with an atom map.
 fn fcc_block() -> Lammps {
     let mut lmp = Lammps::open_quiet().expect("open");
-    lmp.commands([
-        "units metal
+    lmp.commands(["units metal
          atom_style atomic
          atom_modify map array
          lattice fcc 4.05
@@ -19,9 +18,8 @@ fn fcc_block() -> Lammps {
          mass 1 26.98
          pair_style morse 6.0
          pair_coeff * * 0.2703 1.1646 3.253
-         timestep 0.001",
-    ])
-    .expect("setup");
+         timestep 0.001"])
+        .expect("setup");
     lmp
 }
 
@@ -80,13 +78,8 @@ fn gather_scatter_subset_round_trip() {
 fn callback_sees_every_step_and_moves_a_group() {
     let mut lmp = fcc_block();
     // Atoms 1..=8 are driven by the callback, the rest integrated by LAMMPS.
-    lmp.commands([
-        "group driven id 1:8",
-        "group free subtract all driven",
-        "fix nve free nve",
-        "fix ext driven external pf/callback 1 1",
-    ])
-    .unwrap();
+    lmp.commands(["group driven id 1:8", "group free subtract all driven", "fix nve free nve", "fix ext driven external pf/callback 1 1"])
+        .unwrap();
     let seen = Rc::new(RefCell::new(Vec::<i64>::new()));
     let log = seen.clone();
     let shift = 1.0e-3;

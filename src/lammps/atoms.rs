@@ -87,7 +87,15 @@ impl Lammps {
         let mut data = vec![0.0; count * ids.len()];
         // SAFETY: ids has ndata entries and data count × ndata doubles.
         unsafe {
-            sys::lammps_gather_subset(self.raw(), c.as_ptr(), 1, count as c_int, ids.len() as c_int, ids.as_mut_ptr(), data.as_mut_ptr() as *mut c_void)
+            sys::lammps_gather_subset(
+                self.raw(),
+                c.as_ptr(),
+                1,
+                count as c_int,
+                ids.len() as c_int,
+                ids.as_mut_ptr(),
+                data.as_mut_ptr() as *mut c_void,
+            )
         };
         self.check(&format!("gather_subset {name}"))?;
         Ok(data)
@@ -103,7 +111,15 @@ impl Lammps {
         let mut data = data.to_vec();
         // SAFETY: ids has ndata entries and data count × ndata doubles; LAMMPS only reads them.
         unsafe {
-            sys::lammps_scatter_subset(self.raw(), c.as_ptr(), 1, count as c_int, ids.len() as c_int, ids.as_mut_ptr(), data.as_mut_ptr() as *mut c_void)
+            sys::lammps_scatter_subset(
+                self.raw(),
+                c.as_ptr(),
+                1,
+                count as c_int,
+                ids.len() as c_int,
+                ids.as_mut_ptr(),
+                data.as_mut_ptr() as *mut c_void,
+            )
         };
         self.check(&format!("scatter_subset {name}"))
     }

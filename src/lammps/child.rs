@@ -15,11 +15,7 @@ pub fn validate_in_child(lmp: &Path, script: &str) -> Result<()> {
     std::fs::create_dir_all(&dir).map_err(|e| LammpsError::Child { message: format!("temporary dir: {e}") })?;
     let input = dir.join("in.validate");
     std::fs::write(&input, script).map_err(|e| LammpsError::Child { message: format!("write {}: {e}", input.display()) })?;
-    let out = Command::new(lmp)
-        .args(["-log", "none", "-nocite", "-echo", "none", "-in"])
-        .arg(&input)
-        .current_dir(&dir)
-        .output();
+    let out = Command::new(lmp).args(["-log", "none", "-nocite", "-echo", "none", "-in"]).arg(&input).current_dir(&dir).output();
     let _ = std::fs::remove_dir_all(&dir);
     let out = out.map_err(|e| LammpsError::Child { message: format!("cannot run {}: {e}", lmp.display()) })?;
     let text = String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);

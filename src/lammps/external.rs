@@ -42,10 +42,7 @@ pub(super) struct Anchor {
 }
 
 fn panic_message(p: Box<dyn Any + Send>) -> String {
-    p.downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| p.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "panic".into())
+    p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_else(|| "panic".into())
 }
 
 /// # Safety
@@ -61,14 +58,7 @@ unsafe extern "C" fn trampoline(ptr: *mut c_void, timestep: i64, nlocal: c_int, 
     }
     let extract = |name: &[u8]| sys::lammps_extract_atom(anchor.handle, name.as_ptr() as *const _) as *mut *mut f64;
     let (v, f) = (extract(b"v\0"), extract(b"f\0"));
-    let mut step = ExternalStep {
-        timestep,
-        ids: slice(ids, n),
-        x: rows3(x, n),
-        v: rows3(v, n),
-        f: rows3(f, n),
-        f_external,
-    };
+    let mut step = ExternalStep { timestep, ids: slice(ids, n), x: rows3(x, n), v: rows3(v, n), f: rows3(f, n), f_external };
     let outcome = catch_unwind(AssertUnwindSafe(|| (anchor.closure)(&mut step)));
     let failure = match outcome {
         Ok(Ok(())) => return,

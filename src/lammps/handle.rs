@@ -32,16 +32,11 @@ pub(super) fn cstring(s: &str) -> Result<CString> {
 impl Lammps {
     /// Opens LAMMPS with the command-line `args` (without the program name).
     pub fn open(args: &[&str]) -> Result<Self> {
-        let cargs = std::iter::once("peribridge")
-            .chain(args.iter().copied())
-            .map(cstring)
-            .collect::<Result<Vec<_>>>()?;
+        let cargs = std::iter::once("peribridge").chain(args.iter().copied()).map(cstring).collect::<Result<Vec<_>>>()?;
         let mut argv: Vec<*mut c_char> = cargs.iter().map(|s| s.as_ptr() as *mut c_char).collect();
         // SAFETY: argv holds argc pointers to NUL-terminated strings that outlive the call;
         // LAMMPS copies what it keeps. A null communicator pointer is allowed.
-        let raw = unsafe {
-            sys::lammps_open_no_mpi(argv.len() as c_int, argv.as_mut_ptr(), std::ptr::null_mut())
-        };
+        let raw = unsafe { sys::lammps_open_no_mpi(argv.len() as c_int, argv.as_mut_ptr(), std::ptr::null_mut()) };
         let ptr = NonNull::new(raw).ok_or_else(|| LammpsError::Open(format!("arguments {args:?}")))?;
         let lmp = Lammps { ptr, anchors: Vec::new() };
         lmp.check("(open)")?;
@@ -66,9 +61,7 @@ impl Lammps {
         }
         let mut buf = vec![0u8; 4096];
         // SAFETY: buf is writable for buf.len() bytes; LAMMPS NUL-terminates within that size.
-        unsafe {
-            sys::lammps_get_last_error_message(self.raw(), buf.as_mut_ptr() as *mut c_char, buf.len() as c_int)
-        };
+        unsafe { sys::lammps_get_last_error_message(self.raw(), buf.as_mut_ptr() as *mut c_char, buf.len() as c_int) };
         let message = CStr::from_bytes_until_nul(&buf)
             .map(|s| s.to_string_lossy().trim().to_string())
             .unwrap_or_else(|_| "(unreadable LAMMPS message)".into());
@@ -164,7 +157,16 @@ impl Lammps {
         let vp = v.map_or(std::ptr::null(), |v| v.as_ptr() as *const f64);
         // SAFETY: every array holds n entries (x and v n×3 contiguous); image flags may be null.
         let created = unsafe {
-            sys::lammps_create_atoms(self.raw(), n as c_int, ids.as_ptr(), types.as_ptr(), x.as_ptr() as *const f64, vp, std::ptr::null(), 0)
+            sys::lammps_create_atoms(
+                self.raw(),
+                n as c_int,
+                ids.as_ptr(),
+                types.as_ptr(),
+                x.as_ptr() as *const f64,
+                vp,
+                std::ptr::null(),
+                0,
+            )
         };
         self.check("create_atoms (library)")?;
         if created as usize != n {

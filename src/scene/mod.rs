@@ -160,8 +160,7 @@ impl Default for OutputSpec {
 impl Scene {
     /// Reads and validates a scene file.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| SceneError::new("(file)", format!("cannot read {}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError::new("(file)", format!("cannot read {}: {e}", path.display())))?;
         Self::parse(&text)
     }
 

@@ -4,12 +4,25 @@ use super::{InitialCondition, Layout, Scene, SCENE_VERSION};
 use crate::lattice::LatticeKind;
 
 /// A scene that cannot be run, with the field at fault.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("scene: `{field}`: {message}")]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SceneError {
     pub field: String,
     pub message: String,
 }
+
+impl std::fmt::Display for SceneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.field.as_str() {
+            // toml's own text already names the key and shows the line.
+            TOML_FIELD => write!(f, "scene: {}", self.message),
+            field => write!(f, "scene: `{field}`: {}", self.message),
+        }
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+const TOML_FIELD: &str = "(toml)";
 
 impl SceneError {
     pub fn new(field: &str, message: impl Into<String>) -> Self {
@@ -18,7 +31,7 @@ impl SceneError {
 
     pub(super) fn from_toml(e: toml::de::Error) -> Self {
         // toml's own text names the key, the line and the accepted keys or type.
-        SceneError { field: "(toml)".into(), message: e.to_string().trim_end().to_string() }
+        SceneError { field: TOML_FIELD.into(), message: e.to_string().trim_end().to_string() }
     }
 }
 
@@ -56,10 +69,16 @@ fn per_axis(field: &str, v: &[usize], dim: usize, kind: LatticeKind) -> Check {
 impl Scene {
     pub(super) fn validate(&self) -> Check {
         if self.version != SCENE_VERSION {
-            return Err(SceneError::new("version", format!("{} is not supported: this peribridge reads version {SCENE_VERSION}", self.version)));
+            return Err(SceneError::new(
+                "version",
+                format!("{} is not supported: this peribridge reads version {SCENE_VERSION}", self.version),
+            ));
         }
         if self.name.is_empty() || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) {
-            return Err(SceneError::new("name", format!("{:?} is not accepted: letters, digits, '-', '_' and '.' only (it names the run directory)", self.name)));
+            return Err(SceneError::new(
+                "name",
+                format!("{:?} is not accepted: letters, digits, '-', '_' and '.' only (it names the run directory)", self.name),
+            ));
         }
         positive("lattice.a0", self.lattice.a0)?;
         self.validate_material()?;
@@ -75,7 +94,10 @@ impl Scene {
             return Err(SceneError::new("material.pair_style", "is empty: give the LAMMPS pair_style arguments, e.g. \"morse 4.317\""));
         }
         if m.pair_coeff.is_empty() || m.pair_coeff.iter().any(|c| c.trim().is_empty()) {
-            return Err(SceneError::new("material.pair_coeff", "needs at least one non-empty LAMMPS pair_coeff line, e.g. [\"* * 0.0965 2.71 2.878\"]"));
+            return Err(SceneError::new(
+                "material.pair_coeff",
+                "needs at least one non-empty LAMMPS pair_coeff line, e.g. [\"* * 0.0965 2.71 2.878\"]",
+            ));
         }
         Ok(())
     }
@@ -93,7 +115,10 @@ impl Scene {
         if r.filter_cells > r.transition_cells {
             return Err(SceneError::new(
                 "regions.filter_cells",
-                format!("{} is more than regions.transition_cells = {}: filter cells are part of the transition zone", r.filter_cells, r.transition_cells),
+                format!(
+                    "{} is more than regions.transition_cells = {}: filter cells are part of the transition zone",
+                    r.filter_cells, r.transition_cells
+                ),
             ));
         }
         for d in 0..dim {
@@ -160,10 +185,16 @@ impl Scene {
                 positive("initial.wavenumber", *wavenumber)?;
                 let kmax = std::f64::consts::PI / self.lattice.a0;
                 if *wavenumber >= kmax {
-                    return Err(SceneError::new("initial.wavenumber", format!("{wavenumber} Å⁻¹ is not below the chain's zone edge π/a0 = {kmax:.4} Å⁻¹")));
+                    return Err(SceneError::new(
+                        "initial.wavenumber",
+                        format!("{wavenumber} Å⁻¹ is not below the chain's zone edge π/a0 = {kmax:.4} Å⁻¹"),
+                    ));
                 }
                 if self.material.analytic.is_none() {
-                    return Err(SceneError::new("material.analytic", "a wavepacket needs the analytic potential for the chain's dispersion relation"));
+                    return Err(SceneError::new(
+                        "material.analytic",
+                        "a wavepacket needs the analytic potential for the chain's dispersion relation",
+                    ));
                 }
                 Ok(())
             }
@@ -190,7 +221,10 @@ impl Scene {
         if let Some(e) = self.output.energy_interval {
             multiple("output.energy_interval", e, "time.md_step", t.md_step)?;
             if e > t.duration {
-                return Err(SceneError::new("output.energy_interval", format!("{e} ps is longer than the run (time.duration = {})", t.duration)));
+                return Err(SceneError::new(
+                    "output.energy_interval",
+                    format!("{e} ps is longer than the run (time.duration = {})", t.duration),
+                ));
             }
         }
         if self.output.dump_every == Some(0) {

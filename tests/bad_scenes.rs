@@ -1,0 +1,49 @@
+//! The corpus of bad scene files: each `tests/bad_scenes/NAME.toml` must fail to load with
+//! exactly the message in `NAME.err`.
+
+use std::path::Path;
+
+use peribridge::scene::Scene;
+
+#[test]
+fn every_bad_scene_gives_its_exact_error() {
+    let dir = Path::new("tests/bad_scenes");
+    let mut checked = 0;
+    let mut failures = Vec::new();
+    let mut paths: Vec<_> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "toml")).collect();
+    paths.sort();
+    for path in paths {
+        let expected =
+            std::fs::read_to_string(path.with_extension("err")).unwrap_or_else(|_| panic!("{} has no .err file", path.display()));
+        match Scene::load(&path) {
+            Ok(_) => failures.push(format!("{}: loaded, expected {expected:?}", path.display())),
+            Err(e) if e.to_string() == expected.trim_end() => checked += 1,
+            Err(e) => failures.push(format!("{}:\n  got      {:?}\n  expected {:?}", path.display(), e.to_string(), expected.trim_end())),
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    assert!(checked >= 25, "only {checked} bad scenes");
+}
+
+#[test]
+fn shipped_configs_load() {
+    for p in ["configs/wave1d.toml", "configs/wave2d.toml", "configs/wave2d-small.toml"] {
+        let s = Scene::load(Path::new(p)).unwrap_or_else(|e| panic!("{p}: {e}"));
+        let g = s.geometry();
+        match s.name.as_str() {
+            // DESIGN.md section 4: 475 + 25 atoms, 150 PD points of 5 atoms.
+            "wave1d" => {
+                assert_eq!(g.region_counts(), [475, 25, 750]);
+                assert!((g.sites[474].x[0] - 1364.2).abs() < 0.1 && g.sites[1249].x[0] < 3598.0);
+            }
+            // 150 × 150 atoms in A, T 5 cells of 3 atoms thick, 160 × 160 cells of 9 atoms.
+            "wave2d" => {
+                assert_eq!(g.region_counts()[0], 150 * 150);
+                assert_eq!(g.region_counts()[1], 180 * 180 - 150 * 150);
+                assert_eq!(g.cells, [160, 160, 1]);
+            }
+            _ => {}
+        }
+    }
+}
