@@ -12,5 +12,7 @@ pub mod lattice;
 pub mod material;
 pub mod md;
 pub mod output;
+pub mod peridynamics;
 pub mod scene;
+pub mod tensor;
 pub mod units;

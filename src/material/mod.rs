@@ -15,6 +15,10 @@ pub trait PairPotential: Send + Sync {
     /// φ''(r).
     fn d2(&self, r: f64) -> f64;
     fn cutoff(&self) -> f64;
+    /// φ(r + dr) − φ(r), for stretches small enough that the plain difference loses digits.
+    fn energy_delta(&self, r: f64, dr: f64) -> f64 {
+        self.energy(r + dr) - self.energy(r)
+    }
 }
 
 /// Morse: φ(r) = D (e^{−2a(r−r0)} − 2 e^{−a(r−r0)}) (Eq. 30; the paper's α is `a`), evaluated as
@@ -51,6 +55,17 @@ impl PairPotential for Morse {
     }
     fn cutoff(&self) -> f64 {
         self.cutoff
+    }
+    /// D[(1 − e_1)² − (1 − e_0)²] = D (e_0 − e_1)(2 − e_0 − e_1), with e_0 − e_1 =
+    /// e_0 (1 − e^{−a dr}) formed by `exp_m1`.
+    fn energy_delta(&self, r: f64, dr: f64) -> f64 {
+        if r + dr >= self.cutoff || r >= self.cutoff {
+            return self.energy(r + dr) - self.energy(r);
+        }
+        let e0 = (-self.a * (r - self.r0)).exp();
+        let diff = -e0 * (-self.a * dr).exp_m1();
+        let e1 = e0 - diff;
+        self.d * diff * (2.0 - e0 - e1)
     }
 }
 
@@ -139,6 +154,18 @@ mod tests {
         assert!((m.energy(m.r0) + m.d).abs() < 1e-16);
         // φ''(r0) = 2 D a².
         assert!((m.d2(m.r0) - 2.0 * 0.0965 * 2.71 * 2.71).abs() < 1e-14);
+    }
+
+    #[test]
+    fn morse_energy_delta_keeps_its_digits() {
+        let m = Morse { d: 0.0965, a: 2.71, r0: 2.878, cutoff: 10.0 };
+        // Second-order expansion about r0: D a² dr² (1 − a dr) is exact to O(dr⁴) ≈ 1e-20 here.
+        let dr = 1e-5;
+        let expect = 0.0965 * 2.71f64.powi(2) * dr * dr * (1.0 - 2.71 * dr);
+        assert!((m.energy_delta(2.878, dr) - expect).abs() < 1e-6 * expect);
+        // Away from r0 it equals the plain difference.
+        let (r, d) = (3.2, 0.05);
+        assert!((m.energy_delta(r, d) - (m.energy(r + d) - m.energy(r))).abs() < 1e-15);
     }
 
     #[test]

@@ -1,0 +1,306 @@
+//! A peridynamic body of material points: reference neighbour lists (built once), the shape
+//! tensor K (Eq. 4), the deformation gradient F = N K⁻¹ (Eqs. 5–7), the force state
+//! T = ω P K⁻¹ ξ (Eq. 20 as corrected: P K⁻¹ ξ, ω of the bond |ξ|), the stabilisation, and the
+//! force L (Eq. 25). State is kept as displacements u, structure of arrays.
+//!
+//! Forces are gathered per point (no scatter), so the loop over points runs in parallel:
+//! with c_αβ = ω(|ξ|) V_α V_β and ξ = X_β − X_α, Δu = u_β − u_α,
+//!   f_α = Σ_β c_αβ [ (Q_α + Q_β) ξ + G(s_α + s_β) Δu − G(s_α H_α + s_β H_β) ξ ],
+//! Q = P K⁻¹, H = F − I, s = c_CB / tr K. The first term is −∂/∂u_α of Σ V W(F); the others
+//! are −∂/∂u_α of the stabilisation energy Σ_α V_α (G s_α/2) Σ_β ω V_β |z_αβ|², z = η − F ξ
+//! (Silling 2017's non-affine bond term, written as an energy): because Σ_β ω V_β z ⊗ ξ =
+//! N − F K = 0 its F-derivative vanishes, so it is conservative, and z = 0 under any uniform
+//! strain, so it leaves the Cauchy–Born stress (patch test) untouched.
+
+use rayon::prelude::*;
+
+use super::material::CauchyBorn;
+use crate::tensor::{add_outer, inverse, mat_mul, mat_vec, trace, M3, V3, ZERO};
+use crate::units::FTM2V;
+
+/// Influence function ω(|ξ|/δ).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Influence {
+    /// ω = 1.
+    Constant,
+    /// ω = δ/|ξ|.
+    Inverse,
+    /// ω = exp(−|ξ|²/(δ/2)²)... a Gaussian of width δ/2.
+    Gaussian,
+}
+
+impl Influence {
+    fn weight(self, r: f64, delta: f64) -> f64 {
+        match self {
+            Influence::Constant => 1.0,
+            Influence::Inverse => delta / r,
+            Influence::Gaussian => (-(2.0 * r / delta).powi(2)).exp(),
+        }
+    }
+}
+
+/// Construction parameters of a body.
+#[derive(Debug, Clone)]
+pub struct PdOptions {
+    /// Horizon δ (Å).
+    pub horizon: f64,
+    pub influence: Influence,
+    /// Stabilisation coefficient G (0: none).
+    pub stabilization: f64,
+    /// Periodic lengths per axis (0: free), for tests on infinite lattices.
+    pub periodic: V3,
+}
+
+/// The material points and their state.
+pub struct PdBody {
+    pub dim: usize,
+    pub x: Vec<V3>,
+    pub u: Vec<V3>,
+    pub v: Vec<V3>,
+    pub mass: Vec<f64>,
+    pub volume: Vec<f64>,
+    /// CSR neighbour lists: neighbours of α are `nbr[start[α]..start[α+1]]`.
+    start: Vec<usize>,
+    nbr: Vec<u32>,
+    /// Reference bond ξ_αβ and c_αβ = ω V_α V_β per bond.
+    xi: Vec<V3>,
+    c: Vec<f64>,
+    kinv: Vec<M3>,
+    /// G · c_CB / tr K per point.
+    stab: Vec<f64>,
+    material: CauchyBorn,
+    /// Scratch: H and Q = P K⁻¹ per point.
+    h: Vec<M3>,
+    q: Vec<M3>,
+    pub force: Vec<V3>,
+}
+
+/// Why a body cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error("material point {0} at {1:?} has a singular shape tensor: its horizon holds too few neighbours (increase the horizon)")]
+    Singular(usize, V3),
+}
+
+impl PdBody {
+    /// Builds a body of points at `x` with masses and volumes, neighbour lists within the
+    /// horizon (an O(N) cell-list search), and the shape tensors.
+    pub fn new(
+        dim: usize,
+        x: Vec<V3>,
+        mass: Vec<f64>,
+        volume: Vec<f64>,
+        material: CauchyBorn,
+        opts: &PdOptions,
+    ) -> Result<Self, BuildError> {
+        let n = x.len();
+        let delta = opts.horizon;
+        let wrap = |mut d: V3| {
+            for k in 0..3 {
+                let l = opts.periodic[k];
+                if l > 0.0 {
+                    d[k] -= l * (d[k] / l).round();
+                }
+            }
+            d
+        };
+        // Bin points into cells at least a hair wider than δ (so that points lying exactly on
+        // multiples of δ cannot round two bins away from a neighbour at distance δ); periodic
+        // axes get a whole number of equal bins.
+        let lo = x.iter().fold([f64::INFINITY; 3], |m, p| [0, 1, 2].map(|k| m[k].min(p[k])));
+        let wide = delta * (1.0 + 1e-6);
+        let nbins = [0, 1, 2].map(|k| if opts.periodic[k] > 0.0 { ((opts.periodic[k] / wide).floor() as i64).max(1) } else { 0 });
+        let width = [0, 1, 2].map(|k| if nbins[k] > 0 { opts.periodic[k] / nbins[k] as f64 } else { wide });
+        let key = |p: &V3| {
+            [0, 1, 2].map(|k| {
+                let b = ((p[k] - lo[k]) / width[k]).floor() as i64;
+                if nbins[k] > 0 {
+                    b.rem_euclid(nbins[k])
+                } else {
+                    b
+                }
+            })
+        };
+        let mut bins: std::collections::HashMap<[i64; 3], Vec<u32>> = std::collections::HashMap::new();
+        for (i, p) in x.iter().enumerate() {
+            bins.entry(key(p)).or_default().push(i as u32);
+        }
+        let nb_range = |k: usize| if k < dim { -1..=1 } else { 0..=0 };
+        let (mut start, mut nbr, mut xi, mut c) = (vec![0usize], Vec::new(), Vec::new(), Vec::new());
+        for a in 0..n {
+            let ka = key(&x[a]);
+            let mut found: Vec<u32> = Vec::new();
+            for i in nb_range(0) {
+                for j in nb_range(1) {
+                    for k in nb_range(2) {
+                        let mut kb = [ka[0] + i, ka[1] + j, ka[2] + k];
+                        for q in 0..3 {
+                            if nbins[q] > 0 {
+                                kb[q] = kb[q].rem_euclid(nbins[q]);
+                            }
+                        }
+                        if let Some(list) = bins.get(&kb) {
+                            found.extend(list);
+                        }
+                    }
+                }
+            }
+            found.sort_unstable();
+            found.dedup();
+            for b in found {
+                let b = b as usize;
+                if b == a {
+                    continue;
+                }
+                let d = wrap([0, 1, 2].map(|k| x[b][k] - x[a][k]));
+                let r = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+                // A hair above δ so that points exactly on the horizon count.
+                if r <= delta * (1.0 + 1e-9) {
+                    nbr.push(b as u32);
+                    xi.push(d);
+                    c.push(opts.influence.weight(r, delta) * volume[a] * volume[b]);
+                }
+            }
+            start.push(nbr.len());
+        }
+        let modulus = material.modulus_xx();
+        let mut kinv = Vec::with_capacity(n);
+        let mut stab = Vec::with_capacity(n);
+        for a in 0..n {
+            let mut k = ZERO;
+            for e in start[a]..start[a + 1] {
+                add_outer(&mut k, c[e] / volume[a], xi[e], xi[e]);
+            }
+            kinv.push(inverse(&k, dim).ok_or(BuildError::Singular(a, x[a]))?);
+            stab.push(opts.stabilization * modulus / trace(&k));
+        }
+        Ok(PdBody {
+            dim,
+            u: vec![[0.0; 3]; n],
+            v: vec![[0.0; 3]; n],
+            force: vec![[0.0; 3]; n],
+            h: vec![ZERO; n],
+            q: vec![ZERO; n],
+            x,
+            mass,
+            volume,
+            start,
+            nbr,
+            xi,
+            c,
+            kinv,
+            stab,
+            material,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Number of bonds (each pair counted from both ends).
+    pub fn bonds(&self) -> usize {
+        self.nbr.len()
+    }
+
+    /// Displacement gradient H_α = F_α − I = Σ_β ω V_β Δu ⊗ ξ K_α⁻¹ (Eq. 7 in displacements).
+    fn gradient(&self, a: usize) -> M3 {
+        let mut n = ZERO;
+        let ua = self.u[a];
+        for e in self.start[a]..self.start[a + 1] {
+            let ub = self.u[self.nbr[e] as usize];
+            add_outer(&mut n, self.c[e] / self.volume[a], [0, 1, 2].map(|k| ub[k] - ua[k]), self.xi[e]);
+        }
+        mat_mul(&n, &self.kinv[a])
+    }
+
+    /// Computes `force` (eV/Å per point) from the current displacements.
+    pub fn compute_forces(&mut self) {
+        let hq: Vec<(M3, M3)> = (0..self.len())
+            .into_par_iter()
+            .map(|a| {
+                let h = self.gradient(a);
+                let q = mat_mul(&self.material.stress(&h), &self.kinv[a]);
+                (h, q)
+            })
+            .collect();
+        for (a, (h, q)) in hq.into_iter().enumerate() {
+            self.h[a] = h;
+            self.q[a] = q;
+        }
+        let this = &*self;
+        let force: Vec<V3> = (0..this.len())
+            .into_par_iter()
+            .map(|a| {
+                let mut f = [0.0; 3];
+                let (ha, qa, sa, ua) = (&this.h[a], &this.q[a], this.stab[a], this.u[a]);
+                for e in this.start[a]..this.start[a + 1] {
+                    let b = this.nbr[e] as usize;
+                    let (hb, qb, sb) = (&this.h[b], &this.q[b], this.stab[b]);
+                    let xi = this.xi[e];
+                    let du = [0, 1, 2].map(|k| this.u[b][k] - ua[k]);
+                    let tq = [mat_vec(qa, xi), mat_vec(qb, xi)];
+                    let th = [mat_vec(ha, xi), mat_vec(hb, xi)];
+                    for k in 0..3 {
+                        f[k] += this.c[e] * (tq[0][k] + tq[1][k] + (sa + sb) * du[k] - sa * th[0][k] - sb * th[1][k]);
+                    }
+                }
+                f
+            })
+            .collect();
+        self.force = force;
+    }
+
+    /// Potential energy above the undeformed body: Σ V (W(F) − W(I)) + stabilisation energy.
+    /// Uses H from the last [`compute_forces`](Self::compute_forces).
+    pub fn potential_energy(&self) -> f64 {
+        (0..self.len())
+            .into_par_iter()
+            .map(|a| {
+                let mut z2 = 0.0;
+                for e in self.start[a]..self.start[a + 1] {
+                    let b = self.nbr[e] as usize;
+                    let hx = mat_vec(&self.h[a], self.xi[e]);
+                    z2 += self.c[e] * (0..3).map(|k| (self.u[b][k] - self.u[a][k] - hx[k]).powi(2)).sum::<f64>();
+                }
+                self.volume[a] * self.material.energy(&self.h[a]) + 0.5 * self.stab[a] * z2
+            })
+            .sum()
+    }
+
+    /// Kinetic energy Σ ½ M v² (eV).
+    pub fn kinetic_energy(&self) -> f64 {
+        self.mass.iter().zip(&self.v).map(|(m, v)| crate::units::kinetic_energy(*m, v.iter().map(|c| c * c).sum())).sum()
+    }
+
+    /// Total momentum Σ M v (g/mol·Å/ps).
+    pub fn momentum(&self) -> V3 {
+        let mut p = [0.0; 3];
+        for (m, v) in self.mass.iter().zip(&self.v) {
+            for k in 0..3 {
+                p[k] += m * v[k];
+            }
+        }
+        p
+    }
+
+    /// Acceleration of point `a` from the last forces (Å/ps²).
+    pub fn acceleration(&self, a: usize) -> V3 {
+        self.force[a].map(|f| f * FTM2V / self.mass[a])
+    }
+}
+impl PdBody {
+    /// Displacement gradient H of point `a` from the current displacements.
+    pub fn displacement_gradient(&self, a: usize) -> M3 {
+        self.gradient(a)
+    }
+    /// Neighbour count of point `a`.
+    pub fn neighbours(&self, a: usize) -> usize {
+        self.start[a + 1] - self.start[a]
+    }
+}

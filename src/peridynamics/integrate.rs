@@ -1,0 +1,87 @@
+//! Velocity Verlet for a PD body, its blow-up guard, and the stable time step.
+
+use super::body::PdBody;
+use crate::tensor::V3;
+
+/// A body whose state left the finite or physical range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("peridynamics blew up at step {step}: point {point} (X = {x:?}) has {what} = {value:e} (accepted: finite, |u| ≤ {bound} Å)")]
+pub struct BlowUp {
+    pub step: u64,
+    pub point: usize,
+    pub x: V3,
+    pub what: &'static str,
+    pub value: f64,
+    pub bound: f64,
+}
+
+/// One velocity-Verlet step of length `dt` (forces must be current on entry; they are on exit).
+pub fn verlet_step(body: &mut PdBody, dt: f64) {
+    for a in 0..body.len() {
+        let acc = body.acceleration(a);
+        for k in 0..3 {
+            body.v[a][k] += 0.5 * dt * acc[k];
+            body.u[a][k] += dt * body.v[a][k];
+        }
+    }
+    body.compute_forces();
+    for a in 0..body.len() {
+        let acc = body.acceleration(a);
+        for k in 0..3 {
+            body.v[a][k] += 0.5 * dt * acc[k];
+        }
+    }
+}
+
+/// Checks every point for non-finite or out-of-bound displacement and velocity.
+pub fn guard(body: &PdBody, step: u64, bound: f64) -> Result<(), BlowUp> {
+    for a in 0..body.len() {
+        for (what, vals) in [("u", body.u[a]), ("v", body.v[a])] {
+            for val in vals {
+                let bad = !val.is_finite() || (what == "u" && val.abs() > bound);
+                if bad {
+                    return Err(BlowUp { step, point: a, x: body.x[a], what, value: val, bound });
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Largest angular frequency ω_max (rad/ps) of the body linearised about its current state,
+/// by power iteration on M⁻¹K (K applied as a finite difference of the forces). Verlet is
+/// stable for Δt < 2/ω_max.
+pub fn max_frequency(body: &mut PdBody, iterations: usize) -> f64 {
+    let n = body.len();
+    let dim = body.dim;
+    let u0 = body.u.clone();
+    body.compute_forces();
+    let f0 = body.force.clone();
+    // A deterministic start that excites every point and component.
+    let mut w: Vec<V3> =
+        (0..n).map(|a| [0, 1, 2].map(|k| if k < dim { (((a * 7919 + k * 104729) % 1000) as f64 / 500.0) - 1.0 } else { 0.0 })).collect();
+    let eps = 1e-7;
+    let mut lambda = 0.0;
+    for _ in 0..iterations {
+        let norm = w.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+        w.iter_mut().flatten().for_each(|x| *x /= norm);
+        for a in 0..n {
+            for k in 0..3 {
+                body.u[a][k] = u0[a][k] + eps * w[a][k];
+            }
+        }
+        body.compute_forces();
+        let next: Vec<V3> =
+            (0..n).map(|a| [0, 1, 2].map(|k| -(body.force[a][k] - f0[a][k]) / eps * crate::units::FTM2V / body.mass[a])).collect();
+        let rq: f64 = next.iter().zip(&w).map(|(x, y)| x[0] * y[0] + x[1] * y[1] + x[2] * y[2]).sum();
+        let converged = (rq - lambda).abs() <= 1e-9 * rq.abs();
+        lambda = rq;
+        w = next;
+        if converged {
+            break;
+        }
+    }
+    body.u = u0;
+    body.compute_forces();
+    lambda.max(0.0).sqrt()
+}

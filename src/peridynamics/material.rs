@@ -1,0 +1,150 @@
+//! The Cauchy–Born material of a pair potential on a Bravais lattice (Eqs. 21, 22):
+//! W(F) = (1/2Ω₀) Σ_k φ(|F R_k|), P = ∂W/∂F, and the tangent ∂P/∂F. F = I + H is passed as
+//! the displacement gradient H, so that bond stretches of 1e-5 keep their digits.
+
+use crate::lattice::Lattice;
+use crate::material::PairPotential;
+use crate::tensor::{add_outer, dot, mat_vec, M3, V3, ZERO};
+
+/// W, P and ∂P/∂F of one lattice site's bonds.
+pub struct CauchyBorn {
+    pot: Box<dyn PairPotential>,
+    bonds: Vec<V3>,
+    /// Ω₀: reference volume per site (length in 1-D, area in 2-D).
+    omega0: f64,
+}
+
+impl CauchyBorn {
+    pub fn new(pot: Box<dyn PairPotential>, lattice: &Lattice) -> Self {
+        // Bonds that may enter the cutoff under the strains a run can reach (|H| < 0.2).
+        let bonds = lattice.bonds(pot.cutoff() * 1.25);
+        CauchyBorn { pot, bonds, omega0: lattice.site_volume() }
+    }
+
+    /// Deformed bond r = R + H R and its stretch r − |R| (computed without cancellation).
+    fn stretch(h: &M3, r0: V3) -> (V3, f64, f64) {
+        let hr = mat_vec(h, r0);
+        let r = [r0[0] + hr[0], r0[1] + hr[1], r0[2] + hr[2]];
+        let len0 = dot(r0, r0).sqrt();
+        let len = dot(r, r).sqrt();
+        (r, len, (2.0 * dot(r0, hr) + dot(hr, hr)) / (len + len0))
+    }
+
+    /// W(I + H) − W(I): energy per reference volume above the undeformed lattice.
+    pub fn energy(&self, h: &M3) -> f64 {
+        let sum: f64 = self
+            .bonds
+            .iter()
+            .map(|&b| {
+                let (_, len, dr) = Self::stretch(h, b);
+                let len0 = len - dr;
+                if len >= self.pot.cutoff() || len0 >= self.pot.cutoff() {
+                    self.pot.energy(len) - self.pot.energy(len0)
+                } else {
+                    self.pot.energy_delta(len0, dr)
+                }
+            })
+            .sum();
+        sum / (2.0 * self.omega0)
+    }
+
+    /// First Piola–Kirchhoff stress P(I + H) = (1/2Ω₀) Σ_k φ'(r_k) r_k ⊗ R_k / r_k (Eq. 22).
+    pub fn stress(&self, h: &M3) -> M3 {
+        let mut p = ZERO;
+        for &b in &self.bonds {
+            let (r, len, _) = Self::stretch(h, b);
+            let d1 = self.pot.d1(len);
+            if d1 != 0.0 {
+                add_outer(&mut p, d1 / (len * 2.0 * self.omega0), r, b);
+            }
+        }
+        p
+    }
+
+    /// Tangent A_iJkL = ∂P_iJ/∂F_kL = (1/2Ω₀) Σ [φ'' r̂_i r̂_k + φ'/r (δ_ik − r̂_i r̂_k)] R_J R_L.
+    pub fn tangent(&self, h: &M3) -> [[[[f64; 3]; 3]; 3]; 3] {
+        let mut a = [[[[0.0; 3]; 3]; 3]; 3];
+        for &b in &self.bonds {
+            let (r, len, _) = Self::stretch(h, b);
+            if len >= self.pot.cutoff() {
+                continue;
+            }
+            let n = r.map(|x| x / len);
+            let (d1, d2) = (self.pot.d1(len), self.pot.d2(len));
+            for i in 0..3 {
+                for k in 0..3 {
+                    let delta = if i == k { 1.0 } else { 0.0 };
+                    let c = (d2 * n[i] * n[k] + d1 / len * (delta - n[i] * n[k])) / (2.0 * self.omega0);
+                    for jj in 0..3 {
+                        for l in 0..3 {
+                            a[i][jj][k][l] += c * b[jj] * b[l];
+                        }
+                    }
+                }
+            }
+        }
+        a
+    }
+
+    /// The longitudinal modulus along x at F = I, C_1111 (the 1-D Young's modulus E).
+    pub fn modulus_xx(&self) -> f64 {
+        self.tangent(&ZERO)[0][0][0][0]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::LatticeKind;
+    use crate::material::Morse;
+
+    fn morse() -> Box<dyn PairPotential> {
+        Box::new(Morse { d: 0.0965, a: 2.71, r0: 2.878, cutoff: 4.317 })
+    }
+
+    /// P against central differences of W, and the tangent against differences of P: the
+    /// errors are O(ε²) ≈ 1e-10 relative with ε = 1e-5.
+    #[test]
+    fn stress_and_tangent_are_derivatives() {
+        for kind in [LatticeKind::Chain, LatticeKind::Triangular, LatticeKind::Fcc] {
+            let lat = Lattice::new(kind, 2.878);
+            let cb = CauchyBorn::new(morse(), &lat);
+            let dim = lat.dim();
+            let mut h = ZERO;
+            h[0][0] = 0.011;
+            if dim > 1 {
+                h[0][1] = -0.007;
+                h[1][0] = 0.004;
+                h[1][1] = -0.009;
+            }
+            let p = cb.stress(&h);
+            let a = cb.tangent(&h);
+            let eps = 1e-5;
+            for i in 0..dim {
+                for j in 0..dim {
+                    let (mut hp, mut hm) = (h, h);
+                    hp[i][j] += eps;
+                    hm[i][j] -= eps;
+                    let fd = (cb.energy(&hp) - cb.energy(&hm)) / (2.0 * eps);
+                    assert!((fd - p[i][j]).abs() < 1e-7 * (1.0 + p[i][j].abs()), "{kind:?} P[{i}][{j}] {} vs {fd}", p[i][j]);
+                    let (pp, pm) = (cb.stress(&hp), cb.stress(&hm));
+                    for k in 0..dim {
+                        for l in 0..dim {
+                            let fd = (pp[k][l] - pm[k][l]) / (2.0 * eps);
+                            assert!((fd - a[k][l][i][j]).abs() < 1e-6 * (1.0 + a[k][l][i][j].abs()), "{kind:?} A[{k}{l}{i}{j}]");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The nearest-neighbour chain: E = φ''(a0) a0 (Ω₀ = a0, two bonds of length a0).
+    #[test]
+    fn chain_modulus() {
+        let cb = CauchyBorn::new(morse(), &Lattice::new(LatticeKind::Chain, 2.878));
+        let e = 2.0 * 0.0965 * 2.71 * 2.71 * 2.878;
+        assert!((cb.modulus_xx() - e).abs() < 1e-12 * e);
+        assert_eq!(cb.stress(&ZERO)[0][0], 0.0, "the chain at r0 is stress free");
+    }
+}

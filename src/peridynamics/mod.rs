@@ -1,0 +1,11 @@
+//! Cauchy–Born state-based correspondence peridynamics (Sec. 2.2; DESIGN.md section 2):
+//! one dimension-generic implementation for the chain, the triangular super-lattice and simple
+//! cubic grids.
+
+pub mod body;
+pub mod integrate;
+pub mod material;
+
+pub use body::{Influence, PdBody, PdOptions};
+pub use integrate::{guard, max_frequency, verlet_step, BlowUp};
+pub use material::CauchyBorn;

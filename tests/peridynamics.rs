@@ -1,0 +1,255 @@
+//! The Cauchy–Born PD engine against analytic results.
+//!
+//! Linearised 1-D correspondence chain, spacing h, horizon m h, ω = 1, stabilisation G:
+//! F − 1 = Σ_n n (u_{α+n} − u_{α−n}) / (2h Σ n²), so for u = e^{ikαh}, F − 1 = i g/h with
+//! g(k) = Σ_n n sin(nkh) / Σ_n n², and the non-affine bond part is ζ_n = e^{inkh} − 1 − i g n.
+//! The energy per point then gives  ρ ω² = (E/h²) [g² + G Σ_n |ζ_n|² / Σ_n n²]  (E = C_1111,
+//! ρ = mass per length). For m = 1 and G = 1 this is 4 sin²(kh/2): the local Cauchy–Born chain
+//! (sin² x + 4 sin⁴(x/2) = 4 sin²(x/2)).
+
+use peribridge::lattice::{Lattice, LatticeKind};
+use peribridge::material::Morse;
+use peribridge::peridynamics::{guard, max_frequency, verlet_step, CauchyBorn, Influence, PdBody, PdOptions};
+
+const A0: f64 = 2.878;
+const MASS: f64 = 26.98;
+const CELL: usize = 5;
+const EV_A_AMU: f64 = 9648.533;
+
+fn morse() -> Morse {
+    Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 4.317 }
+}
+
+fn h() -> f64 {
+    CELL as f64 * A0
+}
+
+/// E/ρ of the chain in Å²/ps²: E = φ''(a0) a0, ρ = m/a0.
+fn c2() -> f64 {
+    2.0 * 0.0965 * 2.71 * 2.71 * A0 * A0 / MASS * EV_A_AMU
+}
+
+fn chain(n: usize, horizon: usize, g: f64, periodic: bool) -> PdBody {
+    let lattice = Lattice::new(LatticeKind::Chain, A0);
+    let x = (0..n).map(|i| [i as f64 * h(), 0.0, 0.0]).collect();
+    let opts = PdOptions {
+        horizon: horizon as f64 * h(),
+        influence: Influence::Constant,
+        stabilization: g,
+        periodic: [if periodic { n as f64 * h() } else { 0.0 }, 0.0, 0.0],
+    };
+    let mut body =
+        PdBody::new(1, x, vec![CELL as f64 * MASS; n], vec![h(); n], CauchyBorn::new(Box::new(morse()), &lattice), &opts).unwrap();
+    body.compute_forces();
+    body
+}
+
+fn analytic_omega(kh: f64, m: usize, g: f64) -> f64 {
+    let s2: f64 = (1..=m).map(|n| (n * n) as f64).sum();
+    let gk: f64 = (1..=m).map(|n| n as f64 * (n as f64 * kh).sin()).sum::<f64>() / s2;
+    let zeta: f64 = (1..=m).map(|n| ((n as f64 * kh).cos() - 1.0).powi(2) + ((n as f64 * kh).sin() - gk * n as f64).powi(2)).sum();
+    (c2() / (h() * h()) * (gk * gk + g * zeta / s2)).sqrt()
+}
+
+/// Frequency of the standing wave sin(kX) on a periodic chain, measured from the first zero of
+/// its amplitude and corrected for velocity Verlet (cos ω̃Δt = 1 − (ωΔt)²/2).
+fn measured_omega(body: &mut PdBody, j: usize, dt: f64) -> f64 {
+    let n = body.len();
+    let k = 2.0 * std::f64::consts::PI * j as f64 / (n as f64 * h());
+    for a in 0..n {
+        body.u[a] = [1e-6 * (k * body.x[a][0]).sin(), 0.0, 0.0];
+        body.v[a] = [0.0; 3];
+    }
+    body.compute_forces();
+    let amp = |b: &PdBody| b.u.iter().zip(&b.x).map(|(u, x)| u[0] * (k * x[0]).sin()).sum::<f64>();
+    let mut prev = amp(body);
+    for step in 1..2_000_000 {
+        verlet_step(body, dt);
+        let now = amp(body);
+        if now <= 0.0 {
+            let t = (step as f64 - 1.0 + prev / (prev - now)) * dt;
+            let w_num = std::f64::consts::PI / (2.0 * t);
+            return (2.0 * (1.0 - (w_num * dt).cos())).sqrt() / dt;
+        }
+        prev = now;
+    }
+    panic!("no zero crossing");
+}
+
+#[test]
+fn dispersion_matches_the_discrete_operator() {
+    // 64 periodic points: kh = 2π j / 64. dt = 1 fs: ω Δt ≤ 0.01, and the zero crossing is
+    // interpolated to O(Δt²) ≈ 1e-5 relative.
+    for (m, g) in [(1, 1.0), (3, 0.0), (3, 1.0)] {
+        let mut body = chain(64, m, g, true);
+        for j in [1, 4, 10, 20] {
+            let kh = 2.0 * std::f64::consts::PI * j as f64 / 64.0;
+            let w = measured_omega(&mut body, j, 0.001);
+            let expect = analytic_omega(kh, m, g);
+            assert!((w - expect).abs() < 0.01 * expect, "m={m} G={g} kh={kh:.3}: ω {w} vs analytic {expect}");
+        }
+    }
+}
+
+#[test]
+fn long_waves_travel_at_the_md_chain_speed() {
+    // 512 periodic points, kh = 2π/512: the operator's own dispersion, −(kh)² Σn⁴/(6 Σn²),
+    // is below 2e-4 for m ≤ 3.
+    let c_md = A0 * (2.0 * 0.0965 * 2.71 * 2.71 / MASS * EV_A_AMU).sqrt();
+    for (m, g) in [(1, 1.0), (3, 0.0), (3, 1.0)] {
+        let mut body = chain(512, m, g, true);
+        let kh = 2.0 * std::f64::consts::PI / 512.0;
+        let c = measured_omega(&mut body, 1, 0.004) / (kh / h());
+        assert!((c - c_md).abs() < 0.005 * c_md, "m={m} G={g}: long-wave speed {c} vs a0 √(φ''/m) = {c_md}");
+    }
+}
+
+#[test]
+fn zigzag_is_a_zero_energy_mode_without_stabilisation_only() {
+    for (g, stiff) in [(0.0, false), (1.0, true)] {
+        let mut body = chain(32, 1, g, true);
+        for a in 0..32 {
+            body.u[a] = [if a % 2 == 0 { 1e-4 } else { -1e-4 }, 0.0, 0.0];
+        }
+        body.compute_forces();
+        let work: f64 = body.force.iter().zip(&body.u).map(|(f, u)| f[0] * u[0]).sum();
+        let fmax = body.force.iter().map(|f| f[0].abs()).fold(0.0, f64::max);
+        if stiff {
+            // Restoring, with the local chain's zone-edge frequency 2c/h.
+            assert!(work < 0.0);
+            let w = (fmax / 1e-4 / (CELL as f64 * MASS) * EV_A_AMU).sqrt();
+            let expect = 2.0 * c2().sqrt() / h();
+            assert!((w - expect).abs() < 1e-6 * expect, "zig-zag ω {w} vs {expect}");
+        } else {
+            assert!(fmax < 1e-18, "F = I for the zig-zag: no restoring force, got {fmax}");
+        }
+    }
+}
+
+#[test]
+fn uniform_strain_gives_no_interior_force_and_the_cauchy_born_stress() {
+    // A free 2-D triangular super-lattice (3 a0 spacing) under a uniform strain.
+    let lat = Lattice::new(LatticeKind::Triangular, A0);
+    let sup = Lattice::new(LatticeKind::Triangular, 3.0 * A0);
+    let mut x = Vec::new();
+    for j in 0..12 {
+        for i in 0..12 {
+            x.push(sup.position([i, j, 0]));
+        }
+    }
+    let n = x.len();
+    let vol = 9.0 * lat.site_volume();
+    let opts = PdOptions { horizon: 2.0 * 3.0 * A0, influence: Influence::Gaussian, stabilization: 1.0, periodic: [0.0; 3] };
+    let mut body = PdBody::new(2, x, vec![9.0 * MASS; n], vec![vol; n], CauchyBorn::new(Box::new(morse()), &lat), &opts).unwrap();
+    let eps = [[0.003, 0.001, 0.0], [-0.002, 0.0015, 0.0], [0.0; 3]];
+    for a in 0..n {
+        let p = body.x[a];
+        body.u[a] = [0, 1, 2].map(|i| eps[i][0] * p[0] + eps[i][1] * p[1]);
+    }
+    body.compute_forces();
+    // F = N K⁻¹ is exact for a linear field at every point, edges included.
+    for a in 0..n {
+        let h = body.displacement_gradient(a);
+        for i in 0..2 {
+            for j in 0..2 {
+                assert!((h[i][j] - eps[i][j]).abs() < 1e-15, "H at {a}: {h:?}");
+            }
+        }
+    }
+    // Interior: points whose neighbours' horizons are full too (2δ = 4 spacings from the
+    // edge): near an edge a neighbour's truncated shape tensor K_β makes P K_β⁻¹ differ, the
+    // correspondence model's surface effect.
+    let scale = CauchyBorn::new(Box::new(morse()), &lat).stress(&eps).iter().flatten().fold(0.0f64, |m, v| m.max(v.abs())) * vol * 3.0 * A0;
+    let mut interior = 0;
+    for j in 4..8 {
+        for i in 4..8 {
+            let f = body.force[j * 12 + i];
+            let fmax = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(fmax <= 1e-10 * scale, "point ({i},{j}): force {f:?} (bond-force scale {scale:e})");
+            interior += 1;
+        }
+    }
+    assert_eq!(interior, 16);
+}
+
+/// Energy error of the pulse u = A e^{−x²/2σ²}(1 + b cos 2πx/H) on a free 250-point chain over
+/// 10⁴ steps of `dt`.
+fn energy_error(dt: f64, modulation: f64) -> (f64, f64) {
+    let mut body = chain(250, 1, 1.0, false);
+    for a in 0..250 {
+        let x = body.x[a][0];
+        let u = if x <= 800.0 {
+            0.01 * (-x * x / 80000.0).exp() * (1.0 + modulation * (2.0 * std::f64::consts::PI * x / 100.0).cos())
+        } else {
+            0.0
+        };
+        body.u[a] = [u, 0.0, 0.0];
+    }
+    body.compute_forces();
+    let e0 = body.potential_energy() + body.kinetic_energy();
+    let (mut worst, mut pmax) = (0.0f64, 0.0f64);
+    let steps = (0.006 * 1e4 / dt).round() as usize;
+    let every = steps / 1000;
+    for s in 1..=steps {
+        verlet_step(&mut body, dt);
+        if s % every == 0 {
+            let e = body.potential_energy() + body.kinetic_energy();
+            worst = worst.max(((e - e0) / e0).abs());
+            let scale: f64 = body.mass.iter().zip(&body.v).map(|(m, v)| m * v[0].abs()).sum();
+            pmax = pmax.max(body.momentum()[0].abs() / scale);
+        }
+    }
+    (worst, pmax)
+}
+
+#[test]
+fn energy_error_falls_as_dt_squared_and_momentum_is_conserved() {
+    // A long-wave Gaussian (b = 0): ω ≈ c/σ, so Verlet's (ωΔt)²/8 is ~1e-7 at Δt_m = 6 fs.
+    let errors: Vec<(f64, f64)> = [0.006, 0.003, 0.0015].iter().map(|&dt| energy_error(dt, 0.0)).collect();
+    eprintln!("energy errors over 60 ps at Δt = 6, 3, 1.5 fs: {errors:?}");
+    assert!(errors[0].0 < 1e-5, "{errors:?}");
+    for w in errors.windows(2) {
+        let ratio = w[0].0 / w[1].0;
+        assert!((3.5..4.5).contains(&ratio), "ratio {ratio}: {errors:?}");
+    }
+    // Σ M v: the gathered force is antisymmetric pair by pair, so momentum is conserved to
+    // round-off (relative to Σ M |v|).
+    assert!(errors.iter().all(|e| e.1 < 1e-12), "{errors:?}");
+}
+
+#[test]
+fn stable_step_from_the_operator_and_blow_up_detected() {
+    // Periodic: power iteration finds the analytic zone-edge frequency 2c/h (m = 1, G = 1).
+    let mut periodic = chain(64, 1, 1.0, true);
+    let w = max_frequency(&mut periodic, 500);
+    let expect = 2.0 * c2().sqrt() / h();
+    assert!((w - expect).abs() < 1e-3 * expect, "ω_max {w} vs {expect}");
+    // Free ends: run at 0.9 and 1.2 × the computed limit 2/ω_max.
+    let mut free = chain(100, 3, 1.0, false);
+    let dt_max = 2.0 / max_frequency(&mut free, 2000);
+    for (factor, stable) in [(0.9, true), (1.2, false)] {
+        let mut body = chain(100, 3, 1.0, false);
+        for a in 0..100 {
+            body.u[a] = [1e-5 * ((a * 37 % 11) as f64 - 5.0), 0.0, 0.0];
+        }
+        body.compute_forces();
+        let mut outcome = Ok(());
+        for step in 1..=20_000 {
+            verlet_step(&mut body, factor * dt_max);
+            if step % 10 == 0 {
+                outcome = guard(&body, step, 0.5 * A0);
+                if outcome.is_err() {
+                    break;
+                }
+            }
+        }
+        match (stable, outcome) {
+            (true, Ok(())) => {}
+            (false, Err(e)) => {
+                assert!(e.value.is_finite() || e.what == "v", "detected before NaN: {e}");
+                assert!(e.to_string().contains("blew up at step"), "{e}");
+            }
+            (s, o) => panic!("factor {factor}: expected stable = {s}, got {o:?}"),
+        }
+    }
+}
