@@ -207,6 +207,7 @@ fn energy_error_falls_as_dt_squared_and_momentum_is_conserved() {
     // A long-wave Gaussian (b = 0): ω ≈ c/σ, so Verlet's (ωΔt)²/8 is ~1e-7 at Δt_m = 6 fs.
     let errors: Vec<(f64, f64)> = [0.006, 0.003, 0.0015].iter().map(|&dt| energy_error(dt, 0.0)).collect();
     eprintln!("energy errors over 60 ps at Δt = 6, 3, 1.5 fs: {errors:?}");
+    eprintln!("with the paper's modulation b = 0.08 at Δt = 6 fs: {:?}", energy_error(0.006, 0.08));
     assert!(errors[0].0 < 1e-5, "{errors:?}");
     for w in errors.windows(2) {
         let ratio = w[0].0 / w[1].0;
@@ -227,6 +228,7 @@ fn stable_step_from_the_operator_and_blow_up_detected() {
     // Free ends: run at 0.9 and 1.2 × the computed limit 2/ω_max.
     let mut free = chain(100, 3, 1.0, false);
     let dt_max = 2.0 / max_frequency(&mut free, 2000);
+    eprintln!("free 100-point chain, horizon 3h, G = 1: stable Δt < {dt_max:.4} ps (periodic m = 1: {:.4} ps)", 2.0 / w);
     for (factor, stable) in [(0.9, true), (1.2, false)] {
         let mut body = chain(100, 3, 1.0, false);
         for a in 0..100 {
