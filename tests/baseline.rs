@@ -93,6 +93,15 @@ fn wave2d_small_baseline_energy_error_falls_as_dt_squared() {
     assert!((3.5..4.5).contains(&ratio), "drift ratio {ratio} for Δt halved (expected 4): {drifts:?}");
 }
 
+/// wave1d with `pair_style bogus`, written into `dir`.
+fn bogus_scene(dir: &Path) -> std::path::PathBuf {
+    let text =
+        std::fs::read_to_string("configs/wave1d.toml").unwrap().replace("pair_style = \"morse 4.317\"", "pair_style = \"bogus 4.317\"");
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_peribridge"))
 }
@@ -100,10 +109,7 @@ fn bin() -> Command {
 #[test]
 fn bad_pair_style_exits_2_with_lammps_message_and_no_run_dir() {
     let tmp = tempfile::tempdir().unwrap();
-    let text =
-        std::fs::read_to_string("configs/wave1d.toml").unwrap().replace("pair_style = \"morse 4.317\"", "pair_style = \"bogus 4.317\"");
-    let path = tmp.path().join("bad.toml");
-    std::fs::write(&path, text).unwrap();
+    let path = bogus_scene(tmp.path());
     let out_dir = tmp.path().join("run");
     let out = bin().args(["baseline", path.to_str().unwrap(), "--quiet", "--out", out_dir.to_str().unwrap()]).output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -117,10 +123,7 @@ fn bad_pair_style_exits_2_with_lammps_message_and_no_run_dir() {
 fn bad_pair_style_is_caught_in_a_child_lmp_too() {
     // The path a LAMMPS without exceptions takes, forced on the wheel's LAMMPS.
     let tmp = tempfile::tempdir().unwrap();
-    let text =
-        std::fs::read_to_string("configs/wave1d.toml").unwrap().replace("pair_style = \"morse 4.317\"", "pair_style = \"bogus 4.317\"");
-    let path = tmp.path().join("bad.toml");
-    std::fs::write(&path, text).unwrap();
+    let path = bogus_scene(tmp.path());
     let out = bin()
         .args(["baseline", path.to_str().unwrap(), "--quiet"])
         .env("PERIBRIDGE_VALIDATE_IN_CHILD", "1")

@@ -82,22 +82,8 @@ impl Lammps {
 
     /// Gathers `count` doubles per atom of `name` for the atoms `ids`, in that order.
     pub fn gather_subset(&mut self, name: &str, count: usize, ids: &[Tag]) -> Result<Vec<f64>> {
-        let c = cstring(name)?;
-        let mut ids = to_c_ids(ids)?;
         let mut data = vec![0.0; count * ids.len()];
-        // SAFETY: ids has ndata entries and data count × ndata doubles.
-        unsafe {
-            sys::lammps_gather_subset(
-                self.raw(),
-                c.as_ptr(),
-                1,
-                count as c_int,
-                ids.len() as c_int,
-                ids.as_mut_ptr(),
-                data.as_mut_ptr() as *mut c_void,
-            )
-        };
-        self.check(&format!("gather_subset {name}"))?;
+        self.subset(sys::lammps_gather_subset, "gather_subset", name, count, ids, &mut data)?;
         Ok(data)
     }
 
@@ -106,24 +92,22 @@ impl Lammps {
         if data.len() != count * ids.len() {
             return Err(LammpsError::Argument(format!("scatter_subset {name}: {} values for {} atoms × {count}", data.len(), ids.len())));
         }
+        // LAMMPS takes a mutable pointer but only reads the data it scatters.
+        self.subset(sys::lammps_scatter_subset, "scatter_subset", name, count, ids, &mut data.to_vec())
+    }
+
+    /// One `lammps_{gather,scatter}_subset` call of doubles.
+    fn subset(&mut self, f: SubsetFn, what: &str, name: &str, count: usize, ids: &[Tag], data: &mut [f64]) -> Result<()> {
         let c = cstring(name)?;
         let mut ids = to_c_ids(ids)?;
-        let mut data = data.to_vec();
-        // SAFETY: ids has ndata entries and data count × ndata doubles; LAMMPS only reads them.
-        unsafe {
-            sys::lammps_scatter_subset(
-                self.raw(),
-                c.as_ptr(),
-                1,
-                count as c_int,
-                ids.len() as c_int,
-                ids.as_mut_ptr(),
-                data.as_mut_ptr() as *mut c_void,
-            )
-        };
-        self.check(&format!("scatter_subset {name}"))
+        debug_assert_eq!(data.len(), count * ids.len());
+        // SAFETY: ids has ndata entries and data count × ndata doubles, as both calls require.
+        unsafe { f(self.raw(), c.as_ptr(), 1, count as c_int, ids.len() as c_int, ids.as_mut_ptr(), data.as_mut_ptr() as *mut c_void) };
+        self.check(&format!("{what} {name}"))
     }
 }
+
+type SubsetFn = unsafe extern "C" fn(*mut c_void, *const std::ffi::c_char, c_int, c_int, c_int, *mut c_int, *mut c_void);
 
 fn to_c_ids(ids: &[Tag]) -> Result<Vec<c_int>> {
     ids.iter()
