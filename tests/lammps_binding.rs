@@ -151,3 +151,24 @@ fn child_validation_reports_lammps_message() {
     let good = "units metal\natom_style atomic\nregion b block 0 1 0 1 0 1\ncreate_box 1 b\npair_style morse 4.0\n";
     peribridge::lammps::validate_in_child(std::path::Path::new(lmp), good).unwrap();
 }
+
+/// Regression: LAMMPS initialises MPI single-threaded, and parallel tests (or threads of a
+/// user's program) opening instances at once crashed in MPI_Cart_create (MPICH's context-id
+/// assertion). The binding serialises every call that reaches MPI.
+#[test]
+fn concurrent_instances_on_threads_do_not_race_in_mpi() {
+    let threads: Vec<_> = (0..4)
+        .map(|_| {
+            std::thread::spawn(|| {
+                for _ in 0..5 {
+                    let mut lmp = fcc_block();
+                    lmp.commands(["fix nve all nve", "run 10"]).unwrap();
+                    assert_eq!(lmp.gather("x", 3).unwrap().len(), 3 * 256);
+                }
+            })
+        })
+        .collect();
+    for t in threads {
+        t.join().unwrap();
+    }
+}

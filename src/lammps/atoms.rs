@@ -3,7 +3,7 @@
 
 use std::ffi::{c_int, c_void};
 
-use super::handle::cstring;
+use super::handle::{cstring, mpi_lock};
 use super::{sys, Lammps, LammpsError, Result, Tag};
 
 /// The local atoms' arrays, valid while the `&mut Lammps` they borrow is held (no command can
@@ -75,7 +75,10 @@ impl Lammps {
         let c = cstring(name)?;
         let mut data = vec![0.0; count * self.natoms()];
         // SAFETY: data holds count × natoms doubles, as lammps_gather writes for type 1.
-        unsafe { sys::lammps_gather(self.raw(), c.as_ptr(), 1, count as c_int, data.as_mut_ptr() as *mut c_void) };
+        unsafe {
+            let _mpi = mpi_lock();
+            sys::lammps_gather(self.raw(), c.as_ptr(), 1, count as c_int, data.as_mut_ptr() as *mut c_void)
+        };
         self.check(&format!("gather {name}"))?;
         Ok(data)
     }
@@ -102,7 +105,10 @@ impl Lammps {
         let mut ids = to_c_ids(ids)?;
         debug_assert_eq!(data.len(), count * ids.len());
         // SAFETY: ids has ndata entries and data count × ndata doubles, as both calls require.
-        unsafe { f(self.raw(), c.as_ptr(), 1, count as c_int, ids.len() as c_int, ids.as_mut_ptr(), data.as_mut_ptr() as *mut c_void) };
+        unsafe {
+            let _mpi = mpi_lock();
+            f(self.raw(), c.as_ptr(), 1, count as c_int, ids.len() as c_int, ids.as_mut_ptr(), data.as_mut_ptr() as *mut c_void)
+        };
         self.check(&format!("{what} {name}"))
     }
 }

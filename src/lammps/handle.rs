@@ -25,6 +25,15 @@ pub struct BuildInfo {
     pub source: &'static str,
 }
 
+/// LAMMPS initialises MPI single-threaded, so no two threads may be inside LAMMPS (and MPI)
+/// at once, even for different instances: every call that can reach MPI holds this lock. It is
+/// never held while calling back into Rust code that takes it again (the `fix external`
+/// trampoline runs under the lock of the `command` that ran it and takes none).
+pub(super) fn mpi_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 pub(super) fn cstring(s: &str) -> Result<CString> {
     CString::new(s).map_err(|_| LammpsError::Argument(format!("interior NUL byte in {s:?}")))
 }
@@ -83,7 +92,10 @@ impl Lammps {
         let c = cstring(cmd)?;
         // SAFETY: valid handle and NUL-terminated command; the returned pointer is LAMMPS's own
         // and not freed by us.
-        unsafe { sys::lammps_command(self.raw(), c.as_ptr()) };
+        unsafe {
+            let _mpi = mpi_lock();
+            sys::lammps_command(self.raw(), c.as_ptr())
+        };
         self.check(cmd)?;
         self.take_callback_failure(cmd)
     }
@@ -142,7 +154,10 @@ impl Lammps {
     pub fn thermo(&mut self, keyword: &str) -> Result<f64> {
         let c = cstring(keyword)?;
         // SAFETY: valid handle and keyword.
-        let v = unsafe { sys::lammps_get_thermo(self.raw(), c.as_ptr()) };
+        let v = unsafe {
+            let _mpi = mpi_lock();
+            sys::lammps_get_thermo(self.raw(), c.as_ptr())
+        };
         self.check(&format!("thermo {keyword}"))?;
         Ok(v)
     }
@@ -157,6 +172,7 @@ impl Lammps {
         let vp = v.map_or(std::ptr::null(), |v| v.as_ptr() as *const f64);
         // SAFETY: every array holds n entries (x and v n×3 contiguous); image flags may be null.
         let created = unsafe {
+            let _mpi = mpi_lock();
             sys::lammps_create_atoms(
                 self.raw(),
                 n as c_int,
@@ -210,6 +226,7 @@ impl Drop for Lammps {
     fn drop(&mut self) {
         // SAFETY: the handle came from lammps_open_no_mpi and is closed exactly once; the
         // callback anchors are dropped after this, when LAMMPS can no longer call them.
+        let _mpi = mpi_lock();
         unsafe { sys::lammps_close(self.raw()) };
     }
 }
