@@ -12,7 +12,7 @@ use crate::diagnostics::{self, EnergySample};
 use crate::error::InputError;
 use crate::initial::{chain_wave_speed, initial_state};
 use crate::lammps::{validate_in_child, Lammps, Tag};
-use crate::material::check::{check_against_lammps, CheckError};
+use crate::material::check::check_against_lammps;
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::output::plot::{line_plot, Axes, Series};
 use crate::output::RunDir;
@@ -58,11 +58,7 @@ fn open(scene: &Scene, geometry: &Geometry) -> Result<Lammps> {
         validate_in_child(Path::new(lmp), &script.join("\n")).map_err(InputError::from)?;
     }
     drop(probe);
-    match check_against_lammps(scene) {
-        Ok(_) => {}
-        Err(CheckError::Lammps(e)) => return Err(InputError::from(e)),
-        Err(e) => return Err(InputError::from(e)),
-    }
+    check_against_lammps(scene).map_err(InputError::from)?;
     md::open_scene(scene, &sites, dim).map_err(InputError::from)
 }
 

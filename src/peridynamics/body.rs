@@ -26,7 +26,7 @@ pub enum Influence {
     Constant,
     /// ω = δ/|ξ|.
     Inverse,
-    /// ω = exp(−|ξ|²/(δ/2)²)... a Gaussian of width δ/2.
+    /// ω = exp(−(2|ξ|/δ)²): a Gaussian of width δ/2.
     Gaussian,
 }
 
@@ -203,13 +203,18 @@ impl PdBody {
         self.x.is_empty()
     }
 
+    /// Neighbour count of point `a`.
+    pub fn neighbours(&self, a: usize) -> usize {
+        self.start[a + 1] - self.start[a]
+    }
+
     /// Number of bonds (each pair counted from both ends).
     pub fn bonds(&self) -> usize {
         self.nbr.len()
     }
 
     /// Displacement gradient H_α = F_α − I = Σ_β ω V_β Δu ⊗ ξ K_α⁻¹ (Eq. 7 in displacements).
-    fn gradient(&self, a: usize) -> M3 {
+    pub fn displacement_gradient(&self, a: usize) -> M3 {
         let mut n = ZERO;
         let ua = self.u[a];
         for e in self.start[a]..self.start[a + 1] {
@@ -224,7 +229,7 @@ impl PdBody {
         let hq: Vec<(M3, M3)> = (0..self.len())
             .into_par_iter()
             .map(|a| {
-                let h = self.gradient(a);
+                let h = self.displacement_gradient(a);
                 let q = mat_mul(&self.material.stress(&h), &self.kinv[a]);
                 (h, q)
             })
@@ -292,15 +297,5 @@ impl PdBody {
     /// Acceleration of point `a` from the last forces (Å/ps²).
     pub fn acceleration(&self, a: usize) -> V3 {
         self.force[a].map(|f| f * FTM2V / self.mass[a])
-    }
-}
-impl PdBody {
-    /// Displacement gradient H of point `a` from the current displacements.
-    pub fn displacement_gradient(&self, a: usize) -> M3 {
-        self.gradient(a)
-    }
-    /// Neighbour count of point `a`.
-    pub fn neighbours(&self, a: usize) -> usize {
-        self.start[a + 1] - self.start[a]
     }
 }
