@@ -14,19 +14,11 @@ use crate::initial::{chain_wave_speed, initial_state};
 use crate::lammps::{validate_in_child, Lammps, Tag};
 use crate::material::check::check_against_lammps;
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
-use crate::output::plot::{line_plot, Axes, Series};
+use crate::output::report;
 use crate::output::RunDir;
-use crate::scene::{Geometry, InitialCondition, Region, Scene};
+use crate::scene::{Geometry, Scene};
 
-/// Options of `peribridge baseline`.
-#[derive(Debug, Clone, Default)]
-pub struct Options {
-    /// Run directory; default `runs/<scene>-baseline`.
-    pub out: Option<PathBuf>,
-    pub force: bool,
-    /// Show a progress bar on the terminal.
-    pub progress: bool,
-}
+pub use crate::output::RunOptions as Options;
 
 /// What a finished baseline reports.
 #[derive(Debug, Clone)]
@@ -34,9 +26,6 @@ pub struct Outcome {
     pub dir: PathBuf,
     pub summary: serde_json::Value,
 }
-
-/// Largest displacement (in a0) the blow-up guard accepts before it stops the run.
-const MAX_DISPLACEMENT: f64 = 0.5;
 
 /// Checks what can be checked before any output exists: the potential against LAMMPS (also in a
 /// child `lmp` when this LAMMPS has no exceptions) and LAMMPS's acceptance of the set-up.
@@ -69,7 +58,7 @@ fn displacements(x: &[f64], geometry: &Geometry) -> Vec<[f64; 3]> {
 
 /// Stops a run whose state is not finite or has moved beyond physical bounds.
 fn guard(step: u64, geometry: &Geometry, u: &[[f64; 3]], v: &[f64]) -> Result<()> {
-    let bound = MAX_DISPLACEMENT * geometry.lattice.a0;
+    let bound = diagnostics::MAX_DISPLACEMENT * geometry.lattice.a0;
     for (i, (ui, s)) in u.iter().zip(&geometry.sites).enumerate() {
         let vi = &v[3 * i..3 * i + 3];
         let bad_u = ui.iter().any(|c| !c.is_finite() || c.abs() > bound);
@@ -124,7 +113,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     stops.sort_unstable();
     stops.dedup();
 
-    let bar = progress_bar(total, opts.progress, &scene.name);
+    let bar = report::progress_bar(total, opts.progress, format!("{} baseline", scene.name), "MD steps");
     let mut samples: Vec<EnergySample> = Vec::new();
     let mut centroid: Vec<(f64, f64)> = Vec::new();
     let mut profiles: Vec<(u64, Vec<[f64; 3]>)> = Vec::new();
@@ -141,7 +130,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
             let pe = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
             samples.push(EnergySample { t, regions: diagnostics::region_energies(&geometry, &ke, &pe, &pe_ref) });
             if dim == 1 {
-                centroid.push((t, diagnostics::centroid_x(&geometry, &u)));
+                centroid.push((t, diagnostics::centroid_x(geometry.sites.iter().zip(&u).map(|(s, u)| (s.x[0], u[0])))));
             }
         }
         if step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) {
@@ -163,20 +152,6 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     Ok(Outcome { dir, summary })
 }
 
-fn progress_bar(total: u64, show: bool, name: &str) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} MD steps, {per_sec}, ETA {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(format!("{name} baseline"));
-    bar
-}
-
 fn write_outputs(
     scene: &Scene,
     geometry: &Geometry,
@@ -185,11 +160,6 @@ fn write_outputs(
     profiles: &[(u64, Vec<[f64; 3]>)],
 ) -> Result<()> {
     let dim = geometry.lattice.dim();
-    dir.write_csv(
-        "energy.csv",
-        &["t_ps", "E_atomistic", "E_transition", "E_macro", "E_total"],
-        samples.iter().map(|s| vec![s.t, s.regions[0], s.regions[1], s.regions[2], s.total()]),
-    )?;
     for (step, u) in profiles {
         let cells = diagnostics::coarse_grain(geometry, u);
         if dim == 1 {
@@ -200,44 +170,16 @@ fn write_outputs(
                 geometry.cell_centres.iter().zip(&cells).map(|(c, u)| vec![c[0], u[0]]),
             )?;
         } else {
-            let header: &[&str] = if dim == 2 { &["X", "Y", "ux", "uy"] } else { &["X", "Y", "Z", "ux", "uy", "uz"] };
-            dir.write_csv(
-                &format!("field_{step}.csv"),
-                header,
-                geometry.cell_centres.iter().zip(&cells).map(|(c, u)| c[..dim].iter().chain(&u[..dim]).copied().collect()),
-            )?;
+            dir.write_field(&format!("field_{step}.csv"), dim, geometry.cell_centres.iter().zip(&cells))?;
         }
     }
-    let e0 = samples.first().map_or(1.0, EnergySample::total);
-    let names = ["atomistic", "transition", "macro"];
-    let mut series: Vec<Series> =
-        (0..3).map(|r| Series::new(format!("E_{} / E0", names[r]), samples.iter().map(|s| (s.t, s.regions[r] / e0)).collect())).collect();
-    series.push(Series::new("E_total / E0", samples.iter().map(|s| (s.t, s.total() / e0)).collect()));
-    line_plot(
-        &dir.path("energy.png"),
-        &Axes { title: &format!("{}: region energies (pure MD)", scene.name), x: "t (ps)", y: "E / E(0)", marks: &[] },
-        &series,
-    )?;
-    if dim == 1 && !profiles.is_empty() {
-        let series: Vec<Series> = profiles
-            .iter()
-            .map(|(step, u)| Series::new(format!("{step} Δt_m"), geometry.sites.iter().zip(u).map(|(s, u)| (s.x[0], u[0])).collect()))
-            .collect();
-        let marks = region_marks(geometry);
-        line_plot(
-            &dir.path("profiles.png"),
-            &Axes { title: &format!("{}: displacement (pure MD)", scene.name), x: "x (Å)", y: "u (Å)", marks: &marks },
-            &series,
-        )?;
+    report::write_energy(dir, &format!("{}: region energies (pure MD)", scene.name), samples)?;
+    if dim == 1 {
+        let curves: Vec<(u64, Vec<(f64, f64)>)> =
+            profiles.iter().map(|(step, u)| (*step, geometry.sites.iter().zip(u).map(|(s, u)| (s.x[0], u[0])).collect())).collect();
+        report::plot_profiles(dir, &format!("{}: displacement (pure MD)", scene.name), geometry, &curves)?;
     }
     Ok(())
-}
-
-/// x positions of the A|T and T|M boundaries (1-D).
-pub fn region_marks(geometry: &Geometry) -> Vec<f64> {
-    let a0 = geometry.lattice.a0;
-    let (a, t) = (geometry.atomistic_box.1[0] as f64, geometry.inner_box.1[0] as f64);
-    vec![(a - 0.5) * a0, (t - 0.5) * a0]
 }
 
 fn summary(
@@ -264,37 +206,12 @@ fn summary(
         scene.output.residual_times.iter().map(|&t| (format!("{t}"), json!(diagnostics::residual_at(samples, t)))).collect();
     metrics["residual_energy_at"] = residuals.into();
     if geometry.lattice.dim() == 1 {
-        if let Some(c) = wave_speed(scene, centroid) {
+        if let Some(c) = diagnostics::wave_speed(scene, centroid) {
             metrics["wave_speed"] = json!(c);
         }
         if let Some(p) = scene.material.analytic {
             metrics["wave_speed_analytic"] = json!(chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.material.mass));
         }
     }
-    let counts = geometry.region_counts();
-    json!({
-        "mode": "baseline",
-        "scene": scene,
-        "versions": { "peribridge": env!("CARGO_PKG_VERSION"), "lammps": lmp.build_info() },
-        "machine": machine(),
-        "regions": { "atomistic_atoms": counts[Region::Atomistic as usize], "transition_atoms": counts[Region::Transition as usize], "macro_atoms": counts[Region::Macro as usize] },
-        "metrics": metrics,
-    })
-}
-
-/// Slope of the displacement centroid over the second half of the run, once the pulse has left
-/// the free end (needs a gaussian pulse on the chain).
-fn wave_speed(scene: &Scene, centroid: &[(f64, f64)]) -> Option<f64> {
-    let InitialCondition::GaussianPulse { cutoff, .. } = scene.initial else { return None };
-    let c_guess = scene.material.analytic.map(|p| chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.material.mass));
-    let t_free = c_guess.map_or(0.0, |c| 1.1 * cutoff / c);
-    let t_lo = t_free.max(0.5 * scene.time.duration);
-    let window: Vec<(f64, f64)> = centroid.iter().copied().filter(|p| p.0 >= t_lo).collect();
-    (window.len() >= 3).then(|| diagnostics::slope(&window))
-}
-
-/// Host name and cores of this machine.
-pub fn machine() -> serde_json::Value {
-    let host = std::fs::read_to_string("/etc/hostname").map(|s| s.trim().to_string()).unwrap_or_default();
-    json!({ "host": host, "cores": std::thread::available_parallelism().map_or(1, |n| n.get()), "os": std::env::consts::OS })
+    report::summary("baseline", scene, geometry, json!(lmp.build_info()), metrics)
 }

@@ -3,6 +3,7 @@
 #![deny(unsafe_code)]
 // The binding module is the one exception: it is the only place that talks to C.
 pub mod baseline;
+pub mod compare;
 pub mod diagnostics;
 pub mod error;
 pub mod initial;
@@ -13,6 +14,7 @@ pub mod material;
 pub mod md;
 pub mod output;
 pub mod peridynamics;
+pub mod run;
 pub mod scene;
 pub mod tensor;
 pub mod units;

@@ -1,10 +1,11 @@
 //! The `peribridge` command line.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use peribridge::error::InputError;
+use peribridge::output::RunOptions;
 use peribridge::scene::{Scene, SceneError};
 
 #[derive(Parser)]
@@ -14,22 +15,37 @@ struct Cli {
     command: Command,
 }
 
+/// Arguments every run mode takes.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scene file (TOML), e.g. configs/wave1d.toml.
+    scene: PathBuf,
+    /// Run directory (default runs/<scene name>-<mode>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Replace an existing run directory, and run even with a macro step above the stable limit.
+    #[arg(long)]
+    force: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl RunArgs {
+    fn options(&self) -> RunOptions {
+        RunOptions { out: self.out.clone(), force: self.force, progress: !self.quiet }
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Pure-MD baseline: the whole scene atomistic in LAMMPS; writes runs/<scene>-baseline.
-    Baseline {
-        /// Scene file (TOML), e.g. configs/wave1d.toml.
-        scene: PathBuf,
-        /// Run directory (default runs/<scene name>-baseline).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Replace an existing run directory.
-        #[arg(long)]
-        force: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Baseline(RunArgs),
+    /// Run a scene: pure PD when it has no atoms (writes runs/<scene>-pd), otherwise coupled.
+    Run(RunArgs),
+    /// Macro error of RUN against the pure-MD BASELINE at their common profile steps; recorded
+    /// in RUN's summary.json.
+    Compare { run: PathBuf, baseline: PathBuf },
     /// Validate a scene and check its analytic potential against LAMMPS; writes nothing.
     Check { scene: PathBuf },
 }
@@ -38,28 +54,47 @@ fn load(path: &PathBuf) -> anyhow::Result<Scene> {
     Scene::load(path).map_err(|e: SceneError| InputError(format!("{}: {e}", path.display())).into())
 }
 
+/// Prints where a run went and its headline metrics.
+fn report(mode: &str, s: &Scene, dir: &Path, summary: &serde_json::Value) {
+    let m = &summary["metrics"];
+    println!("{mode} run of {} written to {}", s.name, dir.display());
+    let keys = [
+        "residual_energy",
+        "energy_drift",
+        "wave_speed",
+        "wave_speed_analytic",
+        "stable_macro_step",
+        "wall_seconds",
+        "seconds_per_md_step",
+    ];
+    for key in keys {
+        if !m[key].is_null() {
+            println!("  {key:<22} {}", m[key]);
+        }
+    }
+    let chain = s.lattice.kind == peribridge::lattice::LatticeKind::Chain;
+    println!("  plots: {0}/energy.png{1}", dir.display(), if chain { format!(", {}/profiles.png", dir.display()) } else { String::new() });
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Baseline { scene, out, force, quiet } => {
-            let s = load(&scene)?;
-            let opts = peribridge::baseline::Options { out, force, progress: !quiet };
-            let outcome = peribridge::baseline::run(&s, &opts)?;
-            let m = &outcome.summary["metrics"];
-            println!("baseline of {} written to {}", s.name, outcome.dir.display());
-            for key in ["residual_energy", "energy_drift", "wave_speed", "wave_speed_analytic", "wall_seconds", "seconds_per_md_step"] {
-                if !m[key].is_null() {
-                    println!("  {key:<22} {}", m[key]);
-                }
+        Command::Baseline(args) => {
+            let s = load(&args.scene)?;
+            let outcome = peribridge::baseline::run(&s, &args.options())?;
+            report("baseline", &s, &outcome.dir, &outcome.summary);
+            Ok(())
+        }
+        Command::Run(args) => {
+            let s = load(&args.scene)?;
+            let outcome = peribridge::run::run(&s, &args.options())?;
+            report(outcome.summary["mode"].as_str().unwrap_or("run"), &s, &outcome.dir, &outcome.summary);
+            Ok(())
+        }
+        Command::Compare { run, baseline } => {
+            for (step, e) in peribridge::compare::compare(&run, &baseline)? {
+                println!("macro_error at {step} Δt_m: {e:.4e}");
             }
-            println!(
-                "  plots: {0}/energy.png{1}",
-                outcome.dir.display(),
-                if s.lattice.kind == peribridge::lattice::LatticeKind::Chain {
-                    format!(", {}/profiles.png", outcome.dir.display())
-                } else {
-                    String::new()
-                }
-            );
+            println!("recorded in {}/summary.json", run.display());
             Ok(())
         }
         Command::Check { scene } => {

@@ -28,7 +28,7 @@ fn every_bad_scene_gives_its_exact_error() {
 
 #[test]
 fn shipped_configs_load() {
-    for p in ["configs/wave1d.toml", "configs/wave2d.toml", "configs/wave2d-small.toml"] {
+    for p in ["configs/wave1d.toml", "configs/wave1d-pd.toml", "configs/wave2d.toml", "configs/wave2d-small.toml"] {
         let s = Scene::load(Path::new(p)).unwrap_or_else(|e| panic!("{p}: {e}"));
         let g = s.geometry();
         match s.name.as_str() {
@@ -43,6 +43,8 @@ fn shipped_configs_load() {
                 assert_eq!(g.region_counts()[1], 180 * 180 - 150 * 150);
                 assert_eq!(g.cells, [160, 160, 1]);
             }
+            // The PD body alone fills wave1d's 1250-atom chain.
+            "wave1d-pure" => assert_eq!(g.region_counts(), [0, 0, 1250]),
             _ => {}
         }
     }

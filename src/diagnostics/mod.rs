@@ -3,7 +3,11 @@
 
 use serde::Serialize;
 
-use crate::scene::{Geometry, Region};
+use crate::initial::chain_wave_speed;
+use crate::scene::{Geometry, InitialCondition, Region, Scene};
+
+/// Largest displacement (in a0) the blow-up guards accept before they stop a run.
+pub const MAX_DISPLACEMENT: f64 = 0.5;
 
 /// Energies (eV, kinetic + potential above the perfect lattice) of A, T and M at one time.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -44,12 +48,9 @@ pub fn coarse_grain(geometry: &Geometry, u: &[[f64; 3]]) -> Vec<[f64; 3]> {
 
 /// Displacement-weighted centroid Σ X u / Σ u along x: for a pulse whose spectrum lies at
 /// k a0 ≪ 1 it moves at the long-wave speed (the modulation's share of Σ u is e^{−(kσ)²/2}).
-pub fn centroid_x(geometry: &Geometry, u: &[[f64; 3]]) -> f64 {
-    let (mut num, mut den) = (0.0, 0.0);
-    for (s, ui) in geometry.sites.iter().zip(u) {
-        num += s.x[0] * ui[0];
-        den += ui[0];
-    }
+/// `points` are (X, u_x) pairs of equal-volume sites or points.
+pub fn centroid_x(points: impl Iterator<Item = (f64, f64)>) -> f64 {
+    let (num, den) = points.fold((0.0, 0.0), |(n, d), (x, u)| (n + x * u, d + u));
     num / den
 }
 
@@ -72,6 +73,17 @@ pub fn residual_at(samples: &[EnergySample], t: f64) -> Option<f64> {
 pub fn energy_drift(samples: &[EnergySample]) -> f64 {
     let e0 = samples.first().map_or(1.0, EnergySample::total);
     samples.iter().map(|s| ((s.total() - e0) / e0).abs()).fold(0.0, f64::max)
+}
+
+/// Wave speed from the slope of the displacement centroid (t, x̄) over the second half of the
+/// run, once the pulse has left the free end (needs a gaussian pulse on the chain).
+pub fn wave_speed(scene: &Scene, centroid: &[(f64, f64)]) -> Option<f64> {
+    let InitialCondition::GaussianPulse { cutoff, .. } = scene.initial else { return None };
+    let c_guess = scene.material.analytic.map(|p| chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.material.mass));
+    let t_free = c_guess.map_or(0.0, |c| 1.1 * cutoff / c);
+    let t_lo = t_free.max(0.5 * scene.time.duration);
+    let window: Vec<(f64, f64)> = centroid.iter().copied().filter(|p| p.0 >= t_lo).collect();
+    (window.len() >= 3).then(|| slope(&window))
 }
 
 #[cfg(test)]

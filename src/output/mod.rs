@@ -2,11 +2,23 @@
 //! renamed when complete, so a failed or killed run leaves no half-written outputs.
 
 pub mod plot;
+pub mod report;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+
+/// Options every run mode takes from the command line.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Run directory; default `runs/<scene>-<mode>`.
+    pub out: Option<PathBuf>,
+    /// Replace an existing run directory (and, for PD, accept a macro step above the stable limit).
+    pub force: bool,
+    /// Show a progress bar on the terminal.
+    pub progress: bool,
+}
 
 /// A run directory being written.
 pub struct RunDir {
@@ -49,6 +61,12 @@ impl RunDir {
         std::fs::write(self.path(name), s).with_context(|| format!("writing {name}"))
     }
 
+    /// Writes `field_*.csv`: reference coordinates and displacements of coarse points.
+    pub fn write_field<'a>(&self, name: &str, dim: usize, points: impl Iterator<Item = (&'a [f64; 3], &'a [f64; 3])>) -> Result<()> {
+        let header: &[&str] = if dim == 2 { &["X", "Y", "ux", "uy"] } else { &["X", "Y", "Z", "ux", "uy", "uz"] };
+        self.write_csv(name, header, points.map(|(x, u)| x[..dim].iter().chain(&u[..dim]).copied().collect()))
+    }
+
     pub fn write_json(&self, name: &str, value: &impl serde::Serialize) -> Result<()> {
         let text = serde_json::to_string_pretty(value)?;
         std::fs::write(self.path(name), text + "\n").with_context(|| format!("writing {name}"))
@@ -71,6 +89,14 @@ impl Drop for RunDir {
             let _ = std::fs::remove_dir_all(&self.tmp);
         }
     }
+}
+
+/// Replaces `path` by `text` through a temporary file and a rename, so a reader never sees a
+/// torn file.
+pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
+    let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
+    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
 }
 
 /// Reads a CSV written by [`RunDir::write_csv`]: its header and rows.

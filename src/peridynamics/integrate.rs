@@ -85,3 +85,10 @@ pub fn max_frequency(body: &mut PdBody, iterations: usize) -> f64 {
     body.compute_forces();
     lambda.max(0.0).sqrt()
 }
+
+/// The stable macro step 2/ω_max of `body` about its current state (power iteration, up to
+/// 3000 iterations: the Rayleigh quotient approaches ω_max² from below, so the step is an upper
+/// estimate converged to ~1e-9).
+pub fn stable_step(body: &mut PdBody) -> f64 {
+    2.0 / max_frequency(body, 3000)
+}

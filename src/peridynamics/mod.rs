@@ -3,9 +3,10 @@
 //! cubic grids.
 
 pub mod body;
+pub mod grid;
 pub mod integrate;
 pub mod material;
 
-pub use body::{Influence, PdBody, PdOptions};
-pub use integrate::{guard, max_frequency, verlet_step, BlowUp};
+pub use body::{BuildError, Influence, PdBody, PdOptions};
+pub use integrate::{guard, max_frequency, stable_step, verlet_step, BlowUp};
 pub use material::CauchyBorn;

@@ -15,6 +15,7 @@ pub use validate::SceneError;
 
 use crate::lattice::LatticeKind;
 use crate::material::AnalyticPotential;
+use crate::peridynamics::Influence;
 
 /// The scene format version this build reads.
 pub const SCENE_VERSION: u32 = 1;
@@ -31,8 +32,43 @@ pub struct Scene {
     pub regions: RegionsSpec,
     pub initial: InitialCondition,
     pub time: TimeSpec,
+    /// The PD body of the macro region (all defaults when absent).
+    #[serde(default)]
+    pub peridynamics: PeridynamicsSpec,
     #[serde(default)]
     pub output: OutputSpec,
+}
+
+/// The macro region's PD discretisation (DESIGN.md section 2, "Cauchy–Born PD").
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PeridynamicsSpec {
+    /// Horizon δ in PD spacings h (= regions.cell × a0). Default 1: with G = 1 the chain is
+    /// then the local Cauchy–Born chain and carries kh = 0.9 (docs/peridynamics.md).
+    #[serde(default = "default_horizon")]
+    pub horizon: f64,
+    /// Influence function ω: constant (default), inverse or gaussian.
+    #[serde(default = "default_influence")]
+    pub influence: Influence,
+    /// Stabilisation coefficient G of the non-affine bond term (Silling 2017); 0 turns it off.
+    #[serde(default = "default_stabilization")]
+    pub stabilization: f64,
+}
+
+fn default_horizon() -> f64 {
+    1.0
+}
+fn default_influence() -> Influence {
+    Influence::Constant
+}
+fn default_stabilization() -> f64 {
+    1.0
+}
+
+impl Default for PeridynamicsSpec {
+    fn default() -> Self {
+        PeridynamicsSpec { horizon: default_horizon(), influence: default_influence(), stabilization: default_stabilization() }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -191,6 +227,11 @@ impl Scene {
     /// MD steps between energy samples.
     pub fn energy_every(&self) -> u64 {
         self.output.energy_interval.map_or(100, |t| (t / self.time.md_step).round() as u64)
+    }
+
+    /// A scene with no atoms: the PD body fills the domain (one end of the speed–accuracy chart).
+    pub fn is_pure_pd(&self) -> bool {
+        self.regions.atomistic.iter().all(|&n| n == 0)
     }
 
     pub fn geometry(&self) -> Geometry {

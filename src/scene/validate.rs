@@ -84,7 +84,25 @@ impl Scene {
         self.validate_material()?;
         self.validate_regions()?;
         self.validate_initial()?;
+        self.validate_peridynamics()?;
         self.validate_time()
+    }
+
+    fn validate_peridynamics(&self) -> Check {
+        let p = &self.peridynamics;
+        if !(p.horizon.is_finite() && p.horizon >= 1.0) {
+            return Err(SceneError::new(
+                "peridynamics.horizon",
+                format!("{} is not accepted: a horizon of at least 1 PD spacing (a number ≥ 1, in units of h = cell × a0)", p.horizon),
+            ));
+        }
+        if !(p.stabilization.is_finite() && p.stabilization >= 0.0) {
+            return Err(SceneError::new(
+                "peridynamics.stabilization",
+                format!("{} is not accepted: a finite number ≥ 0 (0 turns the stabilisation off)", p.stabilization),
+            ));
+        }
+        Ok(())
     }
 
     fn validate_material(&self) -> Check {
@@ -106,11 +124,27 @@ impl Scene {
         let r = &self.regions;
         let kind = self.lattice.kind;
         let dim = crate::lattice::Lattice::new(kind, 1.0).dim();
-        per_axis("regions.atomistic", &r.atomistic, dim, kind)?;
+        // All zeros is a pure-PD scene; otherwise every axis needs atoms.
+        if !self.is_pure_pd() || r.atomistic.len() != dim {
+            per_axis("regions.atomistic", &r.atomistic, dim, kind)?;
+        }
         per_axis("regions.cell", &r.cell, dim, kind)?;
         per_axis("regions.macro_points", &r.macro_points, dim, kind)?;
-        if r.transition_cells == 0 {
-            return Err(SceneError::new("regions.transition_cells", "0 is not accepted: the transition zone needs at least 1 cell"));
+        if self.is_pure_pd() {
+            if r.transition_cells != 0 || r.filter_cells != 0 {
+                return Err(SceneError::new(
+                    "regions.transition_cells",
+                    format!(
+                        "{} (with filter_cells = {}) is not accepted in a pure-PD scene (regions.atomistic = 0): set both to 0",
+                        r.transition_cells, r.filter_cells
+                    ),
+                ));
+            }
+        } else if r.transition_cells == 0 {
+            return Err(SceneError::new(
+                "regions.transition_cells",
+                "0 is not accepted: the transition zone needs at least 1 cell (a pure-PD scene sets regions.atomistic to 0 as well)",
+            ));
         }
         if r.filter_cells > r.transition_cells {
             return Err(SceneError::new(
@@ -139,6 +173,9 @@ impl Scene {
                     let total = r.macro_points[d] * r.cell[d];
                     let inner = r.atomistic[d] + 2 * r.transition_cells * r.cell[d];
                     let margin = total as i64 - inner as i64;
+                    if self.is_pure_pd() && margin % 2 == 0 {
+                        continue;
+                    }
                     if margin < 2 * r.cell[d] as i64 || (margin / 2) % r.cell[d] as i64 != 0 || margin % 2 != 0 {
                         return Err(SceneError::new(
                             "regions.macro_points",

@@ -1,0 +1,72 @@
+//! `peribridge compare RUN BASELINE`: the macro error e_M = ‖u_M − ū_MD‖₂ / ‖ū_MD‖₂ of a run
+//! against its pure-MD baseline at every common output step (DESIGN.md section 4), ū_MD being
+//! the baseline's displacement averaged over the atoms of each PD cell. The result goes into
+//! the run's `summary.json` (`metrics.macro_error`, keyed by macro step).
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use serde_json::json;
+
+use crate::output::read_csv;
+
+/// e_M at each macro step that both runs wrote.
+pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, f64)>> {
+    let summary = read_summary(run)?;
+    let base_summary = read_summary(baseline)?;
+    if base_summary["mode"] != "baseline" {
+        bail!("{} is a {} run, not a baseline (make one with `peribridge baseline SCENE`)", baseline.display(), base_summary["mode"]);
+    }
+    let steps: Vec<u64> = summary["scene"]["output"]["profiles"]
+        .as_array()
+        .context("summary.json has no scene.output.profiles")?
+        .iter()
+        .filter_map(|v| v.as_u64())
+        .collect();
+    let mut out = Vec::new();
+    for step in steps {
+        let (mine, theirs) = (run.join(format!("profile_{step}_macro.csv")), baseline.join(format!("profile_{step}_cells.csv")));
+        if !mine.exists() || !theirs.exists() {
+            continue;
+        }
+        out.push((step, macro_error(&read_csv(&mine)?.1, &read_csv(&theirs)?.1).with_context(|| format!("macro step {step}"))?));
+    }
+    if out.is_empty() {
+        bail!(
+            "{} and {} have no 1-D profile step in common (profile_<step>_macro.csv / profile_<step>_cells.csv)",
+            run.display(),
+            baseline.display()
+        );
+    }
+    Ok(out)
+}
+
+/// e_M over the run's macro points (rows x, u), matched by x to the baseline's cell means.
+fn macro_error(mine: &[Vec<f64>], cells: &[Vec<f64>]) -> Result<f64> {
+    let (mut num, mut den) = (0.0, 0.0);
+    for row in mine {
+        let Some(c) = cells.iter().find(|c| (c[0] - row[0]).abs() < 1e-6) else {
+            bail!("macro point at x = {} Å has no baseline cell: were the two runs made from the same scene geometry?", row[0])
+        };
+        num += (row[1] - c[1]).powi(2);
+        den += c[1] * c[1];
+    }
+    Ok((num / den).sqrt())
+}
+
+fn read_summary(dir: &Path) -> Result<serde_json::Value> {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+}
+
+/// Computes e_M and records it in the run's summary (rewritten atomically).
+pub fn compare(run: &Path, baseline: &Path) -> Result<Vec<(u64, f64)>> {
+    let errors = macro_errors(run, baseline)?;
+    let mut summary = read_summary(run)?;
+    let by_step: serde_json::Map<String, serde_json::Value> = errors.iter().map(|(s, e)| (s.to_string(), json!(e))).collect();
+    summary["metrics"]["macro_error"] = by_step.into();
+    summary["metrics"]["macro_error_baseline"] = json!(baseline.display().to_string());
+    crate::output::write_atomic(&run.join("summary.json"), &(serde_json::to_string_pretty(&summary)? + "\n"))?;
+    Ok(errors)
+}

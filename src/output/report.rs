@@ -1,0 +1,80 @@
+//! The parts of a run directory every mode writes the same way (DESIGN.md section 6): the
+//! energy table and plot, 1-D profile plots, and the summary's header.
+
+use anyhow::Result;
+use serde_json::json;
+
+use super::plot::{line_plot, Axes, Series};
+use super::RunDir;
+use crate::diagnostics::EnergySample;
+use crate::scene::{Geometry, Region, Scene};
+
+/// `energy.csv` and `energy.png` (region energies relative to E(0)).
+pub fn write_energy(dir: &RunDir, title: &str, samples: &[EnergySample]) -> Result<()> {
+    dir.write_csv(
+        "energy.csv",
+        &["t_ps", "E_atomistic", "E_transition", "E_macro", "E_total"],
+        samples.iter().map(|s| vec![s.t, s.regions[0], s.regions[1], s.regions[2], s.total()]),
+    )?;
+    let e0 = samples.first().map_or(1.0, EnergySample::total);
+    let names = ["atomistic", "transition", "macro"];
+    let mut series: Vec<Series> =
+        (0..3).map(|r| Series::new(format!("E_{} / E0", names[r]), samples.iter().map(|s| (s.t, s.regions[r] / e0)).collect())).collect();
+    series.push(Series::new("E_total / E0", samples.iter().map(|s| (s.t, s.total() / e0)).collect()));
+    line_plot(&dir.path("energy.png"), &Axes { title, x: "t (ps)", y: "E / E(0)", marks: &[] }, &series)
+}
+
+/// `profiles.png`: u(x) at each output macro step, with the region boundaries marked.
+pub fn plot_profiles(dir: &RunDir, title: &str, geometry: &Geometry, profiles: &[(u64, Vec<(f64, f64)>)]) -> Result<()> {
+    if profiles.is_empty() {
+        return Ok(());
+    }
+    let series: Vec<Series> = profiles.iter().map(|(step, p)| Series::new(format!("{step} Δt_m"), p.clone())).collect();
+    let marks = region_marks(geometry);
+    line_plot(&dir.path("profiles.png"), &Axes { title, x: "x (Å)", y: "u (Å)", marks: &marks }, &series)
+}
+
+/// x positions of the A|T and T|M boundaries (1-D; none in a pure-PD scene).
+pub fn region_marks(geometry: &Geometry) -> Vec<f64> {
+    let a0 = geometry.lattice.a0;
+    let (a, t) = (geometry.atomistic_box.1[0], geometry.inner_box.1[0]);
+    [a, t].iter().filter(|&&n| n > 0).map(|&n| (n as f64 - 0.5) * a0).collect()
+}
+
+/// The summary's header: mode, scene echo, versions, machine and region sizes; `metrics` last.
+pub fn summary(mode: &str, scene: &Scene, geometry: &Geometry, lammps: serde_json::Value, metrics: serde_json::Value) -> serde_json::Value {
+    let counts = geometry.region_counts();
+    json!({
+        "mode": mode,
+        "scene": scene,
+        "versions": { "peribridge": env!("CARGO_PKG_VERSION"), "lammps": lammps },
+        "machine": machine(),
+        "regions": {
+            "atomistic_atoms": counts[Region::Atomistic as usize],
+            "transition_atoms": counts[Region::Transition as usize],
+            "macro_atoms": counts[Region::Macro as usize],
+        },
+        "metrics": metrics,
+    })
+}
+
+/// Host name and cores of this machine.
+pub fn machine() -> serde_json::Value {
+    let host = std::fs::read_to_string("/etc/hostname").map(|s| s.trim().to_string()).unwrap_or_default();
+    json!({ "host": host, "cores": std::thread::available_parallelism().map_or(1, |n| n.get()), "os": std::env::consts::OS })
+}
+
+/// A progress bar on the terminal (hidden when `show` is false).
+pub fn progress_bar(total: u64, show: bool, prefix: String, unit: &str) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!("{{prefix}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{per_sec}}, ETA {{eta}}"))
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(prefix);
+    bar
+}

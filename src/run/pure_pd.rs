@@ -1,0 +1,117 @@
+//! A scene with no atoms on the PD engine alone: the macro region fills the domain, velocity
+//! Verlet at Δt_m, the same diagnostics as the other modes (DESIGN.md section 6).
+
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use serde_json::json;
+
+use super::Outcome;
+use crate::diagnostics::{self, EnergySample, MAX_DISPLACEMENT};
+use crate::error::InputError;
+use crate::initial::{chain_wave_speed, initial_state};
+use crate::lammps::Lammps;
+use crate::material::check::check_against_lammps;
+use crate::output::{report, RunDir, RunOptions};
+use crate::peridynamics::grid::macro_body;
+use crate::peridynamics::{guard, stable_step, verlet_step, PdBody};
+use crate::scene::Scene;
+
+/// Refuses a macro step above the body's stable limit 2/ω_max unless `force`.
+fn check_stable_step(scene: &Scene, body: &mut PdBody, force: bool) -> Result<f64> {
+    let limit = stable_step(body);
+    if scene.time.macro_step > limit && !force {
+        return Err(InputError(format!(
+            "scene: `time.macro_step`: {} ps is above the PD body's stable limit 2/ω_max = {limit:.6} ps (largest eigenvalue of the linearised operator); lower it, or pass --force to run anyway",
+            scene.time.macro_step
+        ))
+        .into());
+    }
+    Ok(limit)
+}
+
+/// Runs a pure-PD scene and writes its run directory (default `runs/<scene>-pd`).
+pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
+    let wall = Instant::now();
+    let geometry = scene.geometry();
+    let dim = geometry.lattice.dim();
+    // The PD material must be the potential LAMMPS would use: checked before anything is written.
+    check_against_lammps(scene).map_err(InputError::from)?;
+    let lammps_info = Lammps::open_quiet()?.build_info();
+    let (u0, v0) = initial_state(scene, &geometry);
+    let (mut body, _) = macro_body(scene, &geometry, &u0, &v0).map_err(InputError::from)?;
+    let limit = check_stable_step(scene, &mut body, opts.force)?;
+    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-pd", scene.name).into());
+    let dir = RunDir::create(&target, opts.force).map_err(InputError::from)?;
+
+    let dt = scene.time.macro_step;
+    let total = (scene.time.duration / dt).round() as u64;
+    let every = (scene.energy_every() / scene.md_steps_per_macro()).max(1);
+    let bound = MAX_DISPLACEMENT * scene.lattice.a0;
+    let bar = report::progress_bar(total, opts.progress, format!("{} pure PD", scene.name), "macro steps");
+    let (mut samples, mut centroid, mut profiles) = (Vec::new(), Vec::new(), Vec::new());
+    let pd_clock = Instant::now();
+    for step in 0..=total {
+        if step > 0 {
+            verlet_step(&mut body, dt);
+            guard(&body, step, bound).context("pure-PD run stopped; nothing was written")?;
+        }
+        let t = step as f64 * dt;
+        if step % every == 0 || step == total {
+            samples.push(EnergySample { t, regions: [0.0, 0.0, body.potential_energy() + body.kinetic_energy()] });
+            if dim == 1 {
+                centroid.push((t, diagnostics::centroid_x(body.x.iter().zip(&body.u).map(|(x, u)| (x[0], u[0])))));
+            }
+        }
+        if scene.output.profiles.contains(&step) {
+            profiles.push((step, body.u.clone()));
+        }
+        if step % 64 == 0 {
+            bar.set_position(step);
+        }
+    }
+    let pd_seconds = pd_clock.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+
+    for (step, u) in &profiles {
+        if dim == 1 {
+            // All points are macro points: the same file under both names of a coupled run's.
+            for name in [format!("profile_{step}.csv"), format!("profile_{step}_macro.csv")] {
+                dir.write_csv(&name, &["x", "u"], body.x.iter().zip(u).map(|(x, u)| vec![x[0], u[0]]))?;
+            }
+        } else {
+            dir.write_field(&format!("field_{step}.csv"), dim, body.x.iter().zip(u))?;
+        }
+    }
+    report::write_energy(&dir, &format!("{}: energy (pure PD)", scene.name), &samples)?;
+    if dim == 1 {
+        let curves: Vec<(u64, Vec<(f64, f64)>)> =
+            profiles.iter().map(|(step, u)| (*step, body.x.iter().zip(u).map(|(x, u)| (x[0], u[0])).collect())).collect();
+        report::plot_profiles(&dir, &format!("{}: displacement (pure PD)", scene.name), &geometry, &curves)?;
+    }
+    let mut metrics = json!({
+        "residual_energy": null,
+        "energy_drift": diagnostics::energy_drift(&samples),
+        "initial_energy_ev": samples.first().map(EnergySample::total),
+        "stable_macro_step": limit,
+        "pd_points": body.len(),
+        "pd_bonds": body.bonds(),
+        "macro_steps": total,
+        "wall_seconds": wall.elapsed().as_secs_f64(),
+        "seconds_per_point_step": pd_seconds / (total.max(1) as f64 * body.len() as f64),
+        "lammps_seconds": 0.0,
+        "coupler_seconds": pd_seconds,
+    });
+    if dim == 1 {
+        if let Some(c) = diagnostics::wave_speed(scene, &centroid) {
+            metrics["wave_speed"] = json!(c);
+        }
+        if let Some(p) = scene.material.analytic {
+            metrics["wave_speed_analytic"] = json!(chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.material.mass));
+        }
+    }
+    let summary = report::summary("pure_pd", scene, &geometry, json!(lammps_info), metrics);
+    dir.write_json("summary.json", &summary)?;
+    let dir = dir.finish()?;
+    Ok(Outcome { dir, summary })
+}

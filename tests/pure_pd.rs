@@ -1,0 +1,101 @@
+//! `peribridge run` of a pure-PD scene and `peribridge compare`, against analytic results.
+
+use std::path::Path;
+use std::process::Command;
+
+use peribridge::output::RunOptions;
+use peribridge::scene::Scene;
+
+const BIN: &str = env!("CARGO_BIN_EXE_peribridge");
+
+fn metric(summary: &serde_json::Value, key: &str) -> f64 {
+    summary["metrics"][key].as_f64().unwrap_or_else(|| panic!("metric {key} missing"))
+}
+
+#[test]
+fn wave1d_on_pd_alone_keeps_the_wave_speed_and_energy() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("pd");
+    let s = Scene::load(Path::new("configs/wave1d-pd.toml")).unwrap();
+    let outcome = peribridge::run::run(&s, &RunOptions { out: Some(out.clone()), force: false, progress: false }).unwrap();
+    let m = &outcome.summary;
+    // a0 √(φ''(a0)/m) with φ'' = 2 D a² (eV/Å²) and 9648.533 Å/ps² per eV/Å/(g/mol).
+    let c = 2.878 * (2.0 * 0.0965 * 2.71 * 2.71 * 9648.533 / 26.98f64).sqrt();
+    let measured = metric(m, "wave_speed");
+    assert!((measured - c).abs() < 0.005 * c, "PD wave speed {measured} vs a0 √(φ''/m) = {c} (0.5 %)");
+    // Velocity Verlet's energy fluctuation (ωΔt)²/8 at the pulse's top band (kh = 0.9,
+    // ω = 4.07 rad/ps, Δt_m = 6 fs) is 7.5e-5; the drift must stay at that bound, not grow.
+    let drift = metric(m, "energy_drift");
+    assert!(drift < 1e-4, "energy drift {drift}");
+    // The stable step of the local CB chain with free ends is ≈ 2/ω_max = h/c = 0.222 ps.
+    let limit = metric(m, "stable_macro_step");
+    assert!((0.2..0.23).contains(&limit), "stable step {limit}");
+    assert_eq!(m["metrics"]["pd_points"], 250);
+    for f in ["summary.json", "energy.csv", "energy.png", "profiles.png", "profile_2250.csv", "profile_5000_macro.csv"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+}
+
+/// wave1d-pd with another macro step and duration, written to `dir`.
+fn scene_with_step(dir: &Path, macro_step: &str, duration: &str) -> std::path::PathBuf {
+    let text = std::fs::read_to_string("configs/wave1d-pd.toml").unwrap();
+    let text = text
+        .replace("macro_step = 0.006", &format!("macro_step = {macro_step}"))
+        .replace("duration = 30.0", &format!("duration = {duration}"))
+        .replace("profiles = [2250, 5000]", "profiles = []")
+        .replace("energy_interval = 0.03", &format!("energy_interval = {macro_step}"))
+        .replace("residual_times = [30.0]", "residual_times = []");
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn a_macro_step_above_the_stable_limit_is_refused_and_with_force_stopped_before_nan() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    // 0.329 ps = 1.5 × the limit 0.2194 ps.
+    let scene = scene_with_step(tmp.path(), "0.329", "32.9");
+    let refused = Command::new(BIN).args(["run", "--quiet", "--out"]).arg(&out).arg(&scene).output().unwrap();
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{err}");
+    assert!(err.contains("`time.macro_step`: 0.329 ps is above the PD body's stable limit 2/ω_max = 0.2"), "{err}");
+    assert!(!out.exists(), "a refused run must not write its directory");
+
+    let forced = Command::new(BIN).args(["run", "--quiet", "--force", "--out"]).arg(&out).arg(&scene).output().unwrap();
+    let err = String::from_utf8_lossy(&forced.stderr);
+    assert_eq!(forced.status.code(), Some(1), "{err}");
+    assert!(err.contains("peridynamics blew up at step") && !err.contains("NaN") && !err.contains("inf"), "{err}");
+    assert!(!out.exists(), "a blown-up run must not leave a run directory");
+}
+
+#[test]
+fn compare_gives_the_relative_l2_error_of_the_macro_points() {
+    // Two hand-made run directories: u_run = 1.01 ū_MD on the macro points, and a baseline
+    // with one more cell (in A) that the macro error must not see: e_M = 0.01 exactly.
+    let tmp = tempfile::tempdir().unwrap();
+    let (run, base) = (tmp.path().join("run"), tmp.path().join("base"));
+    for (dir, mode) in [(&run, "pure_pd"), (&base, "baseline")] {
+        std::fs::create_dir(dir).unwrap();
+        let summary = serde_json::json!({ "mode": mode, "scene": { "output": { "profiles": [7] } }, "metrics": {} });
+        std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+    }
+    let cells: Vec<(f64, f64)> = (0..20).map(|i| (i as f64 * 14.39, (i as f64 * 0.3).sin() * 1e-3)).collect();
+    let mut text = String::from("x,u\n");
+    for (x, u) in &cells[1..] {
+        text += &format!("{x:.10e},{:.10e}\n", 1.01 * u);
+    }
+    std::fs::write(run.join("profile_7_macro.csv"), text).unwrap();
+    let mut text = String::from("x,u\n");
+    for (x, u) in &cells {
+        text += &format!("{x:.10e},{u:.10e}\n");
+    }
+    std::fs::write(base.join("profile_7_cells.csv"), text).unwrap();
+    let errors = peribridge::compare::compare(&run, &base).unwrap();
+    assert_eq!(errors.len(), 1);
+    assert!((errors[0].1 - 0.01).abs() < 1e-9, "{errors:?}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    assert!((summary["metrics"]["macro_error"]["7"].as_f64().unwrap() - 0.01).abs() < 1e-9);
+    // A run is not a baseline.
+    assert!(peribridge::compare::compare(&base, &run).unwrap_err().to_string().contains("not a baseline"));
+}
