@@ -3,6 +3,7 @@
 #![deny(unsafe_code)]
 // The binding module is the one exception: it is the only place that talks to C.
 pub mod baseline;
+pub mod bench;
 pub mod compare;
 pub mod diagnostics;
 pub mod error;

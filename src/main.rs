@@ -46,8 +46,26 @@ enum Command {
     /// Macro error of RUN against the pure-MD BASELINE at their common profile steps; recorded
     /// in RUN's summary.json.
     Compare { run: PathBuf, baseline: PathBuf },
+    /// Benchmarks against a yardstick measured in the same run.
+    Bench {
+        #[command(subcommand)]
+        what: BenchKind,
+    },
     /// Validate a scene and check its analytic potential against LAMMPS; writes nothing.
     Check { scene: PathBuf },
+}
+
+#[derive(Subcommand)]
+enum BenchKind {
+    /// The PD engine against LAMMPS peri/lps: 2-D 160×160 grid and 3-D 47³ grid.
+    Pd {
+        /// Shrink the grids by this factor in point count (e.g. 0.1 for a quick look).
+        #[arg(long, default_value_t = 1.0)]
+        scale: f64,
+        /// Write the figures as JSON here too.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
 }
 
 fn load(path: &PathBuf) -> anyhow::Result<Scene> {
@@ -95,6 +113,33 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("macro_error at {step} Δt_m: {e:.4e}");
             }
             println!("recorded in {}/summary.json", run.display());
+            Ok(())
+        }
+        Command::Bench { what: BenchKind::Pd { scale, json } } => {
+            if !(scale > 0.0 && scale <= 1.0) {
+                return Err(InputError(format!("--scale: {scale} is not accepted: a number in (0, 1]")).into());
+            }
+            let threads = rayon::current_num_threads();
+            println!("PD engine vs LAMMPS peri/lps ({threads} cores; peribridge uses rayon on all of them)");
+            let cases = peribridge::bench::pd::run(scale, threads)?;
+            for c in &cases {
+                println!("\n{}", c.name);
+                for t in std::iter::once(&c.peribridge).chain(&c.lammps) {
+                    println!(
+                        "  {:<36} {:>7} points {:>9} bonds  {:>8.3} µs/point-step  {:>7.1} M bond-steps/s  {:>6.1} B/bond",
+                        t.label,
+                        t.points,
+                        t.bonds,
+                        t.seconds_per_point_step * 1e6,
+                        t.bond_steps_per_second / 1e6,
+                        t.bytes_per_bond
+                    );
+                }
+                println!("  peribridge is {:.2}× faster per point-step than the faster LAMMPS run", c.speedup);
+            }
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&cases)?)?;
+            }
             Ok(())
         }
         Command::Check { scene } => {

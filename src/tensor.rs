@@ -6,12 +6,14 @@ pub type M3 = [[f64; 3]; 3];
 pub const ZERO: M3 = [[0.0; 3]; 3];
 pub const IDENTITY: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
+#[inline]
 pub fn dot(a: V3, b: V3) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+#[inline]
 pub fn mat_vec(m: &M3, v: V3) -> V3 {
-    [0, 1, 2].map(|i| dot(m[i], v))
+    [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
 }
 
 pub fn mat_mul(a: &M3, b: &M3) -> M3 {
@@ -25,6 +27,7 @@ pub fn mat_mul(a: &M3, b: &M3) -> M3 {
 }
 
 /// a ⊗ b scaled by s, added to m.
+#[inline]
 pub fn add_outer(m: &mut M3, s: f64, a: V3, b: V3) {
     for i in 0..3 {
         for j in 0..3 {

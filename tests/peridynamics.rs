@@ -9,6 +9,7 @@
 
 use peribridge::lattice::{Lattice, LatticeKind};
 use peribridge::material::Morse;
+use peribridge::peridynamics::grid::simple_cubic;
 use peribridge::peridynamics::{guard, max_frequency, verlet_step, CauchyBorn, Influence, PdBody, PdOptions};
 
 const A0: f64 = 2.878;
@@ -54,8 +55,13 @@ fn analytic_omega(kh: f64, m: usize, g: f64) -> f64 {
 /// Frequency of the standing wave sin(kX) on a periodic chain, measured from the first zero of
 /// its amplitude and corrected for velocity Verlet (cos ω̃Δt = 1 − (ωΔt)²/2).
 fn measured_omega(body: &mut PdBody, j: usize, dt: f64) -> f64 {
+    let k = 2.0 * std::f64::consts::PI * j as f64 / (body.len() as f64 * h());
+    standing_wave_omega(body, k, dt)
+}
+
+/// ω of the standing longitudinal wave u_x = sin(kX) (see [`measured_omega`]).
+fn standing_wave_omega(body: &mut PdBody, k: f64, dt: f64) -> f64 {
     let n = body.len();
-    let k = 2.0 * std::f64::consts::PI * j as f64 / (n as f64 * h());
     for a in 0..n {
         body.u[a] = [1e-6 * (k * body.x[a][0]).sin(), 0.0, 0.0];
         body.v[a] = [0.0; 3];
@@ -254,4 +260,79 @@ fn stable_step_from_the_operator_and_blow_up_detected() {
             (s, o) => panic!("factor {factor}: expected stable = {s}, got {o:?}"),
         }
     }
+}
+
+/// fcc with nearest-neighbour Morse bonds only (cutoff 1.2 a0, below the second shell at √2 a0).
+fn fcc_nn() -> (Lattice, CauchyBorn) {
+    let lat = Lattice::new(LatticeKind::Fcc, A0);
+    let pot = Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.2 * A0 };
+    let cb = CauchyBorn::new(Box::new(pot), &lat);
+    (lat, cb)
+}
+
+#[test]
+fn simple_cubic_body_of_fcc_carries_the_analytic_longitudinal_dispersion() {
+    // fcc, nearest neighbours at the Morse minimum: C11 = (1/2Ω₀) Σ φ'' R_x⁴/R² = √2 φ''/a0
+    // (8 of the 12 bonds have R_x² = a0²/2), ρ = m √2 / a0³, so c_L = a0 √(φ''/m) as in the chain.
+    // A simple-cubic grid of spacing h = 2 a_c (32 atoms per point), horizon h, ω = 1: for
+    // u_x = e^{ikX}, H_xx = i sin(kh)/h and only the ±x bonds carry z = cos kh − 1, while
+    // tr K = 6 h² V (three times the chain's), so ρ ω² = (C11/h²)[sin² kh + (G/3)(1 − cos kh)²].
+    let (lat, cb) = fcc_nn();
+    let phi2 = 2.0 * 0.0965 * 2.71 * 2.71;
+    let c11 = 2f64.sqrt() * phi2 / A0;
+    let rho = MASS / lat.site_volume();
+    assert!((lat.site_volume() - A0.powi(3) / 2f64.sqrt()).abs() < 1e-9);
+    let hs = 2.0 * 2f64.sqrt() * A0;
+    let (nx, g) = (48usize, 1.0);
+    let x = simple_cubic([nx, 3, 3], hs);
+    let n = x.len();
+    let v = hs.powi(3);
+    let opts = PdOptions { horizon: hs, influence: Influence::Constant, stabilization: g, periodic: [nx as f64 * hs, 3.0 * hs, 3.0 * hs] };
+    let mut body = PdBody::new(3, x, vec![rho * v; n], vec![v; n], cb, &opts).unwrap();
+    assert!((0..n).all(|a| body.neighbours(a) == 6));
+    for j in [1usize, 4, 8, 15] {
+        let kh = 2.0 * std::f64::consts::PI * j as f64 / nx as f64;
+        let w = standing_wave_omega(&mut body, kh / hs, 0.001);
+        let expect = (c11 / rho * EV_A_AMU / (hs * hs) * (kh.sin().powi(2) + g / 3.0 * (1.0 - kh.cos()).powi(2))).sqrt();
+        assert!((w - expect).abs() < 0.01 * expect, "kh = {kh:.3}: ω {w} vs analytic {expect}");
+        if j == 1 {
+            let c = w / (kh / hs);
+            let c_l = A0 * (phi2 / MASS * EV_A_AMU).sqrt();
+            assert!((c - c_l).abs() < 0.005 * c_l, "3-D long-wave speed {c} vs a0 √(φ''/m) = {c_l}");
+        }
+    }
+}
+
+#[test]
+fn simple_cubic_patch_test() {
+    // A free 10³ cube, horizon 2h, Gaussian influence, a general uniform strain: F is exact at
+    // every point, and points 2δ from every face feel no force (as in the 2-D test).
+    let (_, cb) = fcc_nn();
+    let hs = 2.0 * 2f64.sqrt() * A0;
+    let x = simple_cubic([10, 10, 10], hs);
+    let n = x.len();
+    let v = hs.powi(3);
+    let opts = PdOptions { horizon: 2.0 * hs, influence: Influence::Gaussian, stabilization: 1.0, periodic: [0.0; 3] };
+    let eps = [[0.002, 0.001, -0.0005], [-0.001, 0.0015, 0.0007], [0.0003, -0.0008, -0.001]];
+    let scale = cb.stress(&eps).iter().flatten().fold(0.0f64, |m, s| m.max(s.abs())) * v * hs;
+    let mut body = PdBody::new(3, x, vec![1.0; n], vec![v; n], cb, &opts).unwrap();
+    for a in 0..n {
+        let p = body.x[a];
+        body.u[a] = [0, 1, 2].map(|i| (0..3).map(|j| eps[i][j] * p[j]).sum());
+    }
+    body.compute_forces();
+    for a in 0..n {
+        let h = body.displacement_gradient(a);
+        assert!((0..9).all(|q| (h[q / 3][q % 3] - eps[q / 3][q % 3]).abs() < 1e-15), "H at {a}: {h:?}");
+    }
+    let mut interior = 0;
+    for a in 0..n {
+        let idx = [a % 10, (a / 10) % 10, a / 100];
+        if idx.iter().all(|&i| (4..6).contains(&i)) {
+            let f = body.force[a];
+            assert!(f.iter().all(|c| c.abs() <= 1e-10 * scale), "point {idx:?}: force {f:?} (bond-force scale {scale:e})");
+            interior += 1;
+        }
+    }
+    assert_eq!(interior, 8);
 }

@@ -150,6 +150,15 @@ impl Lammps {
         unsafe { sys::lammps_get_natoms(self.raw()) as usize }
     }
 
+    /// Memory LAMMPS has allocated itself, in MiB (its own bookkeeping, the figure its
+    /// "Per MPI rank memory allocation" line is made of).
+    pub fn memory_mib(&self) -> f64 {
+        let mut info = [0.0f64; 3];
+        // SAFETY: valid handle; LAMMPS writes three doubles into info.
+        unsafe { sys::lammps_memory_usage(self.raw(), info.as_mut_ptr()) };
+        info[0]
+    }
+
     /// A thermo keyword (`pe`, `ke`, `etotal` …) evaluated now.
     pub fn thermo(&mut self, keyword: &str) -> Result<f64> {
         let c = cstring(keyword)?;

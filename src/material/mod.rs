@@ -15,6 +15,13 @@ pub trait PairPotential: Send + Sync {
     /// φ''(r).
     fn d2(&self, r: f64) -> f64;
     fn cutoff(&self) -> f64;
+    /// Replaces every r by φ'(r)/r: one dynamic call for a whole bond set (the Cauchy–Born
+    /// stress's inner loop), with `d1` inlined for each potential.
+    fn d1_over_r(&self, r: &mut [f64]) {
+        for x in r {
+            *x = self.d1(*x) / *x;
+        }
+    }
     /// φ(r + dr) − φ(r), for stretches small enough that the plain difference loses digits.
     fn energy_delta(&self, r: f64, dr: f64) -> f64 {
         self.energy(r + dr) - self.energy(r)

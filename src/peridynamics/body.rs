@@ -63,9 +63,12 @@ pub struct PdBody {
     /// CSR neighbour lists: neighbours of α are `nbr[start[α]..start[α+1]]`.
     start: Vec<usize>,
     nbr: Vec<u32>,
-    /// Reference bond ξ_αβ and c_αβ = ω V_α V_β per bond.
-    xi: Vec<V3>,
+    /// c_αβ = ω V_α V_β per bond (ξ_αβ = X_β − X_α is recomputed from `x`: half the memory
+    /// traffic of storing it, and the force loop is bound by memory).
     c: Vec<f64>,
+    /// Periodic lengths per axis (0: free), and whether any axis is periodic.
+    periodic: V3,
+    wrapped: bool,
     kinv: Vec<M3>,
     /// G · c_CB / tr K per point.
     stab: Vec<f64>,
@@ -127,7 +130,7 @@ impl PdBody {
             bins.entry(key(p)).or_default().push(i as u32);
         }
         let nb_range = |k: usize| if k < dim { -1..=1 } else { 0..=0 };
-        let (mut start, mut nbr, mut xi, mut c) = (vec![0usize], Vec::new(), Vec::new(), Vec::new());
+        let (mut start, mut nbr, mut c) = (vec![0usize], Vec::new(), Vec::new());
         for a in 0..n {
             let ka = key(&x[a]);
             let mut found: Vec<u32> = Vec::new();
@@ -158,7 +161,6 @@ impl PdBody {
                 // A hair above δ so that points exactly on the horizon count.
                 if r <= delta * (1.0 + 1e-9) {
                     nbr.push(b as u32);
-                    xi.push(d);
                     c.push(opts.influence.weight(r, delta) * volume[a] * volume[b]);
                 }
             }
@@ -170,7 +172,8 @@ impl PdBody {
         for a in 0..n {
             let mut k = ZERO;
             for e in start[a]..start[a + 1] {
-                add_outer(&mut k, c[e] / volume[a], xi[e], xi[e]);
+                let d = wrap([0, 1, 2].map(|q| x[nbr[e] as usize][q] - x[a][q]));
+                add_outer(&mut k, c[e] / volume[a], d, d);
             }
             kinv.push(inverse(&k, dim).ok_or(BuildError::Singular(a, x[a]))?);
             stab.push(opts.stabilization * modulus / trace(&k));
@@ -187,8 +190,9 @@ impl PdBody {
             volume,
             start,
             nbr,
-            xi,
             c,
+            periodic: opts.periodic,
+            wrapped: opts.periodic.iter().any(|&l| l > 0.0),
             kinv,
             stab,
             material,
@@ -213,51 +217,113 @@ impl PdBody {
         self.nbr.len()
     }
 
-    /// Displacement gradient H_α = F_α − I = Σ_β ω V_β Δu ⊗ ξ K_α⁻¹ (Eq. 7 in displacements).
-    pub fn displacement_gradient(&self, a: usize) -> M3 {
-        let mut n = ZERO;
-        let ua = self.u[a];
-        for e in self.start[a]..self.start[a + 1] {
-            let ub = self.u[self.nbr[e] as usize];
-            add_outer(&mut n, self.c[e] / self.volume[a], [0, 1, 2].map(|k| ub[k] - ua[k]), self.xi[e]);
-        }
-        mat_mul(&n, &self.kinv[a])
+    /// Heap bytes of the neighbour lists and per-bond data (ξ, c, neighbour index).
+    pub fn bond_bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        size_of_val(&self.start[..]) + size_of_val(&self.nbr[..]) + size_of_val(&self.c[..])
     }
 
-    /// Computes `force` (eV/Å per point) from the current displacements.
-    pub fn compute_forces(&mut self) {
-        let hq: Vec<(M3, M3)> = (0..self.len())
-            .into_par_iter()
-            .map(|a| {
-                let h = self.displacement_gradient(a);
-                let q = mat_mul(&self.material.stress(&h), &self.kinv[a]);
-                (h, q)
-            })
-            .collect();
-        for (a, (h, q)) in hq.into_iter().enumerate() {
-            self.h[a] = h;
-            self.q[a] = q;
-        }
-        let this = &*self;
-        let force: Vec<V3> = (0..this.len())
-            .into_par_iter()
-            .map(|a| {
-                let mut f = [0.0; 3];
-                let (ha, qa, sa, ua) = (&this.h[a], &this.q[a], this.stab[a], this.u[a]);
-                for e in this.start[a]..this.start[a + 1] {
-                    let b = this.nbr[e] as usize;
-                    let (hb, qb, sb) = (&this.h[b], &this.q[b], this.stab[b]);
-                    let xi = this.xi[e];
-                    let du = [0, 1, 2].map(|k| this.u[b][k] - ua[k]);
-                    let tq = [mat_vec(qa, xi), mat_vec(qb, xi)];
-                    let th = [mat_vec(ha, xi), mat_vec(hb, xi)];
-                    for k in 0..3 {
-                        f[k] += this.c[e] * (tq[0][k] + tq[1][k] + (sa + sb) * du[k] - sa * th[0][k] - sb * th[1][k]);
-                    }
+    /// Heap bytes of the whole body (bonds and per-point state).
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        let points = size_of_val(&self.x[..]) * 4 + size_of_val(&self.mass[..]) * 3 + size_of_val(&self.kinv[..]) * 3;
+        self.bond_bytes() + points
+    }
+
+    /// Reference bond ξ = X_b − X_a (nearest image on periodic axes).
+    #[inline(always)]
+    fn xi(&self, a: usize, b: usize) -> V3 {
+        let (xa, xb) = (&self.x[a], &self.x[b]);
+        let mut d = [xb[0] - xa[0], xb[1] - xa[1], xb[2] - xa[2]];
+        if self.wrapped {
+            for (k, l) in self.periodic.iter().enumerate() {
+                if *l > 0.0 {
+                    d[k] -= l * (d[k] / l).round();
                 }
-                f
-            })
-            .collect();
+            }
+        }
+        d
+    }
+
+    /// Displacement gradient H_α = F_α − I = Σ_β ω V_β Δu ⊗ ξ K_α⁻¹ (Eq. 7 in displacements).
+    pub fn displacement_gradient(&self, a: usize) -> M3 {
+        match self.dim {
+            1 => self.gradient::<1>(a),
+            2 => self.gradient::<2>(a),
+            _ => self.gradient::<3>(a),
+        }
+    }
+
+    /// [`displacement_gradient`](Self::displacement_gradient) in `D` dimensions (the hot
+    /// loop: components beyond D are zero and skipped).
+    #[inline(always)]
+    fn gradient<const D: usize>(&self, a: usize) -> M3 {
+        let mut n = ZERO;
+        let ua = self.u[a];
+        let range = self.start[a]..self.start[a + 1];
+        for (&b, &c) in self.nbr[range.clone()].iter().zip(&self.c[range]) {
+            let b = b as usize;
+            let (xi, ub) = (self.xi(a, b), &self.u[b]);
+            for i in 0..D {
+                let du = c * (ub[i] - ua[i]);
+                for j in 0..D {
+                    n[i][j] += du * xi[j];
+                }
+            }
+        }
+        let inv_v = 1.0 / self.volume[a];
+        let mut h = ZERO;
+        let k = &self.kinv[a];
+        for i in 0..D {
+            for j in 0..D {
+                h[i][j] = inv_v * (0..D).map(|m| n[i][m] * k[m][j]).sum::<f64>();
+            }
+        }
+        h
+    }
+
+    /// f_α = Σ_β c_αβ [(A_α + A_β) ξ + G (s_α + s_β) Δu] in `D` dimensions.
+    #[inline(always)]
+    fn point_force<const D: usize>(&self, a: usize) -> V3 {
+        let (qa, sa, ua) = (&self.q[a], self.stab[a], self.u[a]);
+        let mut acc = [0.0; 3];
+        let range = self.start[a]..self.start[a + 1];
+        for (&b, &c) in self.nbr[range.clone()].iter().zip(&self.c[range]) {
+            let b = b as usize;
+            let (qb, ub, xi) = (&self.q[b], &self.u[b], self.xi(a, b));
+            let s = sa + self.stab[b];
+            for k in 0..D {
+                let mut m = s * (ub[k] - ua[k]);
+                for j in 0..D {
+                    m += (qa[k][j] + qb[k][j]) * xi[j];
+                }
+                acc[k] += c * m;
+            }
+        }
+        acc
+    }
+
+    /// Computes `force` (eV/Å per point) from the current displacements. Two parallel passes
+    /// over the points: H_α and A_α = P(H_α) K_α⁻¹ − G s_α H_α, then
+    /// f_α = Σ_β c_αβ [(A_α + A_β) ξ + G (s_α + s_β) Δu] (the module's formula, regrouped).
+    pub fn compute_forces(&mut self) {
+        const CHUNK: usize = 64;
+        let (mut h, mut q) = (std::mem::take(&mut self.h), std::mem::take(&mut self.q));
+        h.par_iter_mut().zip(q.par_iter_mut()).enumerate().with_min_len(CHUNK).for_each(|(a, (h, q))| {
+            *h = self.displacement_gradient(a);
+            let pk = mat_mul(&self.material.stress(h), &self.kinv[a]);
+            let s = self.stab[a];
+            *q = [0, 1, 2].map(|i| [0, 1, 2].map(|j| pk[i][j] - s * h[i][j]));
+        });
+        (self.h, self.q) = (h, q);
+        let mut force = std::mem::take(&mut self.force);
+        force.par_iter_mut().enumerate().with_min_len(CHUNK).for_each(|(a, f)| {
+            *f = match self.dim {
+                1 => self.point_force::<1>(a),
+                2 => self.point_force::<2>(a),
+                _ => self.point_force::<3>(a),
+            }
+        });
         self.force = force;
     }
 
@@ -270,7 +336,7 @@ impl PdBody {
                 let mut z2 = 0.0;
                 for e in self.start[a]..self.start[a + 1] {
                     let b = self.nbr[e] as usize;
-                    let hx = mat_vec(&self.h[a], self.xi[e]);
+                    let hx = mat_vec(&self.h[a], self.xi(a, b));
                     z2 += self.c[e] * (0..3).map(|k| (self.u[b][k] - self.u[a][k] - hx[k]).powi(2)).sum::<f64>();
                 }
                 self.volume[a] * self.material.energy(&self.h[a]) + 0.5 * self.stab[a] * z2

@@ -1,7 +1,10 @@
 //! Velocity Verlet for a PD body, its blow-up guard, and the stable time step.
 
+use rayon::prelude::*;
+
 use super::body::PdBody;
 use crate::tensor::V3;
+use crate::units::FTM2V;
 
 /// A body whose state left the finite or physical range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -17,20 +20,23 @@ pub struct BlowUp {
 
 /// One velocity-Verlet step of length `dt` (forces must be current on entry; they are on exit).
 pub fn verlet_step(body: &mut PdBody, dt: f64) {
-    for a in 0..body.len() {
-        let acc = body.acceleration(a);
-        for k in 0..3 {
-            body.v[a][k] += 0.5 * dt * acc[k];
-            body.u[a][k] += dt * body.v[a][k];
-        }
-    }
+    kick(body, dt, true);
     body.compute_forces();
-    for a in 0..body.len() {
-        let acc = body.acceleration(a);
+    kick(body, dt, false);
+}
+
+/// v += ½Δt a, then (if `drift`) u += Δt v, over all points in parallel.
+fn kick(body: &mut PdBody, dt: f64, drift: bool) {
+    let (u, v, f, m) = (&mut body.u, &mut body.v, &body.force, &body.mass);
+    u.par_iter_mut().zip(v.par_iter_mut()).zip(f.par_iter().zip(m.par_iter())).with_min_len(1024).for_each(|((u, v), (f, m))| {
+        let c = 0.5 * dt * FTM2V / m;
         for k in 0..3 {
-            body.v[a][k] += 0.5 * dt * acc[k];
+            v[k] += c * f[k];
+            if drift {
+                u[k] += dt * v[k];
+            }
         }
-    }
+    });
 }
 
 /// Checks every point for non-finite or out-of-bound displacement and velocity.

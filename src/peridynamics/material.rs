@@ -49,13 +49,27 @@ impl CauchyBorn {
     }
 
     /// First Piola–Kirchhoff stress P(I + H) = (1/2Ω₀) Σ_k φ'(r_k) r_k ⊗ R_k / r_k (Eq. 22).
+    /// (The PD force loop's hot spot: bonds outside the cutoff are skipped before any sqrt.)
     pub fn stress(&self, h: &M3) -> M3 {
+        const CHUNK: usize = 32;
         let mut p = ZERO;
-        for &b in &self.bonds {
-            let (r, len, _) = Self::stretch(h, b);
-            let d1 = self.pot.d1(len);
-            if d1 != 0.0 {
-                add_outer(&mut p, d1 / (len * 2.0 * self.omega0), r, b);
+        let rc2 = self.pot.cutoff() * self.pot.cutoff();
+        let scale = 1.0 / (2.0 * self.omega0);
+        let (mut r, mut len, mut from) = ([[0.0; 3]; CHUNK], [0.0; CHUNK], [0usize; CHUNK]);
+        for (c, chunk) in self.bonds.chunks(CHUNK).enumerate() {
+            let mut m = 0;
+            for (k, &b) in chunk.iter().enumerate() {
+                let hr = mat_vec(h, b);
+                let rk = [b[0] + hr[0], b[1] + hr[1], b[2] + hr[2]];
+                let len2 = dot(rk, rk);
+                if len2 < rc2 {
+                    (r[m], len[m], from[m]) = (rk, len2.sqrt(), c * CHUNK + k);
+                    m += 1;
+                }
+            }
+            self.pot.d1_over_r(&mut len[..m]);
+            for k in 0..m {
+                add_outer(&mut p, len[k] * scale, r[k], self.bonds[from[k]]);
             }
         }
         p
