@@ -135,7 +135,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                         t.bytes_per_bond
                     );
                 }
-                println!("  peribridge is {:.2}× faster per point-step than the faster LAMMPS run", c.speedup);
+                println!("  speed-up per point-step over the faster LAMMPS run: {:.2}× (> 1: peribridge is faster)", c.speedup);
             }
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&cases)?)?;
