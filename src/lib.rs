@@ -13,6 +13,7 @@ pub mod lammps;
 pub mod lattice;
 pub mod material;
 pub mod md;
+pub mod mmmd;
 pub mod output;
 pub mod peridynamics;
 pub mod run;

@@ -1,0 +1,317 @@
+//! One supercell: its state (r, φ, S_i and their rates), its kinematics, its accelerations
+//! from the total atom forces, and the projection back onto the constraints.
+
+use crate::tensor::{inverse, mat_mul, mat_vec, IDENTITY, M3, V3, ZERO};
+use crate::units::FTM2V;
+
+/// Generalised accelerations of a cell.
+#[derive(Debug, Clone)]
+pub struct Accelerations {
+    pub r: V3,
+    pub phi: M3,
+    pub s: Vec<V3>,
+}
+
+/// A supercell α of the transition zone.
+#[derive(Debug, Clone)]
+pub struct Supercell {
+    pub dim: usize,
+    /// Masses of its atoms (g/mol) and their sum M_α.
+    pub mass: Vec<f64>,
+    pub total_mass: f64,
+    /// J⁰ = Σ m_i S_i⁰ ⊗ S_i⁰ and its inverse.
+    pub j0: M3,
+    j0_inv: M3,
+    pub r: V3,
+    pub r_dot: V3,
+    pub phi: M3,
+    pub phi_dot: M3,
+    pub s: Vec<V3>,
+    pub s_dot: Vec<V3>,
+}
+
+fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn axpy(y: &mut V3, a: f64, x: V3) {
+    for k in 0..3 {
+        y[k] += a * x[k];
+    }
+}
+
+fn mat_axpy(y: &mut M3, a: f64, x: &M3) {
+    for i in 0..3 {
+        for j in 0..3 {
+            y[i][j] += a * x[i][j];
+        }
+    }
+}
+
+/// Σ w_i a_i ⊗ b_i.
+fn outer_sum(w: &[f64], a: &[V3], b: &[V3]) -> M3 {
+    let mut m = ZERO;
+    for ((w, a), b) in w.iter().zip(a).zip(b) {
+        crate::tensor::add_outer(&mut m, *w, *a, *b);
+    }
+    m
+}
+
+/// Lower Cholesky factor of the leading `dim` block of a symmetric positive-definite matrix
+/// (identity beyond it).
+fn cholesky(a: &M3, dim: usize) -> M3 {
+    let mut l = IDENTITY;
+    for i in 0..dim {
+        for j in 0..=i {
+            let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+            l[i][j] = if i == j { (a[i][i] - s).sqrt() } else { (a[i][j] - s) / l[j][j] };
+        }
+        for j in i + 1..3 {
+            l[i][j] = 0.0;
+        }
+    }
+    l
+}
+
+impl Supercell {
+    /// A cell at rest in its reference configuration: atoms at `x0` with masses `mass`;
+    /// r = centre of mass, φ = I, S_i⁰ = X_i − R.
+    pub fn new(dim: usize, x0: &[V3], mass: &[f64]) -> Self {
+        let total_mass: f64 = mass.iter().sum();
+        let mut r = [0.0; 3];
+        for (x, m) in x0.iter().zip(mass) {
+            axpy(&mut r, m / total_mass, *x);
+        }
+        let s: Vec<V3> = x0.iter().map(|x| sub(*x, r)).collect();
+        let j0 = outer_sum(mass, &s, &s);
+        let j0_inv = inverse(&j0, dim).expect("a supercell needs atoms spanning every axis");
+        Supercell {
+            dim,
+            mass: mass.to_vec(),
+            total_mass,
+            j0,
+            j0_inv,
+            r,
+            r_dot: [0.0; 3],
+            phi: IDENTITY,
+            phi_dot: ZERO,
+            s_dot: vec![[0.0; 3]; s.len()],
+            s,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.s.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.s.is_empty()
+    }
+
+    /// x_i = r + φ S_i (Eq. 1).
+    pub fn position(&self, i: usize) -> V3 {
+        let p = mat_vec(&self.phi, self.s[i]);
+        [self.r[0] + p[0], self.r[1] + p[1], self.r[2] + p[2]]
+    }
+
+    /// v_i = ṙ + φ̇ S_i + φ Ṡ_i.
+    pub fn velocity(&self, i: usize) -> V3 {
+        let (a, b) = (mat_vec(&self.phi_dot, self.s[i]), mat_vec(&self.phi, self.s_dot[i]));
+        [0, 1, 2].map(|k| self.r_dot[k] + a[k] + b[k])
+    }
+
+    /// Sets the state from atom positions and velocities (the inverse of the kinematics on the
+    /// constraint manifold, taking φ as the Cholesky-gauge solution of φ J⁰ φᵀ = Σ m u u).
+    pub fn set_from_atoms(&mut self, x: &[V3], v: &[V3]) {
+        let m = &self.mass;
+        let mut r = [0.0; 3];
+        for i in 0..self.len() {
+            axpy(&mut r, m[i] / self.total_mass, x[i]);
+        }
+        let d: Vec<V3> = x.iter().map(|x| sub(*x, r)).collect();
+        // φ = chol(G) chol(J⁰)⁻¹ solves φ J⁰ φᵀ = G; then S_i = φ⁻¹ (x_i − r).
+        let g = outer_sum(m, &d, &d);
+        let phi = mat_mul(&cholesky(&g, self.dim), &inverse(&cholesky(&self.j0, self.dim), self.dim).expect("J⁰ is invertible"));
+        let phi_inv = inverse(&phi, self.dim).expect("cell collapsed");
+        (self.r, self.phi) = (r, phi);
+        self.s = d.iter().map(|d| mat_vec(&phi_inv, *d)).collect();
+        self.set_rates(v);
+    }
+
+    /// Accelerations from the total forces `f` (eV/Å) on the cell's atoms and the current rates.
+    pub fn accelerations(&self, f: &[V3]) -> Accelerations {
+        let n = self.len();
+        let mut force = [0.0; 3];
+        for fi in f {
+            axpy(&mut force, 1.0, *fi);
+        }
+        let r = force.map(|c| c * FTM2V / self.total_mass);
+        // φ̈ = (Σ f ⊗ S · FTM2V + φ Σ m Ṡ ⊗ Ṡ) J⁰⁻¹.
+        let mut rhs = outer_sum(&vec![FTM2V; n], f, &self.s);
+        let spin = mat_mul(&self.phi, &outer_sum(&self.mass, &self.s_dot, &self.s_dot));
+        mat_axpy(&mut rhs, 1.0, &spin);
+        let phi = mat_mul(&rhs, &self.j0_inv);
+        let phi_inv = inverse(&self.phi, self.dim).expect("cell collapsed");
+        let s = (0..n)
+            .map(|i| {
+                let (a, b) = (mat_vec(&phi, self.s[i]), mat_vec(&self.phi_dot, self.s_dot[i]));
+                let w = [0, 1, 2].map(|k| f[i][k] * FTM2V / self.mass[i] - r[k] - a[k] - 2.0 * b[k]);
+                mat_vec(&phi_inv, w)
+            })
+            .collect();
+        Accelerations { r, phi, s }
+    }
+
+    /// Adds `dt` × the accelerations to the rates.
+    pub fn kick(&mut self, acc: &Accelerations, dt: f64) {
+        axpy(&mut self.r_dot, dt, acc.r);
+        mat_axpy(&mut self.phi_dot, dt, &acc.phi);
+        for (sd, a) in self.s_dot.iter_mut().zip(&acc.s) {
+            axpy(sd, dt, *a);
+        }
+    }
+
+    /// Moves r, φ and S by `dt` × their rates.
+    pub fn drift(&mut self, dt: f64) {
+        axpy(&mut self.r, dt, self.r_dot);
+        let pd = self.phi_dot;
+        mat_axpy(&mut self.phi, dt, &pd);
+        for (s, sd) in self.s.iter_mut().zip(&self.s_dot) {
+            axpy(s, dt, *sd);
+        }
+    }
+
+    /// Restores the constraints (Σ m S = 0, J = J⁰, Σ m Ṡ = 0, Σ m Ṡ ⊗ S = 0) without moving
+    /// any atom or changing any atom velocity: integration keeps them only to O(Δt³) per step.
+    /// The correction is the one closest to the identity, so φ keeps its gauge: S ← L S,
+    /// φ ← φ L⁻¹ with L J Lᵀ = J⁰ solved by two first-order steps L = I + ½ (J⁰ − J) J⁰⁻¹.
+    pub fn project(&mut self) {
+        let v: Vec<V3> = (0..self.len()).map(|i| self.velocity(i)).collect();
+        let mut c = [0.0; 3];
+        for (m, s) in self.mass.iter().zip(&self.s) {
+            axpy(&mut c, m / self.total_mass, *s);
+        }
+        let pc = mat_vec(&self.phi, c);
+        axpy(&mut self.r, 1.0, pc);
+        self.s.iter_mut().for_each(|s| axpy(s, -1.0, c));
+        for _ in 0..2 {
+            let j = outer_sum(&self.mass, &self.s, &self.s);
+            let mut l = IDENTITY;
+            let e = mat_mul(&[0, 1, 2].map(|a| [0, 1, 2].map(|b| 0.5 * (self.j0[a][b] - j[a][b]))), &self.j0_inv);
+            mat_axpy(&mut l, 1.0, &e);
+            self.s = self.s.iter().map(|s| mat_vec(&l, *s)).collect();
+            self.phi = mat_mul(&self.phi, &inverse(&l, self.dim).expect("L is near the identity"));
+        }
+        self.set_rates(&v);
+    }
+
+    /// Rates from atom velocities at the current r, φ, S: ṙ the mean velocity and, with
+    /// w_i = v_i − ṙ = φ̇ S_i + φ Ṡ_i and the gauge Σ m Ṡ ⊗ S = 0, φ̇ = Σ m w ⊗ S J⁰⁻¹.
+    fn set_rates(&mut self, v: &[V3]) {
+        let mut r_dot = [0.0; 3];
+        for (m, vi) in self.mass.iter().zip(v) {
+            axpy(&mut r_dot, m / self.total_mass, *vi);
+        }
+        let w: Vec<V3> = v.iter().map(|v| sub(*v, r_dot)).collect();
+        self.r_dot = r_dot;
+        self.phi_dot = mat_mul(&outer_sum(&self.mass, &w, &self.s), &self.j0_inv);
+        let phi_inv = inverse(&self.phi, self.dim).expect("cell collapsed");
+        self.s_dot = (0..self.len()).map(|i| mat_vec(&phi_inv, sub(w[i], mat_vec(&self.phi_dot, self.s[i])))).collect();
+    }
+
+    /// Kinetic energy ½ M ṙ² + ½ φ̇ J⁰ : φ̇ + ½ Σ m |φ Ṡ|² (eV): Eq. (12) as corrected.
+    pub fn kinetic_energy(&self) -> f64 {
+        let ke = |m: f64, v: V3| crate::units::kinetic_energy(m, v.iter().map(|c| c * c).sum());
+        let mut e = ke(self.total_mass, self.r_dot);
+        let pj = mat_mul(&self.phi_dot, &self.j0);
+        e += 0.5 * (0..3).map(|i| (0..3).map(|j| pj[i][j] * self.phi_dot[i][j]).sum::<f64>()).sum::<f64>() / FTM2V;
+        for (m, sd) in self.mass.iter().zip(&self.s_dot) {
+            e += ke(*m, mat_vec(&self.phi, *sd));
+        }
+        e
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cell2d() -> (Supercell, Vec<V3>, Vec<V3>) {
+        // A 3 × 3 patch of a triangular lattice, moved, sheared, rotated and jiggled.
+        let mut x0 = Vec::new();
+        for j in 0..3 {
+            for i in 0..3 {
+                x0.push([2.878 * (i as f64 + 0.5 * j as f64), 2.878 * 0.866 * j as f64, 0.0]);
+            }
+        }
+        let c = Supercell::new(2, &x0, &[26.98; 9]);
+        let x: Vec<V3> = x0
+            .iter()
+            .enumerate()
+            .map(|(i, p)| [1.01 * p[0] + 0.02 * p[1] + 0.3 + 1e-3 * i as f64, 0.99 * p[1] - 0.01 * p[0], 0.0])
+            .collect();
+        let v: Vec<V3> = (0..9).map(|i| [0.1 * (i as f64 - 4.0), 0.05 * ((i * 7) % 5) as f64, 0.0]).collect();
+        (c, x, v)
+    }
+
+    #[test]
+    fn decomposition_reproduces_the_atoms_and_keeps_the_constraints() {
+        let (mut c, x, v) = cell2d();
+        c.set_from_atoms(&x, &v);
+        for i in 0..9 {
+            let (p, w) = (c.position(i), c.velocity(i));
+            assert!((0..3).all(|k| (p[k] - x[i][k]).abs() < 1e-12 && (w[k] - v[i][k]).abs() < 1e-12));
+        }
+        let ms = c.s.iter().fold([0.0; 3], |a, s| [a[0] + 26.98 * s[0], a[1] + 26.98 * s[1], 0.0]);
+        assert!(ms.iter().all(|v| v.abs() < 1e-10));
+        let j = outer_sum(&c.mass, &c.s, &c.s);
+        let gauge = outer_sum(&c.mass, &c.s_dot, &c.s);
+        for a in 0..2 {
+            for b in 0..2 {
+                assert!((j[a][b] - c.j0[a][b]).abs() < 1e-9 * c.j0[0][0], "J {j:?} vs {:?}", c.j0);
+                assert!(gauge[a][b].abs() < 1e-10 * c.j0[0][0]);
+            }
+        }
+        // The corrected Eq. (12) is the atoms' own kinetic energy.
+        let ke: f64 = v.iter().map(|w| crate::units::kinetic_energy(26.98, w.iter().map(|c| c * c).sum())).sum();
+        assert!((c.kinetic_energy() - ke).abs() < 1e-12 * ke);
+    }
+
+    #[test]
+    fn projection_restores_the_constraints_without_moving_atoms() {
+        let (mut c, x, v) = cell2d();
+        c.set_from_atoms(&x, &v);
+        // Break the constraints by a drift, as integration does.
+        c.s.iter_mut().enumerate().for_each(|(i, s)| s[0] += 1e-4 * i as f64);
+        let xs: Vec<V3> = (0..9).map(|i| c.position(i)).collect();
+        let vs: Vec<V3> = (0..9).map(|i| c.velocity(i)).collect();
+        c.project();
+        let j = outer_sum(&c.mass, &c.s, &c.s);
+        for i in 0..9 {
+            let (p, w) = (c.position(i), c.velocity(i));
+            assert!((0..3).all(|k| (p[k] - xs[i][k]).abs() < 1e-12 && (w[k] - vs[i][k]).abs() < 1e-11), "atom {i}");
+        }
+        for a in 0..2 {
+            for b in 0..2 {
+                assert!((j[a][b] - c.j0[a][b]).abs() < 1e-9 * c.j0[0][0], "J {j:?} vs {:?}", c.j0);
+            }
+        }
+    }
+
+    #[test]
+    fn accelerations_give_each_atom_f_over_m() {
+        // ẍ_i = r̈ + φ̈ S_i + 2 φ̇ Ṡ_i + φ S̈_i must be f_i / m_i for arbitrary forces.
+        let (mut c, x, v) = cell2d();
+        c.set_from_atoms(&x, &v);
+        let f: Vec<V3> = (0..9).map(|i| [0.01 * ((i * 3) % 7) as f64 - 0.03, 0.02 * ((i * 5) % 4) as f64 - 0.03, 0.0]).collect();
+        let a = c.accelerations(&f);
+        for i in 0..9 {
+            let (p, q, w) = (mat_vec(&a.phi, c.s[i]), mat_vec(&c.phi_dot, c.s_dot[i]), mat_vec(&c.phi, a.s[i]));
+            for k in 0..2 {
+                let xdd = a.r[k] + p[k] + 2.0 * q[k] + w[k];
+                let expect = f[i][k] * FTM2V / 26.98;
+                assert!((xdd - expect).abs() < 1e-9 * expect.abs().max(1.0), "atom {i} axis {k}: {xdd} vs {expect}");
+            }
+        }
+    }
+}
