@@ -5,6 +5,7 @@
 pub mod baseline;
 pub mod bench;
 pub mod compare;
+pub mod coupling;
 pub mod diagnostics;
 pub mod error;
 pub mod initial;

@@ -1,0 +1,58 @@
+//! The coupled step (DESIGN.md section 1): LAMMPS integrates A with `fix nve` and computes the
+//! forces on every atom; a `fix external … pf/callback` on T hands the total forces of T's atoms
+//! to the [`zone::TransitionZone`], which advances the supercells and writes their atoms back.
+
+pub mod zone;
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+pub use zone::TransitionZone;
+
+use crate::lammps::{Lammps, Result, Tag};
+
+/// Id of the `fix external` that drives T.
+pub const ZONE_FIX: &str = "transition";
+
+/// Puts the zone's atoms in group `transition`, the atoms `atomistic` (A) under `fix nve`, and
+/// the zone behind a `fix external pf/callback` on its group. The zone stays readable through
+/// the returned handle between runs.
+pub fn attach(lmp: &mut Lammps, zone: TransitionZone, atomistic: &[Tag]) -> Result<Rc<RefCell<TransitionZone>>> {
+    let t_ids: Vec<Tag> = zone.tags.iter().flatten().copied().collect();
+    lmp.command(&format!("group transition id {}", id_ranges(&t_ids)))?;
+    if !atomistic.is_empty() {
+        lmp.command(&format!("group atomistic id {}", id_ranges(atomistic)))?;
+        lmp.command("fix integrate atomistic nve")?;
+    }
+    lmp.command(&format!("fix {ZONE_FIX} transition external pf/callback 1 1"))?;
+    let zone = Rc::new(RefCell::new(zone));
+    let shared = Rc::clone(&zone);
+    lmp.set_external_callback(ZONE_FIX, move |step| shared.borrow_mut().callback(step))?;
+    Ok(zone)
+}
+
+/// Ids as LAMMPS `group … id` ranges: `1:475 501:510`.
+pub fn id_ranges(ids: &[Tag]) -> String {
+    let mut sorted = ids.to_vec();
+    sorted.sort_unstable();
+    sorted.dedup();
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < sorted.len() {
+        let start = sorted[i];
+        while i + 1 < sorted.len() && sorted[i + 1] == sorted[i] + 1 {
+            i += 1;
+        }
+        out.push(if sorted[i] == start { start.to_string() } else { format!("{start}:{}", sorted[i]) });
+        i += 1;
+    }
+    out.join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn id_ranges_compress_runs() {
+        assert_eq!(super::id_ranges(&[5, 1, 2, 3, 7, 8, 10]), "1:3 5 7:8 10");
+    }
+}
