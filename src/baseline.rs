@@ -2,7 +2,7 @@
 //! with the scene's potential, time step and initial condition, and the same diagnostics as a
 //! coupled run, coarse-grained to the PD cells.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Result};
@@ -11,8 +11,7 @@ use serde_json::json;
 use crate::diagnostics::{self, EnergySample};
 use crate::error::InputError;
 use crate::initial::{chain_wave_speed, initial_state};
-use crate::lammps::{validate_in_child, Lammps, Tag};
-use crate::material::check::check_against_lammps;
+use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::output::report;
 use crate::output::RunDir;
@@ -25,30 +24,6 @@ pub use crate::output::RunOptions as Options;
 pub struct Outcome {
     pub dir: PathBuf,
     pub summary: serde_json::Value,
-}
-
-/// Checks what can be checked before any output exists: the potential against LAMMPS (also in a
-/// child `lmp` when this LAMMPS has no exceptions) and LAMMPS's acceptance of the set-up.
-fn open(scene: &Scene, geometry: &Geometry) -> Result<Lammps> {
-    let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
-    let dim = geometry.lattice.dim();
-    let probe = Lammps::open_quiet()?;
-    if !probe.build_info().has_exceptions || std::env::var_os("PERIBRIDGE_VALIDATE_IN_CHILD").is_some() {
-        let lmp = env!("PERIBRIDGE_LAMMPS_LMP");
-        if lmp.is_empty() {
-            bail!("this LAMMPS has no exceptions and no lmp executable was found to validate the input with");
-        }
-        let mut script: Vec<String> = md::header(dim);
-        script.push("region b block -10 10 -10 10 -10 10 units box".into());
-        script.push("create_box 1 b".into());
-        script.extend(md::potential(scene));
-        script.push("create_atoms 1 single 0 0 0 units box".into());
-        script.push("run 0".into());
-        validate_in_child(Path::new(lmp), &script.join("\n")).map_err(InputError::from)?;
-    }
-    drop(probe);
-    check_against_lammps(scene).map_err(InputError::from)?;
-    md::open_scene(scene, &sites, dim).map_err(InputError::from)
 }
 
 /// Displacements u = x − X of all atoms, ordered by id (= site index + 1).
@@ -80,7 +55,8 @@ fn guard(step: u64, geometry: &Geometry, u: &[[f64; 3]], v: &[f64]) -> Result<()
 pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     let wall = Instant::now();
     let geometry = scene.geometry();
-    let mut lmp = open(scene, &geometry)?;
+    let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
+    let mut lmp = md::open_checked(scene, &sites, geometry.lattice.dim())?;
     let target = opts.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-baseline", scene.name)));
     let dir = RunDir::create(&target, opts.force).map_err(InputError::from)?;
     let dim = geometry.lattice.dim();

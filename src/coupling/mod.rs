@@ -2,6 +2,8 @@
 //! forces on every atom; a `fix external … pf/callback` on T hands the total forces of T's atoms
 //! to the [`zone::TransitionZone`], which advances the supercells and writes their atoms back.
 
+pub mod interface;
+pub mod macro_side;
 pub mod zone;
 
 use std::cell::RefCell;

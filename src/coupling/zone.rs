@@ -7,7 +7,7 @@
 
 use crate::lammps::{CallbackResult, ExternalStep, Tag};
 use crate::mmmd::cell::Accelerations;
-use crate::mmmd::Supercell;
+use crate::mmmd::{Absorber, Supercell};
 use crate::tensor::V3;
 
 /// The supercells of T, their atoms' LAMMPS ids, and the step state.
@@ -25,6 +25,12 @@ pub struct TransitionZone {
     pub v_now: Vec<Vec<V3>>,
     /// Total forces f^n of every atom at the last step handled (eV/Å).
     pub f_now: Vec<Vec<V3>>,
+    /// Wall seconds spent in the callback (the coupler's share of a run).
+    pub seconds: f64,
+    /// Cells frozen as the paper's filter (Eq. 26), with their reference S⁰.
+    frozen: Vec<Option<Vec<V3>>>,
+    /// The stadium absorber over the zone's atoms (cells in order, atoms in order).
+    pub absorber: Option<Absorber>,
     /// Extra forces on the zone's atoms (eV/Å) added to LAMMPS's before each step's update: the
     /// T ↔ M interface. Called with the cells and their current atom positions x^n.
     pub extra_force: Option<Box<ExtraForce>>,
@@ -49,7 +55,27 @@ impl TransitionZone {
             vs.push(v);
         }
         let f = xs.iter().map(|x: &Vec<V3>| vec![[0.0; 3]; x.len()]).collect();
-        TransitionZone { cells: out, tags, dt, last_step: None, local: Vec::new(), x_now: xs, v_now: vs, f_now: f, extra_force: None }
+        let frozen = vec![None; out.len()];
+        TransitionZone {
+            cells: out,
+            tags,
+            dt,
+            last_step: None,
+            local: Vec::new(),
+            x_now: xs,
+            v_now: vs,
+            f_now: f,
+            frozen,
+            seconds: 0.0,
+            absorber: None,
+            extra_force: None,
+        }
+    }
+
+    /// Makes cell `c` a frozen filter cell (the paper's Eq. 26): S_i stays S_i⁰ from now on.
+    pub fn freeze(&mut self, c: usize, s0: Vec<V3>) {
+        self.cells[c].freeze(&s0);
+        self.frozen[c] = Some(s0);
     }
 
     /// Number of atoms in the zone.
@@ -83,8 +109,15 @@ impl TransitionZone {
         Ok(())
     }
 
-    /// The `fix external` callback: one velocity-Verlet step of every cell.
+    /// The `fix external` callback: one velocity-Verlet step of every cell (timed).
     pub fn callback(&mut self, s: &mut ExternalStep<'_>) -> CallbackResult {
+        let t0 = std::time::Instant::now();
+        let out = self.advance(s);
+        self.seconds += t0.elapsed().as_secs_f64();
+        out
+    }
+
+    fn advance(&mut self, s: &mut ExternalStep<'_>) -> CallbackResult {
         if self.last_step == Some(s.timestep) {
             return Ok(());
         }
@@ -101,20 +134,28 @@ impl TransitionZone {
             extra(s.timestep, &self.x_now, &mut self.f_now)?;
         }
         let half = 0.5 * self.dt;
-        for (c, cell) in self.cells.iter_mut().enumerate() {
-            let f = &self.f_now[c];
-            if !first {
+        if !first {
+            for (c, cell) in self.cells.iter_mut().enumerate() {
+                let f = &self.f_now[c];
                 // v^n = v^{n−½} + ½Δt a^n; a^n depends on the rates through φ Σ m Ṡ⊗Ṡ and
                 // φ̇ Ṡ, so the kick is iterated once with the estimate of v^n.
                 let before = (cell.r_dot, cell.phi_dot, cell.s_dot.clone());
-                let a = cell.accelerations(f);
+                let a = accelerations(cell, f, self.frozen[c].is_some());
                 cell.kick(&a, half);
-                let a = cell.accelerations(f);
+                let a = accelerations(cell, f, self.frozen[c].is_some());
                 (cell.r_dot, cell.phi_dot, cell.s_dot) = before;
                 cell.kick(&a, half);
-                cell.project();
+                match &self.frozen[c] {
+                    Some(s0) => cell.freeze(s0),
+                    None => cell.project(),
+                }
             }
-            let a: Accelerations = cell.accelerations(f);
+            if let Some(absorber) = self.absorber.as_mut() {
+                absorb(&mut self.cells, absorber, self.dt);
+            }
+        }
+        for (c, cell) in self.cells.iter_mut().enumerate() {
+            let a: Accelerations = accelerations(cell, &self.f_now[c], self.frozen[c].is_some());
             for (k, &i) in self.local[c].iter().enumerate() {
                 let v = cell.velocity(k);
                 self.v_now[c][k] = v;
@@ -127,5 +168,29 @@ impl TransitionZone {
             }
         }
         Ok(())
+    }
+}
+
+/// The cell's accelerations; a frozen cell has no internal ones (S̈ = 0, Eq. 26).
+fn accelerations(cell: &Supercell, f: &[V3], frozen: bool) -> Accelerations {
+    let mut a = cell.accelerations(f);
+    if frozen {
+        a.s.iter_mut().for_each(|s| *s = [0.0; 3]);
+    }
+    a
+}
+
+/// Applies the absorber to the x velocities v^n of all the zone's atoms (1-D).
+fn absorb(cells: &mut [Supercell], absorber: &mut Absorber, dt: f64) {
+    let mut v: Vec<f64> = cells.iter().flat_map(|c| (0..c.len()).map(|k| c.velocity(k)[0])).collect();
+    absorber.apply(&mut v, dt);
+    let mut next = 0;
+    for c in cells.iter_mut() {
+        let mut w: Vec<V3> = (0..c.len()).map(|k| c.velocity(k)).collect();
+        for wk in w.iter_mut() {
+            wk[0] = v[next];
+            next += 1;
+        }
+        c.set_velocities(&w);
     }
 }

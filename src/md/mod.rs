@@ -1,7 +1,11 @@
 //! The LAMMPS side of a scene: the set-up commands (units, box, potential verbatim), atoms
 //! created from the scene's sites, and per-atom energies relative to the perfect lattice.
 
-use crate::lammps::{Lammps, Result, Tag};
+use std::path::Path;
+
+use crate::error::InputError;
+use crate::lammps::{validate_in_child, Lammps, Result, Tag};
+use crate::material::check::check_against_lammps;
 use crate::scene::Scene;
 
 /// Per-atom energy computes every sampler reads.
@@ -57,3 +61,27 @@ pub fn open_scene(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> Result<Lammp
     lmp.command(&format!("compute {KE_COMPUTE} all ke/atom"))?;
     Ok(lmp)
 }
+
+/// Opens LAMMPS for a scene's atoms at `sites` after checking what can be checked before any
+/// output exists: the potential against LAMMPS, and LAMMPS's acceptance of the set-up (in a
+/// child `lmp` when this LAMMPS has no exceptions). Failures are [`InputError`]s.
+pub fn open_checked(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> anyhow::Result<Lammps> {
+    let probe = Lammps::open_quiet()?;
+    if !probe.build_info().has_exceptions || std::env::var_os("PERIBRIDGE_VALIDATE_IN_CHILD").is_some() {
+        let lmp = env!("PERIBRIDGE_LAMMPS_LMP");
+        if lmp.is_empty() {
+            anyhow::bail!("this LAMMPS has no exceptions and no lmp executable was found to validate the input with");
+        }
+        let mut script: Vec<String> = header(dim);
+        script.push("region b block -10 10 -10 10 -10 10 units box".into());
+        script.push("create_box 1 b".into());
+        script.extend(potential(scene));
+        script.push("create_atoms 1 single 0 0 0 units box".into());
+        script.push("run 0".into());
+        validate_in_child(Path::new(lmp), &script.join("\n")).map_err(InputError::from)?;
+    }
+    drop(probe);
+    check_against_lammps(scene).map_err(InputError::from)?;
+    open_scene(scene, sites, dim).map_err(InputError::from)
+}
+

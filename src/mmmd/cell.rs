@@ -135,7 +135,7 @@ impl Supercell {
         let phi_inv = inverse(&phi, self.dim).expect("cell collapsed");
         (self.r, self.phi) = (r, phi);
         self.s = d.iter().map(|d| mat_vec(&phi_inv, *d)).collect();
-        self.set_rates(v);
+        self.set_velocities(v);
     }
 
     /// Accelerations from the total forces `f` (eV/Å) on the cell's atoms and the current rates.
@@ -202,12 +202,12 @@ impl Supercell {
             self.s = self.s.iter().map(|s| mat_vec(&l, *s)).collect();
             self.phi = mat_mul(&self.phi, &inverse(&l, self.dim).expect("L is near the identity"));
         }
-        self.set_rates(&v);
+        self.set_velocities(&v);
     }
 
     /// Rates from atom velocities at the current r, φ, S: ṙ the mean velocity and, with
     /// w_i = v_i − ṙ = φ̇ S_i + φ Ṡ_i and the gauge Σ m Ṡ ⊗ S = 0, φ̇ = Σ m w ⊗ S J⁰⁻¹.
-    fn set_rates(&mut self, v: &[V3]) {
+    pub fn set_velocities(&mut self, v: &[V3]) {
         let mut r_dot = [0.0; 3];
         for (m, vi) in self.mass.iter().zip(v) {
             axpy(&mut r_dot, m / self.total_mass, *vi);
@@ -217,6 +217,15 @@ impl Supercell {
         self.phi_dot = mat_mul(&outer_sum(&self.mass, &w, &self.s), &self.j0_inv);
         let phi_inv = inverse(&self.phi, self.dim).expect("cell collapsed");
         self.s_dot = (0..self.len()).map(|i| mat_vec(&phi_inv, sub(w[i], mat_vec(&self.phi_dot, self.s[i])))).collect();
+    }
+
+    /// Freezes S at its reference S⁰ and Ṡ at 0: the paper's filter cell (Eq. 26), an affine
+    /// cell x_i = r + φ S_i⁰ whose Eq. (16) is dropped.
+    pub fn freeze(&mut self, s0: &[V3]) {
+        let v: Vec<V3> = (0..self.len()).map(|i| self.velocity(i)).collect();
+        self.s.copy_from_slice(s0);
+        self.set_velocities(&v);
+        self.s_dot.iter_mut().for_each(|s| *s = [0.0; 3]);
     }
 
     /// Kinetic energy ½ M ṙ² + ½ φ̇ J⁰ : φ̇ + ½ Σ m |φ Ṡ|² (eV): Eq. (12) as corrected.

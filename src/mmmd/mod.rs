@@ -14,6 +14,8 @@
 //! and the last is Eq. (16), m_i C S̈_i = φᵀ f_i − m_i Ċ Ṡ_i, with the constraint forces
 //! written in closed form. A free block of cells therefore moves exactly as the atoms would.
 
+pub mod absorber;
 pub mod cell;
 
+pub use absorber::Absorber;
 pub use cell::Supercell;

@@ -70,8 +70,11 @@ pub struct PdBody {
     periodic: V3,
     wrapped: bool,
     kinv: Vec<M3>,
-    /// G · c_CB / tr K per point.
+    /// G · c_CB / tr K per point, times the point's energy weight.
     stab: Vec<f64>,
+    /// Weight of each point's energy term (1; ½ at a coupled interface, see
+    /// [`set_energy_weight`](Self::set_energy_weight)).
+    weight: Vec<f64>,
     material: CauchyBorn,
     /// Scratch: H and Q = P K⁻¹ per point.
     h: Vec<M3>,
@@ -195,6 +198,7 @@ impl PdBody {
             wrapped: opts.periodic.iter().any(|&l| l > 0.0),
             kinv,
             stab,
+            weight: vec![1.0; n],
             material,
         })
     }
@@ -215,6 +219,14 @@ impl PdBody {
     /// Number of bonds (each pair counted from both ends).
     pub fn bonds(&self) -> usize {
         self.nbr.len()
+    }
+
+    /// Weights point `a`'s energy term w V_a W(F_a) (and its stabilisation): the coupled run puts
+    /// ½ on the PD end point of the T ↔ M interface, whose other half the interface bond carries
+    /// (DESIGN.md, "Coupling T ↔ M"). F, K and the neighbours' weights are unchanged.
+    pub fn set_energy_weight(&mut self, a: usize, w: f64) {
+        self.stab[a] *= w / self.weight[a];
+        self.weight[a] = w;
     }
 
     /// Heap bytes of the neighbour lists and per-bond data (ξ, c, neighbour index).
@@ -312,8 +324,8 @@ impl PdBody {
         h.par_iter_mut().zip(q.par_iter_mut()).enumerate().with_min_len(CHUNK).for_each(|(a, (h, q))| {
             *h = self.displacement_gradient(a);
             let pk = mat_mul(&self.material.stress(h), &self.kinv[a]);
-            let s = self.stab[a];
-            *q = [0, 1, 2].map(|i| [0, 1, 2].map(|j| pk[i][j] - s * h[i][j]));
+            let (s, w) = (self.stab[a], self.weight[a]);
+            *q = [0, 1, 2].map(|i| [0, 1, 2].map(|j| w * pk[i][j] - s * h[i][j]));
         });
         (self.h, self.q) = (h, q);
         let mut force = std::mem::take(&mut self.force);
@@ -339,14 +351,14 @@ impl PdBody {
                     let hx = mat_vec(&self.h[a], self.xi(a, b));
                     z2 += self.c[e] * (0..3).map(|k| (self.u[b][k] - self.u[a][k] - hx[k]).powi(2)).sum::<f64>();
                 }
-                self.volume[a] * self.material.energy(&self.h[a]) + 0.5 * self.stab[a] * z2
+                self.weight[a] * self.volume[a] * self.material.energy(&self.h[a]) + 0.5 * self.stab[a] * z2
             })
             .sum()
     }
 
     /// Kinetic energy Σ ½ M v² (eV).
     pub fn kinetic_energy(&self) -> f64 {
-        self.mass.iter().zip(&self.v).map(|(m, v)| crate::units::kinetic_energy(*m, v.iter().map(|c| c * c).sum())).sum()
+        kinetic_energy(&self.mass, &self.v)
     }
 
     /// Total momentum Σ M v (g/mol·Å/ps).
@@ -364,4 +376,9 @@ impl PdBody {
     pub fn acceleration(&self, a: usize) -> V3 {
         self.force[a].map(|f| f * FTM2V / self.mass[a])
     }
+}
+
+/// Σ ½ M v² (eV) of points with masses `mass` and velocities `v`.
+pub fn kinetic_energy(mass: &[f64], v: &[V3]) -> f64 {
+    mass.iter().zip(v).map(|(m, v)| crate::units::kinetic_energy(*m, v.iter().map(|c| c * c).sum())).sum()
 }

@@ -1,11 +1,14 @@
 //! `peribridge run SCENE`: a pure-PD scene runs on the PD engine alone ([`pure_pd`]); a scene
 //! with atoms is the coupled run.
 
+pub mod coupled;
 pub mod pure_pd;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 
+use crate::error::InputError;
 use crate::output::RunOptions;
+use crate::peridynamics::{stable_step, PdBody};
 use crate::scene::Scene;
 
 /// What a finished run reports.
@@ -20,5 +23,19 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     if scene.is_pure_pd() {
         return pure_pd::run(scene, opts);
     }
-    bail!("scene {}: coupled runs (atoms and PD) are not available in this build yet; `peribridge baseline` runs it as pure MD", scene.name)
+    coupled::run(scene, opts)
+}
+
+/// Refuses a macro step above the PD body's stable limit 2/ω_max unless `force`; returns the
+/// limit.
+pub fn check_stable_step(scene: &Scene, body: &mut PdBody, force: bool) -> Result<f64> {
+    let limit = stable_step(body);
+    if scene.time.macro_step > limit && !force {
+        return Err(InputError(format!(
+            "scene: `time.macro_step`: {} ps is above the PD body's stable limit 2/ω_max = {limit:.6} ps (largest eigenvalue of the linearised operator); lower it, or pass --force to run anyway",
+            scene.time.macro_step
+        ))
+        .into());
+    }
+    Ok(limit)
 }

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use serde_json::json;
 
-use super::Outcome;
+use super::{check_stable_step, Outcome};
 use crate::diagnostics::{self, EnergySample, MAX_DISPLACEMENT};
 use crate::error::InputError;
 use crate::initial::{chain_wave_speed, initial_state};
@@ -14,21 +14,8 @@ use crate::lammps::Lammps;
 use crate::material::check::check_against_lammps;
 use crate::output::{report, RunDir, RunOptions};
 use crate::peridynamics::grid::macro_body;
-use crate::peridynamics::{guard, stable_step, verlet_step, PdBody};
+use crate::peridynamics::{guard, verlet_step};
 use crate::scene::Scene;
-
-/// Refuses a macro step above the body's stable limit 2/ω_max unless `force`.
-fn check_stable_step(scene: &Scene, body: &mut PdBody, force: bool) -> Result<f64> {
-    let limit = stable_step(body);
-    if scene.time.macro_step > limit && !force {
-        return Err(InputError(format!(
-            "scene: `time.macro_step`: {} ps is above the PD body's stable limit 2/ω_max = {limit:.6} ps (largest eigenvalue of the linearised operator); lower it, or pass --force to run anyway",
-            scene.time.macro_step
-        ))
-        .into());
-    }
-    Ok(limit)
-}
 
 /// Runs a pure-PD scene and writes its run directory (default `runs/<scene>-pd`).
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {

@@ -32,11 +32,57 @@ pub struct Scene {
     pub regions: RegionsSpec,
     pub initial: InitialCondition,
     pub time: TimeSpec,
+    /// What T's filter cells do (the absorber when absent).
+    #[serde(default)]
+    pub filter: FilterSpec,
     /// The PD body of the macro region (all defaults when absent).
     #[serde(default)]
     pub peridynamics: PeridynamicsSpec,
     #[serde(default)]
     pub output: OutputSpec,
+}
+
+/// The filter cells of T (`regions.filter_cells` of them, next to M).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FilterKind {
+    /// Nothing: every cell of T is a free MMMD cell.
+    None,
+    /// The paper's filter (Sec. 2.3, Eq. 26): S_i frozen at S_i⁰. Conservative: it releases no
+    /// energy (DESIGN.md), kept to show that.
+    Frozen,
+    /// The stadium absorber (`src/mmmd/absorber.rs`): damping of the velocity left after
+    /// projecting onto a smooth field, ramped over the filter cells.
+    Absorber,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilterSpec {
+    #[serde(default = "default_filter_kind")]
+    pub kind: FilterKind,
+    /// The absorber's damping rate at the T | M interface (ps⁻¹).
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    /// The absorber's knot spacing, in PD spacings h.
+    #[serde(default = "default_knot_spacing")]
+    pub knot_spacing: f64,
+}
+
+fn default_filter_kind() -> FilterKind {
+    FilterKind::Absorber
+}
+fn default_gamma() -> f64 {
+    10.0
+}
+fn default_knot_spacing() -> f64 {
+    1.25
+}
+
+impl Default for FilterSpec {
+    fn default() -> Self {
+        FilterSpec { kind: default_filter_kind(), gamma: default_gamma(), knot_spacing: default_knot_spacing() }
+    }
 }
 
 /// The macro region's PD discretisation (DESIGN.md section 2, "Cauchy–Born PD").

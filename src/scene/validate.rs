@@ -85,6 +85,8 @@ impl Scene {
         self.validate_regions()?;
         self.validate_initial()?;
         self.validate_peridynamics()?;
+        positive("filter.gamma", self.filter.gamma)?;
+        positive("filter.knot_spacing", self.filter.knot_spacing)?;
         self.validate_time()
     }
 

@@ -1,0 +1,118 @@
+//! The macro region M in the coupled step: the PD body, the interface bonds to T, and the
+//! multiple time stepping between them — r-RESPA: the PD forces are the slow force (one
+//! evaluation per macro step Δt_m, half kicks at its ends), the interface bonds the fast one
+//! (every MD step Δt_a, on their PD points), and every point drifts each MD step. The scheme is
+//! symplectic and time-reversible for any Δt_m = k Δt_a, and is plain velocity Verlet for k = 1.
+
+use super::interface::InterfaceBond;
+use crate::lammps::CallbackResult;
+use crate::material::PairPotential;
+use crate::peridynamics::{guard, PdBody};
+use crate::tensor::V3;
+use crate::units::FTM2V;
+
+/// The PD side of the coupled step.
+pub struct MacroSide {
+    pub body: PdBody,
+    pub bonds: Vec<InterfaceBond>,
+    pot: Box<dyn PairPotential>,
+    a0: f64,
+    /// Δt_a, and MD steps per macro step.
+    dt: f64,
+    per_macro: u64,
+    /// Fast force on each interface point at the current step (eV/Å), by bond.
+    fast: Vec<V3>,
+    started: bool,
+    /// Displacements, velocities and energies at the last macro step boundary.
+    pub u_now: Vec<V3>,
+    pub v_now: Vec<V3>,
+    pub energy_now: f64,
+    /// Interface bond energy at the last step (eV), split half to T and half to M.
+    pub interface_energy: f64,
+    /// Displacement bound of the blow-up guard (Å).
+    pub bound: f64,
+}
+
+impl MacroSide {
+    pub fn new(body: PdBody, bonds: Vec<InterfaceBond>, pot: Box<dyn PairPotential>, a0: f64, dt: f64, per_macro: u64) -> Self {
+        let n = bonds.len();
+        let (u, v) = (body.u.clone(), body.v.clone());
+        let energy_now = body.potential_energy() + body.kinetic_energy();
+        MacroSide {
+            body,
+            bonds,
+            pot,
+            a0,
+            dt,
+            per_macro,
+            fast: vec![[0.0; 3]; n],
+            started: false,
+            u_now: u,
+            v_now: v,
+            energy_now,
+            interface_energy: 0.0,
+            bound: 0.5 * a0,
+        }
+    }
+
+    fn fast_kick(&mut self, dt: f64) {
+        for (b, f) in self.bonds.iter().zip(&self.fast) {
+            let c = dt * FTM2V / self.body.mass[b.point];
+            for k in 0..3 {
+                self.body.v[b.point][k] += c * f[k];
+            }
+        }
+    }
+
+    fn slow_kick(&mut self, dt: f64) {
+        for a in 0..self.body.len() {
+            let acc = self.body.acceleration(a);
+            for k in 0..3 {
+                self.body.v[a][k] += dt * acc[k];
+            }
+        }
+    }
+
+    /// One MD step `step` of M, given the transition atoms' positions x^n (by cell): adds the
+    /// interface forces to the atoms' forces `f` and advances the body to x^{n+1}.
+    pub fn step(&mut self, step: i64, x_t: &[Vec<V3>], f_t: &mut [Vec<V3>], x_ref_t: &[Vec<V3>]) -> CallbackResult {
+        let mut energy = 0.0;
+        for (j, b) in self.bonds.iter().enumerate() {
+            let xp = self.body.x[b.point];
+            let (xt, xt0) = (x_t[b.cell][b.atom], x_ref_t[b.cell][b.atom]);
+            let big_r = [0, 1, 2].map(|k| xp[k] - xt0[k]);
+            let du = [0, 1, 2].map(|k| self.body.u[b.point][k] - (xt[k] - xt0[k]));
+            let (e, f) = b.evaluate(self.pot.as_ref(), self.a0, big_r, du);
+            energy += e;
+            for k in 0..3 {
+                f_t[b.cell][b.atom][k] += f[k];
+            }
+            self.fast[j] = f.map(|c| -c);
+        }
+        self.interface_energy = energy;
+        let half = 0.5 * self.dt;
+        let dt_m = self.dt * self.per_macro as f64;
+        if self.started {
+            self.fast_kick(half);
+        }
+        if step as u64 % self.per_macro == 0 {
+            if self.started {
+                self.body.compute_forces();
+                self.slow_kick(0.5 * dt_m);
+                guard(&self.body, step as u64, self.bound)?;
+            }
+            self.u_now.clone_from(&self.body.u);
+            self.v_now.clone_from(&self.body.v);
+            self.energy_now = self.body.potential_energy() + crate::peridynamics::body::kinetic_energy(&self.body.mass, &self.v_now);
+            self.slow_kick(0.5 * dt_m);
+        }
+        self.started = true;
+        self.fast_kick(half);
+        for a in 0..self.body.len() {
+            for k in 0..3 {
+                self.body.u[a][k] += self.dt * self.body.v[a][k];
+            }
+        }
+        Ok(())
+    }
+}

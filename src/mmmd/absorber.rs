@@ -1,0 +1,154 @@
+//! The absorber of the transition zone: it removes what the macro region cannot carry and
+//! leaves what it can (DESIGN.md section 2, "The filter"). The paper's filter (frozen S_i,
+//! Eq. 26) is a conservative constraint and releases nothing; damping Ṡ_i inside 5-atom cells
+//! is not selective. This is a "stadium" damper on the velocity left over after projecting the
+//! atom velocities onto a smooth coarse field: a least-squares cubic B-spline with knots
+//! `knot_spacing` apart (≈ 1.25 h, so that it follows every wave the PD carries, kh ≲ 2), on
+//! two knot grids offset by half a knot (averaged, against the grid's own resonance). The
+//! damping rate ramps quadratically from 0 to γ over the absorbing cells and is applied
+//! exactly, v ← v̄ + (v − v̄) e^{−γ Δt}, so a smooth wave passes with almost no loss while
+//! short waves are taken out over many cells without a reflecting step.
+
+/// Cubic B-spline B(s), support |s| < 2.
+fn bspline(s: f64) -> f64 {
+    let a = s.abs();
+    if a < 1.0 {
+        (4.0 - 6.0 * a * a + 3.0 * a * a * a) / 6.0
+    } else if a < 2.0 {
+        (2.0 - a).powi(3) / 6.0
+    } else {
+        0.0
+    }
+}
+
+/// A least-squares fit onto one knot grid: the basis at each atom and the Cholesky factor of
+/// the normal matrix, built once from the reference positions.
+struct Grid {
+    /// Per atom: index of its first basis function and the four values.
+    basis: Vec<(usize, [f64; 4])>,
+    chol: Vec<Vec<f64>>,
+}
+
+impl Grid {
+    fn new(x: &[f64], origin: f64, spacing: f64, nb: usize) -> Self {
+        let basis: Vec<(usize, [f64; 4])> = x
+            .iter()
+            .map(|&xi| {
+                let t = (xi - origin) / spacing;
+                let j0 = (t.floor() as i64 - 1).clamp(0, nb as i64 - 4) as usize;
+                (j0, [0, 1, 2, 3].map(|k| bspline(t - (j0 + k) as f64)))
+            })
+            .collect();
+        let mut a = vec![vec![0.0; nb]; nb];
+        for (j0, b) in &basis {
+            for p in 0..4 {
+                for q in 0..4 {
+                    a[j0 + p][j0 + q] += b[p] * b[q];
+                }
+            }
+        }
+        // A ridge of 1e-9 of the diagonal keeps end functions with little support solvable.
+        let ridge = 1e-9 * (0..nb).map(|i| a[i][i]).fold(0.0, f64::max);
+        for (i, row) in a.iter_mut().enumerate() {
+            row[i] += ridge;
+        }
+        // Dense Cholesky (nb is a few dozen).
+        let mut l = vec![vec![0.0; nb]; nb];
+        for i in 0..nb {
+            for j in 0..=i {
+                let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+                l[i][j] = if i == j { (a[i][i] - s).sqrt() } else { (a[i][j] - s) / l[j][j] };
+            }
+        }
+        Grid { basis, chol: l }
+    }
+
+    /// The fitted field at every atom.
+    fn fit(&self, v: &[f64]) -> Vec<f64> {
+        let nb = self.chol.len();
+        let mut c = vec![0.0; nb];
+        for ((j0, b), vi) in self.basis.iter().zip(v) {
+            for p in 0..4 {
+                c[j0 + p] += b[p] * vi;
+            }
+        }
+        for i in 0..nb {
+            let s: f64 = (0..i).map(|k| self.chol[i][k] * c[k]).sum();
+            c[i] = (c[i] - s) / self.chol[i][i];
+        }
+        for i in (0..nb).rev() {
+            let s: f64 = (i + 1..nb).map(|k| self.chol[k][i] * c[k]).sum();
+            c[i] = (c[i] - s) / self.chol[i][i];
+        }
+        self.basis.iter().map(|(j0, b)| (0..4).map(|p| b[p] * c[j0 + p]).sum()).collect()
+    }
+}
+
+/// The stadium damper over the atoms of the transition zone (1-D).
+pub struct Absorber {
+    grids: [Grid; 2],
+    /// Damping rate of each atom (ps⁻¹): 0 outside the absorbing cells.
+    gamma: Vec<f64>,
+    mass: Vec<f64>,
+    /// Energy taken out so far (eV).
+    pub removed: f64,
+}
+
+impl Absorber {
+    /// `x`: reference positions of the zone's atoms; the absorbing part is x ≥ `start`, ramping
+    /// to `gamma_max` at `end` (the T | M interface).
+    pub fn new(x: &[f64], mass: &[f64], start: f64, end: f64, gamma_max: f64, knot_spacing: f64) -> Self {
+        let (lo, hi) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        let nb = ((hi - lo) / knot_spacing).ceil() as usize + 4;
+        let grid = |shift: f64| Grid::new(x, lo - knot_spacing - shift, knot_spacing, nb.max(4));
+        let gamma = x
+            .iter()
+            .map(|&xi| {
+                let s = ((xi - start) / (end - start)).clamp(0.0, 1.0);
+                if xi < start {
+                    0.0
+                } else {
+                    gamma_max * s * s
+                }
+            })
+            .collect();
+        Absorber { grids: [grid(0.0), grid(0.5 * knot_spacing)], gamma, mass: mass.to_vec(), removed: 0.0 }
+    }
+
+    /// Damps the velocities `v` (one component, by atom) over `dt`.
+    pub fn apply(&mut self, v: &mut [f64], dt: f64) {
+        let (a, b) = (self.grids[0].fit(v), self.grids[1].fit(v));
+        for i in 0..v.len() {
+            if self.gamma[i] == 0.0 {
+                continue;
+            }
+            let smooth = 0.5 * (a[i] + b[i]);
+            let before = v[i];
+            v[i] = smooth + (v[i] - smooth) * (-self.gamma[i] * dt).exp();
+            self.removed += crate::units::kinetic_energy(self.mass[i], before * before - v[i] * v[i]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn smooth_fields_pass_and_short_waves_are_damped() {
+        // 200 atoms of 2.878 Å, knots 1.25 h = 18 Å apart: a wave of kh = 0.5 (λ ≈ 181 Å) is
+        // fitted almost exactly; the zone-edge zig-zag (λ = 2 a0) is not fitted at all.
+        let x: Vec<f64> = (0..200).map(|i| i as f64 * 2.878).collect();
+        let m = vec![26.98; 200];
+        let mut abs = Absorber::new(&x, &m, 0.0, x[199], 10.0, 1.25 * 5.0 * 2.878);
+        let k = 0.5 / (5.0 * 2.878);
+        let smooth: Vec<f64> = x.iter().map(|x| (k * x).sin()).collect();
+        let fitted = 0.5 * (abs.grids[0].fit(&smooth)[100] + abs.grids[1].fit(&smooth)[100]);
+        assert!((fitted - smooth[100]).abs() < 1e-3, "{fitted} vs {}", smooth[100]);
+        let mut zig: Vec<f64> = (0..200).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        abs.apply(&mut zig, 1.0);
+        // Near the far end γ ≈ 10 ps⁻¹: after 1 ps the zig-zag is gone there.
+        assert!(zig[190].abs() < 1e-3, "{}", zig[190]);
+        assert!(abs.removed > 0.0);
+    }
+}
