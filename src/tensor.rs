@@ -16,11 +16,12 @@ pub fn mat_vec(m: &M3, v: V3) -> V3 {
     [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
 }
 
+#[inline]
 pub fn mat_mul(a: &M3, b: &M3) -> M3 {
     let mut c = ZERO;
     for i in 0..3 {
         for j in 0..3 {
-            c[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+            c[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
         }
     }
     c
@@ -42,6 +43,11 @@ pub fn trace(m: &M3) -> f64 {
 
 /// Inverse of the leading `dim`×`dim` block (the rest stays the identity); None if singular.
 pub fn inverse(m: &M3, dim: usize) -> Option<M3> {
+    if dim == 1 {
+        let mut inv = IDENTITY;
+        inv[0][0] = 1.0 / m[0][0];
+        return (m[0][0] != 0.0 && inv[0][0].is_finite()).then_some(inv);
+    }
     let mut a = IDENTITY;
     for i in 0..dim {
         for j in 0..dim {

@@ -31,6 +31,8 @@ pub struct MacroSide {
     pub interface_energy: f64,
     /// Displacement bound of the blow-up guard (Å).
     pub bound: f64,
+    /// MD steps between evaluations of `energy_now` (a multiple of the macro step).
+    pub energy_every: u64,
 }
 
 impl MacroSide {
@@ -52,6 +54,7 @@ impl MacroSide {
             energy_now,
             interface_energy: 0.0,
             bound: 0.5 * a0,
+            energy_every: per_macro,
         }
     }
 
@@ -103,7 +106,9 @@ impl MacroSide {
             }
             self.u_now.clone_from(&self.body.u);
             self.v_now.clone_from(&self.body.v);
-            self.energy_now = self.body.potential_energy() + crate::peridynamics::body::kinetic_energy(&self.body.mass, &self.v_now);
+            if step as u64 % self.energy_every == 0 {
+                self.energy_now = self.body.potential_energy() + crate::peridynamics::body::kinetic_energy(&self.body.mass, &self.v_now);
+            }
             self.slow_kick(0.5 * dt_m);
         }
         self.started = true;

@@ -84,4 +84,3 @@ pub fn open_checked(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> anyhow::Re
     check_against_lammps(scene).map_err(InputError::from)?;
     open_scene(scene, sites, dim).map_err(InputError::from)
 }
-

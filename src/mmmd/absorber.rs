@@ -72,12 +72,14 @@ impl Grid {
                 c[j0 + p] += b[p] * vi;
             }
         }
+        // The normal matrix has bandwidth 3 (four overlapping cubic B-splines), and so has its
+        // Cholesky factor.
         for i in 0..nb {
-            let s: f64 = (0..i).map(|k| self.chol[i][k] * c[k]).sum();
+            let s: f64 = (i.saturating_sub(3)..i).map(|k| self.chol[i][k] * c[k]).sum();
             c[i] = (c[i] - s) / self.chol[i][i];
         }
         for i in (0..nb).rev() {
-            let s: f64 = (i + 1..nb).map(|k| self.chol[k][i] * c[k]).sum();
+            let s: f64 = (i + 1..(i + 4).min(nb)).map(|k| self.chol[k][i] * c[k]).sum();
             c[i] = (c[i] - s) / self.chol[i][i];
         }
         self.basis.iter().map(|(j0, b)| (0..4).map(|p| b[p] * c[j0 + p]).sum()).collect()
@@ -89,6 +91,9 @@ pub struct Absorber {
     grids: [Grid; 2],
     /// Damping rate of each atom (ps⁻¹): 0 outside the absorbing cells.
     gamma: Vec<f64>,
+    /// e^{−γ Δt} of each atom for the Δt of the last call.
+    decay: Vec<f64>,
+    decay_dt: f64,
     mass: Vec<f64>,
     /// Energy taken out so far (eV).
     pub removed: f64,
@@ -112,11 +117,22 @@ impl Absorber {
                 }
             })
             .collect();
-        Absorber { grids: [grid(0.0), grid(0.5 * knot_spacing)], gamma, mass: mass.to_vec(), removed: 0.0 }
+        Absorber {
+            grids: [grid(0.0), grid(0.5 * knot_spacing)],
+            gamma,
+            decay: Vec::new(),
+            decay_dt: 0.0,
+            mass: mass.to_vec(),
+            removed: 0.0,
+        }
     }
 
     /// Damps the velocities `v` (one component, by atom) over `dt`.
     pub fn apply(&mut self, v: &mut [f64], dt: f64) {
+        if self.decay.is_empty() || self.decay_dt != dt {
+            self.decay = self.gamma.iter().map(|g| (-g * dt).exp()).collect();
+            self.decay_dt = dt;
+        }
         let (a, b) = (self.grids[0].fit(v), self.grids[1].fit(v));
         for i in 0..v.len() {
             if self.gamma[i] == 0.0 {
@@ -124,7 +140,7 @@ impl Absorber {
             }
             let smooth = 0.5 * (a[i] + b[i]);
             let before = v[i];
-            v[i] = smooth + (v[i] - smooth) * (-self.gamma[i] * dt).exp();
+            v[i] = smooth + (v[i] - smooth) * self.decay[i];
             self.removed += crate::units::kinetic_energy(self.mass[i], before * before - v[i] * v[i]);
         }
     }

@@ -28,6 +28,36 @@ pub struct Supercell {
     pub phi_dot: M3,
     pub s: Vec<V3>,
     pub s_dot: Vec<V3>,
+    /// φ⁻¹, kept current by every change of φ.
+    phi_inv: M3,
+}
+
+/// a b on the leading d × d block (the rest of a cell's tensors is the identity or zero).
+#[inline]
+fn mm(a: &M3, b: &M3, d: usize) -> M3 {
+    if d == 3 {
+        return mat_mul(a, b);
+    }
+    let mut c = if d == 1 { [[0.0, 0.0, 0.0], [0.0, a[1][1] * b[1][1], 0.0], [0.0, 0.0, a[2][2] * b[2][2]]] } else { ZERO };
+    for i in 0..d {
+        for j in 0..d {
+            c[i][j] = (0..d).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    if d == 2 {
+        c[2][2] = a[2][2] * b[2][2];
+    }
+    c
+}
+
+/// a v on the leading d components (the others are zero).
+#[inline]
+fn mv(a: &M3, v: V3, d: usize) -> V3 {
+    match d {
+        1 => [a[0][0] * v[0], 0.0, 0.0],
+        2 => [a[0][0] * v[0] + a[0][1] * v[1], a[1][0] * v[0] + a[1][1] * v[1], 0.0],
+        _ => mat_vec(a, v),
+    }
 }
 
 fn sub(a: V3, b: V3) -> V3 {
@@ -55,6 +85,17 @@ fn outer_sum(w: &[f64], a: &[V3], b: &[V3]) -> M3 {
         crate::tensor::add_outer(&mut m, *w, *a, *b);
     }
     m
+}
+
+/// Σ w_i a_i ⊗ b_i on the leading d × d block.
+#[inline]
+fn outer_sum_d(w: &[f64], a: &[V3], b: &[V3], d: usize) -> M3 {
+    if d == 1 {
+        let mut m = ZERO;
+        m[0][0] = w.iter().zip(a).zip(b).map(|((w, a), b)| w * a[0] * b[0]).sum();
+        return m;
+    }
+    outer_sum(w, a, b)
 }
 
 /// Lower Cholesky factor of the leading `dim` block of a symmetric positive-definite matrix
@@ -97,6 +138,7 @@ impl Supercell {
             phi_dot: ZERO,
             s_dot: vec![[0.0; 3]; s.len()],
             s,
+            phi_inv: IDENTITY,
         }
     }
 
@@ -110,14 +152,14 @@ impl Supercell {
 
     /// x_i = r + φ S_i (Eq. 1).
     pub fn position(&self, i: usize) -> V3 {
-        let p = mat_vec(&self.phi, self.s[i]);
+        let p = mv(&self.phi, self.s[i], self.dim);
         [self.r[0] + p[0], self.r[1] + p[1], self.r[2] + p[2]]
     }
 
     /// v_i = ṙ + φ̇ S_i + φ Ṡ_i.
     pub fn velocity(&self, i: usize) -> V3 {
-        let (a, b) = (mat_vec(&self.phi_dot, self.s[i]), mat_vec(&self.phi, self.s_dot[i]));
-        [0, 1, 2].map(|k| self.r_dot[k] + a[k] + b[k])
+        let (a, b) = (mv(&self.phi_dot, self.s[i], self.dim), mv(&self.phi, self.s_dot[i], self.dim));
+        [self.r_dot[0] + a[0] + b[0], self.r_dot[1] + a[1] + b[1], self.r_dot[2] + a[2] + b[2]]
     }
 
     /// Sets the state from atom positions and velocities (the inverse of the kinematics on the
@@ -133,33 +175,51 @@ impl Supercell {
         let g = outer_sum(m, &d, &d);
         let phi = mat_mul(&cholesky(&g, self.dim), &inverse(&cholesky(&self.j0, self.dim), self.dim).expect("J⁰ is invertible"));
         let phi_inv = inverse(&phi, self.dim).expect("cell collapsed");
-        (self.r, self.phi) = (r, phi);
+        (self.r, self.phi, self.phi_inv) = (r, phi, phi_inv);
         self.s = d.iter().map(|d| mat_vec(&phi_inv, *d)).collect();
         self.set_velocities(v);
     }
 
     /// Accelerations from the total forces `f` (eV/Å) on the cell's atoms and the current rates.
     pub fn accelerations(&self, f: &[V3]) -> Accelerations {
-        let n = self.len();
+        let mut out = Accelerations { r: [0.0; 3], phi: ZERO, s: vec![[0.0; 3]; self.len()] };
+        self.accelerations_into(f, &mut out);
+        out
+    }
+
+    /// [`accelerations`](Self::accelerations) into a buffer (the per-step path: no allocation).
+    pub fn accelerations_into(&self, f: &[V3], out: &mut Accelerations) {
+        let d = self.dim;
         let mut force = [0.0; 3];
         for fi in f {
             axpy(&mut force, 1.0, *fi);
         }
-        let r = force.map(|c| c * FTM2V / self.total_mass);
+        let c = FTM2V / self.total_mass;
+        out.r = [force[0] * c, force[1] * c, force[2] * c];
         // φ̈ = (Σ f ⊗ S · FTM2V + φ Σ m Ṡ ⊗ Ṡ) J⁰⁻¹.
-        let mut rhs = outer_sum(&vec![FTM2V; n], f, &self.s);
-        let spin = mat_mul(&self.phi, &outer_sum(&self.mass, &self.s_dot, &self.s_dot));
-        mat_axpy(&mut rhs, 1.0, &spin);
-        let phi = mat_mul(&rhs, &self.j0_inv);
-        let phi_inv = inverse(&self.phi, self.dim).expect("cell collapsed");
-        let s = (0..n)
-            .map(|i| {
-                let (a, b) = (mat_vec(&phi, self.s[i]), mat_vec(&self.phi_dot, self.s_dot[i]));
-                let w = [0, 1, 2].map(|k| f[i][k] * FTM2V / self.mass[i] - r[k] - a[k] - 2.0 * b[k]);
-                mat_vec(&phi_inv, w)
-            })
-            .collect();
-        Accelerations { r, phi, s }
+        let (mut fs, mut ss) = (ZERO, ZERO);
+        for i in 0..self.len() {
+            let (fi, si, sd) = (f[i], self.s[i], self.s_dot[i]);
+            for a in 0..d {
+                for b in 0..d {
+                    fs[a][b] += FTM2V * fi[a] * si[b];
+                    ss[a][b] += self.mass[i] * sd[a] * sd[b];
+                }
+            }
+        }
+        let spin = mm(&self.phi, &ss, self.dim);
+        mat_axpy(&mut fs, 1.0, &spin);
+        out.phi = mm(&fs, &self.j0_inv, self.dim);
+        out.s.resize(self.len(), [0.0; 3]);
+        for i in 0..self.len() {
+            let (a, b) = (mv(&out.phi, self.s[i], self.dim), mv(&self.phi_dot, self.s_dot[i], self.dim));
+            let c = FTM2V / self.mass[i];
+            let mut w = [0.0; 3];
+            for k in 0..3 {
+                w[k] = f[i][k] * c - out.r[k] - a[k] - 2.0 * b[k];
+            }
+            out.s[i] = mv(&self.phi_inv, w, self.dim);
+        }
     }
 
     /// Adds `dt` × the accelerations to the rates.
@@ -176,6 +236,7 @@ impl Supercell {
         axpy(&mut self.r, dt, self.r_dot);
         let pd = self.phi_dot;
         mat_axpy(&mut self.phi, dt, &pd);
+        self.phi_inv = inverse(&self.phi, self.dim).expect("cell collapsed");
         for (s, sd) in self.s.iter_mut().zip(&self.s_dot) {
             axpy(s, dt, *sd);
         }
@@ -191,17 +252,18 @@ impl Supercell {
         for (m, s) in self.mass.iter().zip(&self.s) {
             axpy(&mut c, m / self.total_mass, *s);
         }
-        let pc = mat_vec(&self.phi, c);
+        let pc = mv(&self.phi, c, self.dim);
         axpy(&mut self.r, 1.0, pc);
         self.s.iter_mut().for_each(|s| axpy(s, -1.0, c));
         for _ in 0..2 {
-            let j = outer_sum(&self.mass, &self.s, &self.s);
+            let j = outer_sum_d(&self.mass, &self.s, &self.s, self.dim);
             let mut l = IDENTITY;
-            let e = mat_mul(&[0, 1, 2].map(|a| [0, 1, 2].map(|b| 0.5 * (self.j0[a][b] - j[a][b]))), &self.j0_inv);
+            let e = mm(&[0, 1, 2].map(|a| [0, 1, 2].map(|b| 0.5 * (self.j0[a][b] - j[a][b]))), &self.j0_inv, self.dim);
             mat_axpy(&mut l, 1.0, &e);
-            self.s = self.s.iter().map(|s| mat_vec(&l, *s)).collect();
-            self.phi = mat_mul(&self.phi, &inverse(&l, self.dim).expect("L is near the identity"));
+            self.s.iter_mut().for_each(|s| *s = mv(&l, *s, self.dim));
+            self.phi = mm(&self.phi, &inverse(&l, self.dim).expect("L is near the identity"), self.dim);
         }
+        self.phi_inv = inverse(&self.phi, self.dim).expect("cell collapsed");
         self.set_velocities(&v);
     }
 
@@ -214,9 +276,10 @@ impl Supercell {
         }
         let w: Vec<V3> = v.iter().map(|v| sub(*v, r_dot)).collect();
         self.r_dot = r_dot;
-        self.phi_dot = mat_mul(&outer_sum(&self.mass, &w, &self.s), &self.j0_inv);
-        let phi_inv = inverse(&self.phi, self.dim).expect("cell collapsed");
-        self.s_dot = (0..self.len()).map(|i| mat_vec(&phi_inv, sub(w[i], mat_vec(&self.phi_dot, self.s[i])))).collect();
+        self.phi_dot = mm(&outer_sum_d(&self.mass, &w, &self.s, self.dim), &self.j0_inv, self.dim);
+        for i in 0..self.len() {
+            self.s_dot[i] = mv(&self.phi_inv, sub(w[i], mv(&self.phi_dot, self.s[i], self.dim)), self.dim);
+        }
     }
 
     /// Freezes S at its reference S⁰ and Ṡ at 0: the paper's filter cell (Eq. 26), an affine

@@ -18,6 +18,10 @@ use super::material::CauchyBorn;
 use crate::tensor::{add_outer, inverse, mat_mul, mat_vec, trace, M3, V3, ZERO};
 use crate::units::FTM2V;
 
+/// Points per rayon task, and the body size below which the force loops run serially.
+const CHUNK: usize = 64;
+pub(crate) const PARALLEL_MIN: usize = 2048;
+
 /// Influence function ω(|ξ|/δ).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -319,41 +323,53 @@ impl PdBody {
     /// over the points: H_α and A_α = P(H_α) K_α⁻¹ − G s_α H_α, then
     /// f_α = Σ_β c_αβ [(A_α + A_β) ξ + G (s_α + s_β) Δu] (the module's formula, regrouped).
     pub fn compute_forces(&mut self) {
-        const CHUNK: usize = 64;
         let (mut h, mut q) = (std::mem::take(&mut self.h), std::mem::take(&mut self.q));
-        h.par_iter_mut().zip(q.par_iter_mut()).enumerate().with_min_len(CHUNK).for_each(|(a, (h, q))| {
+        let mut force = std::mem::take(&mut self.force);
+        let gradient = |a: usize, (h, q): (&mut M3, &mut M3)| {
             *h = self.displacement_gradient(a);
             let pk = mat_mul(&self.material.stress(h), &self.kinv[a]);
             let (s, w) = (self.stab[a], self.weight[a]);
             *q = [0, 1, 2].map(|i| [0, 1, 2].map(|j| w * pk[i][j] - s * h[i][j]));
-        });
+        };
+        // Small bodies (a 1-D macro region) stay on the calling thread: handing a few hundred
+        // points to rayon's pool costs more than the work and, on a 2-core machine, its
+        // spinning workers take CPU from LAMMPS.
+        if self.len() < PARALLEL_MIN {
+            h.iter_mut().zip(q.iter_mut()).enumerate().for_each(|(a, hq)| gradient(a, hq));
+        } else {
+            h.par_iter_mut().zip(q.par_iter_mut()).enumerate().with_min_len(CHUNK).for_each(|(a, hq)| gradient(a, hq));
+        }
         (self.h, self.q) = (h, q);
-        let mut force = std::mem::take(&mut self.force);
-        force.par_iter_mut().enumerate().with_min_len(CHUNK).for_each(|(a, f)| {
-            *f = match self.dim {
-                1 => self.point_force::<1>(a),
-                2 => self.point_force::<2>(a),
-                _ => self.point_force::<3>(a),
-            }
-        });
+        let point = |a: usize| match self.dim {
+            1 => self.point_force::<1>(a),
+            2 => self.point_force::<2>(a),
+            _ => self.point_force::<3>(a),
+        };
+        if self.len() < PARALLEL_MIN {
+            force.iter_mut().enumerate().for_each(|(a, f)| *f = point(a));
+        } else {
+            force.par_iter_mut().enumerate().with_min_len(CHUNK).for_each(|(a, f)| *f = point(a));
+        }
         self.force = force;
     }
 
     /// Potential energy above the undeformed body: Σ V (W(F) − W(I)) + stabilisation energy.
     /// Uses H from the last [`compute_forces`](Self::compute_forces).
     pub fn potential_energy(&self) -> f64 {
-        (0..self.len())
-            .into_par_iter()
-            .map(|a| {
-                let mut z2 = 0.0;
-                for e in self.start[a]..self.start[a + 1] {
-                    let b = self.nbr[e] as usize;
-                    let hx = mat_vec(&self.h[a], self.xi(a, b));
-                    z2 += self.c[e] * (0..3).map(|k| (self.u[b][k] - self.u[a][k] - hx[k]).powi(2)).sum::<f64>();
-                }
-                self.weight[a] * self.volume[a] * self.material.energy(&self.h[a]) + 0.5 * self.stab[a] * z2
-            })
-            .sum()
+        let point = |a: usize| {
+            let mut z2 = 0.0;
+            for e in self.start[a]..self.start[a + 1] {
+                let b = self.nbr[e] as usize;
+                let hx = mat_vec(&self.h[a], self.xi(a, b));
+                z2 += self.c[e] * (0..3).map(|k| (self.u[b][k] - self.u[a][k] - hx[k]).powi(2)).sum::<f64>();
+            }
+            self.weight[a] * self.volume[a] * self.material.energy(&self.h[a]) + 0.5 * self.stab[a] * z2
+        };
+        if self.len() < PARALLEL_MIN {
+            (0..self.len()).map(point).sum()
+        } else {
+            (0..self.len()).into_par_iter().map(point).sum()
+        }
     }
 
     /// Kinetic energy Σ ½ M v² (eV).

@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use super::body::PdBody;
+use super::body::{PdBody, PARALLEL_MIN};
 use crate::tensor::V3;
 use crate::units::FTM2V;
 
@@ -27,8 +27,9 @@ pub fn verlet_step(body: &mut PdBody, dt: f64) {
 
 /// v += ½Δt a, then (if `drift`) u += Δt v, over all points in parallel.
 fn kick(body: &mut PdBody, dt: f64, drift: bool) {
+    let small = body.len() < PARALLEL_MIN;
     let (u, v, f, m) = (&mut body.u, &mut body.v, &body.force, &body.mass);
-    u.par_iter_mut().zip(v.par_iter_mut()).zip(f.par_iter().zip(m.par_iter())).with_min_len(1024).for_each(|((u, v), (f, m))| {
+    let point = |((u, v), (f, m)): ((&mut V3, &mut V3), (&V3, &f64))| {
         let c = 0.5 * dt * FTM2V / m;
         for k in 0..3 {
             v[k] += c * f[k];
@@ -36,7 +37,12 @@ fn kick(body: &mut PdBody, dt: f64, drift: bool) {
                 u[k] += dt * v[k];
             }
         }
-    });
+    };
+    if small {
+        u.iter_mut().zip(v.iter_mut()).zip(f.iter().zip(m.iter())).for_each(point);
+    } else {
+        u.par_iter_mut().zip(v.par_iter_mut()).zip(f.par_iter().zip(m.par_iter())).with_min_len(1024).for_each(point);
+    }
 }
 
 /// Checks every point for non-finite or out-of-bound displacement and velocity.

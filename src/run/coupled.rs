@@ -43,7 +43,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     if dim != 1 {
         return Err(input(
             "lattice.kind",
-            format!("{:?}: coupled runs are built for the chain so far; `peribridge baseline` runs this scene as pure MD", scene.lattice.kind),
+            format!(
+                "{:?}: coupled runs are built for the chain so far; `peribridge baseline` runs this scene as pure MD",
+                scene.lattice.kind
+            ),
         ));
     }
     let per_macro = scene.md_steps_per_macro();
@@ -51,10 +54,16 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     if every % per_macro != 0 {
         return Err(input(
             "output.energy_interval",
-            format!("{} ps is not a multiple of time.macro_step = {} ps: a coupled run samples M's energy at macro steps", every as f64 * scene.time.md_step, scene.time.macro_step),
+            format!(
+                "{} ps is not a multiple of time.macro_step = {} ps: a coupled run samples M's energy at macro steps",
+                every as f64 * scene.time.md_step,
+                scene.time.macro_step
+            ),
         ));
     }
-    let pot = scene.material.analytic.ok_or_else(|| input("material.analytic", "missing; the PD body and the interface bond need the potential in analytic form".into()))?;
+    let pot = scene.material.analytic.ok_or_else(|| {
+        input("material.analytic", "missing; the PD body and the interface bond need the potential in analytic form".into())
+    })?;
 
     // LAMMPS holds A ∪ T; its ids follow the sites' order.
     let lmp_sites: Vec<usize> = (0..geometry.sites.len()).filter(|&i| geometry.sites[i].region != Region::Macro).collect();
@@ -115,6 +124,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     body.compute_forces();
     let mut side = MacroSide::new(body, vec![bond], pot.build(), scene.lattice.a0, scene.time.md_step, per_macro);
     side.bound = MAX_DISPLACEMENT * scene.lattice.a0;
+    side.energy_every = every;
     let side = Rc::new(RefCell::new(side));
     let hook = Rc::clone(&side);
     let refs = zone_ref.clone();
@@ -127,7 +137,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let vv0: Vec<f64> = lmp_sites.iter().flat_map(|&i| v0[i]).collect();
     lmp.scatter_subset("x", 3, &ids, &x0)?;
     lmp.scatter_subset("v", 3, &ids, &vv0)?;
-    let a_ids: Vec<Tag> = lmp_sites.iter().filter(|&&i| geometry.sites[i].region == Region::Atomistic).map(|&i| lmp_index[i] as Tag + 1).collect();
+    let a_ids: Vec<Tag> =
+        lmp_sites.iter().filter(|&&i| geometry.sites[i].region == Region::Atomistic).map(|&i| lmp_index[i] as Tag + 1).collect();
     let zone = coupling::attach(&mut lmp, zone, &a_ids)?;
 
     let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
