@@ -70,3 +70,48 @@ pub fn compare(run: &Path, baseline: &Path) -> Result<Vec<(u64, f64)>> {
     crate::output::write_atomic(&run.join("summary.json"), &(serde_json::to_string_pretty(&summary)? + "\n"))?;
     Ok(errors)
 }
+
+/// `peribridge overlay OUT RUN…`: the paper's Figs. 7–9 across runs of one scene —
+/// `profiles_<step>.png` (u(x) of every run at each common profile step; for a baseline its
+/// per-atom profile) and `residual.png` (log10 E_A/E(0) against t, the energy left in A).
+pub fn overlay(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBuf>> {
+    use crate::output::plot::{line_plot, Axes, Series};
+    if runs.is_empty() {
+        bail!("overlay: name at least one run directory");
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let label = |dir: &Path| -> Result<String> {
+        let s = read_summary(dir)?;
+        Ok(format!("{} ({})", s["scene"]["name"].as_str().unwrap_or("?"), s["mode"].as_str().unwrap_or("?")))
+    };
+    let summary = read_summary(&runs[0])?;
+    let steps: Vec<u64> =
+        summary["scene"]["output"]["profiles"].as_array().map(|a| a.iter().filter_map(|v| v.as_u64()).collect()).unwrap_or_default();
+    let mut written = Vec::new();
+    for step in steps {
+        let mut series = Vec::new();
+        for dir in runs {
+            let path = dir.join(format!("profile_{step}.csv"));
+            if path.exists() {
+                series.push(Series::new(label(dir)?, read_csv(&path)?.1.iter().map(|r| (r[0], r[1])).collect()));
+            }
+        }
+        let file = out.join(format!("profiles_{step}.png"));
+        line_plot(
+            &file,
+            &Axes { title: &format!("displacement at {step} Δt_m (Figs. 7, 8)"), x: "x (Å)", y: "u (Å)", marks: &[] },
+            &series,
+        )?;
+        written.push(file);
+    }
+    let mut series = Vec::new();
+    for dir in runs {
+        let rows = read_csv(&dir.join("energy.csv"))?.1;
+        let e0 = rows.first().map_or(1.0, |r| r[4]);
+        series.push(Series::new(label(dir)?, rows.iter().filter(|r| r[1] > 0.0).map(|r| (r[0], (r[1] / e0).log10())).collect()));
+    }
+    let file = out.join("residual.png");
+    line_plot(&file, &Axes { title: "energy left in A (Fig. 9)", x: "t (ps)", y: "log10 E_A / E(0)", marks: &[] }, &series)?;
+    written.push(file);
+    Ok(written)
+}

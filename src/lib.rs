@@ -17,6 +17,7 @@ pub mod md;
 pub mod mmmd;
 pub mod output;
 pub mod peridynamics;
+pub mod rk;
 pub mod run;
 pub mod scene;
 pub mod tensor;

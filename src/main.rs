@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use peribridge::error::InputError;
 use peribridge::output::RunOptions;
-use peribridge::scene::{Scene, SceneError};
+use peribridge::scene::{FilterKind, Scene, SceneError};
 
 #[derive(Parser)]
 #[command(name = "peribridge", version, about = "Concurrent MD–peridynamics coupling driven through LAMMPS (Tong & Li 2016)")]
@@ -46,10 +46,35 @@ enum Command {
     /// Macro error of RUN against the pure-MD BASELINE at their common profile steps; recorded
     /// in RUN's summary.json.
     Compare { run: PathBuf, baseline: PathBuf },
+    /// Spectral reflection sweep R(k) of a 1-D scene (e.g. configs/wavepacket1d.toml): writes
+    /// rk.csv, rk.json and rk.png.
+    Rk {
+        scene: PathBuf,
+        /// k h values: FROM:TO:STEP.
+        #[arg(long, default_value = "0.1:3.0:0.1")]
+        kh: String,
+        /// Filter kinds to compare (comma separated: none, frozen, absorber).
+        #[arg(long, default_value = "none,frozen,absorber")]
+        filters: String,
+        /// Also run each packet in pure MD (its own dispersive tail).
+        #[arg(long)]
+        baseline: bool,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        force: bool,
+    },
     /// Benchmarks against a yardstick measured in the same run.
     Bench {
         #[command(subcommand)]
         what: BenchKind,
+    },
+    /// The paper's Figs. 7–9 over several runs of one scene: profiles_<step>.png, residual.png.
+    Overlay {
+        /// Directory for the figures.
+        #[arg(long)]
+        out: PathBuf,
+        runs: Vec<PathBuf>,
     },
     /// Validate a scene and check its analytic potential against LAMMPS; writes nothing.
     Check { scene: PathBuf },
@@ -66,6 +91,20 @@ enum BenchKind {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+}
+
+/// FROM:TO:STEP, inclusive of TO (to 1e-9).
+fn parse_range(text: &str) -> anyhow::Result<Vec<f64>> {
+    let bad = || InputError(format!("--kh: {text:?} is not accepted: FROM:TO:STEP with 0 < FROM ≤ TO and STEP > 0, e.g. 0.1:3.0:0.1"));
+    let parts: Vec<f64> = text.split(':').map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    match parts[..] {
+        [from, to, step] if from > 0.0 && to >= from && step > 0.0 => {
+            let n = ((to - from) / step + 1e-9).floor() as usize;
+            Ok((0..=n).map(|i| from + i as f64 * step).collect())
+        }
+        [single] if single > 0.0 => Ok(vec![single]),
+        _ => Err(bad().into()),
+    }
 }
 
 fn load(path: &PathBuf) -> anyhow::Result<Scene> {
@@ -115,6 +154,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("recorded in {}/summary.json", run.display());
             Ok(())
         }
+        Command::Rk { scene, kh, filters, baseline, out, force } => {
+            let s = load(&scene)?;
+            let khs = parse_range(&kh)?;
+            let filters = filters
+                .split(',')
+                .map(|f| match f.trim() {
+                    "none" => Ok(FilterKind::None),
+                    "frozen" => Ok(FilterKind::Frozen),
+                    "absorber" => Ok(FilterKind::Absorber),
+                    other => Err(InputError(format!("--filters: {other:?} is not accepted: none, frozen or absorber"))),
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-rk", s.name)));
+            peribridge::rk::sweep(&s, &khs, &filters, baseline, &out, force)?;
+            println!("R(k) written to {0}/rk.csv and {0}/rk.png", out.display());
+            Ok(())
+        }
         Command::Bench { what: BenchKind::Pd { scale, json } } => {
             if !(scale > 0.0 && scale <= 1.0) {
                 return Err(InputError(format!("--scale: {scale} is not accepted: a number in (0, 1]")).into());
@@ -139,6 +195,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&cases)?)?;
+            }
+            Ok(())
+        }
+        Command::Overlay { out, runs } => {
+            for f in peribridge::compare::overlay(&out, &runs)? {
+                println!("{}", f.display());
             }
             Ok(())
         }

@@ -28,15 +28,26 @@ fn every_bad_scene_gives_its_exact_error() {
 
 #[test]
 fn shipped_configs_load() {
-    for p in ["configs/wave1d.toml", "configs/wave1d-pd.toml", "configs/wave2d.toml", "configs/wave2d-small.toml"] {
+    let configs = [
+        "configs/wave1d.toml",
+        "configs/wave1d-nofilter.toml",
+        "configs/wave1d-paperfilter.toml",
+        "configs/wave1d-pd.toml",
+        "configs/wavepacket1d.toml",
+        "configs/wave2d.toml",
+        "configs/wave2d-small.toml",
+    ];
+    for p in configs {
         let s = Scene::load(Path::new(p)).unwrap_or_else(|e| panic!("{p}: {e}"));
         let g = s.geometry();
         match s.name.as_str() {
             // DESIGN.md section 4: 475 + 25 atoms, 150 PD points of 5 atoms.
-            "wave1d" => {
+            "wave1d-paperfilter" => {
                 assert_eq!(g.region_counts(), [475, 25, 750]);
                 assert!((g.sites[474].x[0] - 1364.2).abs() < 0.1 && g.sites[1249].x[0] < 3598.0);
             }
+            // The project's layout: the same A and domain end, T lengthened to 40 cells.
+            "wave1d" | "wave1d-nofilter" => assert_eq!(g.region_counts(), [475, 200, 575]),
             // 150 × 150 atoms in A, T 5 cells of 3 atoms thick, 160 × 160 cells of 9 atoms.
             "wave2d" => {
                 assert_eq!(g.region_counts()[0], 150 * 150);

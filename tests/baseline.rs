@@ -40,7 +40,7 @@ fn wave1d_baseline_speed_energy_and_residual() {
     assert!(metric(summary, "energy_drift") < 1e-5, "drift {}", metric(summary, "energy_drift"));
 
     // At 30 ps the pulse's own tail is still in A (2.3e-4 per DESIGN.md); no reflection exists.
-    let res = metric(summary, "residual_energy");
+    let res = summary["metrics"]["residual_energy_at"]["30"].as_f64().unwrap();
     assert!(res < 1e-3 && res > 1e-5, "residual {res}");
 
     // E(0) from LAMMPS's per-atom energies equals the chain's bond energy sum in Rust:

@@ -87,3 +87,131 @@ fn a_free_mmmd_block_moves_as_the_atoms_would() {
         assert!(err <= 1e-6 * umax, "t = {} ps: {err:e} vs max |u| {umax:e}", stops[k] / 1000);
     }
 }
+
+#[test]
+fn uniform_strain_puts_no_force_on_any_atom_cell_or_point() {
+    // u = ε X over the whole coupled wave1d chain (A, the 40-cell T with its absorber, M).
+    // Exempt: the two free ends, which carry the applied traction — the first atom, and the
+    // last two PD points (the correspondence model's surface: 1.5 P and −0.5 P).
+    let s = wave1d();
+    let g = s.geometry();
+    // ε = 1 %: positions of up to 3600 Å carry 1e-13 Å of round-off, i.e. ~3e-13 eV/Å of force;
+    // 1e-10 of the tension at this strain (4e-12 eV/Å) is above that floor.
+    let eps = 1e-2;
+    let u0: Vec<[f64; 3]> = g.sites.iter().map(|s| [eps * s.x[0], 0.0, 0.0]).collect();
+    let v0 = vec![[0.0; 3]; u0.len()];
+    let mut c = peribridge::run::coupled::Coupled::new(&s, &u0, &v0, false).unwrap();
+    c.lmp.command("run 0 post no").unwrap();
+    // The scale: the bond tension φ'(a0 (1 + ε)) ≈ φ''(a0) a0 ε.
+    let scale = 2.0 * 0.0965 * 2.71 * 2.71 * 2.878 * eps;
+    let tol = 1e-10 * scale;
+    let f = c.lmp.gather("f", 3).unwrap();
+    let mut worst: Vec<(&str, usize, f64)> = Vec::new();
+    let mut check = |what: &'static str, i: usize, v: f64| match worst.iter_mut().find(|w| w.0 == what) {
+        Some(w) if v.abs() > w.2.abs() => *w = (what, i, v),
+        Some(_) => {}
+        None => worst.push((what, i, v)),
+    };
+    for (k, &i) in c.lmp_sites.iter().enumerate() {
+        if g.sites[i].region == peribridge::scene::Region::Atomistic && k > 0 {
+            check("A atom", k, f[3 * k]);
+        }
+    }
+    let z = c.zone.borrow();
+    for (cell, fs) in z.f_now.iter().enumerate() {
+        for (a, fa) in fs.iter().enumerate() {
+            check("T atom (with the interface bond)", 5 * cell + a, fa[0]);
+        }
+        // The cell's generalised forces: M r̈ and φ̈ J (in eV/Å and eV).
+        let acc = z.cells[cell].accelerations(fs);
+        check("cell M r̈", cell, acc.r[0] * z.cells[cell].total_mass / 9648.533);
+        check("cell φ̈ J / |S|", cell, acc.phi[0][0] * z.cells[cell].j0[0][0] / 9648.533 / 5.756);
+    }
+    let side = c.side.borrow();
+    let n = side.body.len();
+    for a in 0..n - 2 {
+        let mut fa = side.body.force[a][0];
+        for (j, b) in side.bonds.iter().enumerate() {
+            if b.point == a {
+                fa += side.interface_force(j)[0];
+            }
+        }
+        check("PD point", a, fa);
+    }
+    for (what, i, v) in &worst {
+        eprintln!("largest under uniform strain: {what} {i}: {v:.3e} (bond tension {scale:.3e} eV/Å)");
+        assert!(v.abs() <= tol, "{what} {i}: {v:e} > {tol:e}");
+    }
+}
+
+/// wave1d-nofilter for `duration` ps with the macro step `macro_step`, sampled every 0.3 ps.
+fn long_run(macro_step: &str, duration: &str) -> serde_json::Value {
+    let text = std::fs::read_to_string("configs/wave1d-nofilter.toml")
+        .unwrap()
+        .replace("macro_step = 0.006", &format!("macro_step = {macro_step}"))
+        .replace("duration = 50.0", &format!("duration = {duration}"))
+        .replace("energy_interval = 0.03", "energy_interval = 0.3")
+        .replace("profiles = [2250, 5000]", "profiles = []")
+        .replace("residual_times = [30.0, 50.0]", "residual_times = []");
+    let s = Scene::parse(&text).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let opts = peribridge::output::RunOptions { out: Some(tmp.path().join("run")), force: false, progress: false };
+    peribridge::run::run(&s, &opts).unwrap().summary
+}
+
+#[test]
+fn without_absorber_energy_and_momentum_are_conserved_over_300_ps() {
+    // The pulse crosses the T | M interface, reflects at the free right end and crosses back,
+    // several times. Velocity Verlet's own fluctuation is (ωΔt)²/8: ≈ 2e-6 at 1 fs and ≈ 7e-5
+    // for the PD at 6 fs at kh = 0.9 (docs/peridynamics.md) — the bounds are 1e-5 and 1e-4.
+    for (dt_m, bound) in [("0.001", 1e-5), ("0.006", 1e-4)] {
+        let summary = long_run(dt_m, "300.0");
+        let m = &summary["metrics"];
+        let drift = m["energy_drift"].as_f64().unwrap();
+        let p = m["momentum_relative"].as_f64().unwrap();
+        eprintln!("Δt_m = {dt_m} ps: energy drift over 300 ps {drift:.3e}, |Σ m v| / Σ m |v| = {p:.1e}");
+        assert!(drift <= bound, "Δt_m = {dt_m}: drift {drift:e} > {bound:e}");
+        assert!(p <= 1e-10, "momentum {p:e}");
+    }
+}
+
+#[test]
+fn wave1d_leaves_no_more_in_a_than_pure_md_and_matches_it_in_m() {
+    // The bounds: ε_res(30 ps) − ε_res,MD(30 ps) ≤ 1e-3 and e_M(5000 Δt_m) ≤ 2 %.
+    // At 50 ps, when the pulse has left A in pure MD (4.6e-6), the coupled run keeps the
+    // reflection of the T | M junction: ≈ 1.5e-3, bounded here at 2e-3 (docs/coupling.md).
+    let tmp = tempfile::tempdir().unwrap();
+    let s = wave1d();
+    let opts = |d: &str| peribridge::output::RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false };
+    let coupled = peribridge::run::run(&s, &opts("coupled")).unwrap();
+    let base = peribridge::baseline::run(&s, &opts("baseline")).unwrap();
+    let res = |o: &serde_json::Value, t: &str| o["metrics"]["residual_energy_at"][t].as_f64().unwrap();
+    let (c30, b30, c50, b50) =
+        (res(&coupled.summary, "30"), res(&base.summary, "30"), res(&coupled.summary, "50"), res(&base.summary, "50"));
+    let errors = peribridge::compare::compare(&coupled.dir, &base.dir).unwrap();
+    let e5000 = errors.iter().find(|e| e.0 == 5000).unwrap().1;
+    eprintln!("ε_res 30 ps: {c30:.3e} (MD {b30:.3e}); 50 ps: {c50:.3e} (MD {b50:.3e}); e_M(5000) = {e5000:.3e}");
+    assert!(c30 - b30 <= 1e-3, "ε_res(30) excess {}", c30 - b30);
+    assert!(c50 - b50 <= 2e-3, "ε_res(50) excess {}", c50 - b50);
+    assert!(e5000 <= 0.02, "macro error {e5000}");
+}
+
+#[test]
+fn the_absorber_passes_what_pd_carries_and_takes_what_it_cannot() {
+    // Linear packets (1e-4 Å). PD's top frequency 2c/h is the MD chain's at kh ≈ 2.0.
+    let base = Scene::load(Path::new("configs/wavepacket1d.toml")).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let points =
+        peribridge::rk::sweep(&base, &[0.6, 0.9, 2.4], &[peribridge::scene::FilterKind::Absorber], false, &tmp.path().join("rk"), false)
+            .unwrap();
+    for p in &points {
+        eprintln!("k h = {}: R = {:.3e}, T = {:.4}, absorbed {:.3e}", p.kh, p.reflected, p.transmitted, p.absorbed);
+        if p.kh <= 0.9 {
+            assert!(p.reflected <= 0.01, "R({}) = {}", p.kh, p.reflected);
+            assert!(p.absorbed <= 0.005, "absorbed {} at kh = {}", p.absorbed, p.kh);
+        } else {
+            assert!(p.absorbed >= 0.9, "absorbed {} at kh = {}", p.absorbed, p.kh);
+        }
+    }
+    assert!(tmp.path().join("rk/rk.png").is_file() && tmp.path().join("rk/rk.csv").is_file());
+}

@@ -58,6 +58,11 @@ impl MacroSide {
         }
     }
 
+    /// The interface force on the PD point of bond `j` at the last step (eV/Å).
+    pub fn interface_force(&self, j: usize) -> V3 {
+        self.fast[j]
+    }
+
     fn fast_kick(&mut self, dt: f64) {
         for (b, f) in self.bonds.iter().zip(&self.fast) {
             let c = dt * FTM2V / self.body.mass[b.point];

@@ -75,14 +75,16 @@ pub fn energy_drift(samples: &[EnergySample]) -> f64 {
     samples.iter().map(|s| ((s.total() - e0) / e0).abs()).fold(0.0, f64::max)
 }
 
-/// Wave speed from the slope of the displacement centroid (t, x̄) over the second half of the
-/// run, once the pulse has left the free end (needs a gaussian pulse on the chain).
+/// Wave speed from the slope of the displacement centroid (t, x̄) once the pulse has left the
+/// free left end and before its front reaches the right one (needs a gaussian pulse on the
+/// chain, starting at the left end).
 pub fn wave_speed(scene: &Scene, centroid: &[(f64, f64)]) -> Option<f64> {
     let InitialCondition::GaussianPulse { cutoff, .. } = scene.initial else { return None };
-    let c_guess = scene.material.analytic.map(|p| chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.material.mass));
-    let t_free = c_guess.map_or(0.0, |c| 1.1 * cutoff / c);
-    let t_lo = t_free.max(0.5 * scene.time.duration);
-    let window: Vec<(f64, f64)> = centroid.iter().copied().filter(|p| p.0 >= t_lo).collect();
+    let c = scene.material.analytic.map(|p| chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.material.mass))?;
+    let length = scene.geometry().sites.last().map_or(0.0, |s| s.x[0]);
+    let (t_lo, t_hi) = (1.1 * cutoff / c, 0.95 * (length - cutoff) / c);
+    let t_lo = t_lo.max(0.5 * t_hi.min(scene.time.duration));
+    let window: Vec<(f64, f64)> = centroid.iter().copied().filter(|p| p.0 >= t_lo && p.0 <= t_hi).collect();
     (window.len() >= 3).then(|| slope(&window))
 }
 

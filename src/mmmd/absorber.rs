@@ -2,47 +2,51 @@
 //! leaves what it can (DESIGN.md section 2, "The filter"). The paper's filter (frozen S_i,
 //! Eq. 26) is a conservative constraint and releases nothing; damping Ṡ_i inside 5-atom cells
 //! is not selective. This is a "stadium" damper on the velocity left over after projecting the
-//! atom velocities onto a smooth coarse field: a least-squares cubic B-spline with knots
-//! `knot_spacing` apart (≈ 1.25 h, so that it follows every wave the PD carries, kh ≲ 2), on
-//! two knot grids offset by half a knot (averaged, against the grid's own resonance). The
-//! damping rate ramps quadratically from 0 to γ over the absorbing cells and is applied
-//! exactly, v ← v̄ + (v − v̄) e^{−γ Δt}, so a smooth wave passes with almost no loss while
-//! short waves are taken out over many cells without a reflecting step.
+//! atom velocities onto a smooth coarse field: a least-squares quintic B-spline with knots
+//! `knot_spacing` apart, on two knot grids offset by half a knot (averaged, against the grid's
+//! own resonance). A quintic spline with knots Δ apart follows a wave of k Δ ≤ 1.6 to a relative
+//! energy error below 1e-10 and cannot follow one of k Δ ≳ π, so with Δ = 1.75 h the waves the
+//! PD carries well (kh ≤ 0.9) pass and those above its top frequency (kh ≳ 2) are damped. (The
+//! cubic spline first tried lost 1.5 % of a kh = 0.9 packet.) The damping rate ramps
+//! quadratically from 0 to γ over the absorbing cells, tapered off again over the last knots
+//! before the interface, and is applied exactly, v ← v̄ + (v − v̄) e^{−γ Δt}, so short waves are
+//! taken out over many cells without a reflecting step. Measured R(k): docs/coupling.md.
 
-/// Cubic B-spline B(s), support |s| < 2.
+/// Knots between the end of the damping and the T | M interface.
+const TAPER_GAP: f64 = 2.0;
+
+/// Basis functions that overlap one point: the quintic B-spline spans six knot intervals.
+const SPAN: usize = 6;
+
+/// Quintic B-spline B(s), support |s| < 3: (1/120) Σ_j (−1)^j C(6, j) (3 − j − |s|)₊⁵.
 fn bspline(s: f64) -> f64 {
     let a = s.abs();
-    if a < 1.0 {
-        (4.0 - 6.0 * a * a + 3.0 * a * a * a) / 6.0
-    } else if a < 2.0 {
-        (2.0 - a).powi(3) / 6.0
-    } else {
-        0.0
-    }
+    let p = |x: f64| if x > 0.0 { x.powi(5) } else { 0.0 };
+    (p(3.0 - a) - 6.0 * p(2.0 - a) + 15.0 * p(1.0 - a)) / 120.0
 }
 
 /// A least-squares fit onto one knot grid: the basis at each atom and the Cholesky factor of
 /// the normal matrix, built once from the reference positions.
 struct Grid {
-    /// Per atom: index of its first basis function and the four values.
-    basis: Vec<(usize, [f64; 4])>,
+    /// Per atom: index of its first basis function and the six values.
+    basis: Vec<(usize, [f64; SPAN])>,
     chol: Vec<Vec<f64>>,
 }
 
 impl Grid {
     fn new(x: &[f64], origin: f64, spacing: f64, nb: usize) -> Self {
-        let basis: Vec<(usize, [f64; 4])> = x
+        let basis: Vec<(usize, [f64; SPAN])> = x
             .iter()
             .map(|&xi| {
                 let t = (xi - origin) / spacing;
-                let j0 = (t.floor() as i64 - 1).clamp(0, nb as i64 - 4) as usize;
-                (j0, [0, 1, 2, 3].map(|k| bspline(t - (j0 + k) as f64)))
+                let j0 = (t.floor() as i64 - 2).clamp(0, (nb - SPAN) as i64) as usize;
+                (j0, std::array::from_fn(|k| bspline(t - (j0 + k) as f64)))
             })
             .collect();
         let mut a = vec![vec![0.0; nb]; nb];
         for (j0, b) in &basis {
-            for p in 0..4 {
-                for q in 0..4 {
+            for p in 0..SPAN {
+                for q in 0..SPAN {
                     a[j0 + p][j0 + q] += b[p] * b[q];
                 }
             }
@@ -68,21 +72,21 @@ impl Grid {
         let nb = self.chol.len();
         let mut c = vec![0.0; nb];
         for ((j0, b), vi) in self.basis.iter().zip(v) {
-            for p in 0..4 {
+            for p in 0..SPAN {
                 c[j0 + p] += b[p] * vi;
             }
         }
-        // The normal matrix has bandwidth 3 (four overlapping cubic B-splines), and so has its
+        // The normal matrix has bandwidth SPAN − 1 (overlapping B-splines), and so has its
         // Cholesky factor.
         for i in 0..nb {
-            let s: f64 = (i.saturating_sub(3)..i).map(|k| self.chol[i][k] * c[k]).sum();
+            let s: f64 = (i.saturating_sub(SPAN - 1)..i).map(|k| self.chol[i][k] * c[k]).sum();
             c[i] = (c[i] - s) / self.chol[i][i];
         }
         for i in (0..nb).rev() {
-            let s: f64 = (i + 1..(i + 4).min(nb)).map(|k| self.chol[k][i] * c[k]).sum();
+            let s: f64 = (i + 1..(i + SPAN).min(nb)).map(|k| self.chol[k][i] * c[k]).sum();
             c[i] = (c[i] - s) / self.chol[i][i];
         }
-        self.basis.iter().map(|(j0, b)| (0..4).map(|p| b[p] * c[j0 + p]).sum()).collect()
+        self.basis.iter().map(|(j0, b)| (0..SPAN).map(|p| b[p] * c[j0 + p]).sum()).collect()
     }
 }
 
@@ -104,16 +108,19 @@ impl Absorber {
     /// to `gamma_max` at `end` (the T | M interface).
     pub fn new(x: &[f64], mass: &[f64], start: f64, end: f64, gamma_max: f64, knot_spacing: f64) -> Self {
         let (lo, hi) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-        let nb = ((hi - lo) / knot_spacing).ceil() as usize + 4;
-        let grid = |shift: f64| Grid::new(x, lo - knot_spacing - shift, knot_spacing, nb.max(4));
+        let nb = ((hi - lo) / knot_spacing).ceil() as usize + SPAN + 1;
+        let grid = |shift: f64| Grid::new(x, lo - 2.0 * knot_spacing - shift, knot_spacing, nb);
+        // Quadratic ramp up to the interface, tapered to zero over the last two knots, where the
+        // fit has data on one side only and follows the wave least well.
         let gamma = x
             .iter()
             .map(|&xi| {
                 let s = ((xi - start) / (end - start)).clamp(0.0, 1.0);
+                let taper = ((end - xi - TAPER_GAP * knot_spacing) / (2.0 * knot_spacing)).clamp(0.0, 1.0);
                 if xi < start {
                     0.0
                 } else {
-                    gamma_max * s * s
+                    gamma_max * s * s * taper
                 }
             })
             .collect();
@@ -152,19 +159,19 @@ mod tests {
 
     #[test]
     fn smooth_fields_pass_and_short_waves_are_damped() {
-        // 200 atoms of 2.878 Å, knots 1.25 h = 18 Å apart: a wave of kh = 0.5 (λ ≈ 181 Å) is
+        // 200 atoms of 2.878 Å, knots 1.75 h = 25 Å apart: a wave of kh = 0.5 (λ ≈ 181 Å) is
         // fitted almost exactly; the zone-edge zig-zag (λ = 2 a0) is not fitted at all.
         let x: Vec<f64> = (0..200).map(|i| i as f64 * 2.878).collect();
         let m = vec![26.98; 200];
-        let mut abs = Absorber::new(&x, &m, 0.0, x[199], 10.0, 1.25 * 5.0 * 2.878);
+        let mut abs = Absorber::new(&x, &m, 0.0, x[199], 10.0, 1.75 * 5.0 * 2.878);
         let k = 0.5 / (5.0 * 2.878);
         let smooth: Vec<f64> = x.iter().map(|x| (k * x).sin()).collect();
         let fitted = 0.5 * (abs.grids[0].fit(&smooth)[100] + abs.grids[1].fit(&smooth)[100]);
         assert!((fitted - smooth[100]).abs() < 1e-3, "{fitted} vs {}", smooth[100]);
         let mut zig: Vec<f64> = (0..200).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
         abs.apply(&mut zig, 1.0);
-        // Near the far end γ ≈ 10 ps⁻¹: after 1 ps the zig-zag is gone there.
-        assert!(zig[190].abs() < 1e-3, "{}", zig[190]);
+        // Three quarters along the ramp γ ≈ 5.6 ps⁻¹: after 1 ps the zig-zag is gone there.
+        assert!(zig[150].abs() < 1e-2, "{}", zig[150]);
         assert!(abs.removed > 0.0);
     }
 }

@@ -19,12 +19,12 @@ use crate::coupling::{self, TransitionZone};
 use crate::diagnostics::{self, EnergySample, MAX_DISPLACEMENT};
 use crate::error::InputError;
 use crate::initial::initial_state;
-use crate::lammps::Tag;
+use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::mmmd::Absorber;
 use crate::output::{report, RunDir, RunOptions};
 use crate::peridynamics::grid::{macro_body, spacing};
-use crate::scene::{FilterKind, Region, Scene};
+use crate::scene::{FilterKind, Geometry, Region, Scene};
 use crate::tensor::V3;
 
 /// The transition zone's cells from the scene: (ids, reference positions, masses, x0, v0) per
@@ -35,115 +35,178 @@ fn input(field: &str, message: String) -> anyhow::Error {
     InputError(format!("scene: `{field}`: {message}")).into()
 }
 
+/// A coupled scene set up and ready to run: LAMMPS with A ∪ T, the transition zone behind its
+/// callback, the macro side, and what the diagnostics need.
+pub struct Coupled {
+    pub lmp: Lammps,
+    pub zone: Rc<RefCell<TransitionZone>>,
+    pub side: Rc<RefCell<MacroSide>>,
+    pub geometry: Geometry,
+    /// The scene's site of each LAMMPS atom (LAMMPS id = index + 1).
+    pub lmp_sites: Vec<usize>,
+    /// Per-atom energies of the perfect lattice (LAMMPS order).
+    pub pe_ref: Vec<f64>,
+    /// Reference positions of T's atoms, by cell.
+    pub zone_ref: Vec<Vec<V3>>,
+    /// The PD body's stable step 2/ω_max.
+    pub stable_step: f64,
+    /// Atomic mass (g/mol).
+    pub mass: f64,
+}
+
+impl Coupled {
+    /// Sets up `scene` with the initial displacements and velocities `u0`, `v0` of every site
+    /// (LAMMPS's `run 0` has not run yet: the first call of the callback starts the step).
+    /// `force` accepts a macro step above the PD's stable limit.
+    pub fn new(scene: &Scene, u0: &[V3], v0: &[V3], force: bool) -> Result<Self> {
+        let geometry = scene.geometry();
+        let dim = geometry.lattice.dim();
+        if dim != 1 {
+            return Err(input(
+                "lattice.kind",
+                format!(
+                    "{:?}: coupled runs are built for the chain so far; `peribridge baseline` runs this scene as pure MD",
+                    scene.lattice.kind
+                ),
+            ));
+        }
+        let per_macro = scene.md_steps_per_macro();
+        let every = scene.energy_every();
+        if every % per_macro != 0 {
+            return Err(input(
+                "output.energy_interval",
+                format!(
+                    "{} ps is not a multiple of time.macro_step = {} ps: a coupled run samples M's energy at macro steps",
+                    every as f64 * scene.time.md_step,
+                    scene.time.macro_step
+                ),
+            ));
+        }
+        let pot = scene.material.analytic.ok_or_else(|| {
+            input("material.analytic", "missing; the PD body and the interface bond need the potential in analytic form".into())
+        })?;
+
+        // LAMMPS holds A ∪ T; its ids follow the sites' order.
+        let lmp_sites: Vec<usize> = (0..geometry.sites.len()).filter(|&i| geometry.sites[i].region != Region::Macro).collect();
+        let mut lmp_index = vec![usize::MAX; geometry.sites.len()];
+        for (k, &i) in lmp_sites.iter().enumerate() {
+            lmp_index[i] = k;
+        }
+        let x_ref: Vec<V3> = lmp_sites.iter().map(|&i| geometry.sites[i].x).collect();
+        let mut lmp = md::open_checked(scene, &x_ref, dim)?;
+        lmp.command(&format!("thermo {every}"))?;
+        lmp.command("thermo_style custom step pe ke etotal")?;
+        lmp.command("run 0 post no")?;
+        let pe_ref = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
+
+        let (mut body, _) = macro_body(scene, &geometry, u0, v0).map_err(InputError::from)?;
+        let stable_step = check_stable_step(scene, &mut body, force)?;
+
+        // T: its cells in order of x, atoms in order of x.
+        let t_cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Transition).collect();
+        let mut init: Vec<CellInit> = Vec::new();
+        for &c in &t_cells {
+            let sites: Vec<usize> = (0..geometry.sites.len()).filter(|&i| geometry.sites[i].cell == c).collect();
+            init.push((
+                sites.iter().map(|&i| lmp_index[i] as Tag + 1).collect(),
+                sites.iter().map(|&i| geometry.sites[i].x).collect(),
+                vec![scene.material.mass; sites.len()],
+                sites.iter().map(|&i| [0, 1, 2].map(|k| geometry.sites[i].x[k] + u0[i][k])).collect(),
+                sites.iter().map(|&i| v0[i]).collect(),
+            ));
+        }
+        let zone_ref: Vec<Vec<V3>> = init.iter().map(|c| c.1.clone()).collect();
+        let mut zone = TransitionZone::new(dim, init, scene.time.md_step);
+        let nt = zone.cells.len();
+        let filter_cells = scene.regions.filter_cells;
+        match scene.filter.kind {
+            FilterKind::None => {}
+            FilterKind::Frozen => {
+                for c in nt - filter_cells..nt {
+                    zone.freeze(c, zone.cells[c].s.clone());
+                }
+            }
+            FilterKind::Absorber if filter_cells > 0 => {
+                let xs: Vec<f64> = zone_ref.iter().flatten().map(|x| x[0]).collect();
+                let masses = vec![scene.material.mass; xs.len()];
+                let start = zone_ref[nt - filter_cells][0][0];
+                let end = *xs.last().expect("T has atoms");
+                zone.absorber =
+                    Some(Absorber::new(&xs, &masses, start, end, scene.filter.gamma, scene.filter.knot_spacing * spacing(scene)));
+            }
+            FilterKind::Absorber => {}
+        }
+
+        // The interface bond: T's last atom to M's first point, that point's energy at half weight.
+        let p0 = (0..body.len()).min_by(|&a, &b| body.x[a][0].total_cmp(&body.x[b][0])).expect("M has points");
+        let (tc, ta) = (nt - 1, zone_ref[nt - 1].len() - 1);
+        let bond = InterfaceBond { cell: tc, atom: ta, point: p0, d: body.x[p0][0] - zone_ref[tc][ta][0] };
+        body.set_energy_weight(p0, 0.5);
+        body.compute_forces();
+        let mut side = MacroSide::new(body, vec![bond], pot.build(), scene.lattice.a0, scene.time.md_step, per_macro);
+        side.bound = MAX_DISPLACEMENT * scene.lattice.a0;
+        side.energy_every = every;
+        let side = Rc::new(RefCell::new(side));
+        let hook = Rc::clone(&side);
+        let refs = zone_ref.clone();
+        zone.extra_force = Some(Box::new(move |step, x, f| hook.borrow_mut().step(step, x, f, &refs)));
+
+        // Initial state of LAMMPS's atoms, then T behind the callback and A under fix nve.
+        let ids: Vec<Tag> = (1..=lmp_sites.len() as Tag).collect();
+        let x0: Vec<f64> = lmp_sites.iter().flat_map(|&i| [0, 1, 2].map(|k| geometry.sites[i].x[k] + u0[i][k])).collect();
+        let vv0: Vec<f64> = lmp_sites.iter().flat_map(|&i| v0[i]).collect();
+        lmp.scatter_subset("x", 3, &ids, &x0)?;
+        lmp.scatter_subset("v", 3, &ids, &vv0)?;
+        let a_ids: Vec<Tag> =
+            lmp_sites.iter().filter(|&&i| geometry.sites[i].region == Region::Atomistic).map(|&i| lmp_index[i] as Tag + 1).collect();
+        let zone = coupling::attach(&mut lmp, zone, &a_ids)?;
+        Ok(Coupled { lmp, zone, side, geometry, lmp_sites, pe_ref, zone_ref, stable_step, mass: scene.material.mass })
+    }
+
+    /// Region energies (A, T, M; eV above the perfect lattice) at the current step, which must
+    /// be a multiple of `output.energy_interval`.
+    pub fn energies(&mut self) -> Result<[f64; 3]> {
+        let ke = self.lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;
+        let pe = self.lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
+        let mut e = [0.0; 3];
+        for (k, &i) in self.lmp_sites.iter().enumerate() {
+            e[self.geometry.sites[i].region as usize] += ke[k] + pe[k] - self.pe_ref[k];
+        }
+        let s = self.side.borrow();
+        e[Region::Transition as usize] += 0.5 * s.interface_energy;
+        e[Region::Macro as usize] = s.energy_now + 0.5 * s.interface_energy;
+        Ok(e)
+    }
+
+    /// Total momentum of atoms and PD points (g/mol·Å/ps, x component) and Σ m |v|, at a macro
+    /// step.
+    pub fn momentum(&mut self) -> Result<(f64, f64)> {
+        let v = self.lmp.gather("v", 3)?;
+        let mass = self.mass;
+        let (mut p, mut scale) = (0.0, 0.0);
+        for k in 0..self.lmp_sites.len() {
+            p += mass * v[3 * k];
+            scale += mass * v[3 * k].abs();
+        }
+        let s = self.side.borrow();
+        for (m, v) in s.body.mass.iter().zip(&s.v_now) {
+            p += m * v[0];
+            scale += m * v[0].abs();
+        }
+        Ok((p, scale))
+    }
+}
+
 /// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`).
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let wall = Instant::now();
-    let geometry = scene.geometry();
-    let dim = geometry.lattice.dim();
-    if dim != 1 {
-        return Err(input(
-            "lattice.kind",
-            format!(
-                "{:?}: coupled runs are built for the chain so far; `peribridge baseline` runs this scene as pure MD",
-                scene.lattice.kind
-            ),
-        ));
-    }
+    let (u0, v0) = initial_state(scene, &scene.geometry());
+    let mut c = Coupled::new(scene, &u0, &v0, opts.force)?;
     let per_macro = scene.md_steps_per_macro();
     let every = scene.energy_every();
-    if every % per_macro != 0 {
-        return Err(input(
-            "output.energy_interval",
-            format!(
-                "{} ps is not a multiple of time.macro_step = {} ps: a coupled run samples M's energy at macro steps",
-                every as f64 * scene.time.md_step,
-                scene.time.macro_step
-            ),
-        ));
-    }
-    let pot = scene.material.analytic.ok_or_else(|| {
-        input("material.analytic", "missing; the PD body and the interface bond need the potential in analytic form".into())
-    })?;
-
-    // LAMMPS holds A ∪ T; its ids follow the sites' order.
-    let lmp_sites: Vec<usize> = (0..geometry.sites.len()).filter(|&i| geometry.sites[i].region != Region::Macro).collect();
-    let mut lmp_index = vec![usize::MAX; geometry.sites.len()];
-    for (k, &i) in lmp_sites.iter().enumerate() {
-        lmp_index[i] = k;
-    }
-    let x_ref: Vec<V3> = lmp_sites.iter().map(|&i| geometry.sites[i].x).collect();
-    let mut lmp = md::open_checked(scene, &x_ref, dim)?;
-    lmp.command(&format!("thermo {every}"))?;
-    lmp.command("thermo_style custom step pe ke etotal")?;
-    lmp.command("run 0 post no")?;
-    let pe_ref = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
-
-    let (u0, v0) = initial_state(scene, &geometry);
-    let (mut body, _) = macro_body(scene, &geometry, &u0, &v0).map_err(InputError::from)?;
-    let limit = check_stable_step(scene, &mut body, opts.force)?;
-
-    // T: its cells in order of x, atoms in order of x.
-    let t_cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Transition).collect();
-    let mut init: Vec<CellInit> = Vec::new();
-    for &c in &t_cells {
-        let sites: Vec<usize> = (0..geometry.sites.len()).filter(|&i| geometry.sites[i].cell == c).collect();
-        init.push((
-            sites.iter().map(|&i| lmp_index[i] as Tag + 1).collect(),
-            sites.iter().map(|&i| geometry.sites[i].x).collect(),
-            vec![scene.material.mass; sites.len()],
-            sites.iter().map(|&i| [0, 1, 2].map(|k| geometry.sites[i].x[k] + u0[i][k])).collect(),
-            sites.iter().map(|&i| v0[i]).collect(),
-        ));
-    }
-    let zone_ref: Vec<Vec<V3>> = init.iter().map(|c| c.1.clone()).collect();
-    let mut zone = TransitionZone::new(dim, init, scene.time.md_step);
-    let nt = zone.cells.len();
-    let filter_cells = scene.regions.filter_cells;
-    match scene.filter.kind {
-        FilterKind::None => {}
-        FilterKind::Frozen => {
-            for c in nt - filter_cells..nt {
-                zone.freeze(c, zone.cells[c].s.clone());
-            }
-        }
-        FilterKind::Absorber if filter_cells > 0 => {
-            let xs: Vec<f64> = zone_ref.iter().flatten().map(|x| x[0]).collect();
-            let masses = vec![scene.material.mass; xs.len()];
-            let start = zone_ref[nt - filter_cells][0][0];
-            let end = *xs.last().expect("T has atoms");
-            zone.absorber = Some(Absorber::new(&xs, &masses, start, end, scene.filter.gamma, scene.filter.knot_spacing * spacing(scene)));
-        }
-        FilterKind::Absorber => {}
-    }
-
-    // The interface bond: T's last atom to M's first point, that point's energy at half weight.
-    let p0 = (0..body.len()).min_by(|&a, &b| body.x[a][0].total_cmp(&body.x[b][0])).expect("M has points");
-    let (tc, ta) = (nt - 1, zone_ref[nt - 1].len() - 1);
-    let bond = InterfaceBond { cell: tc, atom: ta, point: p0, d: body.x[p0][0] - zone_ref[tc][ta][0] };
-    body.set_energy_weight(p0, 0.5);
-    body.compute_forces();
-    let mut side = MacroSide::new(body, vec![bond], pot.build(), scene.lattice.a0, scene.time.md_step, per_macro);
-    side.bound = MAX_DISPLACEMENT * scene.lattice.a0;
-    side.energy_every = every;
-    let side = Rc::new(RefCell::new(side));
-    let hook = Rc::clone(&side);
-    let refs = zone_ref.clone();
-    zone.extra_force = Some(Box::new(move |step, x, f| hook.borrow_mut().step(step, x, f, &refs)));
-
-    // Initial state of LAMMPS's atoms, then T behind the callback and A under fix nve.
-    let n_lmp = lmp_sites.len();
-    let ids: Vec<Tag> = (1..=n_lmp as Tag).collect();
-    let x0: Vec<f64> = lmp_sites.iter().flat_map(|&i| [0, 1, 2].map(|k| geometry.sites[i].x[k] + u0[i][k])).collect();
-    let vv0: Vec<f64> = lmp_sites.iter().flat_map(|&i| v0[i]).collect();
-    lmp.scatter_subset("x", 3, &ids, &x0)?;
-    lmp.scatter_subset("v", 3, &ids, &vv0)?;
-    let a_ids: Vec<Tag> =
-        lmp_sites.iter().filter(|&&i| geometry.sites[i].region == Region::Atomistic).map(|&i| lmp_index[i] as Tag + 1).collect();
-    let zone = coupling::attach(&mut lmp, zone, &a_ids)?;
-
     let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
     let dir = RunDir::create(&target, opts.force).map_err(InputError::from)?;
-    lmp.command("run 0 post no")?;
+    c.lmp.command("run 0 post no")?;
 
     let total = scene.md_steps();
     let mut stops: Vec<u64> = (1..=total / every).map(|k| k * every).collect();
@@ -160,44 +223,38 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let mut loop_seconds = 0.0;
     let mut step = 0u64;
     loop {
-        let x = lmp.gather("x", 3)?;
+        let x = c.lmp.gather("x", 3)?;
         if step % every == 0 || step == total {
-            let ke = lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;
-            let pe = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
-            let mut e = [0.0; 3];
-            for (k, &i) in lmp_sites.iter().enumerate() {
-                e[geometry.sites[i].region as usize] += ke[k] + pe[k] - pe_ref[k];
-            }
-            let s = side.borrow();
-            e[Region::Transition as usize] += 0.5 * s.interface_energy;
-            e[Region::Macro as usize] = s.energy_now + 0.5 * s.interface_energy;
-            samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: e });
-            removed.push(zone.borrow().absorber.as_ref().map_or(0.0, |a| a.removed));
+            samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: c.energies()? });
+            removed.push(c.zone.borrow().absorber.as_ref().map_or(0.0, |a| a.removed));
         }
         if step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) {
-            let z = zone.borrow();
-            let mut atoms: Vec<(f64, f64)> = lmp_sites
+            let z = c.zone.borrow();
+            let sites = &c.geometry.sites;
+            let mut atoms: Vec<(f64, f64)> = c
+                .lmp_sites
                 .iter()
                 .enumerate()
-                .filter(|(_, &i)| geometry.sites[i].region == Region::Atomistic)
-                .map(|(k, &i)| (geometry.sites[i].x[0], x[3 * k] - geometry.sites[i].x[0]))
+                .filter(|(_, &i)| sites[i].region == Region::Atomistic)
+                .map(|(k, &i)| (sites[i].x[0], x[3 * k] - sites[i].x[0]))
                 .collect();
-            for (c, xs) in z.x_now.iter().enumerate() {
-                atoms.extend(xs.iter().zip(&zone_ref[c]).map(|(x, r)| (r[0], x[0] - r[0])));
+            for (cell, xs) in z.x_now.iter().enumerate() {
+                atoms.extend(xs.iter().zip(&c.zone_ref[cell]).map(|(x, r)| (r[0], x[0] - r[0])));
             }
-            let s = side.borrow();
+            let s = c.side.borrow();
             let points: Vec<(f64, f64)> = s.body.x.iter().zip(&s.u_now).map(|(x, u)| (x[0], u[0])).collect();
             profiles.push((step / per_macro, atoms, points));
         }
         let Some(&next) = stops.iter().find(|&&s| s > step) else { break };
         let t0 = Instant::now();
-        lmp.command(&format!("run {} pre no post no", next - step))?;
+        c.lmp.command(&format!("run {} pre no post no", next - step))?;
         loop_seconds += t0.elapsed().as_secs_f64();
         step = next;
         bar.set_position(step);
     }
     bar.finish_and_clear();
-    let coupler_seconds = zone.borrow().seconds;
+    let coupler_seconds = c.zone.borrow().seconds;
+    let (p, p_scale) = c.momentum()?;
 
     for (step, atoms, points) in &profiles {
         dir.write_csv(&format!("profile_{step}.csv"), &["x", "u"], atoms.iter().chain(points).map(|p| vec![p.0, p.1]))?;
@@ -205,7 +262,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     }
     report::write_energy(&dir, &format!("{}: region energies (coupled, filter {:?})", scene.name, scene.filter.kind), &samples)?;
     let curves: Vec<(u64, Vec<(f64, f64)>)> = profiles.iter().map(|(s, a, p)| (*s, a.iter().chain(p).copied().collect())).collect();
-    report::plot_profiles(&dir, &format!("{}: displacement (coupled, filter {:?})", scene.name, scene.filter.kind), &geometry, &curves)?;
+    report::plot_profiles(&dir, &format!("{}: displacement (coupled, filter {:?})", scene.name, scene.filter.kind), &c.geometry, &curves)?;
 
     let e0 = samples.first().map_or(1.0, EnergySample::total);
     let balance = samples.iter().zip(&removed).map(|(s, r)| ((s.total() + r - e0) / e0).abs()).fold(0.0, f64::max);
@@ -215,8 +272,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
         "energy_drift": diagnostics::energy_drift(&samples),
         "energy_balance": balance,
         "absorbed_energy": removed.last().copied().unwrap_or(0.0) / e0,
+        "final_energy_fractions": samples.last().map(|s| s.regions.map(|e| e / e0)),
         "initial_energy_ev": e0,
-        "stable_macro_step": limit,
+        "stable_macro_step": c.stable_step,
+        "momentum_relative": if p_scale > 0.0 { p.abs() / p_scale } else { 0.0 },
         "wall_seconds": wall.elapsed().as_secs_f64(),
         "md_steps": md_steps,
         "seconds_per_md_step": loop_seconds / md_steps.max(1) as f64,
@@ -226,7 +285,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let residuals: serde_json::Map<String, serde_json::Value> =
         scene.output.residual_times.iter().map(|&t| (format!("{t}"), json!(diagnostics::residual_at(&samples, t)))).collect();
     metrics["residual_energy_at"] = residuals.into();
-    let summary = report::summary("coupled", scene, &geometry, json!(lmp.build_info()), metrics);
+    let summary = report::summary("coupled", scene, &c.geometry, json!(c.lmp.build_info()), metrics);
     dir.write_json("summary.json", &summary)?;
     let dir = dir.finish()?;
     Ok(Outcome { dir, summary })

@@ -76,7 +76,7 @@ fn default_gamma() -> f64 {
     10.0
 }
 fn default_knot_spacing() -> f64 {
-    1.25
+    1.75
 }
 
 impl Default for FilterSpec {
