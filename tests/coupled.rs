@@ -144,10 +144,17 @@ fn uniform_strain_puts_no_force_on_any_atom_cell_or_point() {
     }
 }
 
-/// wave1d-nofilter for `duration` ps with the macro step `macro_step`, sampled every 0.3 ps.
+/// wave1d-nofilter for `duration` ps with the macro step `macro_step` (and, unless it is the
+/// paper's 0.006, that step for the transition variables too), sampled every 0.3 ps.
 fn long_run(macro_step: &str, duration: &str) -> serde_json::Value {
-    let text = std::fs::read_to_string("configs/wave1d-nofilter.toml")
-        .unwrap()
+    let mut text = std::fs::read_to_string("configs/wave1d-nofilter.toml").unwrap();
+    if macro_step != "0.006" {
+        text = text.replace(
+            "transition = { r = 0.002, phi = 0.002, s = 0.001 }",
+            &format!("transition = {{ r = {macro_step}, phi = {macro_step}, s = {macro_step} }}"),
+        );
+    }
+    let text = text
         .replace("macro_step = 0.006", &format!("macro_step = {macro_step}"))
         .replace("duration = 50.0", &format!("duration = {duration}"))
         .replace("energy_interval = 0.03", "energy_interval = 0.3")
@@ -164,14 +171,19 @@ fn without_absorber_energy_and_momentum_are_conserved_over_300_ps() {
     // The pulse crosses the T | M interface, reflects at the free right end and crosses back,
     // several times. Velocity Verlet's own fluctuation is (ωΔt)²/8: ≈ 2e-6 at 1 fs and ≈ 7e-5
     // for the PD at 6 fs at kh = 0.9 (docs/peridynamics.md) — the bounds are 1e-5 and 1e-4.
-    for (dt_m, bound) in [("0.001", 1e-5), ("0.006", 1e-4)] {
+    // "0.006" is the paper's schedule: Δt_m = 6 fs, Δt_r = Δt_φ = 2 fs, Δt_s = Δt_a = 1 fs.
+    // Momentum: with one step for all it is conserved to round-off. With the paper's schedule
+    // A's atoms take the T atoms' forces every step while r takes them every other step (2 Δt
+    // at once), so Σ m v is off by the alternating sum Σ (−1)^n Δt f^n: bounded, O(Δt f), not
+    // growing — 1e-5 of Σ m |v|.
+    for (dt_m, bound, p_bound) in [("0.001", 1e-5, 1e-10), ("0.006", 1e-4, 1e-5)] {
         let summary = long_run(dt_m, "300.0");
         let m = &summary["metrics"];
         let drift = m["energy_drift"].as_f64().unwrap();
         let p = m["momentum_relative"].as_f64().unwrap();
         eprintln!("Δt_m = {dt_m} ps: energy drift over 300 ps {drift:.3e}, |Σ m v| / Σ m |v| = {p:.1e}");
         assert!(drift <= bound, "Δt_m = {dt_m}: drift {drift:e} > {bound:e}");
-        assert!(p <= 1e-10, "momentum {p:e}");
+        assert!(p <= p_bound, "momentum {p:e}");
     }
 }
 

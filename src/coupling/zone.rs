@@ -4,6 +4,14 @@
 //! back (DESIGN.md section 1, "The step"): at step n the forces are f(x^n); the zone sets
 //! v^n = v^{n−½} + ½Δt a^n, v^{n+½} = v^n + ½Δt a^n, x^{n+1} = x^n + Δt v^{n+½}, all in the
 //! cell variables r, φ, S, and LAMMPS computes f(x^{n+1}) at step n+1 with A moved by `fix nve`.
+//!
+//! Per-variable time steps (the paper's Δt_r, Δt_φ, Δt_s, each k Δt): every variable drifts
+//! every MD step, and a variable whose step is k Δt gets its two half kicks of ½ k Δt a only at
+//! MD steps n ≡ 0 (mod k) — impulse multiple time stepping, symplectic like the single-rate
+//! scheme. The paper uses a Gear predictor–corrector for φ and S; it is not symplectic, and
+//! this scheme was chosen instead (energy over 300 ps: docs/coupling.md). The kicks of the three
+//! variables are consistent with each other on their own: S̈ is the residual after r̈ and φ̈
+//! (Σ m S̈ = 0 and Σ m S̈ ⊗ S = −Σ m Ṡ ⊗ Ṡ hold for any one of them).
 
 use crate::lammps::{CallbackResult, ExternalStep, Tag};
 use crate::mmmd::cell::Accelerations;
@@ -30,6 +38,8 @@ pub struct TransitionZone {
     pub v_now: Vec<Vec<V3>>,
     /// Total forces f^n of every atom at the last step handled (eV/Å).
     pub f_now: Vec<Vec<V3>>,
+    /// MD steps per step of r, φ and S.
+    pub steps: [i64; 3],
     /// Wall seconds spent in the callback (the coupler's share of a run).
     pub seconds: f64,
     /// Scratch accelerations (one cell at a time).
@@ -74,6 +84,7 @@ impl TransitionZone {
             f_now: f,
             frozen,
             seconds: 0.0,
+            steps: [1; 3],
             acc: Accelerations { r: [0.0; 3], phi: crate::tensor::ZERO, s: Vec::new() },
             absorber: None,
             extra_force: None,
@@ -141,7 +152,8 @@ impl TransitionZone {
         if let Some(extra) = self.extra_force.as_mut() {
             extra(s.timestep, &self.x_now, &mut self.f_now)?;
         }
-        let half = 0.5 * self.dt;
+        let n = s.timestep;
+        let half: [f64; 3] = std::array::from_fn(|j| if n % self.steps[j] == 0 { 0.5 * self.steps[j] as f64 * self.dt } else { 0.0 });
         if !first {
             for (c, cell) in self.cells.iter_mut().enumerate() {
                 // v^n = v^{n−½} + ½Δt a^n. a^n depends on the rates only through the small

@@ -222,12 +222,13 @@ impl Supercell {
         }
     }
 
-    /// Adds `dt` × the accelerations to the rates.
-    pub fn kick(&mut self, acc: &Accelerations, dt: f64) {
-        axpy(&mut self.r_dot, dt, acc.r);
-        mat_axpy(&mut self.phi_dot, dt, &acc.phi);
+    /// Adds `dt` × the accelerations to the rates, with its own `dt` for ṙ, φ̇ and Ṡ (multiple
+    /// time stepping: 0 for a variable that is not due).
+    pub fn kick(&mut self, acc: &Accelerations, dt: [f64; 3]) {
+        axpy(&mut self.r_dot, dt[0], acc.r);
+        mat_axpy(&mut self.phi_dot, dt[1], &acc.phi);
         for (sd, a) in self.s_dot.iter_mut().zip(&acc.s) {
-            axpy(sd, dt, *a);
+            axpy(sd, dt[2], *a);
         }
     }
 

@@ -117,6 +117,9 @@ impl Coupled {
         }
         let zone_ref: Vec<Vec<V3>> = init.iter().map(|c| c.1.clone()).collect();
         let mut zone = TransitionZone::new(dim, init, scene.time.md_step);
+        if let Some(t) = &scene.time.transition {
+            zone.steps = [t.r, t.phi, t.s].map(|dt| (dt / scene.time.md_step).round() as i64);
+        }
         let nt = zone.cells.len();
         let filter_cells = scene.regions.filter_cells;
         match scene.filter.kind {
