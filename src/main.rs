@@ -91,6 +91,15 @@ enum BenchKind {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// The coupled run against LAMMPS alone on the same atoms, and the callback's own cost.
+    Coupling {
+        /// The coupled scene (default configs/wave1d.toml).
+        #[arg(long, default_value = "configs/wave1d.toml")]
+        scene: PathBuf,
+        /// MD steps of the callback-cost runs.
+        #[arg(long, default_value_t = 500)]
+        steps: u64,
+    },
 }
 
 /// FROM:TO:STEP, inclusive of TO (to 1e-9).
@@ -202,6 +211,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             for f in peribridge::compare::overlay(&out, &runs)? {
                 println!("{}", f.display());
             }
+            Ok(())
+        }
+        Command::Bench { what: BenchKind::Coupling { scene, steps } } => {
+            let s = load(&scene)?;
+            let (coupled, alone, coupler) = peribridge::bench::coupling::coupled_vs_lammps(&s)?;
+            println!("{:<72} {:>9.2} µs/step", coupled.label, coupled.seconds_per_step * 1e6);
+            println!("  of which the callback (T, M, interface, absorber)                        {:>9.2} µs/step", coupler * 1e6);
+            println!("{:<72} {:>9.2} µs/step", alone.label, alone.seconds_per_step * 1e6);
+            println!("  ratio coupled / LAMMPS alone: {:.3}", coupled.seconds_per_step / alone.seconds_per_step);
+            let (without, with, _) = peribridge::bench::coupling::callback_cost(steps)?;
+            println!("{:<72} {:>9.2} µs/step", without.label, without.seconds_per_step * 1e6);
+            println!("{:<72} {:>9.2} µs/step", with.label, with.seconds_per_step * 1e6);
+            println!(
+                "  callback cost: {:.1} µs/step ({:+.1} %)",
+                (with.seconds_per_step - without.seconds_per_step) * 1e6,
+                100.0 * (with.seconds_per_step / without.seconds_per_step - 1.0)
+            );
             Ok(())
         }
         Command::Check { scene } => {

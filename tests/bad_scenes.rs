@@ -34,6 +34,7 @@ fn shipped_configs_load() {
         "configs/wave1d-paperfilter.toml",
         "configs/wave1d-pd.toml",
         "configs/wavepacket1d.toml",
+        "configs/wavepacket1d-paperfilter.toml",
         "configs/wave2d.toml",
         "configs/wave2d-small.toml",
     ];

@@ -13,7 +13,7 @@ fn wave1d() -> Scene {
 
 /// Displacements of the whole wave1d chain at each of `stops` (MD steps), with the sites in
 /// `block` (5-atom cells) moved by peribridge as MMMD supercells, or none.
-fn chain_run(block: Option<std::ops::Range<usize>>, stops: &[u64]) -> Vec<Vec<f64>> {
+fn chain_run(block: Option<std::ops::Range<usize>>, atomwise: bool, stops: &[u64]) -> Vec<Vec<f64>> {
     let s = wave1d();
     let g = s.geometry();
     let sites: Vec<[f64; 3]> = g.sites.iter().map(|s| s.x).collect();
@@ -44,7 +44,8 @@ fn chain_run(block: Option<std::ops::Range<usize>>, stops: &[u64]) -> Vec<Vec<f6
                     )
                 })
                 .collect();
-            let zone = TransitionZone::new(1, cells, s.time.md_step);
+            let mut zone = TransitionZone::new(1, cells, s.time.md_step);
+            zone.atomwise = atomwise;
             let a: Vec<Tag> = (0..n).filter(|i| !r.contains(i)).map(|i| i as Tag + 1).collect();
             Some(coupling::attach(&mut lmp, zone, &a).unwrap())
         }
@@ -75,16 +76,19 @@ fn chain_run(block: Option<std::ops::Range<usize>>, stops: &[u64]) -> Vec<Vec<f6
 fn a_free_mmmd_block_moves_as_the_atoms_would() {
     // Ten cells (atoms 600–649, x ≈ 1727–1868 Å) inside the wave1d chain; the pulse (x ≤ 800 Å
     // at t = 0, 65 Å/ps) runs through them between ~14 and ~30 ps. One time step for all.
+    // Both integrations of the cells: their own variables r, φ, S (velocity Verlet in them,
+    // differing from Cartesian Verlet by O(Δt³ φ̇ S̈) per step) and atom by atom (the
+    // coupled run's default for free single-rate cells).
     let stops = [10_000, 20_000, 30_000];
-    let md = chain_run(None, &stops);
-    let mmmd = chain_run(Some(600..650), &stops);
-    for (k, (a, b)) in md.iter().zip(&mmmd).enumerate() {
-        let umax = a.iter().fold(0.0f64, |m, u| m.max(u.abs()));
-        let err = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-        eprintln!("t = {} ps: max |u − u_MD| / max |u| = {:.3e}", stops[k] / 1000, err / umax);
-        // The cell variables are integrated by velocity Verlet like the atoms; they differ from
-        // Cartesian Verlet by O(Δt³ φ̇ S̈) per step, and round-off of the decomposition.
-        assert!(err <= 1e-6 * umax, "t = {} ps: {err:e} vs max |u| {umax:e}", stops[k] / 1000);
+    let md = chain_run(None, true, &stops);
+    for atomwise in [false, true] {
+        let mmmd = chain_run(Some(600..650), atomwise, &stops);
+        for (k, (a, b)) in md.iter().zip(&mmmd).enumerate() {
+            let umax = a.iter().fold(0.0f64, |m, u| m.max(u.abs()));
+            let err = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            eprintln!("atom by atom {atomwise}, t = {} ps: max |u − u_MD| / max |u| = {:.3e}", stops[k] / 1000, err / umax);
+            assert!(err <= 1e-6 * umax, "t = {} ps: {err:e} vs max |u| {umax:e}", stops[k] / 1000);
+        }
     }
 }
 

@@ -88,8 +88,9 @@ impl MacroSide {
         for (j, b) in self.bonds.iter().enumerate() {
             let xp = self.body.x[b.point];
             let (xt, xt0) = (x_t[b.cell][b.atom], x_ref_t[b.cell][b.atom]);
-            let big_r = [0, 1, 2].map(|k| xp[k] - xt0[k]);
-            let du = [0, 1, 2].map(|k| self.body.u[b.point][k] - (xt[k] - xt0[k]));
+            let up = self.body.u[b.point];
+            let big_r = [xp[0] - xt0[0], xp[1] - xt0[1], xp[2] - xt0[2]];
+            let du = [up[0] - (xt[0] - xt0[0]), up[1] - (xt[1] - xt0[1]), up[2] - (xt[2] - xt0[2])];
             let (e, f) = b.evaluate(self.pot.as_ref(), self.a0, big_r, du);
             energy += e;
             for k in 0..3 {

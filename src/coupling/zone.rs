@@ -17,11 +17,17 @@ use crate::lammps::{CallbackResult, ExternalStep, Tag};
 use crate::mmmd::cell::Accelerations;
 use crate::mmmd::{Absorber, Supercell};
 use crate::tensor::V3;
+use crate::units::FTM2V;
 
 /// MD steps between projections onto the constraints. Integration breaks them by O(Δt³) per
 /// step (relative 1e-12 here), so projecting every step buys nothing measurable: the free-block
 /// test gives the same 7e-9 either way, at a third less cost.
 const PROJECT_EVERY: i64 = 8;
+
+/// MD steps between applications of the absorber (each with e^{−γ k Δt}): its damping is a
+/// first-order splitting, and the fastest wave it must take out turns by ω k Δt ≈ 0.05 rad
+/// between applications (ω ≤ 13 rad/ps for kh ≤ 3).
+const ABSORB_EVERY: i64 = 4;
 
 /// The supercells of T, their atoms' LAMMPS ids, and the step state.
 pub struct TransitionZone {
@@ -36,14 +42,19 @@ pub struct TransitionZone {
     /// x^n and v^n of every atom at the last step handled (LAMMPS already holds x^{n+1}).
     pub x_now: Vec<Vec<V3>>,
     pub v_now: Vec<Vec<V3>>,
+    /// v^{n+½} of the atom-by-atom cells between steps.
+    v_half: Vec<Vec<V3>>,
     /// Total forces f^n of every atom at the last step handled (eV/Å).
     pub f_now: Vec<Vec<V3>>,
     /// MD steps per step of r, φ and S.
     pub steps: [i64; 3],
+    /// Integrate free single-rate cells atom by atom (the default; false forces the cell
+    /// variables' own integration, for tests).
+    pub atomwise: bool,
     /// Wall seconds spent in the callback (the coupler's share of a run).
     pub seconds: f64,
-    /// Scratch accelerations (one cell at a time).
-    acc: Accelerations,
+    /// Accelerations a^n of each cell (from the step's finishing kick, reused to start the next).
+    acc: Vec<Accelerations>,
     /// Cells frozen as the paper's filter (Eq. 26), with their reference S⁰.
     frozen: Vec<Option<Vec<V3>>>,
     /// The stadium absorber over the zone's atoms (cells in order, atoms in order).
@@ -73,6 +84,7 @@ impl TransitionZone {
         }
         let f = xs.iter().map(|x: &Vec<V3>| vec![[0.0; 3]; x.len()]).collect();
         let frozen = vec![None; out.len()];
+        let n_cells = out.len();
         TransitionZone {
             cells: out,
             tags,
@@ -80,12 +92,14 @@ impl TransitionZone {
             last_step: None,
             local: Vec::new(),
             x_now: xs,
+            v_half: vs.clone(),
             v_now: vs,
             f_now: f,
             frozen,
             seconds: 0.0,
             steps: [1; 3],
-            acc: Accelerations { r: [0.0; 3], phi: crate::tensor::ZERO, s: Vec::new() },
+            atomwise: true,
+            acc: (0..n_cells).map(|_| Accelerations { r: [0.0; 3], phi: crate::tensor::ZERO, s: Vec::new() }).collect(),
             absorber: None,
             extra_force: None,
         }
@@ -136,6 +150,25 @@ impl TransitionZone {
         out
     }
 
+    /// Whether cell `c` is integrated atom by atom: a free cell on one time step for all its
+    /// variables. Its constrained MMMD equations are then exactly the atoms' own ẍ = f/m (module
+    /// doc of [`crate::mmmd`]), so velocity Verlet on the atoms is the same dynamics — the
+    /// free-block test gives 7e-9 through the cell variables and bit for bit this way — at a
+    /// fraction of the cost; r, φ, S follow from
+    /// the atoms on demand ([`sync_cells`](Self::sync_cells)).
+    fn cartesian(&self, c: usize) -> bool {
+        self.atomwise && self.steps == [1; 3] && self.frozen[c].is_none()
+    }
+
+    /// Brings the cell variables of atom-by-atom cells up to date with their atoms (x^n, v^n).
+    pub fn sync_cells(&mut self) {
+        for c in 0..self.cells.len() {
+            if self.cartesian(c) {
+                self.cells[c].set_from_atoms(&self.x_now[c], &self.v_now[c]);
+            }
+        }
+    }
+
     fn advance(&mut self, s: &mut ExternalStep<'_>) -> CallbackResult {
         if self.last_step == Some(s.timestep) {
             return Ok(());
@@ -154,33 +187,78 @@ impl TransitionZone {
         }
         let n = s.timestep;
         let half: [f64; 3] = std::array::from_fn(|j| if n % self.steps[j] == 0 { 0.5 * self.steps[j] as f64 * self.dt } else { 0.0 });
+        let dt = self.dt;
         if !first {
-            for (c, cell) in self.cells.iter_mut().enumerate() {
+            for c in 0..self.cells.len() {
+                if self.cartesian(c) {
+                    // v^n = v^{n−½} + ½Δt f^n/m.
+                    let cell = &self.cells[c];
+                    for k in 0..cell.len() {
+                        let w = 0.5 * dt * FTM2V / cell.mass[k];
+                        let (vh, f) = (self.v_half[c][k], self.f_now[c][k]);
+                        self.v_now[c][k] = [vh[0] + w * f[0], vh[1] + w * f[1], vh[2] + w * f[2]];
+                    }
+                    continue;
+                }
+                let cell = &mut self.cells[c];
                 // v^n = v^{n−½} + ½Δt a^n. a^n depends on the rates only through the small
-                // φ Σ m Ṡ⊗Ṡ and φ̇ Ṡ terms; they are taken at v^{n−½} (the free-block test
-                // bounds the effect: 1e-8 of the pulse over 30 ps).
-                accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc);
-                cell.kick(&self.acc, half);
+                // φ Σ m Ṡ⊗Ṡ and φ̇ Ṡ terms; they are taken at v^{n−½} for both half kicks
+                // (the free-block test bounds the effect: 1e-8 of the pulse over 30 ps).
+                accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc[c]);
+                cell.kick(&self.acc[c], half);
                 match &self.frozen[c] {
                     Some(s0) => cell.freeze(s0),
-                    None if s.timestep % PROJECT_EVERY == 0 => cell.project(),
+                    None if n % PROJECT_EVERY == 0 => cell.project(),
                     None => {}
+                }
+                for k in 0..cell.len() {
+                    self.v_now[c][k] = cell.velocity(k);
                 }
             }
             if let Some(absorber) = self.absorber.as_mut() {
-                absorb(&mut self.cells, absorber, self.dt);
+                if n % ABSORB_EVERY == 0 {
+                    let mut v: Vec<f64> = self.v_now.iter().flatten().map(|v| v[0]).collect();
+                    absorber.apply(&mut v, ABSORB_EVERY as f64 * dt);
+                    for (w, vx) in self.v_now.iter_mut().flatten().zip(v) {
+                        w[0] = vx;
+                    }
+                    for c in 0..self.cells.len() {
+                        if !self.cartesian(c) {
+                            self.cells[c].set_velocities(&self.v_now[c]);
+                        }
+                    }
+                }
+            }
+        } else {
+            for c in 0..self.cells.len() {
+                if !self.cartesian(c) {
+                    let cell = &self.cells[c];
+                    accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc[c]);
+                    for k in 0..cell.len() {
+                        self.v_now[c][k] = cell.velocity(k);
+                    }
+                }
             }
         }
-        for (c, cell) in self.cells.iter_mut().enumerate() {
-            accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc);
-            let a = &self.acc;
+        for c in 0..self.cells.len() {
             for (k, &i) in self.local[c].iter().enumerate() {
-                let v = cell.velocity(k);
-                self.v_now[c][k] = v;
-                s.v[i] = v;
+                s.v[i] = self.v_now[c][k];
             }
-            cell.kick(a, half);
-            cell.drift(self.dt);
+            if self.cartesian(c) {
+                // v^{n+½} = v^n + ½Δt f^n/m, x^{n+1} = x^n + Δt v^{n+½}.
+                let cell = &self.cells[c];
+                for (k, &i) in self.local[c].iter().enumerate() {
+                    let w = 0.5 * dt * FTM2V / cell.mass[k];
+                    let (v, f, x) = (self.v_now[c][k], self.f_now[c][k], self.x_now[c][k]);
+                    let vh = [v[0] + w * f[0], v[1] + w * f[1], v[2] + w * f[2]];
+                    self.v_half[c][k] = vh;
+                    s.x[i] = [x[0] + dt * vh[0], x[1] + dt * vh[1], x[2] + dt * vh[2]];
+                }
+                continue;
+            }
+            let cell = &mut self.cells[c];
+            cell.kick(&self.acc[c], half);
+            cell.drift(dt);
             for (k, &i) in self.local[c].iter().enumerate() {
                 s.x[i] = cell.position(k);
             }
@@ -194,20 +272,5 @@ fn accelerations(cell: &Supercell, f: &[V3], frozen: bool, out: &mut Acceleratio
     cell.accelerations_into(f, out);
     if frozen {
         out.s.iter_mut().for_each(|s| *s = [0.0; 3]);
-    }
-}
-
-/// Applies the absorber to the x velocities v^n of all the zone's atoms (1-D).
-fn absorb(cells: &mut [Supercell], absorber: &mut Absorber, dt: f64) {
-    let mut v: Vec<f64> = cells.iter().flat_map(|c| (0..c.len()).map(|k| c.velocity(k)[0])).collect();
-    absorber.apply(&mut v, dt);
-    let mut next = 0;
-    for c in cells.iter_mut() {
-        let mut w: Vec<V3> = (0..c.len()).map(|k| c.velocity(k)).collect();
-        for wk in w.iter_mut() {
-            wk[0] = v[next];
-            next += 1;
-        }
-        c.set_velocities(&w);
     }
 }

@@ -151,12 +151,14 @@ impl Supercell {
     }
 
     /// x_i = r + φ S_i (Eq. 1).
+    #[inline]
     pub fn position(&self, i: usize) -> V3 {
         let p = mv(&self.phi, self.s[i], self.dim);
         [self.r[0] + p[0], self.r[1] + p[1], self.r[2] + p[2]]
     }
 
     /// v_i = ṙ + φ̇ S_i + φ Ṡ_i.
+    #[inline]
     pub fn velocity(&self, i: usize) -> V3 {
         let (a, b) = (mv(&self.phi_dot, self.s[i], self.dim), mv(&self.phi, self.s_dot[i], self.dim));
         [self.r_dot[0] + a[0] + b[0], self.r_dot[1] + a[1] + b[1], self.r_dot[2] + a[2] + b[2]]

@@ -329,7 +329,11 @@ impl PdBody {
             *h = self.displacement_gradient(a);
             let pk = mat_mul(&self.material.stress(h), &self.kinv[a]);
             let (s, w) = (self.stab[a], self.weight[a]);
-            *q = [0, 1, 2].map(|i| [0, 1, 2].map(|j| w * pk[i][j] - s * h[i][j]));
+            for i in 0..3 {
+                for j in 0..3 {
+                    q[i][j] = w * pk[i][j] - s * h[i][j];
+                }
+            }
         };
         // Small bodies (a 1-D macro region) stay on the calling thread: handing a few hundred
         // points to rayon's pool costs more than the work and, on a 2-core machine, its

@@ -1,0 +1,132 @@
+//! `peribridge bench coupling`: the coupled run's cost against LAMMPS alone, both timed in the
+//! same process (DESIGN.md section 4, "cost"; issue item 6).
+//! 1. The coupled wave1d (seconds per MD step inside LAMMPS's `run`, callback included) against
+//!    a plain LAMMPS run of the same atoms (A ∪ T) under `fix nve`, same steps, same chunks.
+//! 2. The binding's own callback cost: a 150 × 150 triangular Morse lattice (22,500 atoms) under
+//!    `fix nve`, with and without a `fix external` whose callback reads the forces and writes the
+//!    positions of the outer 4 rows of atoms (2,336) every step.
+
+use std::time::Instant;
+
+use anyhow::Result;
+
+use crate::initial::initial_state;
+use crate::lammps::{Lammps, Tag};
+use crate::lattice::{Lattice, LatticeKind};
+use crate::md;
+use crate::output::RunOptions;
+use crate::scene::{Region, Scene};
+
+/// One line of the report.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Line {
+    pub label: String,
+    pub seconds_per_step: f64,
+}
+
+/// The coupled run of `scene` and LAMMPS alone on its A ∪ T atoms.
+pub fn coupled_vs_lammps(scene: &Scene) -> Result<(Line, Line, f64)> {
+    let tmp = tempfile::tempdir()?;
+    let outcome = crate::run::run(scene, &RunOptions { out: Some(tmp.path().join("run")), force: true, progress: false })?;
+    let m = &outcome.summary["metrics"];
+    let coupled = m["seconds_per_md_step"].as_f64().unwrap_or(f64::NAN);
+    let coupler = m["coupler_seconds"].as_f64().unwrap_or(f64::NAN) / m["md_steps"].as_f64().unwrap_or(1.0);
+
+    let g = scene.geometry();
+    let sites: Vec<usize> = (0..g.sites.len()).filter(|&i| g.sites[i].region != Region::Macro).collect();
+    let x_ref: Vec<[f64; 3]> = sites.iter().map(|&i| g.sites[i].x).collect();
+    let mut lmp = md::open_scene(scene, &x_ref, g.lattice.dim())?;
+    let (u0, v0) = initial_state(scene, &g);
+    let ids: Vec<Tag> = (1..=sites.len() as Tag).collect();
+    let x0: Vec<f64> = sites.iter().flat_map(|&i| [0, 1, 2].map(|k| g.sites[i].x[k] + u0[i][k])).collect();
+    let vv: Vec<f64> = sites.iter().flat_map(|&i| v0[i]).collect();
+    lmp.scatter_subset("x", 3, &ids, &x0)?;
+    lmp.scatter_subset("v", 3, &ids, &vv)?;
+    lmp.command("fix integrate all nve")?;
+    lmp.command(&format!("thermo {}", scene.energy_every()))?;
+    lmp.command("run 0 post no")?;
+    let (total, every) = (scene.md_steps(), scene.energy_every());
+    let mut seconds = 0.0;
+    let mut step = 0;
+    while step < total {
+        let n = every.min(total - step);
+        let t0 = Instant::now();
+        lmp.command(&format!("run {n} pre no post no"))?;
+        seconds += t0.elapsed().as_secs_f64();
+        // The coupled run gathers energies at each stop; so does this one.
+        lmp.gather(&format!("c_{}", md::PE_COMPUTE), 1)?;
+        lmp.gather(&format!("c_{}", md::KE_COMPUTE), 1)?;
+        step += n;
+    }
+    let alone = seconds / total as f64;
+    Ok((
+        Line { label: format!("coupled {} (A ∪ T in LAMMPS, T and M in the callback)", scene.name), seconds_per_step: coupled },
+        Line { label: format!("LAMMPS alone, the same {} atoms, fix nve", sites.len()), seconds_per_step: alone },
+        coupler,
+    ))
+}
+
+/// The callback cost on a 150 × 150 triangular lattice: (without, with) seconds per step.
+pub fn callback_cost(steps: u64) -> Result<(Line, Line, usize)> {
+    let n = 150;
+    let lat = Lattice::new(LatticeKind::Triangular, 2.878);
+    let mut x = Vec::new();
+    let mut boundary = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            x.push(lat.position([i as i64, j as i64, 0]));
+            if i < 4 || j < 4 || i >= n - 4 || j >= n - 4 {
+                boundary.push(x.len() as Tag);
+            }
+        }
+    }
+    let time = |with_callback: bool| -> Result<f64> {
+        let mut lmp = Lammps::open_quiet()?;
+        let script = md::header(2)
+            .into_iter()
+            .chain(["region box block -10 700 -10 400 -0.5 0.5 units box".to_string(), "create_box 1 box".into()])
+            .chain(["mass * 26.98".into(), "pair_style morse 4.317".into(), "pair_coeff * * 0.0965 2.71 2.878".into()])
+            .collect::<Vec<_>>();
+        lmp.commands(script.iter().map(String::as_str))?;
+        let ids: Vec<Tag> = (1..=x.len() as Tag).collect();
+        lmp.create_atoms(&ids, &vec![1; x.len()], &x, None)?;
+        lmp.command("velocity all create 10.0 4928 dist gaussian")?;
+        lmp.command("fix integrate all nve")?;
+        lmp.command("timestep 0.001")?;
+        lmp.command("thermo 0")?;
+        if with_callback {
+            lmp.command(&format!("group boundary id {}", crate::coupling::id_ranges(&boundary)))?;
+            lmp.command("fix boundary boundary external pf/callback 1 1")?;
+            let tags = boundary.clone();
+            let mut local: Vec<usize> = Vec::new();
+            let mut sink = 0.0;
+            lmp.set_external_callback("boundary", move |s| {
+                if local.len() != tags.len() || tags.iter().zip(&local).any(|(t, &i)| s.ids.get(i) != Some(t)) {
+                    let mut index = vec![usize::MAX; s.ids.len() + 1];
+                    for (i, &t) in s.ids.iter().enumerate() {
+                        index[t as usize] = i;
+                    }
+                    local = tags.iter().map(|&t| index[t as usize]).collect();
+                }
+                for &i in &local {
+                    sink += s.f[i][0];
+                    let xi = s.x[i];
+                    s.x[i] = xi;
+                }
+                std::hint::black_box(sink);
+                Ok(())
+            })?;
+        }
+        lmp.command("run 10")?;
+        let t0 = Instant::now();
+        lmp.command(&format!("run {steps} pre no post no"))?;
+        Ok(t0.elapsed().as_secs_f64() / steps as f64)
+    };
+    let without = time(false)?;
+    let with = time(true)?;
+    Ok((
+        Line { label: format!("LAMMPS, {} atoms, fix nve", x.len()), seconds_per_step: without },
+        Line { label: format!("the same with a callback reading f and writing x of {} atoms", boundary.len()), seconds_per_step: with },
+        boundary.len(),
+    ))
+}
