@@ -148,16 +148,19 @@ fn uniform_strain_puts_no_force_on_any_atom_cell_or_point() {
     }
 }
 
-/// wave1d-nofilter for `duration` ps with the macro step `macro_step` (and, unless it is the
-/// paper's 0.006, that step for the transition variables too), sampled every 0.3 ps.
+/// wave1d-nofilter for `duration` ps with the macro step `macro_step` (0.006: the paper's
+/// schedule, with Δt_r = Δt_φ = 2 fs for the transition cells; otherwise that step for all),
+/// sampled every 0.3 ps.
 fn long_run(macro_step: &str, duration: &str) -> serde_json::Value {
-    let mut text = std::fs::read_to_string("configs/wave1d-nofilter.toml").unwrap();
-    if macro_step != "0.006" {
-        text = text.replace(
-            "transition = { r = 0.002, phi = 0.002, s = 0.001 }",
-            &format!("transition = {{ r = {macro_step}, phi = {macro_step}, s = {macro_step} }}"),
-        );
-    }
+    let text = std::fs::read_to_string("configs/wave1d-nofilter.toml").unwrap();
+    let one_step = "transition = { r = 0.001, phi = 0.001, s = 0.001 }";
+    assert!(text.contains(one_step));
+    let transition = if macro_step == "0.006" {
+        "transition = { r = 0.002, phi = 0.002, s = 0.001 }".to_string()
+    } else {
+        format!("transition = {{ r = {macro_step}, phi = {macro_step}, s = {macro_step} }}")
+    };
+    let text = text.replace(one_step, &transition);
     let text = text
         .replace("macro_step = 0.006", &format!("macro_step = {macro_step}"))
         .replace("duration = 50.0", &format!("duration = {duration}"))
