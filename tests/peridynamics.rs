@@ -336,3 +336,20 @@ fn simple_cubic_patch_test() {
     }
     assert_eq!(interior, 8);
 }
+
+#[test]
+fn g_four_thirds_cancels_the_leading_dispersion_error() {
+    // ρω²h²/E = sin² x + G (1 − cos x)² = x² + x⁴ (G/4 − 1/3) + O(x⁶): G = 4/3 makes the h-horizon
+    // chain dispersion-free to fourth order. At kh = 0.88 (j = 9 of 64) the phase speed is then
+    // within 0.5 % of c, where G = 1 is 3 % slow.
+    let c = c2().sqrt();
+    for (g, within) in [(4.0 / 3.0, true), (1.0, false)] {
+        let mut body = chain(64, 1, g, true);
+        let kh = 2.0 * std::f64::consts::PI * 9.0 / 64.0;
+        let w = measured_omega(&mut body, 9, 0.001);
+        let speed = w / (kh / h());
+        eprintln!("G = {g:.4}: phase speed at kh = {kh:.3} is {:.4} c", speed / c);
+        assert!((w - analytic_omega(kh, 1, g)).abs() < 0.01 * w);
+        assert_eq!((speed - c).abs() < 0.005 * c, within, "G = {g}: {speed} vs {c}");
+    }
+}

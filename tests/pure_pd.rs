@@ -27,9 +27,10 @@ fn wave1d_on_pd_alone_keeps_the_wave_speed_and_energy() {
     // ω = 4.07 rad/ps, Δt_m = 6 fs) is 7.5e-5; the drift must stay at that bound, not grow.
     let drift = metric(m, "energy_drift");
     assert!(drift < 1e-4, "energy drift {drift}");
-    // The stable step of the local CB chain with free ends is ≈ 2/ω_max = h/c = 0.222 ps.
+    // G = 4/3: ω_max = (2c/h) √(1 + (G − 1)) at kh = π (sin² + G (1 − cos)² = 4G there), so the
+    // stable step is h/(c √G) = 0.1924 ps for the periodic chain (free ends: a hair lower).
     let limit = metric(m, "stable_macro_step");
-    assert!((0.2..0.23).contains(&limit), "stable step {limit}");
+    assert!((0.185..0.1925).contains(&limit), "stable step {limit}");
     assert_eq!(m["metrics"]["pd_points"], 250);
     for f in ["summary.json", "energy.csv", "energy.png", "profiles.png", "profile_2250.csv", "profile_5000_macro.csv"] {
         assert!(out.join(f).is_file(), "{f} missing");
@@ -54,12 +55,12 @@ fn scene_with_step(dir: &Path, macro_step: &str, duration: &str) -> std::path::P
 fn a_macro_step_above_the_stable_limit_is_refused_and_with_force_stopped_before_nan() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
-    // 0.329 ps = 1.5 × the limit 0.2194 ps.
-    let scene = scene_with_step(tmp.path(), "0.329", "32.9");
+    // 0.289 ps = 1.5 × the limit 0.1924 ps.
+    let scene = scene_with_step(tmp.path(), "0.289", "28.9");
     let refused = Command::new(BIN).args(["run", "--quiet", "--out"]).arg(&out).arg(&scene).output().unwrap();
     let err = String::from_utf8_lossy(&refused.stderr);
     assert_eq!(refused.status.code(), Some(2), "{err}");
-    assert!(err.contains("`time.macro_step`: 0.329 ps is above the PD body's stable limit 2/ω_max = 0.2"), "{err}");
+    assert!(err.contains("`time.macro_step`: 0.289 ps is above the PD body's stable limit 2/ω_max = 0.19"), "{err}");
     assert!(!out.exists(), "a refused run must not write its directory");
 
     let forced = Command::new(BIN).args(["run", "--quiet", "--force", "--out"]).arg(&out).arg(&scene).output().unwrap();
