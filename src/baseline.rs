@@ -82,12 +82,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
 
     let total = scene.md_steps();
     let per_macro = scene.md_steps_per_macro();
-    let mut stops: Vec<u64> = (1..=total / every).map(|k| k * every).collect();
-    stops.extend(scene.output.profiles.iter().map(|p| p * per_macro));
-    stops.push(total);
-    stops.retain(|&s| s > 0);
-    stops.sort_unstable();
-    stops.dedup();
+    let stops = scene.stops();
 
     let bar = report::progress_bar(total, opts.progress, format!("{} baseline", scene.name), "MD steps");
     let mut samples: Vec<EnergySample> = Vec::new();

@@ -212,12 +212,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     c.lmp.command("run 0 post no")?;
 
     let total = scene.md_steps();
-    let mut stops: Vec<u64> = (1..=total / every).map(|k| k * every).collect();
-    stops.extend(scene.output.profiles.iter().map(|p| p * per_macro));
-    stops.push(total);
-    stops.retain(|&s| s > 0);
-    stops.sort_unstable();
-    stops.dedup();
+    let stops = scene.stops();
 
     let bar = report::progress_bar(total, opts.progress, format!("{} coupled", scene.name), "MD steps");
     let mut samples: Vec<EnergySample> = Vec::new();

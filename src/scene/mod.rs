@@ -270,6 +270,19 @@ impl Scene {
         (self.time.duration / self.time.md_step).round() as u64
     }
 
+    /// The MD steps at which a run stops to sample: every energy sample, every profile and the
+    /// end, in order.
+    pub fn stops(&self) -> Vec<u64> {
+        let (total, every, per_macro) = (self.md_steps(), self.energy_every(), self.md_steps_per_macro());
+        let mut stops: Vec<u64> = (1..=total / every).map(|k| k * every).collect();
+        stops.extend(self.output.profiles.iter().map(|p| p * per_macro));
+        stops.push(total);
+        stops.retain(|&s| s > 0);
+        stops.sort_unstable();
+        stops.dedup();
+        stops
+    }
+
     /// MD steps between energy samples.
     pub fn energy_every(&self) -> u64 {
         self.output.energy_interval.map_or(100, |t| (t / self.time.md_step).round() as u64)
