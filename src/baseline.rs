@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use serde_json::json;
 
 use crate::diagnostics::{self, EnergySample};
@@ -29,26 +29,6 @@ pub struct Outcome {
 /// Displacements u = x − X of all atoms, ordered by id (= site index + 1).
 fn displacements(x: &[f64], geometry: &Geometry) -> Vec<[f64; 3]> {
     geometry.sites.iter().enumerate().map(|(i, s)| [0, 1, 2].map(|d| x[3 * i + d] - s.x[d])).collect()
-}
-
-/// Stops a run whose state is not finite or has moved beyond physical bounds.
-fn guard(step: u64, geometry: &Geometry, u: &[[f64; 3]], v: &[f64]) -> Result<()> {
-    let bound = diagnostics::MAX_DISPLACEMENT * geometry.lattice.a0;
-    for (i, (ui, s)) in u.iter().zip(&geometry.sites).enumerate() {
-        let vi = &v[3 * i..3 * i + 3];
-        let bad_u = ui.iter().any(|c| !c.is_finite() || c.abs() > bound);
-        if bad_u || vi.iter().any(|c| !c.is_finite()) {
-            bail!(
-                "blow-up at MD step {step}: atom {} ({:?} region, reference x = {:?}) has u = {:?} Å, v = {:?} Å/ps (accepted: finite, |u| ≤ {bound:.3} Å)",
-                i + 1,
-                s.region,
-                s.x,
-                ui,
-                vi
-            );
-        }
-    }
-    Ok(())
 }
 
 /// Runs the baseline of `scene` and writes its run directory.
@@ -94,7 +74,8 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
         let x = lmp.gather("x", 3)?;
         let v = lmp.gather("v", 3)?;
         let u = displacements(&x, &geometry);
-        guard(step, &geometry, &u, &v)?;
+        let all: Vec<usize> = (0..geometry.sites.len()).collect();
+        diagnostics::guard_atoms(step, &geometry, &all, &x, &v)?;
         let t = step as f64 * scene.time.md_step;
         if step % every == 0 || step == total {
             let ke = lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;

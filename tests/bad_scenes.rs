@@ -61,3 +61,11 @@ fn shipped_configs_load() {
         }
     }
 }
+
+#[test]
+fn a_potential_file_lammps_ships_is_found() {
+    // The same scene as potential_file_missing.toml with a file of the wheel's potentials.
+    let text =
+        std::fs::read_to_string("tests/bad_scenes/potential_file_missing.toml").unwrap().replace("NoSuchAl.eam.alloy", "AlCu.eam.alloy");
+    Scene::parse(&text).unwrap_or_else(|e| panic!("{e}"));
+}

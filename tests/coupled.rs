@@ -234,3 +234,32 @@ fn the_absorber_passes_what_pd_carries_and_takes_what_it_cannot() {
     }
     assert!(tmp.path().join("rk/rk.png").is_file() && tmp.path().join("rk/rk.csv").is_file());
 }
+
+#[test]
+fn a_macro_step_past_the_stable_limit_is_refused_and_with_force_stopped_before_nan() {
+    // wave1d's PD body is stable below 0.2194 ps; 0.329 ps is 1.5 × that.
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("configs/wave1d.toml")
+        .unwrap()
+        .replace("macro_step = 0.006", "macro_step = 0.329")
+        .replace("duration = 50.0", "duration = 32.9")
+        .replace("energy_interval = 0.03", "energy_interval = 0.329")
+        .replace("profiles = [2250, 5000]", "profiles = []")
+        .replace("residual_times = [30.0, 50.0]", "residual_times = []");
+    let scene = tmp.path().join("scene.toml");
+    std::fs::write(&scene, text).unwrap();
+    let out = tmp.path().join("run");
+    let bin = env!("CARGO_BIN_EXE_peribridge");
+    let refused = std::process::Command::new(bin).args(["run", "--quiet", "--out"]).arg(&out).arg(&scene).output().unwrap();
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{err}");
+    assert!(err.contains("`time.macro_step`: 0.329 ps is above the PD body's stable limit"), "{err}");
+    let forced = std::process::Command::new(bin).args(["run", "--quiet", "--force", "--out"]).arg(&out).arg(&scene).output().unwrap();
+    let err = String::from_utf8_lossy(&forced.stderr);
+    eprintln!("{err}");
+    assert_eq!(forced.status.code(), Some(1), "{err}");
+    // The PD guard stops it inside LAMMPS's callback; the error names the step and the point.
+    assert!(err.contains("peridynamics blew up at step") && err.contains("point"), "{err}");
+    assert!(!err.contains("NaN") && !err.contains("inf"), "{err}");
+    assert!(!out.exists(), "a blown-up run must not leave a run directory");
+}

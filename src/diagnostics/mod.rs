@@ -22,6 +22,28 @@ impl EnergySample {
     }
 }
 
+/// Stops a run whose atoms are not finite or have moved beyond physical bounds: `x`, `v` are
+/// LAMMPS's arrays (by id) of the atoms at `sites`.
+pub fn guard_atoms(step: u64, geometry: &Geometry, sites: &[usize], x: &[f64], v: &[f64]) -> anyhow::Result<()> {
+    let bound = MAX_DISPLACEMENT * geometry.lattice.a0;
+    for (k, &i) in sites.iter().enumerate() {
+        let s = &geometry.sites[i];
+        let (xi, vi) = (&x[3 * k..3 * k + 3], &v[3 * k..3 * k + 3]);
+        let u = [xi[0] - s.x[0], xi[1] - s.x[1], xi[2] - s.x[2]];
+        if u.iter().any(|c| !c.is_finite() || c.abs() > bound) || vi.iter().any(|c| !c.is_finite()) {
+            anyhow::bail!(
+                "blow-up at MD step {step}: atom {} ({:?} region, reference x = {:?}) has u = {:?} Å, v = {:?} Å/ps (accepted: finite, |u| ≤ {bound:.3} Å)",
+                k + 1,
+                s.region,
+                s.x,
+                u,
+                vi
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Sums per-site energies by region. `pe` and `pe_ref` are LAMMPS's per-atom energies
 /// (pair energies split half and half between the two atoms of a bond) now and in the
 /// perfect lattice.

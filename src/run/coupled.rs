@@ -222,6 +222,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let mut step = 0u64;
     loop {
         let x = c.lmp.gather("x", 3)?;
+        // LAMMPS holds x^{n+1} for T's atoms; A's are at x^n. Both are guarded.
+        diagnostics::guard_atoms(step, &c.geometry, &c.lmp_sites, &x, &c.lmp.gather("v", 3)?)?;
         if step % every == 0 || step == total {
             samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: c.energies()? });
             removed.push(c.zone.borrow().absorber.as_ref().map_or(0.0, |a| a.removed));

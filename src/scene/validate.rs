@@ -2,6 +2,7 @@
 
 use super::{InitialCondition, Layout, Scene, SCENE_VERSION};
 use crate::lattice::LatticeKind;
+use crate::material::AnalyticPotential;
 
 /// A scene that cannot be run, with the field at fault.
 #[derive(Debug, Clone, PartialEq)]
@@ -36,6 +37,14 @@ impl SceneError {
 }
 
 type Check = Result<(), SceneError>;
+
+/// Largest domain (lattice sites) and number of samples a scene may ask for.
+const MAX_SITES: f64 = 2e7;
+const MAX_SAMPLES: f64 = 1e7;
+/// Largest number of MD steps of a run (a week of the fastest scene here).
+const MAX_STEPS: f64 = 1e10;
+/// Largest nearest-neighbour distance (Å).
+const MAX_A0: f64 = 20.0;
 
 fn positive(field: &str, v: f64) -> Check {
     if v.is_finite() && v > 0.0 {
@@ -81,13 +90,42 @@ impl Scene {
             ));
         }
         positive("lattice.a0", self.lattice.a0)?;
+        // LAMMPS itself crashes (SIGSEGV, not an error) on the boxes that absurd spacings make.
+        if self.lattice.a0 > MAX_A0 {
+            return Err(SceneError::new(
+                "lattice.a0",
+                format!("{} Å is not accepted: a nearest-neighbour distance of at most {MAX_A0} Å", self.lattice.a0),
+            ));
+        }
         self.validate_material()?;
         self.validate_regions()?;
         self.validate_initial()?;
+        self.validate_size()?;
         self.validate_peridynamics()?;
         positive("filter.gamma", self.filter.gamma)?;
         positive("filter.knot_spacing", self.filter.knot_spacing)?;
         self.validate_time()
+    }
+
+    /// Bounds that keep a scene inside this machine's memory before anything is allocated.
+    fn validate_size(&self) -> Check {
+        let r = &self.regions;
+        let dim = crate::lattice::Lattice::new(self.lattice.kind, 1.0).dim();
+        let mut sites: f64 = 1.0;
+        for d in 0..dim {
+            let along = match self.layout() {
+                Layout::OneSided => (r.atomistic[d] + (r.transition_cells + r.macro_points[d]) * r.cell[d]) as f64,
+                Layout::Centered => (r.macro_points[d] * r.cell[d]) as f64,
+            };
+            sites *= along;
+        }
+        if sites > MAX_SITES {
+            return Err(SceneError::new(
+                "regions",
+                format!("the domain has {sites:.3e} lattice sites; at most {MAX_SITES:.0e} are accepted (each costs ~1 kB across LAMMPS and peribridge)"),
+            ));
+        }
+        Ok(())
     }
 
     fn validate_peridynamics(&self) -> Check {
@@ -118,6 +156,66 @@ impl Scene {
                 "material.pair_coeff",
                 "needs at least one non-empty LAMMPS pair_coeff line, e.g. [\"* * 0.0965 2.71 2.878\"]",
             ));
+        }
+        self.validate_cutoff()?;
+        self.validate_potential_files()
+    }
+
+    /// The analytic form's cutoff must be the one in the `pair_style` line: it decides the
+    /// lattice's bond set and equilibrium (DESIGN.md section 2).
+    fn validate_cutoff(&self) -> Check {
+        let m = &self.material;
+        let Some(analytic) = m.analytic else { return Ok(()) };
+        let mut words = m.pair_style.split_whitespace();
+        let style = words.next().unwrap_or_default();
+        let (kind, cutoff) = match analytic {
+            AnalyticPotential::Morse { cutoff, .. } => ("morse", cutoff),
+            AnalyticPotential::LennardJones { cutoff, .. } => ("lj/cut", cutoff),
+        };
+        if style != kind {
+            return Err(SceneError::new(
+                "material.analytic.kind",
+                format!("is the {kind} form but material.pair_style is {style:?}: they must be the same potential"),
+            ));
+        }
+        match words.next().map(str::parse::<f64>) {
+            Some(Ok(global)) if (global - cutoff).abs() > 1e-9 * global.abs().max(1.0) => Err(SceneError::new(
+                "material.analytic.cutoff",
+                format!("{cutoff} disagrees with the cutoff {global} of material.pair_style {:?}: the Cauchy–Born bond set must be the one LAMMPS uses", m.pair_style),
+            )),
+            Some(Ok(_)) if cutoff <= self.lattice.a0 => Err(SceneError::new(
+                "material.analytic.cutoff",
+                format!("{cutoff} Å is not beyond lattice.a0 = {} Å: the lattice would have no bonds", self.lattice.a0),
+            )),
+            Some(Ok(_)) => Ok(()),
+            _ => Err(SceneError::new("material.pair_style", format!("{:?} has no global cutoff after the style name", m.pair_style))),
+        }
+    }
+
+    /// Potential files named by `pair_coeff` (the styles that read one) must exist, here or in
+    /// LAMMPS's potentials directory.
+    fn validate_potential_files(&self) -> Check {
+        let style = self.material.pair_style.split_whitespace().next().unwrap_or_default();
+        let base = style.split('/').next().unwrap_or_default();
+        // eam: pair_coeff i j file; the others: pair_coeff * * file element...
+        if !["eam", "tersoff", "sw", "meam", "bop", "comb", "extep", "polymorphic", "adp", "edip"].contains(&base) {
+            return Ok(());
+        }
+        for line in &self.material.pair_coeff {
+            let Some(file) = line.split_whitespace().nth(2) else {
+                return Err(SceneError::new(
+                    "material.pair_coeff",
+                    format!("{line:?} names no potential file (pair_style {style} reads one)"),
+                ));
+            };
+            if !potential_dirs().iter().any(|d| d.join(file).is_file()) {
+                return Err(SceneError::new(
+                    "material.pair_coeff",
+                    format!(
+                        "potential file {file:?} does not exist in the working directory, in $LAMMPS_POTENTIALS or among the potentials of the LAMMPS peribridge was built with"
+                    ),
+                ));
+            }
         }
         Ok(())
     }
@@ -250,11 +348,29 @@ impl Scene {
             multiple("time.transition.s", tr.s, "time.md_step", t.md_step)?;
         }
         multiple("time.duration", t.duration, "time.md_step", t.md_step)?;
+        let steps = t.duration / t.md_step;
+        if steps > MAX_STEPS {
+            return Err(SceneError::new(
+                "time.duration",
+                format!("{} ps is {steps:.3e} MD steps of time.md_step = {} ps; at most {MAX_STEPS:.0e}", t.duration, t.md_step),
+            ));
+        }
         let macro_steps = (t.duration / t.macro_step).floor() as u64;
         if let Some(p) = self.output.profiles.iter().find(|&&p| p > macro_steps) {
             return Err(SceneError::new(
                 "output.profiles",
                 format!("macro step {p} is after the end of the run (time.duration / time.macro_step = {macro_steps})"),
+            ));
+        }
+        let every = self.output.energy_interval.unwrap_or(100.0 * t.md_step);
+        if t.duration / every > MAX_SAMPLES {
+            return Err(SceneError::new(
+                "output.energy_interval",
+                format!(
+                    "{every} ps gives {:.3e} energy samples over time.duration = {}; at most {MAX_SAMPLES:.0e}",
+                    t.duration / every,
+                    t.duration
+                ),
             ));
         }
         if let Some(e) = self.output.energy_interval {
@@ -274,4 +390,18 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// Where LAMMPS looks for potential files: the working directory, `LAMMPS_POTENTIALS`, and the
+/// potentials of the LAMMPS this build links.
+fn potential_dirs() -> Vec<std::path::PathBuf> {
+    let mut dirs = vec![std::path::PathBuf::from(".")];
+    if let Some(d) = std::env::var_os("LAMMPS_POTENTIALS") {
+        dirs.push(d.into());
+    }
+    let built = env!("PERIBRIDGE_LAMMPS_POTENTIALS");
+    if !built.is_empty() {
+        dirs.push(built.into());
+    }
+    dirs
 }

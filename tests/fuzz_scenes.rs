@@ -1,0 +1,110 @@
+//! Randomly mutated scene files (types swapped, numbers negated, zeroed or huge, keys dropped):
+//! every one must end in a scene or a clear error naming a field — never a panic. The valid ones
+//! go on through geometry, initial state and the sampling schedule, and 25 of them through a
+//! short run and its pure-MD baseline.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use peribridge::scene::Scene;
+
+/// xorshift64*: deterministic, so a failure can be replayed from its index.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545F4914F6CDD1D)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+/// One to three mutations of `key = value` lines.
+fn mutate(text: &str, rng: &mut Rng) -> String {
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    for _ in 0..1 + rng.below(3) {
+        let candidates: Vec<usize> =
+            (0..lines.len()).filter(|&i| lines[i].contains(" = ") && !lines[i].trim_start().starts_with('#')).collect();
+        let i = candidates[rng.below(candidates.len())];
+        let (key, value) = lines[i].split_once(" = ").map(|(k, v)| (k.to_string(), v.to_string())).unwrap();
+        let value = value.split('#').next().unwrap_or("").trim().to_string();
+        let number = value.trim_matches(|c| c == '[' || c == ']').split(',').next().unwrap_or("").trim().to_string();
+        lines[i] = match rng.below(9) {
+            0 => String::new(),
+            1 => format!("{key} = \"x\""),
+            2 => format!("{key} = true"),
+            3 => format!("{key} = [{value}]"),
+            4 => format!("{key} = {}", value.replacen(&number, &format!("-{number}"), 1)),
+            5 => format!("{key} = {}", value.replacen(&number, "0", 1)),
+            6 => format!("{key} = {}", value.replacen(&number, "1e300", 1)),
+            7 => format!("{key} = {}", value.replacen(&number, "1e9", 1)),
+            _ => format!("{key} = {}", value.replacen(&number, "nan", 1)),
+        };
+    }
+    lines.join("\n")
+}
+
+#[test]
+fn a_thousand_mutated_scenes_end_in_a_scene_or_a_clear_error() {
+    let bases: Vec<String> = ["configs/wave1d.toml", "configs/wave1d-pd.toml", "configs/wave2d-small.toml", "configs/wavepacket1d.toml"]
+        .iter()
+        .map(|p| std::fs::read_to_string(p).unwrap())
+        .collect();
+    let mut rng = Rng(0x9E3779B97F4A7C15);
+    let (mut valid, mut errors, mut checked) = (0, 0, 0);
+    for case in 0..1200 {
+        let text = mutate(&bases[case % bases.len()], &mut rng);
+        if std::env::var_os("FUZZ_TRACE").is_some() {
+            eprintln!("case {case}");
+        }
+        let outcome = catch_unwind(AssertUnwindSafe(|| match Scene::parse(&text) {
+            Ok(s) => {
+                let g = s.geometry();
+                let _ = peribridge::initial::initial_state(&s, &g);
+                let _ = s.stops();
+                Ok(s)
+            }
+            Err(e) => Err(e.to_string()),
+        }));
+        match outcome {
+            Err(_) => panic!("case {case} panicked on:\n{text}"),
+            Ok(Err(message)) => {
+                assert!(message.starts_with("scene: "), "case {case}: unclear error {message:?}");
+                errors += 1;
+            }
+            Ok(Ok(s)) => {
+                valid += 1;
+                // A short run of a sample (its first 200 MD steps, in the mode `run` picks), then
+                // its baseline: an error is fine, a panic or an abort is not.
+                if checked < 25 {
+                    let mut short = s.clone();
+                    short.time.duration = (200.0 * short.time.md_step).max(short.time.macro_step);
+                    short.output.profiles.clear();
+                    short.output.residual_times.clear();
+                    short.output.energy_interval = Some(short.time.macro_step);
+                    let tmp = tempfile::tempdir().unwrap();
+                    let opts = |d: &str| peribridge::output::RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false };
+                    let r = catch_unwind(AssertUnwindSafe(|| {
+                        let run = peribridge::run::run(&short, &opts("run")).map(|_| ());
+                        let base = peribridge::baseline::run(&short, &opts("base")).map(|_| ());
+                        (run, base)
+                    }));
+                    match r {
+                        Ok((run, base)) => eprintln!(
+                            "case {case}: run {:?}, baseline {:?}",
+                            run.err().map(|e| e.to_string()),
+                            base.err().map(|e| e.to_string())
+                        ),
+                        Err(_) => panic!("case {case}: a run panicked on:\n{text}"),
+                    }
+                    checked += 1;
+                }
+            }
+        }
+    }
+    eprintln!("1200 mutated scenes: {valid} valid, {errors} rejected with a field-naming message, {checked} run for 200 steps (and their baselines)");
+    assert!(valid > 50 && errors > 500, "{valid} valid, {errors} errors: the mutations are not exercising both paths");
+}
