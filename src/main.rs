@@ -41,8 +41,25 @@ impl RunArgs {
 enum Command {
     /// Pure-MD baseline: the whole scene atomistic in LAMMPS; writes runs/<scene>-baseline.
     Baseline(RunArgs),
-    /// Run a scene: pure PD when it has no atoms (writes runs/<scene>-pd), otherwise coupled.
-    Run(RunArgs),
+    /// Run a scene: pure PD when it has no atoms (writes runs/<scene>-pd), otherwise coupled
+    /// (runs/<scene>-coupled; checkpointed on SIGINT/SIGTERM and every output.checkpoint_interval).
+    Run {
+        /// Scene file (TOML), e.g. configs/wave1d.toml (not with --resume).
+        #[arg(required_unless_present = "resume")]
+        scene: Option<PathBuf>,
+        /// Continue the interrupted coupled run whose run directory this would have been.
+        #[arg(long, conflicts_with = "scene")]
+        resume: Option<PathBuf>,
+        /// Run directory (default runs/<scene name>-<mode>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace an existing run directory, and run even with a macro step above the stable limit.
+        #[arg(long)]
+        force: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Macro error of RUN against the pure-MD BASELINE at their common profile steps; recorded
     /// in RUN's summary.json.
     Compare { run: PathBuf, baseline: PathBuf },
@@ -150,9 +167,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             report("baseline", &s, &outcome.dir, &outcome.summary);
             Ok(())
         }
-        Command::Run(args) => {
-            let s = load(&args.scene)?;
-            let outcome = peribridge::run::run(&s, &args.options())?;
+        Command::Run { scene, resume, out, force, quiet } => {
+            let opts = RunOptions { out, force, progress: !quiet };
+            let outcome = match (scene, resume) {
+                (_, Some(target)) => peribridge::run::coupled::resume(&target, &opts)?,
+                (Some(scene), None) => peribridge::run::run(&load(&scene)?, &opts)?,
+                (None, None) => unreachable!("clap requires a scene or --resume"),
+            };
+            let s: Scene = serde_json::from_value(outcome.summary["scene"].clone())?;
             report(outcome.summary["mode"].as_str().unwrap_or("run"), &s, &outcome.dir, &outcome.summary);
             Ok(())
         }
@@ -254,6 +276,8 @@ fn main() -> ExitCode {
             eprintln!("peribridge: error: {e:#}");
             if e.downcast_ref::<InputError>().is_some() {
                 ExitCode::from(2)
+            } else if e.downcast_ref::<peribridge::run::coupled::Interrupted>().is_some() {
+                ExitCode::from(130)
             } else {
                 ExitCode::from(1)
             }

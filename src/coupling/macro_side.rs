@@ -11,6 +11,20 @@ use crate::peridynamics::{guard, PdBody};
 use crate::tensor::V3;
 use crate::units::FTM2V;
 
+/// The part of the macro side that changes during a run (checkpoints).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct MacroState {
+    pub u: Vec<V3>,
+    pub v: Vec<V3>,
+    pub force: Vec<V3>,
+    pub fast: Vec<V3>,
+    pub started: bool,
+    pub u_now: Vec<V3>,
+    pub v_now: Vec<V3>,
+    pub energy_now: f64,
+    pub interface_energy: f64,
+}
+
 /// The PD side of the coupled step.
 pub struct MacroSide {
     pub body: PdBody,
@@ -56,6 +70,25 @@ impl MacroSide {
             bound: 0.5 * a0,
             energy_every: per_macro,
         }
+    }
+
+    pub fn state(&self) -> MacroState {
+        MacroState {
+            u: self.body.u.clone(),
+            v: self.body.v.clone(),
+            force: self.body.force.clone(),
+            fast: self.fast.clone(),
+            started: self.started,
+            u_now: self.u_now.clone(),
+            v_now: self.v_now.clone(),
+            energy_now: self.energy_now,
+            interface_energy: self.interface_energy,
+        }
+    }
+
+    pub fn restore(&mut self, s: MacroState) {
+        (self.body.u, self.body.v, self.body.force, self.fast, self.started) = (s.u, s.v, s.force, s.fast, s.started);
+        (self.u_now, self.v_now, self.energy_now, self.interface_energy) = (s.u_now, s.v_now, s.energy_now, s.interface_energy);
     }
 
     /// The interface force on the PD point of bond `j` at the last step (eV/Å).

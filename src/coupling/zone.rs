@@ -44,6 +44,11 @@ pub struct TransitionZone {
     pub v_now: Vec<Vec<V3>>,
     /// v^{n+½} of the atom-by-atom cells between steps.
     v_half: Vec<Vec<V3>>,
+    /// x^{n+1} as written to LAMMPS at the last step.
+    x_next: Vec<Vec<V3>>,
+    /// After [`restore`](Self::restore): the next call (the set-up of LAMMPS's first run, at
+    /// the checkpoint's step) writes x^{n+1} and v^n again instead of stepping.
+    rewrite: bool,
     /// Total forces f^n of every atom at the last step handled (eV/Å).
     pub f_now: Vec<Vec<V3>>,
     /// MD steps per step of r, φ and S.
@@ -62,6 +67,22 @@ pub struct TransitionZone {
     /// Extra forces on the zone's atoms (eV/Å) added to LAMMPS's before each step's update: the
     /// T ↔ M interface. Called with the cells and their current atom positions x^n.
     pub extra_force: Option<Box<ExtraForce>>,
+}
+
+/// The part of a zone that changes during a run: what a checkpoint stores to continue it bit
+/// for bit.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct ZoneState {
+    pub cells: Vec<Supercell>,
+    pub x_now: Vec<Vec<V3>>,
+    pub v_now: Vec<Vec<V3>>,
+    pub v_half: Vec<Vec<V3>>,
+    pub x_next: Vec<Vec<V3>>,
+    pub f_now: Vec<Vec<V3>>,
+    pub acc: Vec<Accelerations>,
+    pub last_step: Option<i64>,
+    pub seconds: f64,
+    pub absorbed: f64,
 }
 
 /// Adds forces (eV/Å) to `f` (by cell and atom) from the positions `x` at time step `step`.
@@ -91,8 +112,10 @@ impl TransitionZone {
             dt,
             last_step: None,
             local: Vec::new(),
-            x_now: xs,
+            x_now: xs.clone(),
             v_half: vs.clone(),
+            x_next: xs.clone(),
+            rewrite: false,
             v_now: vs,
             f_now: f,
             frozen,
@@ -109,6 +132,32 @@ impl TransitionZone {
     pub fn freeze(&mut self, c: usize, s0: Vec<V3>) {
         self.cells[c].freeze(&s0);
         self.frozen[c] = Some(s0);
+    }
+
+    /// The state a checkpoint needs.
+    pub fn state(&self) -> ZoneState {
+        ZoneState {
+            cells: self.cells.clone(),
+            x_now: self.x_now.clone(),
+            v_now: self.v_now.clone(),
+            v_half: self.v_half.clone(),
+            x_next: self.x_next.clone(),
+            f_now: self.f_now.clone(),
+            acc: self.acc.clone(),
+            last_step: self.last_step,
+            seconds: self.seconds,
+            absorbed: self.absorber.as_ref().map_or(0.0, |a| a.removed),
+        }
+    }
+
+    /// Puts a checkpoint's state back; LAMMPS's next call at that step rewrites the atoms.
+    pub fn restore(&mut self, s: ZoneState) {
+        (self.cells, self.x_now, self.v_now, self.v_half, self.x_next) = (s.cells, s.x_now, s.v_now, s.v_half, s.x_next);
+        (self.f_now, self.acc, self.last_step, self.seconds) = (s.f_now, s.acc, s.last_step, s.seconds);
+        if let Some(a) = self.absorber.as_mut() {
+            a.removed = s.absorbed;
+        }
+        self.rewrite = true;
     }
 
     /// Number of atoms in the zone.
@@ -171,6 +220,14 @@ impl TransitionZone {
 
     fn advance(&mut self, s: &mut ExternalStep<'_>) -> CallbackResult {
         if self.last_step == Some(s.timestep) {
+            if std::mem::take(&mut self.rewrite) {
+                self.map_locals(s.ids)?;
+                for (c, l) in self.local.iter().enumerate() {
+                    for (k, &i) in l.iter().enumerate() {
+                        (s.x[i], s.v[i]) = (self.x_next[c][k], self.v_now[c][k]);
+                    }
+                }
+            }
             return Ok(());
         }
         let first = self.last_step.is_none();
@@ -252,7 +309,8 @@ impl TransitionZone {
                     let (v, f, x) = (self.v_now[c][k], self.f_now[c][k], self.x_now[c][k]);
                     let vh = [v[0] + w * f[0], v[1] + w * f[1], v[2] + w * f[2]];
                     self.v_half[c][k] = vh;
-                    s.x[i] = [x[0] + dt * vh[0], x[1] + dt * vh[1], x[2] + dt * vh[2]];
+                    self.x_next[c][k] = [x[0] + dt * vh[0], x[1] + dt * vh[1], x[2] + dt * vh[2]];
+                    s.x[i] = self.x_next[c][k];
                 }
                 continue;
             }
@@ -260,7 +318,8 @@ impl TransitionZone {
             cell.kick(&self.acc[c], half);
             cell.drift(dt);
             for (k, &i) in self.local[c].iter().enumerate() {
-                s.x[i] = cell.position(k);
+                self.x_next[c][k] = cell.position(k);
+                s.x[i] = self.x_next[c][k];
             }
         }
         Ok(())

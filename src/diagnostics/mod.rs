@@ -10,7 +10,7 @@ use crate::scene::{Geometry, InitialCondition, Region, Scene};
 pub const MAX_DISPLACEMENT: f64 = 0.5;
 
 /// Energies (eV, kinetic + potential above the perfect lattice) of A, T and M at one time.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize)]
 pub struct EnergySample {
     pub t: f64,
     pub regions: [f64; 3],

@@ -5,15 +5,15 @@ use crate::tensor::{inverse, mat_mul, mat_vec, IDENTITY, M3, V3, ZERO};
 use crate::units::FTM2V;
 
 /// Generalised accelerations of a cell.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Accelerations {
     pub r: V3,
     pub phi: M3,
     pub s: Vec<V3>,
 }
 
-/// A supercell α of the transition zone.
-#[derive(Debug, Clone)]
+/// A supercell α of the transition zone (serialisable whole: checkpoints store it bit for bit).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Supercell {
     pub dim: usize,
     /// Masses of its atoms (g/mol) and their sum M_α.

@@ -26,6 +26,15 @@ pub struct RunDir {
     target: PathBuf,
     force: bool,
     done: bool,
+    /// Keep the partial directory if the run ends without `finish` (it holds a checkpoint).
+    keep: bool,
+}
+
+/// The partial directory of a resumable run: `<parent>/.<name>.partial`.
+pub fn partial_dir(target: &Path) -> Result<PathBuf> {
+    let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = target.file_name().context("run directory has no name")?.to_string_lossy();
+    Ok(parent.join(format!(".{name}.partial")))
 }
 
 impl RunDir {
@@ -42,7 +51,42 @@ impl RunDir {
             std::fs::remove_dir_all(&tmp)?;
         }
         std::fs::create_dir(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        Ok(RunDir { tmp, target: target.to_path_buf(), force, done: false })
+        Ok(RunDir { tmp, target: target.to_path_buf(), force, done: false, keep: false })
+    }
+
+    /// Starts a run that can be checkpointed: its partial directory has a fixed name, so that
+    /// `peribridge run --resume` finds it after a kill. An existing one is refused unless `force`.
+    pub fn create_resumable(target: &Path, force: bool) -> Result<Self> {
+        if target.exists() && !force {
+            bail!("run directory {} exists: choose another with --out, or pass --force to replace it", target.display());
+        }
+        let tmp = partial_dir(target)?;
+        if tmp.exists() {
+            if !force {
+                bail!(
+                    "an interrupted run is waiting in {}: continue it with `peribridge run --resume {}`, or pass --force to start over",
+                    tmp.display(),
+                    target.display()
+                );
+            }
+            std::fs::remove_dir_all(&tmp)?;
+        }
+        std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        Ok(RunDir { tmp, target: target.to_path_buf(), force, done: false, keep: false })
+    }
+
+    /// Reopens the partial directory of an interrupted run of `target`.
+    pub fn reopen(target: &Path) -> Result<Self> {
+        let tmp = partial_dir(target)?;
+        if !tmp.join("checkpoint.json").is_file() {
+            bail!("no interrupted run to resume: {} has no checkpoint.json", tmp.display());
+        }
+        Ok(RunDir { tmp, target: target.to_path_buf(), force: true, done: false, keep: true })
+    }
+
+    /// From now on a failed or killed run leaves its partial directory (and checkpoint).
+    pub fn keep_on_failure(&mut self) {
+        self.keep = true;
     }
 
     /// Path of a file inside the (temporary) directory.
@@ -85,7 +129,7 @@ impl RunDir {
 
 impl Drop for RunDir {
     fn drop(&mut self) {
-        if !self.done {
+        if !self.done && !self.keep {
             let _ = std::fs::remove_dir_all(&self.tmp);
         }
     }

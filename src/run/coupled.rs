@@ -7,11 +7,14 @@
 
 use std::cell::RefCell;
 use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use serde_json::json;
 
+use super::checkpoint::{Checkpoint, CHECKPOINT_VERSION};
 use super::{check_stable_step, Outcome};
 use crate::coupling::interface::InterfaceBond;
 use crate::coupling::macro_side::MacroSide;
@@ -202,33 +205,99 @@ impl Coupled {
 
 /// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`).
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
-    let wall = Instant::now();
     let (u0, v0) = initial_state(scene, &scene.geometry());
-    let mut c = Coupled::new(scene, &u0, &v0, opts.force)?;
+    let c = Coupled::new(scene, &u0, &v0, opts.force)?;
+    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
+    let dir = RunDir::create_resumable(&target, opts.force).map_err(InputError::from)?;
+    let opts = RunOptions { out: Some(target), ..opts.clone() };
+    drive(scene, &opts, c, dir, None)
+}
+
+/// Continues the interrupted coupled run of `target` from its last checkpoint.
+pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
+    let dir = RunDir::reopen(target).map_err(InputError::from)?;
+    let ck = Checkpoint::read(&dir.path(""))?;
+    let scene = ck.scene.clone();
+    let (u0, v0) = initial_state(&scene, &scene.geometry());
+    let mut c = Coupled::new(&scene, &u0, &v0, ck.force)?;
+    // LAMMPS's atoms as they were at step n: A from LAMMPS, T at the zone's x^n (LAMMPS had
+    // x^{n+1}; the first call of the callback writes that again), so that the forces LAMMPS
+    // recomputes at the set-up are the step's own.
+    let (mut x, mut v) = (ck.atom_x.clone(), ck.atom_v.clone());
+    {
+        let z = c.zone.borrow();
+        for (tags, (xs, vs)) in z.tags.iter().zip(ck.zone.x_now.iter().zip(&ck.zone.v_now)) {
+            for (t, (xi, vi)) in tags.iter().zip(xs.iter().zip(vs)) {
+                let k = 3 * (*t as usize - 1);
+                x[k..k + 3].copy_from_slice(xi);
+                v[k..k + 3].copy_from_slice(vi);
+            }
+        }
+    }
+    let ids: Vec<Tag> = (1..=c.lmp_sites.len() as Tag).collect();
+    c.lmp.scatter_subset("x", 3, &ids, &x)?;
+    c.lmp.scatter_subset("v", 3, &ids, &v)?;
+    c.lmp.command(&format!("reset_timestep {}", ck.step))?;
+    c.zone.borrow_mut().restore(ck.zone.clone());
+    c.side.borrow_mut().restore(ck.side.clone());
+    let opts = RunOptions { out: Some(target.to_path_buf()), force: ck.force, ..opts.clone() };
+    drive(&scene, &opts, c, dir, Some(ck))
+}
+
+/// Set when SIGINT or SIGTERM arrives: the run stops at the next sample, checkpointed.
+fn interrupt_flag() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            // If registration fails the run simply cannot be interrupted cleanly.
+            let _ = signal_hook::flag::register(sig, Arc::clone(&flag));
+        }
+        flag
+    })
+    .clone()
+}
+
+/// A run stopped by SIGINT or SIGTERM, checkpointed.
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted at MD step {step}; the run is checkpointed in {partial}: continue it with `peribridge run --resume {target}`")]
+pub struct Interrupted {
+    pub step: u64,
+    pub partial: String,
+    pub target: String,
+}
+
+/// The run loop of a fresh or resumed coupled run.
+fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resumed: Option<Checkpoint>) -> Result<Outcome> {
+    let wall = Instant::now();
     let per_macro = scene.md_steps_per_macro();
     let every = scene.energy_every();
-    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
-    let dir = RunDir::create(&target, opts.force).map_err(InputError::from)?;
+    let checkpoint_every = scene.output.checkpoint_interval.map(|t| ((t / scene.time.md_step).round() as u64).max(1));
+    let interrupt = interrupt_flag();
     c.lmp.command("run 0 post no")?;
 
     let total = scene.md_steps();
     let stops = scene.stops();
-
     let bar = report::progress_bar(total, opts.progress, format!("{} coupled", scene.name), "MD steps");
-    let mut samples: Vec<EnergySample> = Vec::new();
-    let mut removed: Vec<f64> = Vec::new();
-    let mut profiles: Vec<(u64, Vec<(f64, f64)>, Vec<(f64, f64)>)> = Vec::new();
-    let mut loop_seconds = 0.0;
-    let mut step = 0u64;
+    let (mut samples, mut removed, mut profiles, mut loop_seconds, mut step) = (Vec::new(), Vec::new(), Vec::new(), 0.0, 0u64);
+    let mut sample_now = true;
+    if let Some(ck) = resumed {
+        (samples, removed, profiles, loop_seconds, step) = (ck.samples, ck.removed, ck.profiles, ck.loop_seconds, ck.step);
+        // The checkpoint was taken after this stop's samples.
+        sample_now = false;
+        bar.set_position(step);
+    }
+    let mut last_checkpoint = step;
     loop {
         let x = c.lmp.gather("x", 3)?;
+        let v = c.lmp.gather("v", 3)?;
         // LAMMPS holds x^{n+1} for T's atoms; A's are at x^n. Both are guarded.
-        diagnostics::guard_atoms(step, &c.geometry, &c.lmp_sites, &x, &c.lmp.gather("v", 3)?)?;
-        if step % every == 0 || step == total {
+        diagnostics::guard_atoms(step, &c.geometry, &c.lmp_sites, &x, &v)?;
+        if sample_now && (step % every == 0 || step == total) {
             samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: c.energies()? });
             removed.push(c.zone.borrow().absorber.as_ref().map_or(0.0, |a| a.removed));
         }
-        if step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) {
+        if sample_now && step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) {
             let z = c.zone.borrow();
             let sites = &c.geometry.sites;
             let mut atoms: Vec<(f64, f64)> = c
@@ -245,9 +314,45 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
             let points: Vec<(f64, f64)> = s.body.x.iter().zip(&s.u_now).map(|(x, u)| (x[0], u[0])).collect();
             profiles.push((step / per_macro, atoms, points));
         }
+        sample_now = true;
+        let stop_now = interrupt.load(Ordering::Relaxed);
+        let due = checkpoint_every.is_some_and(|k| step >= last_checkpoint + k);
+        if (stop_now || due) && step < total && step % per_macro == 0 {
+            let ck = Checkpoint {
+                version: CHECKPOINT_VERSION,
+                scene: scene.clone(),
+                force: opts.force,
+                step,
+                atom_x: x,
+                atom_v: v,
+                zone: c.zone.borrow().state(),
+                side: c.side.borrow().state(),
+                samples: samples.clone(),
+                removed: removed.clone(),
+                profiles: profiles.clone(),
+                loop_seconds,
+            };
+            ck.write(&dir.path(""))?;
+            dir.keep_on_failure();
+            last_checkpoint = step;
+            if stop_now {
+                bar.finish_and_clear();
+                let target = opts.out.clone().unwrap_or_default();
+                return Err(Interrupted { step, partial: dir.path("").display().to_string(), target: target.display().to_string() }.into());
+            }
+        }
         let Some(&next) = stops.iter().find(|&&s| s > step) else { break };
         let t0 = Instant::now();
-        c.lmp.command(&format!("run {} pre no post no", next - step))?;
+        let partial = dir.path("");
+        let checkpointed = partial.join(super::checkpoint::FILE).is_file();
+        c.lmp.command(&format!("run {} pre no post no", next - step)).with_context(|| {
+            let kept = if checkpointed {
+                format!("; the last good checkpoint (MD step {last_checkpoint}) is kept in {}", partial.display())
+            } else {
+                String::new()
+            };
+            format!("coupled run stopped between MD steps {step} and {next}{kept}")
+        })?;
         loop_seconds += t0.elapsed().as_secs_f64();
         step = next;
         bar.set_position(step);
@@ -267,6 +372,13 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let e0 = samples.first().map_or(1.0, EnergySample::total);
     let balance = samples.iter().zip(&removed).map(|(s, r)| ((s.total() + r - e0) / e0).abs()).fold(0.0, f64::max);
     let md_steps = total;
+    std::fs::remove_file(dir.path(super::checkpoint::FILE)).or_else(|e| {
+        if e.kind() == std::io::ErrorKind::NotFound {
+            Ok(())
+        } else {
+            Err(e)
+        }
+    })?;
     let mut metrics = json!({
         "residual_energy": diagnostics::residual_at(&samples, scene.time.duration),
         "energy_drift": diagnostics::energy_drift(&samples),

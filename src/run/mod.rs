@@ -1,6 +1,7 @@
 //! `peribridge run SCENE`: a pure-PD scene runs on the PD engine alone ([`pure_pd`]); a scene
 //! with atoms is the coupled run.
 
+pub mod checkpoint;
 pub mod coupled;
 pub mod pure_pd;
 

@@ -231,11 +231,15 @@ pub struct OutputSpec {
     /// Times (ps) at which the residual energy in A is reported besides the end.
     #[serde(default)]
     pub residual_times: Vec<f64>,
+    /// Checkpoint a coupled run this often (ps) so that `peribridge run --resume` can continue
+    /// it after a kill; SIGINT and SIGTERM always checkpoint before stopping.
+    #[serde(default)]
+    pub checkpoint_interval: Option<f64>,
 }
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { profiles: Vec::new(), energy_interval: None, dump_every: None, residual_times: Vec::new() }
+        OutputSpec { profiles: Vec::new(), energy_interval: None, dump_every: None, residual_times: Vec::new(), checkpoint_interval: None }
     }
 }
 

@@ -382,6 +382,9 @@ impl Scene {
                 ));
             }
         }
+        if let Some(c) = self.output.checkpoint_interval {
+            multiple("output.checkpoint_interval", c, "time.md_step", t.md_step)?;
+        }
         if self.output.dump_every == Some(0) {
             return Err(SceneError::new("output.dump_every", "0 is not accepted: a number of MD steps ≥ 1, or leave it out for no dump"));
         }
