@@ -93,10 +93,13 @@ fn wave2d_small_baseline_energy_error_falls_as_dt_squared() {
     assert!((3.5..4.5).contains(&ratio), "drift ratio {ratio} for Δt halved (expected 4): {drifts:?}");
 }
 
-/// wave1d with `pair_style bogus`, written into `dir`.
+/// wave1d with `pair_style bogus` (and no analytic form, which the scene check would set
+/// against it first), written into `dir`.
 fn bogus_scene(dir: &Path) -> std::path::PathBuf {
-    let text =
-        std::fs::read_to_string("configs/wave1d.toml").unwrap().replace("pair_style = \"morse 4.317\"", "pair_style = \"bogus 4.317\"");
+    let text = std::fs::read_to_string("configs/wave1d.toml")
+        .unwrap()
+        .replace("pair_style = \"morse 4.317\"", "pair_style = \"bogus 4.317\"")
+        .replace("analytic = { kind = \"morse\", d = 0.0965, a = 2.71, r0 = 2.878, cutoff = 4.317 }", "");
     let path = dir.join("bad.toml");
     std::fs::write(&path, text).unwrap();
     path
