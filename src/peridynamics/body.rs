@@ -393,8 +393,10 @@ impl PdBody {
     }
 
     /// Acceleration of point `a` from the last forces (Å/ps²).
+    #[inline]
     pub fn acceleration(&self, a: usize) -> V3 {
-        self.force[a].map(|f| f * FTM2V / self.mass[a])
+        let (f, c) = (self.force[a], FTM2V / self.mass[a]);
+        [f[0] * c, f[1] * c, f[2] * c]
     }
 }
 

@@ -51,7 +51,7 @@ impl CauchyBorn {
     /// First Piola–Kirchhoff stress P(I + H) = (1/2Ω₀) Σ_k φ'(r_k) r_k ⊗ R_k / r_k (Eq. 22).
     /// (The PD force loop's hot spot: bonds outside the cutoff are skipped before any sqrt.)
     pub fn stress(&self, h: &M3) -> M3 {
-        const CHUNK: usize = 32;
+        const CHUNK: usize = 12;
         let mut p = ZERO;
         let rc2 = self.pot.cutoff() * self.pot.cutoff();
         let scale = 1.0 / (2.0 * self.omega0);

@@ -73,6 +73,15 @@ impl Coupled {
                 ),
             ));
         }
+        if scene.peridynamics.horizon != 1.0 {
+            return Err(input(
+                "peridynamics.horizon",
+                format!(
+                    "{} is not accepted in a coupled scene: the T ↔ M interface bond has no ghost forces for δ = h only (docs/coupling.md); pure-PD scenes take any horizon ≥ 1",
+                    scene.peridynamics.horizon
+                ),
+            ));
+        }
         let per_macro = scene.md_steps_per_macro();
         let every = scene.energy_every();
         if every % per_macro != 0 {
