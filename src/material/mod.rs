@@ -3,6 +3,7 @@
 //! reference: [`check`] compares the two on deformed periodic cells.
 
 pub mod check;
+pub mod lammps_cell;
 
 use serde::{Deserialize, Serialize};
 

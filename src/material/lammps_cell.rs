@@ -1,0 +1,170 @@
+//! The Cauchy–Born response of any LAMMPS potential (issue 6): one periodic cell of the scene's
+//! lattice in its own LAMMPS instance, with the scene's own `pair_style`/`pair_coeff` lines.
+//! For a deformation F it gives W(F) − W(I) per reference volume (length in 1-D, area in 2-D)
+//! from LAMMPS's energy, and the first Piola–Kirchhoff stress P = J σ F⁻ᵀ from LAMMPS's pressure
+//! tensor (σ = −p). Bravais lattices only: a non-Bravais basis would need its internal
+//! relaxation at every F.
+//!
+//! LAMMPS keeps a triclinic box as rows a = (lx, 0, 0), b = (xy, ly, 0), c = (xz, yz, lz). The
+//! deformed cell vectors V = F A are brought to that form by a rotation R (from the Cholesky
+//! factor of V Vᵀ); W is invariant, and the stress is rotated back: σ = Rᵀ σ_LAMMPS R.
+
+use crate::lammps::{Lammps, Result, Tag};
+use crate::lattice::Lattice;
+use crate::scene::Scene;
+use crate::tensor::{inverse, mat_mul, M3, ZERO};
+
+/// LAMMPS `metal` pressure (bar) per eV/Å³: LAMMPS's own `nktv2p` (update.cpp), not the CODATA value.
+const NKTV2P: f64 = 1.602_176_5e6;
+
+/// A periodic cell of a scene's lattice in LAMMPS.
+pub struct LammpsCell {
+    lmp: Lammps,
+    dim: usize,
+    /// Cell vectors (rows) of the undeformed periodic cell, padded on unused axes.
+    cell0: M3,
+    natoms: usize,
+    /// Reference measure of the cell (length, area or volume) and its energy at F = I (eV).
+    measure0: f64,
+    pe0: f64,
+}
+
+fn transpose(m: &M3) -> M3 {
+    std::array::from_fn(|i| std::array::from_fn(|j| m[j][i]))
+}
+
+/// Rows of V = (F A)ᵀ: the deformed cell vectors.
+fn deformed_rows(f: &M3, cell: &M3) -> M3 {
+    transpose(&mat_mul(f, &transpose(cell)))
+}
+
+/// Lower-triangular L (rows: LAMMPS's a, b, c) with L Lᵀ = V Vᵀ.
+fn lammps_form(v: &M3) -> M3 {
+    let g = mat_mul(v, &transpose(v));
+    let mut l = ZERO;
+    for i in 0..3 {
+        for j in 0..=i {
+            let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+            l[i][j] = if i == j { (g[i][i] - s).sqrt() } else { (g[i][j] - s) / l[j][j] };
+        }
+    }
+    l
+}
+
+impl LammpsCell {
+    /// The cell of `scene`'s lattice, repeated until it is more than twice `cutoff` across.
+    pub fn new(scene: &Scene, cutoff: f64) -> Result<Self> {
+        let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);
+        let dim = lattice.dim();
+        let reps = ((2.0 * cutoff * 1.1) / lattice.a0).ceil() as i64 + 1;
+        let pad = 2.0 * cutoff + 4.0;
+        let mut cell0 = ZERO;
+        for d in 0..3 {
+            if d < dim {
+                cell0[d] = lattice.basis[d].map(|v| v * reps as f64);
+            } else {
+                cell0[d][d] = pad;
+            }
+        }
+        let l = lammps_form(&cell0);
+        let mut lmp = Lammps::open_quiet()?;
+        let mut header = crate::md::header(dim);
+        header[2] = "boundary p p p".into();
+        lmp.commands(header.iter().map(String::as_str))?;
+        let zlo = if dim == 2 { -0.5 * l[2][2] } else { 0.0 };
+        lmp.command(&format!(
+            "region cell prism 0 {} 0 {} {zlo} {} {} {} {} units box",
+            l[0][0],
+            l[1][1],
+            zlo + l[2][2],
+            l[1][0],
+            l[2][0],
+            l[2][1]
+        ))?;
+        lmp.command("create_box 1 cell")?;
+        lmp.commands(crate::md::potential(scene).iter().map(String::as_str))?;
+        let range = |d: usize| if d < dim { 0..reps } else { 0..1 };
+        let mut x = Vec::new();
+        for i in range(0) {
+            for j in range(1) {
+                for k in range(2) {
+                    let s = [i, j, k].map(|v| v as f64 / reps as f64);
+                    x.push(std::array::from_fn(|q| {
+                        s[0] * l[0][q] + s[1] * l[1][q] + s[2] * l[2][q] + if q == 2 { zlo.max(0.0) } else { 0.0 }
+                    }));
+                }
+            }
+        }
+        let natoms = x.len();
+        let ids: Vec<Tag> = (1..=natoms as Tag).collect();
+        lmp.create_atoms(&ids, &vec![1; natoms], &x, None)?;
+        lmp.command("thermo_style custom step pe vol pxx pyy pzz pxy pxz pyz")?;
+        lmp.command("run 0 post no")?;
+        let pe0 = lmp.thermo("pe")?;
+        let measure0 = natoms as f64 * lattice.site_volume();
+        Ok(LammpsCell { lmp, dim, cell0, natoms, measure0, pe0 })
+    }
+
+    /// Atoms in the periodic cell.
+    pub fn atoms(&self) -> usize {
+        self.natoms
+    }
+
+    /// W(F) − W(I) per reference measure (eV/Å^dim) and P(F) (eV/Å^dim) for the deformation
+    /// `f` of the lattice axes (identity on unused axes).
+    pub fn evaluate(&mut self, f: &M3) -> Result<(f64, M3)> {
+        let v = deformed_rows(f, &self.cell0);
+        let l = lammps_form(&v);
+        // A 2-D LAMMPS box has no z, xz or yz to change (they stay the padding).
+        let cmd = if self.dim == 2 {
+            format!("change_box all x final 0 {} y final 0 {} xy final {} remap units box", l[0][0], l[1][1], l[1][0])
+        } else {
+            format!(
+                "change_box all x final 0 {} y final 0 {} z final 0 {} xy final {} xz final {} yz final {} remap units box",
+                l[0][0], l[1][1], l[2][2], l[1][0], l[2][0], l[2][1]
+            )
+        };
+        self.lmp.command(&cmd)?;
+        self.lmp.command("run 0 post no")?;
+        let pe = self.lmp.thermo("pe")?;
+        let mut p = [0.0; 6];
+        for (k, name) in ["pxx", "pyy", "pzz", "pxy", "pxz", "pyz"].iter().enumerate() {
+            p[k] = self.lmp.thermo(name)?;
+        }
+        let [pxx, pyy, pzz, pxy, pxz, pyz] = p;
+        // σ in LAMMPS's frame (eV/Å³; in 2-D LAMMPS divides by the area: eV/Å²).
+        let sl = [[pxx, pxy, pxz], [pxy, pyy, pyz], [pxz, pyz, pzz]].map(|r| r.map(|x| -x / NKTV2P));
+        // V = L R ⇒ R = L⁻¹ V (rows), σ = Rᵀ σ_L R.
+        let r = mat_mul(&inverse(&l, 3).expect("cell is not degenerate"), &v);
+        let sigma = mat_mul(&transpose(&r), &mat_mul(&sl, &r));
+        // The measure of the padding axes stays fixed, so J and the stress are those of the
+        // lattice's own dimension: per reference measure, P = J σ F⁻ᵀ (d-dimensional block),
+        // and in 1-D σ_xx × (cross-section) is the force.
+        let d = self.dim;
+        let pad: f64 = (d..3).map(|k| self.cell0[k][k]).product();
+        let det = match d {
+            1 => f[0][0],
+            2 => f[0][0] * f[1][1] - f[0][1] * f[1][0],
+            _ => {
+                f[0][0] * (f[1][1] * f[2][2] - f[1][2] * f[2][1]) - f[0][1] * (f[1][0] * f[2][2] - f[1][2] * f[2][0])
+                    + f[0][2] * (f[1][0] * f[2][1] - f[1][1] * f[2][0])
+            }
+        };
+        let fit = transpose(&inverse(f, d).expect("F is invertible"));
+        let mut p = mat_mul(&sigma, &fit);
+        let scale = det * if d == 1 { pad } else { 1.0 };
+        for row in p.iter_mut() {
+            for x in row.iter_mut() {
+                *x *= scale;
+            }
+        }
+        for i in 0..3 {
+            for k in 0..3 {
+                if i >= d || k >= d {
+                    p[i][k] = 0.0;
+                }
+            }
+        }
+        Ok(((pe - self.pe0) / self.measure0, p))
+    }
+}
