@@ -1,8 +1,6 @@
 //! The Cauchy–Born response from LAMMPS itself (`material::lammps_cell`) against the analytic
 //! Cauchy–Born material of the PD engine, and the fitted table against LAMMPS.
 
-use std::path::Path;
-
 use peribridge::lattice::Lattice;
 use peribridge::material::lammps_cell::LammpsCell;
 use peribridge::peridynamics::CauchyBorn;
@@ -59,4 +57,89 @@ fn lammps_cell_gives_the_analytic_cauchy_born_energy_and_stress() {
             }
         }
     }
+}
+
+/// A scene of `lattice` with the given material lines (for the LAMMPS cell only).
+fn material_scene(kind: &str, a0: f64, pair_style: &str, pair_coeff: &str, analytic: Option<&str>) -> Scene {
+    let mut s = scene(kind);
+    let text = format!(
+        "version = 1\nname = \"m\"\n[lattice]\nkind = \"{kind}\"\na0 = {a0}\n[material]\nmass = 26.98\npair_style = \"{pair_style}\"\npair_coeff = [\"{pair_coeff}\"]\n{}",
+        analytic.map_or(String::new(), |a| format!("analytic = {a}\n"))
+    );
+    let part: toml::Value = toml::from_str(&text).unwrap();
+    s.lattice = part["lattice"].clone().try_into().unwrap();
+    s.material = part["material"].clone().try_into().unwrap();
+    s
+}
+
+/// Fits the material and compares its elastic constants with LAMMPS's direct finite-strain
+/// ones: within 0.5 % of the largest constant (the bound).
+fn check_family(name: &str, s: &Scene, cutoff: f64) -> Vec<Vec<f64>> {
+    use peribridge::material::table::{direct_elastic_constants, FittedMaterial};
+    let dim = Lattice::new(s.lattice.kind, s.lattice.a0).dim();
+    let mut cell = LammpsCell::new(s, cutoff).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let fit = FittedMaterial::build(&mut cell, dim, 0.01).unwrap();
+    let direct = direct_elastic_constants(&mut cell, dim, 1e-4).unwrap();
+    let table = fit.elastic_constants();
+    let scale = direct.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    eprintln!(
+        "{name}: fit from {} LAMMPS cells in {:.2} s, held-out stress error {:.1e}",
+        fit.samples, fit.build_seconds, fit.stress_error
+    );
+    for (a, (rt, rd)) in table.iter().zip(&direct).enumerate() {
+        eprintln!("  C[{a}]: table {:?}", rt.iter().map(|v| format!("{v:.5e}")).collect::<Vec<_>>());
+        eprintln!("        LAMMPS {:?}", rd.iter().map(|v| format!("{v:.5e}")).collect::<Vec<_>>());
+        for (t, d) in rt.iter().zip(rd) {
+            assert!((t - d).abs() <= 0.005 * scale, "{name}: C {t} vs LAMMPS {d} (scale {scale})");
+        }
+    }
+    assert!(fit.stress_error < 1e-3, "{name}: held-out stress error {}", fit.stress_error);
+    direct
+}
+
+#[test]
+fn elastic_constants_from_the_table_match_lammps_for_four_potential_families() {
+    // Morse and Lennard-Jones (fcc) also against the analytic Cauchy–Born tangent. Their
+    // cutoffs sit between neighbour shells (a truncated pair potential jumps at the cutoff, and
+    // a shell crossing it within the fitted strains would make W discontinuous): Morse 1.2 a0
+    // (first shell only), LJ 5.4 Å (shells at 5.02 and 5.80 Å).
+    let morse = material_scene(
+        "fcc",
+        2.878,
+        "morse 3.4536",
+        "* * 0.0965 2.71 2.878",
+        Some("{ kind = \"morse\", d = 0.0965, a = 2.71, r0 = 2.878, cutoff = 3.4536 }"),
+    );
+    let lj = material_scene(
+        "fcc",
+        2.9,
+        "lj/cut 5.4",
+        "* * 0.0103 2.6",
+        Some("{ kind = \"lennard_jones\", epsilon = 0.0103, sigma = 2.6, cutoff = 5.4 }"),
+    );
+    for (name, s, cutoff) in [("Morse", &morse, 3.4536), ("Lennard-Jones", &lj, 5.4)] {
+        let direct = check_family(name, s, cutoff);
+        let lat = Lattice::new(s.lattice.kind, s.lattice.a0);
+        let cb = CauchyBorn::new(s.material.analytic.unwrap().build(), &lat);
+        let c1111 = cb.tangent(&[[0.0; 3]; 3])[0][0][0][0];
+        // The tangent is ∂P/∂F; at F = I with residual stress S₀ it is C + S₀ ⊗ I terms, so
+        // compare C_1111 + S₀_11 (the LJ lattice here is not at its equilibrium spacing).
+        let s0 = cb.stress(&[[0.0; 3]; 3])[0][0];
+        assert!(
+            (direct[0][0] + s0 - c1111).abs() < 0.005 * c1111.abs(),
+            "{name}: C11 {} + S0 {s0} vs analytic tangent {c1111}",
+            direct[0][0]
+        );
+    }
+    // EAM aluminium (the wheel's AlCu.eam.alloy, Al only) at its fcc spacing 4.05/√2.
+    let eam = material_scene("fcc", 4.05 / 2f64.sqrt(), "eam/alloy", "* * AlCu.eam.alloy Al", None);
+    let c = check_family("EAM Al", &eam, 6.5);
+    // Published for this kind of potential: C11 ≈ 110, C12 ≈ 60, C44 ≈ 30 GPa (1 eV/Å³ = 160.2 GPa).
+    let gpa = |x: f64| x * 160.2177;
+    eprintln!("EAM Al: C11 {:.1} GPa, C12 {:.1} GPa, C44 {:.1} GPa", gpa(c[0][0]), gpa(c[0][1]), gpa(c[3][3]));
+    assert!((80.0..140.0).contains(&gpa(c[0][0])) && (40.0..90.0).contains(&gpa(c[0][1])) && (15.0..50.0).contains(&gpa(c[3][3])));
+    // A three-body potential: Stillinger-Weber silicon on the triangular lattice (a Bravais
+    // lattice: the diamond lattice's two-atom basis would need internal relaxation).
+    let sw = material_scene("triangular", 2.35, "sw", "* * Si.sw Si", None);
+    check_family("Stillinger-Weber Si (triangular)", &sw, 4.0);
 }

@@ -4,6 +4,7 @@
 
 pub mod check;
 pub mod lammps_cell;
+pub mod table;
 
 use serde::{Deserialize, Serialize};
 

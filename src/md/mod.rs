@@ -29,7 +29,7 @@ pub fn header(dim: usize) -> Vec<String> {
 /// The potential lines of the scene, verbatim, after `create_box`.
 pub fn potential(scene: &Scene) -> Vec<String> {
     let mut v = vec![format!("mass * {}", scene.material.mass), format!("pair_style {}", scene.material.pair_style)];
-    v.extend(scene.material.pair_coeff.iter().map(|c| format!("pair_coeff {c}")));
+    v.extend(scene.resolved_pair_coeff().iter().map(|c| format!("pair_coeff {c}")));
     v
 }
 

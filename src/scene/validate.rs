@@ -196,9 +196,7 @@ impl Scene {
     /// LAMMPS's potentials directory.
     fn validate_potential_files(&self) -> Check {
         let style = self.material.pair_style.split_whitespace().next().unwrap_or_default();
-        let base = style.split('/').next().unwrap_or_default();
-        // eam: pair_coeff i j file; the others: pair_coeff * * file element...
-        if !["eam", "tersoff", "sw", "meam", "bop", "comb", "extep", "polymorphic", "adp", "edip"].contains(&base) {
+        if !reads_potential_file(style) {
             return Ok(());
         }
         for line in &self.material.pair_coeff {
@@ -208,7 +206,7 @@ impl Scene {
                     format!("{line:?} names no potential file (pair_style {style} reads one)"),
                 ));
             };
-            if !potential_dirs().iter().any(|d| d.join(file).is_file()) {
+            if find_potential_file(file).is_none() {
                 return Err(SceneError::new(
                     "material.pair_coeff",
                     format!(
@@ -218,6 +216,27 @@ impl Scene {
             }
         }
         Ok(())
+    }
+
+    /// The `pair_coeff` lines as LAMMPS gets them: a potential file found in the potentials of
+    /// the linked LAMMPS is named by its full path (that LAMMPS does not look there itself).
+    pub fn resolved_pair_coeff(&self) -> Vec<String> {
+        let style = self.material.pair_style.split_whitespace().next().unwrap_or_default();
+        self.material
+            .pair_coeff
+            .iter()
+            .map(|line| {
+                let words: Vec<&str> = line.split_whitespace().collect();
+                match (reads_potential_file(style), words.get(2).and_then(|f| find_potential_file(f))) {
+                    (true, Some(path)) => {
+                        let mut w: Vec<String> = words.iter().map(|s| s.to_string()).collect();
+                        w[2] = path.display().to_string();
+                        w.join(" ")
+                    }
+                    _ => line.clone(),
+                }
+            })
+            .collect()
     }
 
     fn validate_regions(&self) -> Check {
@@ -393,6 +412,17 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// Whether `pair_style` reads a potential file named by the third word of `pair_coeff`.
+fn reads_potential_file(style: &str) -> bool {
+    let base = style.split('/').next().unwrap_or_default();
+    ["eam", "tersoff", "sw", "meam", "bop", "comb", "extep", "polymorphic", "adp", "edip"].contains(&base)
+}
+
+/// The first of [`potential_dirs`] that holds `file`.
+fn find_potential_file(file: &str) -> Option<std::path::PathBuf> {
+    potential_dirs().into_iter().map(|d| d.join(file)).find(|p| p.is_file())
 }
 
 /// Where LAMMPS looks for potential files: the working directory, `LAMMPS_POTENTIALS`, and the

@@ -1,0 +1,366 @@
+//! A Cauchy–Born material fitted once to a LAMMPS potential (issue 6): W as a polynomial of
+//! degree 1–4 in the independent components e of the Green–Lagrange strain E = (FᵀF − I)/2 — a
+//! frame-invariant variable, so rotations cost nothing; scaled by the range, so the normal
+//! equations are well conditioned — fitted by least squares to LAMMPS's
+//! W and second Piola–Kirchhoff stress S = F⁻¹ P at random strains |e_k| ≤ `range`, with the
+//! error measured on held-out strains. Stresses follow analytically: S = ∂W/∂E, P = F S.
+//! Strains outside the fitted range are flagged (a PD body checks the flag after each force
+//! evaluation and stops with a message) rather than extrapolated silently.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use serde::{Deserialize, Serialize};
+
+use super::lammps_cell::LammpsCell;
+use crate::tensor::{mat_mul, M3, ZERO};
+
+/// The strain components a dimension has: (I, J) pairs of E.
+fn components(dim: usize) -> Vec<(usize, usize)> {
+    match dim {
+        1 => vec![(0, 0)],
+        2 => vec![(0, 0), (1, 1), (0, 1)],
+        _ => vec![(0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1)],
+    }
+}
+
+/// Exponent vectors of every monomial of degree 1..=4 in `n` variables.
+fn monomials(n: usize) -> Vec<Vec<u8>> {
+    let mut out = Vec::new();
+    fn rec(n: usize, k: usize, left: u8, cur: &mut Vec<u8>, out: &mut Vec<Vec<u8>>) {
+        if k == n {
+            let deg: u8 = cur.iter().sum();
+            if deg >= 1 {
+                out.push(cur.clone());
+            }
+            return;
+        }
+        for p in 0..=left {
+            cur.push(p);
+            rec(n, k + 1, left - p, cur, out);
+            cur.pop();
+        }
+    }
+    rec(n, 0, 4, &mut Vec::new(), &mut out);
+    out
+}
+
+/// A fitted W(E) and its accuracy.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct FittedMaterial {
+    pub dim: usize,
+    /// Largest |e_k| fitted.
+    pub range: f64,
+    exponents: Vec<Vec<u8>>,
+    coefficients: Vec<f64>,
+    /// Largest stress error on held-out strains, relative to the largest stress there.
+    pub stress_error: f64,
+    /// LAMMPS evaluations used and the seconds the fit took.
+    pub samples: usize,
+    pub build_seconds: f64,
+    #[serde(skip)]
+    out_of_range: AtomicBool,
+}
+
+/// E = (H + Hᵀ + HᵀH)/2 from the displacement gradient, without cancellation.
+fn green_lagrange(h: &M3) -> M3 {
+    std::array::from_fn(|i| std::array::from_fn(|j| 0.5 * (h[i][j] + h[j][i] + (0..3).map(|k| h[k][i] * h[k][j]).sum::<f64>())))
+}
+
+/// F = (I + 2E)^{1/2}, the symmetric stretch of a strain (Denman–Beavers iteration).
+fn stretch_of(e: &M3, dim: usize) -> M3 {
+    let mut y: M3 = std::array::from_fn(|i| std::array::from_fn(|j| 2.0 * e[i][j] + if i == j { 1.0 } else { 0.0 }));
+    let mut z = crate::tensor::IDENTITY;
+    for _ in 0..30 {
+        let (yi, zi) = (crate::tensor::inverse(&y, dim).expect("stretch"), crate::tensor::inverse(&z, dim).expect("stretch"));
+        let ny: M3 = std::array::from_fn(|i| std::array::from_fn(|j| 0.5 * (y[i][j] + zi[i][j])));
+        let nz: M3 = std::array::from_fn(|i| std::array::from_fn(|j| 0.5 * (z[i][j] + yi[i][j])));
+        (y, z) = (ny, nz);
+    }
+    y
+}
+
+/// A deterministic uniform sequence in [−1, 1).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+impl FittedMaterial {
+    /// Fits W(E) to `cell` over |e_k| ≤ `range`.
+    pub fn build(cell: &mut LammpsCell, dim: usize, range: f64) -> crate::lammps::Result<Self> {
+        Self::fit(dim, range, |f| cell.evaluate(f))
+    }
+
+    /// Fits W(E) to any `evaluate(F) → (W, P)` over |e_k| ≤ `range`.
+    pub fn fit(dim: usize, range: f64, mut evaluate: impl FnMut(&M3) -> crate::lammps::Result<(f64, M3)>) -> crate::lammps::Result<Self> {
+        let t0 = std::time::Instant::now();
+        let comps = components(dim);
+        let exponents = monomials(comps.len());
+        let nc = exponents.len();
+        let n_fit = (3 * nc / (comps.len() + 1)).max(12) + 8;
+        let mut rng = Lcg(0x5DEECE66D);
+        let mut sample = |rng: &mut Lcg| -> crate::lammps::Result<(Vec<f64>, f64, Vec<f64>)> {
+            let e: Vec<f64> = comps.iter().map(|_| range * rng.next()).collect();
+            let mut em = ZERO;
+            for (k, &(i, j)) in comps.iter().enumerate() {
+                em[i][j] = e[k];
+                em[j][i] = e[k];
+            }
+            let f = stretch_of(&em, dim);
+            let (w, p) = evaluate(&f)?;
+            let s = mat_mul(&crate::tensor::inverse(&f, dim).expect("F"), &p);
+            // ∂W/∂e_k: S_II for normal components, S_IJ + S_JI for shear.
+            let g = comps.iter().map(|&(i, j)| if i == j { s[i][i] } else { s[i][j] + s[j][i] }).collect();
+            Ok((e, w, g))
+        };
+        let data: Vec<_> = (0..n_fit).map(|_| sample(&mut rng)).collect::<crate::lammps::Result<_>>()?;
+        let held: Vec<_> = (0..20).map(|_| sample(&mut rng)).collect::<crate::lammps::Result<_>>()?;
+        // Weighted least squares on W and its gradient; the gradient rows carry the stress
+        // scale so that both count.
+        let sscale = data.iter().flat_map(|d| d.2.iter()).fold(1e-300f64, |m, v| m.max(v.abs()));
+        let wscale = data.iter().fold(1e-300f64, |m, d| m.max(d.1.abs()));
+        let mut ata = vec![vec![0.0; nc]; nc];
+        let mut atb = vec![0.0; nc];
+        let mut add = |row: &[f64], rhs: f64| {
+            for a in 0..nc {
+                atb[a] += row[a] * rhs;
+                for b in 0..nc {
+                    ata[a][b] += row[a] * row[b];
+                }
+            }
+        };
+        // The polynomial is in x = e / range ∈ [−1, 1]: well conditioned.
+        for (e, w, g) in &data {
+            let x: Vec<f64> = e.iter().map(|v| v / range).collect();
+            let row: Vec<f64> = exponents.iter().map(|m| monomial(m, &x) / wscale).collect();
+            add(&row, w / wscale);
+            for k in 0..comps.len() {
+                let row: Vec<f64> = exponents.iter().map(|m| d_monomial(m, &x, k) / (range * sscale)).collect();
+                add(&row, g[k] / sscale);
+            }
+        }
+        let coefficients = solve(ata, atb);
+        let mut fitted = FittedMaterial {
+            dim,
+            range,
+            exponents,
+            coefficients,
+            stress_error: 0.0,
+            samples: data.len() + held.len(),
+            build_seconds: 0.0,
+            out_of_range: AtomicBool::new(false),
+        };
+        let (mut err, mut scale) = (0.0f64, 1e-300f64);
+        for (e, _, g) in &held {
+            for k in 0..comps.len() {
+                err = err.max((fitted.gradient(e)[k] - g[k]).abs());
+                scale = scale.max(g[k].abs());
+            }
+        }
+        fitted.stress_error = err / scale;
+        fitted.build_seconds = t0.elapsed().as_secs_f64();
+        Ok(fitted)
+    }
+
+    fn strain(&self, h: &M3) -> Vec<f64> {
+        let e = green_lagrange(h);
+        let v: Vec<f64> = components(self.dim).iter().map(|&(i, j)| e[i][j]).collect();
+        if v.iter().any(|x| x.abs() > self.range) {
+            self.out_of_range.store(true, Ordering::Relaxed);
+        }
+        v
+    }
+
+    fn gradient(&self, e: &[f64]) -> Vec<f64> {
+        let x: Vec<f64> = e.iter().map(|v| v / self.range).collect();
+        (0..e.len())
+            .map(|k| self.exponents.iter().zip(&self.coefficients).map(|(m, c)| c * d_monomial(m, &x, k)).sum::<f64>() / self.range)
+            .collect()
+    }
+
+    /// Whether a strain outside the fitted range has been asked for since the last call.
+    pub fn take_out_of_range(&self) -> bool {
+        self.out_of_range.swap(false, Ordering::Relaxed)
+    }
+
+    /// W(I + H) − W(I) per reference volume.
+    pub fn energy(&self, h: &M3) -> f64 {
+        let x: Vec<f64> = self.strain(h).iter().map(|v| v / self.range).collect();
+        self.exponents.iter().zip(&self.coefficients).map(|(m, c)| c * monomial(m, &x)).sum()
+    }
+
+    /// Second Piola–Kirchhoff stress S = ∂W/∂E.
+    pub fn second_piola(&self, h: &M3) -> M3 {
+        let e = self.strain(h);
+        let g = self.gradient(&e);
+        let mut s = ZERO;
+        for (k, &(i, j)) in components(self.dim).iter().enumerate() {
+            if i == j {
+                s[i][i] = g[k];
+            } else {
+                s[i][j] = 0.5 * g[k];
+                s[j][i] = 0.5 * g[k];
+            }
+        }
+        s
+    }
+
+    /// P = F S.
+    pub fn stress(&self, h: &M3) -> M3 {
+        let f: M3 = std::array::from_fn(|i| std::array::from_fn(|j| h[i][j] + if i == j { 1.0 } else { 0.0 }));
+        mat_mul(&f, &self.second_piola(h))
+    }
+
+    /// Elastic constants C_IJKL = ∂²W/∂E_IJ ∂E_KL at E = 0, in Voigt order (11, 22, 33, 23, 13, 12).
+    pub fn elastic_constants(&self) -> Vec<Vec<f64>> {
+        let n = components(self.dim).len();
+        let zero = vec![0.0; n];
+        (0..n)
+            .map(|a| {
+                (0..n)
+                    .map(|b| {
+                        let c: f64 =
+                            self.exponents.iter().zip(&self.coefficients).map(|(m, c)| c * dd_monomial(m, &zero, a, b)).sum::<f64>()
+                                / (self.range * self.range);
+                        // ∂/∂e of a shear component counts E_IJ and E_JI: C_1212 = ¼ ∂²W/∂e²…
+                        c / (if a >= self.dim { 2.0 } else { 1.0 } * if b >= self.dim { 2.0 } else { 1.0 })
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+fn monomial(m: &[u8], e: &[f64]) -> f64 {
+    m.iter().zip(e).map(|(&p, &x)| x.powi(p as i32)).product()
+}
+
+fn d_monomial(m: &[u8], e: &[f64], k: usize) -> f64 {
+    if m[k] == 0 {
+        return 0.0;
+    }
+    m.iter().zip(e).enumerate().map(|(i, (&p, &x))| if i == k { p as f64 * x.powi(p as i32 - 1) } else { x.powi(p as i32) }).product()
+}
+
+fn dd_monomial(m: &[u8], e: &[f64], a: usize, b: usize) -> f64 {
+    let mut m2 = m.to_vec();
+    if m2[a] == 0 {
+        return 0.0;
+    }
+    let ca = m2[a] as f64;
+    m2[a] -= 1;
+    if m2[b] == 0 {
+        return 0.0;
+    }
+    let cb = m2[b] as f64;
+    m2[b] -= 1;
+    ca * cb * monomial(&m2, e)
+}
+
+/// Solves the (symmetric positive-definite) normal equations by Cholesky.
+fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
+    let n = b.len();
+    let ridge = 1e-14 * (0..n).map(|i| a[i][i]).fold(0.0, f64::max);
+    for (i, row) in a.iter_mut().enumerate() {
+        row[i] += ridge;
+    }
+    for j in 0..n {
+        let d = (a[j][j] - (0..j).map(|k| a[j][k] * a[j][k]).sum::<f64>()).sqrt();
+        a[j][j] = d;
+        for i in j + 1..n {
+            a[i][j] = (a[i][j] - (0..j).map(|k| a[i][k] * a[j][k]).sum::<f64>()) / d;
+        }
+    }
+    for i in 0..n {
+        b[i] = (b[i] - (0..i).map(|k| a[i][k] * b[k]).sum::<f64>()) / a[i][i];
+    }
+    for i in (0..n).rev() {
+        b[i] = (b[i] - (i + 1..n).map(|k| a[k][i] * b[k]).sum::<f64>()) / a[i][i];
+    }
+    b
+}
+
+/// Elastic constants measured directly on the LAMMPS cell: C_IJKL = ∂S_IJ/∂E_KL by central
+/// differences of LAMMPS's stress at strains ±`eps` of each component (Voigt order, as
+/// [`FittedMaterial::elastic_constants`]).
+pub fn direct_elastic_constants(cell: &mut LammpsCell, dim: usize, eps: f64) -> crate::lammps::Result<Vec<Vec<f64>>> {
+    let comps = components(dim);
+    let n = comps.len();
+    let mut c = vec![vec![0.0; n]; n];
+    for b in 0..n {
+        let mut s_pm = [ZERO; 2];
+        for (side, sign) in [1.0, -1.0].iter().enumerate() {
+            let mut e = ZERO;
+            let (k, l) = comps[b];
+            e[k][l] = sign * eps;
+            e[l][k] = sign * eps;
+            let f = stretch_of(&e, dim);
+            let (_, p) = cell.evaluate(&f)?;
+            s_pm[side] = mat_mul(&crate::tensor::inverse(&f, dim).expect("F"), &p);
+        }
+        for (a, &(i, j)) in comps.iter().enumerate() {
+            // A shear strain component moves E_KL and E_LK together: half the derivative each.
+            let d = (s_pm[0][i][j] - s_pm[1][i][j]) / (2.0 * eps);
+            c[a][b] = d / if b >= dim { 2.0 } else { 1.0 };
+        }
+    }
+    Ok(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stretch_squares_to_the_strain() {
+        let mut e = ZERO;
+        (e[0][0], e[1][1], e[2][2], e[0][1], e[1][0], e[1][2], e[2][1]) = (0.02, -0.01, 0.015, 0.007, 0.007, -0.004, -0.004);
+        let f = stretch_of(&e, 3);
+        let c = mat_mul(&f, &f);
+        for i in 0..3 {
+            for j in 0..3 {
+                let expect = 2.0 * e[i][j] + if i == j { 1.0 } else { 0.0 };
+                assert!((c[i][j] - expect).abs() < 1e-14, "{c:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_fit_reproduces_the_analytic_material() {
+        use crate::lattice::{Lattice, LatticeKind};
+        let lat = Lattice::new(LatticeKind::Fcc, 2.878);
+        let cb =
+            crate::peridynamics::CauchyBorn::new(Box::new(crate::material::Morse { d: 0.0965, a: 2.71, r0: 2.878, cutoff: 3.4536 }), &lat);
+        // A quartic in E over ±1 %: the held-out stress error is 6e-4 in 3-D (and 6e-10 over
+        // ±1e-4: the truncation error, ~(a Δr)⁴ for Morse's stiff a = 2.71 Å⁻¹, not the solver).
+        let fit = FittedMaterial::fit(3, 0.01, |f| {
+            let h: M3 = std::array::from_fn(|i| std::array::from_fn(|j| f[i][j] - if i == j { 1.0 } else { 0.0 }));
+            Ok((cb.energy(&h), cb.stress(&h)))
+        })
+        .unwrap();
+        eprintln!("held-out stress error {:.2e}", fit.stress_error);
+        assert!(fit.stress_error < 1e-3);
+    }
+
+    #[test]
+    fn a_quartic_is_fitted_exactly() {
+        // Monomials and their derivatives: a polynomial W is reproduced by its own gradient.
+        let m = monomials(3);
+        assert_eq!(m.len(), 34);
+        let e = [0.3, -0.2, 0.5];
+        for mono in &m {
+            for k in 0..3 {
+                let h = 1e-6;
+                let mut ep = e;
+                ep[k] += h;
+                let mut em = e;
+                em[k] -= h;
+                let fd = (monomial(mono, &ep) - monomial(mono, &em)) / (2.0 * h);
+                assert!((fd - d_monomial(mono, &e, k)).abs() < 1e-8, "{mono:?} {k}");
+            }
+        }
+    }
+}
