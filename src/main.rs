@@ -93,6 +93,9 @@ enum Command {
         out: PathBuf,
         runs: Vec<PathBuf>,
     },
+    /// The Cauchy–Born elastic constants of the scene's potential and lattice: from the fitted
+    /// table and from LAMMPS directly (finite strain of a periodic cell), side by side.
+    Material { scene: PathBuf },
     /// Validate a scene and check its analytic potential against LAMMPS; writes nothing.
     Check { scene: PathBuf },
 }
@@ -250,6 +253,46 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 (with.seconds_per_step - without.seconds_per_step) * 1e6,
                 100.0 * (with.seconds_per_step / without.seconds_per_step - 1.0)
             );
+            Ok(())
+        }
+        Command::Material { scene } => {
+            let s = load(&scene)?;
+            let r = peribridge::material::table::report(&s)?;
+            let units = ["eV/Å", "eV/Å²", "eV/Å³"][r.table.len().min(6) / 3];
+            println!(
+                "{}: Cauchy–Born table of `pair_style {}` on the {:?} lattice, a0 = {} Å ({}; {} LAMMPS cells, held-out stress error {:.1e})",
+                scene.display(),
+                s.material.pair_style,
+                s.lattice.kind,
+                s.lattice.a0,
+                if r.from_cache { "from the cache".to_string() } else { format!("built in {:.2} s", r.build_seconds) },
+                r.samples,
+                r.stress_error
+            );
+            let names = match r.table.len() {
+                1 => vec!["11"],
+                3 => vec!["11", "22", "12"],
+                _ => vec!["11", "22", "33", "23", "13", "12"],
+            };
+            println!("elastic constants C_IJ ({units}; Voigt): table | LAMMPS directly");
+            for (a, (rt, rd)) in r.table.iter().zip(&r.direct).enumerate() {
+                for b in a..rt.len() {
+                    if rd[b].abs() > 1e-9 * rd[0].abs() || rt[b].abs() > 1e-6 * rt[0].abs() {
+                        println!(
+                            "  C[{}][{}]  {:>14.6e}  {:>14.6e}  ({:+.3} %)",
+                            names[a],
+                            names[b],
+                            rt[b],
+                            rd[b],
+                            100.0 * (rt[b] - rd[b]) / rd[0].abs()
+                        );
+                    }
+                }
+            }
+            println!("residual stress at F = I: {:?}", r.residual_stress);
+            if let Some(a) = r.equilibrium_a0 {
+                println!("the chain is in equilibrium at a0 = {a:.6} Å");
+            }
             Ok(())
         }
         Command::Check { scene } => {

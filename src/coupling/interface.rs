@@ -5,8 +5,8 @@
 //! the Cauchy–Born stress, so with the PD end point's energy at half weight (the other half of
 //! its cell is the bond's) the interface has no ghost force; and being an energy, it conserves.
 
-use crate::material::PairPotential;
-use crate::tensor::{dot, V3};
+use crate::peridynamics::Material;
+use crate::tensor::{dot, V3, ZERO};
 
 /// One interface bond between atom `atom` of transition cell `cell` and PD point `point`.
 #[derive(Debug, Clone, Copy)]
@@ -21,14 +21,17 @@ pub struct InterfaceBond {
 impl InterfaceBond {
     /// Energy above the perfect lattice (eV) and the force on the atom (eV/Å; the point feels
     /// its negative), for the bond vector `r` = x_point − x_atom = R + (u_point − u_atom).
-    pub fn evaluate(&self, pot: &dyn PairPotential, a0: f64, big_r: V3, du: V3) -> (f64, V3) {
+    /// The gap is the 1-D material stretched uniformly by λ = ℓ/d: E = d W(λ) and the tension
+    /// is P(λ) (for a nearest-neighbour pair potential, (d/a0) φ(a0 λ) and φ'(a0 λ)), so any
+    /// Cauchy–Born material serves, the LAMMPS-backed one included.
+    pub fn evaluate(&self, material: &dyn Material, big_r: V3, du: V3) -> (f64, V3) {
         let r = [big_r[0] + du[0], big_r[1] + du[1], big_r[2] + du[2]];
         let len = dot(r, r).sqrt();
-        // ℓ − d without cancellation: (|R + Δu|² − |R|²) / (ℓ + d).
-        let stretch = (2.0 * dot(big_r, du) + dot(du, du)) / (len + self.d);
-        let scale = a0 / self.d;
-        let energy = pot.energy_delta(a0, scale * stretch) / scale;
-        let tension = pot.d1(a0 + scale * stretch);
+        // λ − 1 = (ℓ − d)/d without cancellation: (|R + Δu|² − |R|²) / ((ℓ + d) d).
+        let mut h = ZERO;
+        h[0][0] = (2.0 * dot(big_r, du) + dot(du, du)) / ((len + self.d) * self.d);
+        let energy = self.d * material.energy(&h);
+        let tension = material.stress(&h)[0][0];
         (energy, r.map(|c| tension * c / len))
     }
 }

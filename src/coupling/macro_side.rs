@@ -6,7 +6,6 @@
 
 use super::interface::InterfaceBond;
 use crate::lammps::CallbackResult;
-use crate::material::PairPotential;
 use crate::peridynamics::{guard, PdBody};
 use crate::tensor::V3;
 use crate::units::FTM2V;
@@ -29,8 +28,6 @@ pub struct MacroState {
 pub struct MacroSide {
     pub body: PdBody,
     pub bonds: Vec<InterfaceBond>,
-    pot: Box<dyn PairPotential>,
-    a0: f64,
     /// Δt_a, and MD steps per macro step.
     dt: f64,
     per_macro: u64,
@@ -50,15 +47,13 @@ pub struct MacroSide {
 }
 
 impl MacroSide {
-    pub fn new(body: PdBody, bonds: Vec<InterfaceBond>, pot: Box<dyn PairPotential>, a0: f64, dt: f64, per_macro: u64) -> Self {
+    pub fn new(body: PdBody, bonds: Vec<InterfaceBond>, a0: f64, dt: f64, per_macro: u64) -> Self {
         let n = bonds.len();
         let (u, v) = (body.u.clone(), body.v.clone());
         let energy_now = body.potential_energy() + body.kinetic_energy();
         MacroSide {
             body,
             bonds,
-            pot,
-            a0,
             dt,
             per_macro,
             fast: vec![[0.0; 3]; n],
@@ -124,7 +119,7 @@ impl MacroSide {
             let up = self.body.u[b.point];
             let big_r = [xp[0] - xt0[0], xp[1] - xt0[1], xp[2] - xt0[2]];
             let du = [up[0] - (xt[0] - xt0[0]), up[1] - (xt[1] - xt0[1]), up[2] - (xt[2] - xt0[2])];
-            let (e, f) = b.evaluate(self.pot.as_ref(), self.a0, big_r, du);
+            let (e, f) = b.evaluate(self.body.material(), big_r, du);
             energy += e;
             for k in 0..3 {
                 f_t[b.cell][b.atom][k] += f[k];

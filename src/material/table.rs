@@ -102,8 +102,13 @@ impl FittedMaterial {
         let nc = exponents.len();
         let n_fit = (3 * nc / (comps.len() + 1)).max(12) + 8;
         let mut rng = Lcg(0x5DEECE66D);
+        // Strains on three scales (±range, ±range/4, ±range/16), so that the small strains of
+        // waves are fitted as well as the large ones, and the reference itself.
+        let mut count = 0usize;
         let mut sample = |rng: &mut Lcg| -> crate::lammps::Result<(Vec<f64>, f64, Vec<f64>)> {
-            let e: Vec<f64> = comps.iter().map(|_| range * rng.next()).collect();
+            let scale = if count == 0 { 0.0 } else { range / [1.0, 4.0, 16.0][count % 3] };
+            count += 1;
+            let e: Vec<f64> = comps.iter().map(|_| scale * rng.next()).collect();
             let mut em = ZERO;
             for (k, &(i, j)) in comps.iter().enumerate() {
                 em[i][j] = e[k];
@@ -133,13 +138,16 @@ impl FittedMaterial {
             }
         };
         // The polynomial is in x = e / range ∈ [−1, 1]: well conditioned.
-        for (e, w, g) in &data {
+        for (n, (e, w, g)) in data.iter().enumerate() {
+            // The reference (the first sample) pins the residual stress: a wrong one would push
+            // a free end and shift the whole body.
+            let weight = if n == 0 { 100.0 } else { 1.0 };
             let x: Vec<f64> = e.iter().map(|v| v / range).collect();
-            let row: Vec<f64> = exponents.iter().map(|m| monomial(m, &x) / wscale).collect();
-            add(&row, w / wscale);
+            let row: Vec<f64> = exponents.iter().map(|m| weight * monomial(m, &x) / wscale).collect();
+            add(&row, weight * w / wscale);
             for k in 0..comps.len() {
-                let row: Vec<f64> = exponents.iter().map(|m| d_monomial(m, &x, k) / (range * sscale)).collect();
-                add(&row, g[k] / sscale);
+                let row: Vec<f64> = exponents.iter().map(|m| weight * d_monomial(m, &x, k) / (range * sscale)).collect();
+                add(&row, weight * g[k] / sscale);
             }
         }
         let coefficients = solve(ata, atb);
@@ -363,4 +371,82 @@ mod tests {
             }
         }
     }
+}
+
+/// The table of a scene's potential and lattice, fitted once and cached on disk in
+/// `runs/.cache/` under a key of everything it depends on (pair lines, potential file sizes,
+/// lattice, a0, range); a cache file that does not parse is rebuilt.
+pub fn cached(scene: &crate::scene::Scene) -> anyhow::Result<(FittedMaterial, bool)> {
+    use std::hash::{Hash, Hasher};
+    let range = scene.material.table_range.unwrap_or(0.01);
+    let lines = scene.resolved_pair_coeff();
+    let mut hasher = std::collections::hash_map::DefaultHasher::new();
+    (&scene.material.pair_style, &lines, format!("{:?}", scene.lattice.kind), scene.lattice.a0.to_bits(), range.to_bits(), 1u32)
+        .hash(&mut hasher);
+    for line in &lines {
+        for word in line.split_whitespace() {
+            if let Ok(m) = std::fs::metadata(word) {
+                m.len().hash(&mut hasher);
+            }
+        }
+    }
+    let path = std::path::PathBuf::from(format!("runs/.cache/cauchy-born-{:016x}.json", hasher.finish()));
+    if let Some(fit) = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str::<FittedMaterial>(&t).ok()) {
+        return Ok((fit, true));
+    }
+    let dim = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0).dim();
+    let cutoff = scene.material.pair_style.split_whitespace().nth(1).and_then(|w| w.parse::<f64>().ok()).unwrap_or(8.0).max(4.0);
+    let mut cell = LammpsCell::new(scene, cutoff)?;
+    let fit = FittedMaterial::build(&mut cell, dim, range)?;
+    std::fs::create_dir_all("runs/.cache")?;
+    crate::output::write_atomic(&path, &serde_json::to_string(&fit)?)?;
+    Ok((fit, false))
+}
+
+/// What `peribridge material` reports for a scene.
+#[derive(Debug, serde::Serialize)]
+pub struct Report {
+    pub table: Vec<Vec<f64>>,
+    pub direct: Vec<Vec<f64>>,
+    /// Second Piola–Kirchhoff stress at F = I (the lattice's residual stress; 0 at equilibrium).
+    pub residual_stress: Vec<f64>,
+    /// 1-D only: the chain spacing at which LAMMPS's tension vanishes.
+    pub equilibrium_a0: Option<f64>,
+    pub stress_error: f64,
+    pub samples: usize,
+    pub build_seconds: f64,
+    pub from_cache: bool,
+}
+
+/// The scene's Cauchy–Born response from the table and from LAMMPS directly.
+pub fn report(scene: &crate::scene::Scene) -> anyhow::Result<Report> {
+    let (fit, from_cache) = cached(scene)?;
+    let dim = fit.dim;
+    let cutoff = scene.material.pair_style.split_whitespace().nth(1).and_then(|w| w.parse::<f64>().ok()).unwrap_or(8.0).max(4.0);
+    let mut cell = LammpsCell::new(scene, cutoff)?;
+    let direct = direct_elastic_constants(&mut cell, dim, 1e-4)?;
+    let (_, p0) = cell.evaluate(&crate::tensor::IDENTITY)?;
+    let residual_stress = components(dim).iter().map(|&(i, j)| p0[i][j]).collect();
+    let equilibrium_a0 = (dim == 1).then(|| -> anyhow::Result<f64> {
+        // Newton on the tension P(λ) with the table's modulus as the slope.
+        let mut lambda: f64 = 1.0;
+        for _ in 0..20 {
+            let mut f = crate::tensor::IDENTITY;
+            f[0][0] = lambda;
+            let (_, p) = cell.evaluate(&f)?;
+            lambda -= p[0][0] / direct[0][0];
+        }
+        Ok(lambda * scene.lattice.a0)
+    });
+    let equilibrium_a0 = equilibrium_a0.transpose()?;
+    Ok(Report {
+        table: fit.elastic_constants(),
+        direct,
+        residual_stress,
+        equilibrium_a0,
+        stress_error: fit.stress_error,
+        samples: fit.samples,
+        build_seconds: fit.build_seconds,
+        from_cache,
+    })
 }

@@ -14,7 +14,7 @@
 
 use rayon::prelude::*;
 
-use super::material::CauchyBorn;
+use super::material::Material;
 use crate::tensor::{add_outer, inverse, mat_mul, mat_vec, trace, M3, V3, ZERO};
 use crate::units::FTM2V;
 
@@ -79,7 +79,7 @@ pub struct PdBody {
     /// Weight of each point's energy term (1; ½ at a coupled interface, see
     /// [`set_energy_weight`](Self::set_energy_weight)).
     weight: Vec<f64>,
-    material: CauchyBorn,
+    material: Box<dyn Material>,
     /// Scratch: H and Q = P K⁻¹ per point.
     h: Vec<M3>,
     q: Vec<M3>,
@@ -101,7 +101,7 @@ impl PdBody {
         x: Vec<V3>,
         mass: Vec<f64>,
         volume: Vec<f64>,
-        material: CauchyBorn,
+        material: impl Material + 'static,
         opts: &PdOptions,
     ) -> Result<Self, BuildError> {
         let n = x.len();
@@ -203,7 +203,7 @@ impl PdBody {
             kinv,
             stab,
             weight: vec![1.0; n],
-            material,
+            material: Box::new(material),
         })
     }
 
@@ -223,6 +223,11 @@ impl PdBody {
     /// Number of bonds (each pair counted from both ends).
     pub fn bonds(&self) -> usize {
         self.nbr.len()
+    }
+
+    /// The body's Cauchy–Born material.
+    pub fn material(&self) -> &dyn Material {
+        self.material.as_ref()
     }
 
     /// Weights point `a`'s energy term w V_a W(F_a) (and its stabilisation): the coupled run puts

@@ -2,7 +2,7 @@
 //! simple-cubic grids of 3-D bodies.
 
 use super::{BuildError, CauchyBorn, PdBody, PdOptions};
-use crate::scene::{Geometry, Region, Scene};
+use crate::scene::{CauchyBornSource, Geometry, Region, Scene};
 use crate::tensor::V3;
 
 /// Points of an n₀ × n₁ × n₂ simple-cubic grid of spacing `h`.
@@ -28,7 +28,6 @@ pub fn spacing(scene: &Scene) -> f64 {
 /// displacement and velocity are the cell means of the atomistic initial state `u0`, `v0` (the
 /// same averaging the baseline's coarse-grained profiles use).
 pub fn macro_body(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3]) -> Result<(PdBody, Vec<usize>), MacroBodyError> {
-    let pot = scene.material.analytic.ok_or(MacroBodyError::NoAnalytic)?;
     let dim = geometry.lattice.dim();
     let cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Macro).collect();
     let sites_per_cell = geometry.cell_size.iter().product::<usize>() as f64;
@@ -37,7 +36,12 @@ pub fn macro_body(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3]) -> R
     let p = &scene.peridynamics;
     let opts =
         PdOptions { horizon: p.horizon * spacing(scene), influence: p.influence, stabilization: p.stabilization, periodic: [0.0; 3] };
-    let material = CauchyBorn::new(pot.build(), &geometry.lattice);
+    let material: Box<dyn super::Material> = match scene.cauchy_born_source() {
+        CauchyBornSource::Analytic => {
+            Box::new(CauchyBorn::new(scene.material.analytic.ok_or(MacroBodyError::NoAnalytic)?.build(), &geometry.lattice))
+        }
+        CauchyBornSource::Lammps => Box::new(crate::material::table::cached(scene).map_err(|e| MacroBodyError::Table(format!("{e:#}")))?.0),
+    };
     let mut body = PdBody::new(
         dim,
         x,
@@ -58,8 +62,10 @@ pub fn macro_body(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3]) -> R
 /// Why a scene's macro region cannot become a PD body.
 #[derive(Debug, thiserror::Error)]
 pub enum MacroBodyError {
-    #[error("scene: `material.analytic`: missing; the PD body needs the potential in analytic form (morse or lennard_jones)")]
+    #[error("scene: `material.analytic`: missing; material.cauchy_born = \"analytic\" needs the potential in analytic form (morse or lennard_jones)")]
     NoAnalytic,
     #[error("scene: `peridynamics.horizon`: {0}")]
     Build(#[from] BuildError),
+    #[error("the Cauchy–Born table of material.pair_style/pair_coeff could not be built: {0}")]
+    Table(String),
 }

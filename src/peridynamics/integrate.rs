@@ -47,6 +47,17 @@ fn kick(body: &mut PdBody, dt: f64, drift: bool) {
 
 /// Checks every point for non-finite or out-of-bound displacement and velocity.
 pub fn guard(body: &PdBody, step: u64, bound: f64) -> Result<(), BlowUp> {
+    if body.material().take_out_of_range() {
+        let a = (0..body.len()).max_by(|&a, &b| norm_h(body, a).total_cmp(&norm_h(body, b))).unwrap_or(0);
+        return Err(BlowUp {
+            step,
+            point: a,
+            x: body.x[a],
+            what: "strain beyond the Cauchy-Born table's range at",
+            value: norm_h(body, a),
+            bound,
+        });
+    }
     for a in 0..body.len() {
         for (what, vals) in [("u", body.u[a]), ("v", body.v[a])] {
             for val in vals {
@@ -103,4 +114,9 @@ pub fn max_frequency(body: &mut PdBody, iterations: usize) -> f64 {
 /// estimate converged to ~1e-9).
 pub fn stable_step(body: &mut PdBody) -> f64 {
     2.0 / max_frequency(body, 3000)
+}
+
+/// Largest |H_ij| of point `a`.
+fn norm_h(body: &PdBody, a: usize) -> f64 {
+    body.displacement_gradient(a).iter().flatten().fold(0.0, |m: f64, v| m.max(v.abs()))
 }

@@ -6,6 +6,62 @@ use crate::lattice::Lattice;
 use crate::material::PairPotential;
 use crate::tensor::{add_outer, dot, mat_vec, M3, V3, ZERO};
 
+/// What the PD body needs of a Cauchy–Born material, with F = I + H passed as H.
+pub trait Material: Send + Sync {
+    /// W(I + H) − W(I) per reference volume.
+    fn energy(&self, h: &M3) -> f64;
+    /// First Piola–Kirchhoff stress P(I + H).
+    fn stress(&self, h: &M3) -> M3;
+    /// C_1111 at F = I (scales the stabilisation).
+    fn modulus_xx(&self) -> f64;
+    /// Whether a strain outside the material's validity was asked for since the last call.
+    fn take_out_of_range(&self) -> bool {
+        false
+    }
+}
+
+impl<T: Material + ?Sized> Material for Box<T> {
+    fn energy(&self, h: &M3) -> f64 {
+        (**self).energy(h)
+    }
+    fn stress(&self, h: &M3) -> M3 {
+        (**self).stress(h)
+    }
+    fn modulus_xx(&self) -> f64 {
+        (**self).modulus_xx()
+    }
+    fn take_out_of_range(&self) -> bool {
+        (**self).take_out_of_range()
+    }
+}
+
+impl Material for CauchyBorn {
+    fn energy(&self, h: &M3) -> f64 {
+        CauchyBorn::energy(self, h)
+    }
+    fn stress(&self, h: &M3) -> M3 {
+        CauchyBorn::stress(self, h)
+    }
+    fn modulus_xx(&self) -> f64 {
+        CauchyBorn::modulus_xx(self)
+    }
+}
+
+impl Material for crate::material::table::FittedMaterial {
+    fn energy(&self, h: &M3) -> f64 {
+        crate::material::table::FittedMaterial::energy(self, h)
+    }
+    fn stress(&self, h: &M3) -> M3 {
+        crate::material::table::FittedMaterial::stress(self, h)
+    }
+    fn modulus_xx(&self) -> f64 {
+        self.elastic_constants()[0][0]
+    }
+    fn take_out_of_range(&self) -> bool {
+        crate::material::table::FittedMaterial::take_out_of_range(self)
+    }
+}
+
 /// W, P and ∂P/∂F of one lattice site's bonds.
 pub struct CauchyBorn {
     pot: Box<dyn PairPotential>,

@@ -9,4 +9,4 @@ pub mod material;
 
 pub use body::{BuildError, Influence, PdBody, PdOptions};
 pub use integrate::{guard, max_frequency, stable_step, verlet_step, BlowUp};
-pub use material::CauchyBorn;
+pub use material::{CauchyBorn, Material};

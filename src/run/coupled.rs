@@ -94,9 +94,6 @@ impl Coupled {
                 ),
             ));
         }
-        let pot = scene.material.analytic.ok_or_else(|| {
-            input("material.analytic", "missing; the PD body and the interface bond need the potential in analytic form".into())
-        })?;
 
         // LAMMPS holds A ∪ T; its ids follow the sites' order.
         let lmp_sites: Vec<usize> = (0..geometry.sites.len()).filter(|&i| geometry.sites[i].region != Region::Macro).collect();
@@ -158,7 +155,7 @@ impl Coupled {
         let bond = InterfaceBond { cell: tc, atom: ta, point: p0, d: body.x[p0][0] - zone_ref[tc][ta][0] };
         body.set_energy_weight(p0, 0.5);
         body.compute_forces();
-        let mut side = MacroSide::new(body, vec![bond], pot.build(), scene.lattice.a0, scene.time.md_step, per_macro);
+        let mut side = MacroSide::new(body, vec![bond], scene.lattice.a0, scene.time.md_step, per_macro);
         side.bound = MAX_DISPLACEMENT * scene.lattice.a0;
         side.energy_every = every;
         let side = Rc::new(RefCell::new(side));

@@ -138,6 +138,20 @@ pub struct MaterialSpec {
     /// LAMMPS's energy of deformed periodic cells before every run.
     #[serde(default)]
     pub analytic: Option<AnalyticPotential>,
+    /// Where the PD's Cauchy–Born material comes from: `analytic` (the default when
+    /// `analytic` is given) or `lammps` (a table fitted to LAMMPS itself: any potential).
+    #[serde(default)]
+    pub cauchy_born: Option<CauchyBornSource>,
+    /// Largest Green–Lagrange strain component the LAMMPS table covers (default 0.01).
+    #[serde(default)]
+    pub table_range: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CauchyBornSource {
+    Analytic,
+    Lammps,
 }
 
 /// Where the regions lie.
@@ -290,6 +304,15 @@ impl Scene {
     /// MD steps between energy samples.
     pub fn energy_every(&self) -> u64 {
         self.output.energy_interval.map_or(100, |t| (t / self.time.md_step).round() as u64)
+    }
+
+    /// The source of the PD's Cauchy–Born material.
+    pub fn cauchy_born_source(&self) -> CauchyBornSource {
+        self.material.cauchy_born.unwrap_or(if self.material.analytic.is_some() {
+            CauchyBornSource::Analytic
+        } else {
+            CauchyBornSource::Lammps
+        })
     }
 
     /// A scene with no atoms: the PD body fills the domain (one end of the speed–accuracy chart).

@@ -157,6 +157,17 @@ impl Scene {
                 "needs at least one non-empty LAMMPS pair_coeff line, e.g. [\"* * 0.0965 2.71 2.878\"]",
             ));
         }
+        if self.material.cauchy_born == Some(super::CauchyBornSource::Analytic) && m.analytic.is_none() {
+            return Err(SceneError::new(
+                "material.cauchy_born",
+                "\"analytic\" needs material.analytic; \"lammps\" fits the material to LAMMPS instead",
+            ));
+        }
+        if let Some(r) = m.table_range {
+            if !(r.is_finite() && r > 0.0 && r <= 0.2) {
+                return Err(SceneError::new("material.table_range", format!("{r} is not accepted: a strain in (0, 0.2]")));
+            }
+        }
         self.validate_cutoff()?;
         self.validate_potential_files()
     }
