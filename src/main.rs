@@ -111,6 +111,9 @@ enum BenchKind {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// The LAMMPS-fitted Cauchy–Born table against the analytic Morse material: build time and
+    /// PD step cost.
+    Material,
     /// The coupled run against LAMMPS alone on the same atoms, and the callback's own cost.
     Coupling {
         /// The coupled scene (default configs/wave1d.toml).
@@ -235,6 +238,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Overlay { out, runs } => {
             for f in peribridge::compare::overlay(&out, &runs)? {
                 println!("{}", f.display());
+            }
+            Ok(())
+        }
+        Command::Bench { what: BenchKind::Material } => {
+            for c in peribridge::bench::material::run()? {
+                println!(
+                    "{}: table built in {:.3} s; PD step {:.2} µs analytic, {:.2} µs table: ratio {:.2}",
+                    c.name,
+                    c.build_seconds,
+                    c.analytic_step * 1e6,
+                    c.table_step * 1e6,
+                    c.table_step / c.analytic_step
+                );
             }
             Ok(())
         }

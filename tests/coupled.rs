@@ -263,3 +263,29 @@ fn a_macro_step_past_the_stable_limit_is_refused_and_with_force_stopped_before_n
     assert!(!err.contains("NaN") && !err.contains("inf"), "{err}");
     assert!(!out.exists(), "a blown-up run must not leave a run directory");
 }
+
+#[test]
+fn a_many_body_potential_is_refused_by_the_coupled_run_with_the_reason() {
+    // EAM puts a surface force on T's last atom in the perfect lattice; the interface bond
+    // does not carry it. The refusal names the field, the force and what to do instead.
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("configs/wave1d.toml")
+        .unwrap()
+        .replace("pair_style = \"morse 4.317\"", "pair_style = \"eam/alloy\"")
+        .replace("pair_coeff = [\"* * 0.0965 2.71 2.878\"]", "pair_coeff = [\"* * AlCu.eam.alloy Al\"]")
+        .replace("analytic = { kind = \"morse\", d = 0.0965, a = 2.71, r0 = 2.878, cutoff = 4.317 }", "cauchy_born = \"lammps\"")
+        .replace("a0 = 2.878", "a0 = 2.587076");
+    let scene = tmp.path().join("eam.toml");
+    std::fs::write(&scene, text).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_peribridge"))
+        .args(["run", "--quiet", "--out"])
+        .arg(tmp.path().join("run"))
+        .arg(&scene)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("`material.pair_style`") && err.contains("on T's last atom") && err.contains("pad atoms"), "{err}");
+    assert!(!tmp.path().join("run").exists());
+}

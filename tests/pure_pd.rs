@@ -100,3 +100,27 @@ fn compare_gives_the_relative_l2_error_of_the_macro_points() {
     // A run is not a baseline.
     assert!(peribridge::compare::compare(&base, &run).unwrap_err().to_string().contains("not a baseline"));
 }
+
+#[test]
+fn the_lammps_fitted_material_drives_pure_pd_as_the_analytic_one_does() {
+    // wave1d-pd with its Cauchy–Born material fitted to LAMMPS instead of the analytic Morse:
+    // the wave speed within 0.1 % and the final profile within 1e-3 of the pulse amplitude.
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("configs/wave1d-pd.toml").unwrap();
+    let table = text.replace(
+        "analytic = { kind = \"morse\", d = 0.0965, a = 2.71, r0 = 2.878, cutoff = 4.317 }",
+        "analytic = { kind = \"morse\", d = 0.0965, a = 2.71, r0 = 2.878, cutoff = 4.317 }\ncauchy_born = \"lammps\"",
+    );
+    let run = |t: &str, d: &str| {
+        let s = Scene::parse(t).unwrap();
+        peribridge::run::run(&s, &RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false }).unwrap()
+    };
+    let (a, b) = (run(&text, "analytic"), run(&table, "table"));
+    let (ca, cb) = (metric(&a.summary, "wave_speed"), metric(&b.summary, "wave_speed"));
+    assert!((ca - cb).abs() < 1e-3 * ca, "wave speed {ca} (analytic) vs {cb} (table)");
+    let profile = |d: &Path| peribridge::output::read_csv(&d.join("profile_5000.csv")).unwrap().1;
+    let (pa, pb) = (profile(&a.dir), profile(&b.dir));
+    let worst = pa.iter().zip(&pb).fold(0.0f64, |m, (x, y)| m.max((x[1] - y[1]).abs()));
+    eprintln!("table vs analytic: wave speed {cb:.4} vs {ca:.4} Å/ps; largest profile difference {worst:.2e} Å");
+    assert!(worst < 1e-5, "profiles differ by {worst} Å (pulse amplitude 0.01 Å)");
+}

@@ -2,4 +2,5 @@
 //! (DESIGN.md section 7 gives the figures these replace).
 
 pub mod coupling;
+pub mod material;
 pub mod pd;

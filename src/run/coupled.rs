@@ -107,6 +107,28 @@ impl Coupled {
         lmp.command("thermo_style custom step pe ke etotal")?;
         lmp.command("run 0 post no")?;
         let pe_ref = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
+        // The interface bond stands for the bonds T's last atom lacks in LAMMPS. That is exact
+        // when the perfect lattice puts no force on that atom (nearest-neighbour pair
+        // potentials); a many-body potential (EAM) or a longer cutoff gives the end atoms a
+        // surface force that would relax T's end and load the interface (a ghost force).
+        let f_ref = lmp.gather("f", 3)?;
+        let last = (0..lmp_sites.len())
+            .filter(|&k| geometry.sites[lmp_sites[k]].region == Region::Transition)
+            .max_by(|&a, &b| geometry.sites[lmp_sites[a]].x[0].total_cmp(&geometry.sites[lmp_sites[b]].x[0]));
+        if let Some(k) = last {
+            let scale = f_ref.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+            let fx = f_ref[3 * k];
+            let typical = scene.material.analytic.map_or(1.0, |p| p.build().d2(scene.lattice.a0) * scene.lattice.a0 * 1e-3);
+            if fx.abs() > 1e-9 * typical.max(scale) && fx.abs() > 1e-10 {
+                return Err(input(
+                    "material.pair_style",
+                    format!(
+                        "{:?}: LAMMPS puts {fx:.3e} eV/Å on T's last atom in the perfect lattice, so the T ↔ M interface bond (exact for nearest-neighbour pair potentials only) would carry a ghost force; many-body potentials need pad atoms, which are not built yet. Run it as pure MD (`peribridge baseline`) or pure PD",
+                        scene.material.pair_style
+                    ),
+                ));
+            }
+        }
 
         let (mut body, _) = macro_body(scene, &geometry, u0, v0).map_err(InputError::from)?;
         let stable_step = check_stable_step(scene, &mut body, force)?;
