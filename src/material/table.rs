@@ -15,12 +15,23 @@ use super::lammps_cell::LammpsCell;
 use crate::tensor::{mat_mul, M3, ZERO};
 
 /// The strain components a dimension has: (I, J) pairs of E.
-fn components(dim: usize) -> Vec<(usize, usize)> {
+fn components(dim: usize) -> &'static [(usize, usize)] {
     match dim {
-        1 => vec![(0, 0)],
-        2 => vec![(0, 0), (1, 1), (0, 1)],
-        _ => vec![(0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1)],
+        1 => &[(0, 0)],
+        2 => &[(0, 0), (1, 1), (0, 1)],
+        _ => &[(0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1)],
     }
+}
+
+/// Powers x_k^0..x_k^4 of the scaled strain components (the hot path's only pow calls).
+fn powers(x: &[f64]) -> [[f64; 5]; 6] {
+    let mut p = [[1.0; 5]; 6];
+    for (k, &v) in x.iter().enumerate() {
+        for q in 1..5 {
+            p[k][q] = p[k][q - 1] * v;
+        }
+    }
+    p
 }
 
 /// Exponent vectors of every monomial of degree 1..=4 in `n` variables.
@@ -173,20 +184,45 @@ impl FittedMaterial {
         Ok(fitted)
     }
 
-    fn strain(&self, h: &M3) -> Vec<f64> {
+    /// The scaled strain components x = e / range (no allocation: this is the PD's hot path).
+    fn scaled_strain(&self, h: &M3) -> ([f64; 6], usize) {
         let e = green_lagrange(h);
-        let v: Vec<f64> = components(self.dim).iter().map(|&(i, j)| e[i][j]).collect();
-        if v.iter().any(|x| x.abs() > self.range) {
-            self.out_of_range.store(true, Ordering::Relaxed);
+        let comps = components(self.dim);
+        let mut x = [0.0; 6];
+        for (k, &(i, j)) in comps.iter().enumerate() {
+            x[k] = e[i][j] / self.range;
+            if x[k].abs() > 1.0 {
+                self.out_of_range.store(true, Ordering::Relaxed);
+            }
         }
-        v
+        (x, comps.len())
+    }
+
+    /// ∂W/∂e_k at the scaled strain `x`.
+    fn gradient_scaled(&self, x: &[f64]) -> [f64; 6] {
+        let p = powers(x);
+        let mut g = [0.0; 6];
+        for (m, c) in self.exponents.iter().zip(&self.coefficients) {
+            for k in 0..x.len() {
+                let pk = m[k] as usize;
+                if pk == 0 {
+                    continue;
+                }
+                let mut t = c * pk as f64 * p[k][pk - 1];
+                for (q, &pq) in m.iter().enumerate() {
+                    if q != k {
+                        t *= p[q][pq as usize];
+                    }
+                }
+                g[k] += t;
+            }
+        }
+        g.map(|v| v / self.range)
     }
 
     fn gradient(&self, e: &[f64]) -> Vec<f64> {
         let x: Vec<f64> = e.iter().map(|v| v / self.range).collect();
-        (0..e.len())
-            .map(|k| self.exponents.iter().zip(&self.coefficients).map(|(m, c)| c * d_monomial(m, &x, k)).sum::<f64>() / self.range)
-            .collect()
+        self.gradient_scaled(&x)[..e.len()].to_vec()
     }
 
     /// Whether a strain outside the fitted range has been asked for since the last call.
@@ -196,14 +232,19 @@ impl FittedMaterial {
 
     /// W(I + H) − W(I) per reference volume.
     pub fn energy(&self, h: &M3) -> f64 {
-        let x: Vec<f64> = self.strain(h).iter().map(|v| v / self.range).collect();
-        self.exponents.iter().zip(&self.coefficients).map(|(m, c)| c * monomial(m, &x)).sum()
+        let (x, n) = self.scaled_strain(h);
+        let p = powers(&x[..n]);
+        self.exponents
+            .iter()
+            .zip(&self.coefficients)
+            .map(|(m, c)| c * m.iter().enumerate().map(|(q, &pq)| p[q][pq as usize]).product::<f64>())
+            .sum()
     }
 
     /// Second Piola–Kirchhoff stress S = ∂W/∂E.
     pub fn second_piola(&self, h: &M3) -> M3 {
-        let e = self.strain(h);
-        let g = self.gradient(&e);
+        let (x, n) = self.scaled_strain(h);
+        let g = self.gradient_scaled(&x[..n]);
         let mut s = ZERO;
         for (k, &(i, j)) in components(self.dim).iter().enumerate() {
             if i == j {
