@@ -15,11 +15,9 @@ struct Cli {
     command: Command,
 }
 
-/// Arguments every run mode takes.
+/// Output arguments every run mode takes.
 #[derive(clap::Args)]
 struct RunArgs {
-    /// Scene file (TOML), e.g. configs/wave1d.toml.
-    scene: PathBuf,
     /// Run directory (default runs/<scene name>-<mode>).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -40,7 +38,12 @@ impl RunArgs {
 #[derive(Subcommand)]
 enum Command {
     /// Pure-MD baseline: the whole scene atomistic in LAMMPS; writes runs/<scene>-baseline.
-    Baseline(RunArgs),
+    Baseline {
+        /// Scene file (TOML), e.g. configs/wave1d.toml.
+        scene: PathBuf,
+        #[command(flatten)]
+        args: RunArgs,
+    },
     /// Run a scene: pure PD when it has no atoms (writes runs/<scene>-pd), otherwise coupled
     /// (runs/<scene>-coupled; checkpointed on SIGINT/SIGTERM and every output.checkpoint_interval).
     Run {
@@ -50,15 +53,8 @@ enum Command {
         /// Continue the interrupted coupled run whose run directory this would have been.
         #[arg(long, conflicts_with = "scene")]
         resume: Option<PathBuf>,
-        /// Run directory (default runs/<scene name>-<mode>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Replace an existing run directory, and run even with a macro step above the stable limit.
-        #[arg(long)]
-        force: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        args: RunArgs,
     },
     /// Macro error of RUN against the pure-MD BASELINE at their common profile steps; recorded
     /// in RUN's summary.json.
@@ -167,14 +163,14 @@ fn report(mode: &str, s: &Scene, dir: &Path, summary: &serde_json::Value) {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Baseline(args) => {
-            let s = load(&args.scene)?;
+        Command::Baseline { scene, args } => {
+            let s = load(&scene)?;
             let outcome = peribridge::baseline::run(&s, &args.options())?;
             report("baseline", &s, &outcome.dir, &outcome.summary);
             Ok(())
         }
-        Command::Run { scene, resume, out, force, quiet } => {
-            let opts = RunOptions { out, force, progress: !quiet };
+        Command::Run { scene, resume, args } => {
+            let opts = args.options();
             let outcome = match (scene, resume) {
                 (_, Some(target)) => peribridge::run::coupled::resume(&target, &opts)?,
                 (Some(scene), None) => peribridge::run::run(&load(&scene)?, &opts)?,

@@ -110,6 +110,12 @@ impl LammpsCell {
         self.natoms
     }
 
+    /// LAMMPS's energy per site (eV) of the cell deformed by `f`.
+    pub fn site_energy(&mut self, f: &M3) -> Result<f64> {
+        let (w, _) = self.evaluate(f)?;
+        Ok((w * self.measure0 + self.pe0) / self.natoms as f64)
+    }
+
     /// W(F) − W(I) per reference measure (eV/Å^dim) and P(F) (eV/Å^dim) for the deformation
     /// `f` of the lattice axes (identity on unused axes).
     pub fn evaluate(&mut self, f: &M3) -> Result<(f64, M3)> {
