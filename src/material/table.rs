@@ -55,6 +55,17 @@ fn monomials(n: usize) -> Vec<Vec<u8>> {
     out
 }
 
+/// ∂W/∂x_k of every component k as flat terms: term t of component k (in `offsets[k]..
+/// offsets[k + 1]`) is `coefficient[t]` times the product of `powers[q][p]` over its factors
+/// `factors[first[t]..first[t + 1]]` = (q, p), p ≥ 1.
+#[derive(Debug, Default)]
+struct Derivative {
+    offsets: Vec<usize>,
+    coefficient: Vec<f64>,
+    first: Vec<usize>,
+    factors: Vec<(u8, u8)>,
+}
+
 /// A fitted W(E) and its accuracy.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct FittedMaterial {
@@ -70,6 +81,9 @@ pub struct FittedMaterial {
     pub build_seconds: f64,
     #[serde(skip)]
     out_of_range: AtomicBool,
+    /// ∂W/∂x_k as flat sparse terms, built on first use (the hot path).
+    #[serde(skip)]
+    derivative: std::sync::OnceLock<Derivative>,
 }
 
 /// E = (H + Hᵀ + HᵀH)/2 from the displacement gradient, without cancellation.
@@ -171,6 +185,7 @@ impl FittedMaterial {
             samples: data.len() + held.len(),
             build_seconds: 0.0,
             out_of_range: AtomicBool::new(false),
+            derivative: std::sync::OnceLock::new(),
         };
         let (mut err, mut scale) = (0.0f64, 1e-300f64);
         for (e, _, g) in &held {
@@ -198,26 +213,39 @@ impl FittedMaterial {
         (x, comps.len())
     }
 
-    /// ∂W/∂e_k at the scaled strain `x`.
+    /// ∂W/∂e_k at the scaled strain `x`, from the sparse derivative terms.
     fn gradient_scaled(&self, x: &[f64]) -> [f64; 6] {
+        let d = self.derivative.get_or_init(|| {
+            let mut d = Derivative { offsets: vec![0], first: vec![0], ..Default::default() };
+            for k in 0..x.len() {
+                for (m, c) in self.exponents.iter().zip(&self.coefficients).filter(|(m, _)| m[k] > 0) {
+                    d.coefficient.push(c * m[k] as f64);
+                    for (q, &p) in m.iter().enumerate() {
+                        let p = if q == k { p - 1 } else { p };
+                        if p > 0 {
+                            d.factors.push((q as u8, p));
+                        }
+                    }
+                    d.first.push(d.factors.len());
+                }
+                d.offsets.push(d.coefficient.len());
+            }
+            d
+        });
         let p = powers(x);
         let mut g = [0.0; 6];
-        for (m, c) in self.exponents.iter().zip(&self.coefficients) {
-            for k in 0..x.len() {
-                let pk = m[k] as usize;
-                if pk == 0 {
-                    continue;
+        for (k, gk) in g.iter_mut().enumerate().take(x.len()) {
+            let mut sum = 0.0;
+            for t in d.offsets[k]..d.offsets[k + 1] {
+                let mut term = d.coefficient[t];
+                for &(q, pw) in &d.factors[d.first[t]..d.first[t + 1]] {
+                    term *= p[q as usize][pw as usize];
                 }
-                let mut t = c * pk as f64 * p[k][pk - 1];
-                for (q, &pq) in m.iter().enumerate() {
-                    if q != k {
-                        t *= p[q][pq as usize];
-                    }
-                }
-                g[k] += t;
+                sum += term;
             }
+            *gk = sum / self.range;
         }
-        g.map(|v| v / self.range)
+        g
     }
 
     fn gradient(&self, e: &[f64]) -> Vec<f64> {
