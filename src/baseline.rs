@@ -63,6 +63,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     let total = scene.md_steps();
     let per_macro = scene.md_steps_per_macro();
     let stops = scene.stops();
+    let all_sites: Vec<usize> = (0..geometry.sites.len()).collect();
 
     let bar = report::progress_bar(total, opts.progress, format!("{} baseline", scene.name), "MD steps");
     let mut samples: Vec<EnergySample> = Vec::new();
@@ -74,8 +75,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
         let x = lmp.gather("x", 3)?;
         let v = lmp.gather("v", 3)?;
         let u = displacements(&x, &geometry);
-        let all: Vec<usize> = (0..geometry.sites.len()).collect();
-        diagnostics::guard_atoms(step, &geometry, &all, &x, &v)?;
+        diagnostics::guard_atoms(step, &geometry, &all_sites, &x, &v)?;
         let t = step as f64 * scene.time.md_step;
         if step % every == 0 || step == total {
             let ke = lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;

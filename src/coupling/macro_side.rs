@@ -5,6 +5,7 @@
 //! symplectic and time-reversible for any Δt_m = k Δt_a, and is plain velocity Verlet for k = 1.
 
 use super::interface::InterfaceBond;
+use crate::diagnostics::MAX_DISPLACEMENT;
 use crate::lammps::CallbackResult;
 use crate::peridynamics::{guard, PdBody};
 use crate::tensor::V3;
@@ -62,7 +63,7 @@ impl MacroSide {
             v_now: v,
             energy_now,
             interface_energy: 0.0,
-            bound: 0.5 * a0,
+            bound: MAX_DISPLACEMENT * a0,
             energy_every: per_macro,
         }
     }

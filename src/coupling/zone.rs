@@ -203,19 +203,10 @@ impl TransitionZone {
     /// variables. Its constrained MMMD equations are then exactly the atoms' own ẍ = f/m (module
     /// doc of [`crate::mmmd`]), so velocity Verlet on the atoms is the same dynamics — the
     /// free-block test gives 7e-9 through the cell variables and bit for bit this way — at a
-    /// fraction of the cost; r, φ, S follow from
-    /// the atoms on demand ([`sync_cells`](Self::sync_cells)).
+    /// fraction of the cost. Such a cell's r, φ, S are not kept up to date (the absorber, the
+    /// outputs and checkpoints use the atoms); `Supercell::set_from_atoms` gives them.
     fn cartesian(&self, c: usize) -> bool {
         self.atomwise && self.steps == [1; 3] && self.frozen[c].is_none()
-    }
-
-    /// Brings the cell variables of atom-by-atom cells up to date with their atoms (x^n, v^n).
-    pub fn sync_cells(&mut self) {
-        for c in 0..self.cells.len() {
-            if self.cartesian(c) {
-                self.cells[c].set_from_atoms(&self.x_now[c], &self.v_now[c]);
-            }
-        }
     }
 
     fn advance(&mut self, s: &mut ExternalStep<'_>) -> CallbackResult {

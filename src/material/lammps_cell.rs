@@ -148,16 +148,11 @@ impl LammpsCell {
         // and in 1-D σ_xx × (cross-section) is the force.
         let d = self.dim;
         let pad: f64 = (d..3).map(|k| self.cell0[k][k]).product();
-        let det = match d {
-            1 => f[0][0],
-            2 => f[0][0] * f[1][1] - f[0][1] * f[1][0],
-            _ => {
-                f[0][0] * (f[1][1] * f[2][2] - f[1][2] * f[2][1]) - f[0][1] * (f[1][0] * f[2][2] - f[1][2] * f[2][0])
-                    + f[0][2] * (f[1][0] * f[2][1] - f[1][1] * f[2][0])
-            }
-        };
-        let fit = transpose(&inverse(f, d).expect("F is invertible"));
-        let mut p = mat_mul(&sigma, &fit);
+        // F is the identity on unused axes, so its 3 × 3 determinant is the d-dimensional J.
+        let det = f[0][0] * (f[1][1] * f[2][2] - f[1][2] * f[2][1]) - f[0][1] * (f[1][0] * f[2][2] - f[1][2] * f[2][0])
+            + f[0][2] * (f[1][0] * f[2][1] - f[1][1] * f[2][0]);
+        let f_inv_t = transpose(&inverse(f, d).expect("F is invertible"));
+        let mut p = mat_mul(&sigma, &f_inv_t);
         let scale = det * if d == 1 { pad } else { 1.0 };
         for row in p.iter_mut() {
             for x in row.iter_mut() {

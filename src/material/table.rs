@@ -423,8 +423,8 @@ mod tests {
     }
 
     #[test]
-    fn a_quartic_is_fitted_exactly() {
-        // Monomials and their derivatives: a polynomial W is reproduced by its own gradient.
+    fn monomial_derivatives_match_finite_differences() {
+        // The 34 monomials of degree 1–4 in 3 variables, and their analytic derivatives.
         let m = monomials(3);
         assert_eq!(m.len(), 34);
         let e = [0.3, -0.2, 0.5];

@@ -19,7 +19,7 @@ use super::{check_stable_step, Outcome};
 use crate::coupling::interface::InterfaceBond;
 use crate::coupling::macro_side::MacroSide;
 use crate::coupling::{self, TransitionZone};
-use crate::diagnostics::{self, EnergySample, MAX_DISPLACEMENT};
+use crate::diagnostics::{self, EnergySample};
 use crate::error::InputError;
 use crate::initial::initial_state;
 use crate::lammps::{Lammps, Tag};
@@ -107,19 +107,20 @@ impl Coupled {
         lmp.command("thermo_style custom step pe ke etotal")?;
         lmp.command("run 0 post no")?;
         let pe_ref = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
+        let (mut body, _) = macro_body(scene, &geometry, u0, v0).map_err(InputError::from)?;
+        let stable_step = check_stable_step(scene, &mut body, force)?;
         // The interface bond stands for the bonds T's last atom lacks in LAMMPS. That is exact
         // when the perfect lattice puts no force on that atom (nearest-neighbour pair
         // potentials); a many-body potential (EAM) or a longer cutoff gives the end atoms a
         // surface force that would relax T's end and load the interface (a ghost force).
+        // Tolerance: the tension of a 1e-9 strain, far above round-off (1e-16 eV/Å for Morse).
         let f_ref = lmp.gather("f", 3)?;
         let last = (0..lmp_sites.len())
             .filter(|&k| geometry.sites[lmp_sites[k]].region == Region::Transition)
             .max_by(|&a, &b| geometry.sites[lmp_sites[a]].x[0].total_cmp(&geometry.sites[lmp_sites[b]].x[0]));
         if let Some(k) = last {
-            let scale = f_ref.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
             let fx = f_ref[3 * k];
-            let typical = scene.material.analytic.map_or(1.0, |p| p.build().d2(scene.lattice.a0) * scene.lattice.a0 * 1e-3);
-            if fx.abs() > 1e-9 * typical.max(scale) && fx.abs() > 1e-10 {
+            if fx.abs() > 1e-9 * body.material().modulus_xx() {
                 return Err(input(
                     "material.pair_style",
                     format!(
@@ -129,9 +130,6 @@ impl Coupled {
                 ));
             }
         }
-
-        let (mut body, _) = macro_body(scene, &geometry, u0, v0).map_err(InputError::from)?;
-        let stable_step = check_stable_step(scene, &mut body, force)?;
 
         // T: its cells in order of x, atoms in order of x.
         let t_cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Transition).collect();
@@ -178,7 +176,6 @@ impl Coupled {
         body.set_energy_weight(p0, 0.5);
         body.compute_forces();
         let mut side = MacroSide::new(body, vec![bond], scene.lattice.a0, scene.time.md_step, per_macro);
-        side.bound = MAX_DISPLACEMENT * scene.lattice.a0;
         side.energy_every = every;
         let side = Rc::new(RefCell::new(side));
         let hook = Rc::clone(&side);
