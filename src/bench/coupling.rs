@@ -4,7 +4,7 @@
 //!    a plain LAMMPS run of the same atoms (A ∪ T) under `fix nve`, same steps, same chunks.
 //! 2. The binding's own callback cost: a 150 × 150 triangular Morse lattice (22,500 atoms) under
 //!    `fix nve`, with and without a `fix external` whose callback reads the forces and writes the
-//!    positions of the outer 4 rows of atoms (2,336) every step.
+//!    positions of the outer 4 rows of atoms (2,336) every step; medians of six alternating runs.
 
 use std::time::Instant;
 
@@ -122,8 +122,25 @@ pub fn callback_cost(steps: u64) -> Result<(Line, Line, usize)> {
         lmp.command(&format!("run {steps} pre no post no"))?;
         Ok(t0.elapsed().as_secs_f64() / steps as f64)
     };
-    let without = time(false)?;
-    let with = time(true)?;
+    // Alternate six runs of each and take the medians: single runs on this 2-core machine
+    // vary by ±30 %, more than the cost being measured.
+    let (mut without, mut with) = (Vec::new(), Vec::new());
+    for k in 0..6 {
+        // Alternate which goes first, against any drift of the machine's speed.
+        for callback in if k % 2 == 0 { [false, true] } else { [true, false] } {
+            let t = time(callback)?;
+            if callback {
+                with.push(t)
+            } else {
+                without.push(t)
+            }
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        0.5 * (v[v.len() / 2 - 1] + v[v.len() / 2])
+    };
+    let (without, with) = (median(&mut without), median(&mut with));
     Ok((
         Line { label: format!("LAMMPS, {} atoms, fix nve", x.len()), seconds_per_step: without },
         Line { label: format!("the same with a callback reading f and writing x of {} atoms", boundary.len()), seconds_per_step: with },
