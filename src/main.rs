@@ -116,7 +116,7 @@ enum BenchKind {
         #[arg(long, default_value = "configs/wave1d.toml")]
         scene: PathBuf,
         /// MD steps of the callback-cost runs.
-        #[arg(long, default_value_t = 500)]
+        #[arg(long, default_value_t = 1000)]
         steps: u64,
     },
 }
@@ -257,13 +257,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("  of which the callback (T, M, interface, absorber)                        {:>9.2} µs/step", coupler * 1e6);
             println!("{:<72} {:>9.2} µs/step", alone.label, alone.seconds_per_step * 1e6);
             println!("  ratio coupled / LAMMPS alone: {:.3}", coupled.seconds_per_step / alone.seconds_per_step);
-            let (without, with, _) = peribridge::bench::coupling::callback_cost(steps)?;
+            let (without, with, inside) = peribridge::bench::coupling::callback_cost(steps)?;
             println!("{:<72} {:>9.2} µs/step", without.label, without.seconds_per_step * 1e6);
             println!("{:<72} {:>9.2} µs/step", with.label, with.seconds_per_step * 1e6);
             println!(
-                "  callback cost: {:.1} µs/step ({:+.1} %)",
+                "  difference: {:.1} µs/step ({:+.1} %; the machine's noise is about ±4 %); inside the callback: {:.1} µs/step ({:.2} %)",
                 (with.seconds_per_step - without.seconds_per_step) * 1e6,
-                100.0 * (with.seconds_per_step / without.seconds_per_step - 1.0)
+                100.0 * (with.seconds_per_step / without.seconds_per_step - 1.0),
+                inside * 1e6,
+                100.0 * inside / without.seconds_per_step
             );
             Ok(())
         }

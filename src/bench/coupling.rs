@@ -26,12 +26,51 @@ pub struct Line {
 
 /// The coupled run of `scene` and LAMMPS alone on its A ∪ T atoms.
 pub fn coupled_vs_lammps(scene: &Scene) -> Result<(Line, Line, f64)> {
+    // Three runs of each, alternating which goes first; medians (single runs vary by ±15 %).
+    let (mut coupled, mut coupler, mut alone) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..3 {
+        if k % 2 == 1 {
+            alone.push(lammps_alone(scene)?);
+        }
+        let (c, cb) = coupled_run(scene)?;
+        coupled.push(c);
+        coupler.push(cb);
+        if k % 2 == 0 {
+            alone.push(lammps_alone(scene)?);
+        }
+    }
+    let atoms = scene.geometry().sites.iter().filter(|s| s.region != Region::Macro).count();
+    Ok((
+        Line {
+            label: format!("coupled {} (A ∪ T in LAMMPS, T and M in the callback)", scene.name),
+            seconds_per_step: median(&mut coupled),
+        },
+        Line { label: format!("LAMMPS alone, the same {atoms} atoms, fix nve"), seconds_per_step: median(&mut alone) },
+        median(&mut coupler),
+    ))
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Seconds per MD step of the coupled run, and of its callback.
+fn coupled_run(scene: &Scene) -> Result<(f64, f64)> {
     let tmp = tempfile::tempdir()?;
     let outcome = crate::run::run(scene, &RunOptions { out: Some(tmp.path().join("run")), force: true, progress: false })?;
     let m = &outcome.summary["metrics"];
-    let coupled = m["seconds_per_md_step"].as_f64().unwrap_or(f64::NAN);
-    let coupler = m["coupler_seconds"].as_f64().unwrap_or(f64::NAN) / m["md_steps"].as_f64().unwrap_or(1.0);
+    let steps = m["md_steps"].as_f64().unwrap_or(1.0);
+    Ok((m["seconds_per_md_step"].as_f64().unwrap_or(f64::NAN), m["coupler_seconds"].as_f64().unwrap_or(f64::NAN) / steps))
+}
 
+/// Seconds per MD step of LAMMPS alone on the scene's A ∪ T atoms, same steps and chunks.
+fn lammps_alone(scene: &Scene) -> Result<f64> {
     let g = scene.geometry();
     let sites: Vec<usize> = (0..g.sites.len()).filter(|&i| g.sites[i].region != Region::Macro).collect();
     let x_ref: Vec<[f64; 3]> = sites.iter().map(|&i| g.sites[i].x).collect();
@@ -58,16 +97,12 @@ pub fn coupled_vs_lammps(scene: &Scene) -> Result<(Line, Line, f64)> {
         lmp.gather(&format!("c_{}", md::KE_COMPUTE), 1)?;
         step += n;
     }
-    let alone = seconds / total as f64;
-    Ok((
-        Line { label: format!("coupled {} (A ∪ T in LAMMPS, T and M in the callback)", scene.name), seconds_per_step: coupled },
-        Line { label: format!("LAMMPS alone, the same {} atoms, fix nve", sites.len()), seconds_per_step: alone },
-        coupler,
-    ))
+    Ok(seconds / total as f64)
 }
 
-/// The callback cost on a 150 × 150 triangular lattice: (without, with) seconds per step.
-pub fn callback_cost(steps: u64) -> Result<(Line, Line, usize)> {
+/// The callback cost on a 150 × 150 triangular lattice: (without, with) seconds per step, and
+/// the seconds per step spent inside the Rust closure.
+pub fn callback_cost(steps: u64) -> Result<(Line, Line, f64)> {
     let n = 150;
     let lat = Lattice::new(LatticeKind::Triangular, 2.878);
     let mut x = Vec::new();
@@ -80,7 +115,9 @@ pub fn callback_cost(steps: u64) -> Result<(Line, Line, usize)> {
             }
         }
     }
-    let time = |with_callback: bool| -> Result<f64> {
+    // (seconds per step, of which inside the Rust closure)
+    let time = |with_callback: bool| -> Result<(f64, f64)> {
+        let inside = std::rc::Rc::new(std::cell::Cell::new(0.0));
         let mut lmp = Lammps::open_quiet()?;
         let script = md::header(2)
             .into_iter()
@@ -100,7 +137,9 @@ pub fn callback_cost(steps: u64) -> Result<(Line, Line, usize)> {
             let tags = boundary.clone();
             let mut local: Vec<usize> = Vec::new();
             let mut sink = 0.0;
+            let clock = std::rc::Rc::clone(&inside);
             lmp.set_external_callback("boundary", move |s| {
+                let t0 = Instant::now();
                 if local.len() != tags.len() || tags.iter().zip(&local).any(|(t, &i)| s.ids.get(i) != Some(t)) {
                     let mut index = vec![usize::MAX; s.ids.len() + 1];
                     for (i, &t) in s.ids.iter().enumerate() {
@@ -114,36 +153,37 @@ pub fn callback_cost(steps: u64) -> Result<(Line, Line, usize)> {
                     s.x[i] = xi;
                 }
                 std::hint::black_box(sink);
+                clock.set(clock.get() + t0.elapsed().as_secs_f64());
                 Ok(())
             })?;
         }
         lmp.command("run 10")?;
+        inside.set(0.0);
         let t0 = Instant::now();
         lmp.command(&format!("run {steps} pre no post no"))?;
-        Ok(t0.elapsed().as_secs_f64() / steps as f64)
+        Ok((t0.elapsed().as_secs_f64() / steps as f64, inside.get() / steps as f64))
     };
     // Alternate six runs of each and take the medians: single runs on this 2-core machine
     // vary by ±30 %, more than the cost being measured.
-    let (mut without, mut with) = (Vec::new(), Vec::new());
+    // The closure's own time is measured inside it too: the difference of the two runs is
+    // within the machine's noise (±4 %), the closure's time is not.
+    let (mut without, mut with, mut inside) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..6 {
         // Alternate which goes first, against any drift of the machine's speed.
         for callback in if k % 2 == 0 { [false, true] } else { [true, false] } {
-            let t = time(callback)?;
+            let (t, i) = time(callback)?;
             if callback {
-                with.push(t)
+                with.push(t);
+                inside.push(i);
             } else {
                 without.push(t)
             }
         }
     }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        0.5 * (v[v.len() / 2 - 1] + v[v.len() / 2])
-    };
     let (without, with) = (median(&mut without), median(&mut with));
     Ok((
         Line { label: format!("LAMMPS, {} atoms, fix nve", x.len()), seconds_per_step: without },
         Line { label: format!("the same with a callback reading f and writing x of {} atoms", boundary.len()), seconds_per_step: with },
-        boundary.len(),
+        median(&mut inside),
     ))
 }
