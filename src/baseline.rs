@@ -34,7 +34,7 @@ fn displacements(x: &[f64], geometry: &Geometry) -> Vec<[f64; 3]> {
 /// Runs the baseline of `scene` and writes its run directory.
 pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     let wall = Instant::now();
-    let geometry = scene.geometry();
+    let geometry = md::reference_geometry(scene)?;
     let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
     let mut lmp = md::open_checked(scene, &sites, geometry.lattice.dim())?;
     let target = opts.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-baseline", scene.name)));
@@ -49,6 +49,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     lmp.command("thermo_style custom step pe ke etotal")?;
     lmp.command("run 0 post no")?;
     let pe_ref = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
+    warn_unrelaxed(scene, &lmp.gather("f", 3)?);
 
     let (u0, v0) = initial_state(scene, &geometry);
     let x0: Vec<f64> = geometry.sites.iter().zip(&u0).flat_map(|(s, u)| [0, 1, 2].map(|d| s.x[d] + u[d])).collect();
@@ -102,6 +103,18 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     dir.write_json("summary.json", &summary)?;
     let dir = dir.finish()?;
     Ok(Outcome { dir, summary })
+}
+
+/// A perfect lattice whose free surfaces are not in equilibrium (EAM, a chain off the
+/// potential's minimum) starts relaxing at t = 0 and swamps a small pulse: say so.
+fn warn_unrelaxed(scene: &Scene, f: &[f64]) {
+    let (k, worst) = f.iter().enumerate().fold((0, 0.0f64), |m, (k, v)| if v.abs() > m.1 { (k, v.abs()) } else { m });
+    if !scene.lattice.relax && worst > 1e3 * md::RELAX_FTOL {
+        eprintln!(
+            "warning: the perfect lattice puts {worst:.3e} eV/Å on atom {} (a free surface relaxing from t = 0 adds its own waves); `lattice.relax = true` starts from the relaxed reference",
+            k / 3 + 1
+        );
+    }
 }
 
 fn write_outputs(

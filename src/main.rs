@@ -305,7 +305,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             println!("residual stress at F = I: {:?}", r.residual_stress);
             if let Some(a) = r.equilibrium_a0 {
-                println!("the chain is in equilibrium at a0 = {a:.6} Å");
+                println!("the chain is in equilibrium at a0 = {a:.9} Å");
             }
             Ok(())
         }

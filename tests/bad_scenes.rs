@@ -33,6 +33,7 @@ fn shipped_configs_load() {
         "configs/wave1d-nofilter.toml",
         "configs/wave1d-paperfilter.toml",
         "configs/wave1d-pd.toml",
+        "configs/wave1d-eam.toml",
         "configs/wavepacket1d.toml",
         "configs/wavepacket1d-paperfilter.toml",
         "configs/wave2d.toml",

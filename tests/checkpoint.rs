@@ -24,11 +24,13 @@ fn assert_untorn(dir: &Path) {
     }
 }
 
-fn kill_and_resume(config: &str) {
+/// Runs `config` whole, and killed after its checkpoint at MD step 10,000 and resumed; the
+/// two must agree on every metric and on `profile` (its last profile's file) and `energy.csv`.
+fn kill_and_resume(config: &str, profile: &str) {
     let tmp = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(config)
-        .unwrap()
-        .replace("residual_times = [30.0, 50.0]", "residual_times = [30.0, 50.0]\ncheckpoint_interval = 1.0");
+    let text = std::fs::read_to_string(config).unwrap();
+    assert!(text.contains("\n[output]"));
+    let text = text.replace("\n[output]", "\n[output]\ncheckpoint_interval = 1.0");
     let scene = tmp.path().join("scene.toml");
     std::fs::write(&scene, text).unwrap();
     let (full, killed) = (tmp.path().join("full"), tmp.path().join("killed"));
@@ -71,7 +73,8 @@ fn kill_and_resume(config: &str) {
             assert_eq!(value, &b[key], "{config}: metric {key} differs after resume");
         }
     }
-    for file in ["profile_5000.csv", "profile_5000_macro.csv", "energy.csv"] {
+    let macro_profile = profile.replace(".csv", "_macro.csv");
+    for file in [profile, &macro_profile, "energy.csv"] {
         assert_eq!(
             std::fs::read(full.join(file)).unwrap(),
             std::fs::read(killed.join(file)).unwrap(),
@@ -83,7 +86,9 @@ fn kill_and_resume(config: &str) {
 #[test]
 fn a_killed_coupled_run_resumes_bit_for_bit() {
     // wave1d: atom-by-atom cells and the absorber; wave1d-paperfilter: the cells' own variables
-    // on the paper's multi-rate schedule, frozen filter cells.
-    kill_and_resume("configs/wave1d.toml");
-    kill_and_resume("configs/wave1d-paperfilter.toml");
+    // on the paper's multi-rate schedule, frozen filter cells; wave1d-eam: a relaxed reference,
+    // the displacement join's ghost point and pad atoms.
+    kill_and_resume("configs/wave1d.toml", "profile_5000.csv");
+    kill_and_resume("configs/wave1d-paperfilter.toml", "profile_5000.csv");
+    kill_and_resume("configs/wave1d-eam.toml", "profile_1527.csv");
 }

@@ -92,23 +92,28 @@ fn a_free_mmmd_block_moves_as_the_atoms_would() {
     }
 }
 
-#[test]
-fn uniform_strain_puts_no_force_on_any_atom_cell_or_point() {
-    // u = ε X over the whole coupled wave1d chain (A, the 40-cell T with its absorber, M).
-    // Exempt: the two free ends, which carry the applied traction — the first atom, and the
-    // last two PD points (the correspondence model's surface: 1.5 P and −0.5 P).
-    let s = wave1d();
-    let g = s.geometry();
-    // ε = 1 %: positions of up to 3600 Å carry 1e-13 Å of round-off, i.e. ~3e-13 eV/Å of force;
-    // 1e-10 of the tension at this strain (4e-12 eV/Å) is above that floor.
-    let eps = 1e-2;
-    let u0: Vec<[f64; 3]> = g.sites.iter().map(|s| [eps * s.x[0], 0.0, 0.0]).collect();
+/// The largest force of each kind (what, index, eV/Å) when the whole coupled chain of `text`
+/// (a scene with one time step for all, so that every force is the physical one) is under the
+/// uniform strain u = ε X, and the bond tension P at that strain. Exempt: the free ends, which
+/// carry the applied traction — A's first `skip` atoms (a relaxed surface responds to strain
+/// over a few atoms) and the last two PD points (the correspondence model's surface: 1.5 P and
+/// −0.5 P).
+fn patch_test(text: &str, skip: usize, eps: f64) -> (Vec<(&'static str, usize, f64)>, f64) {
+    let s = Scene::parse(&text.replace("macro_step = 0.006", "macro_step = 0.001")).unwrap();
+    assert_eq!(s.md_steps_per_macro(), 1);
+    let g = peribridge::md::reference_geometry(&s).unwrap();
+    // M's points sit on the perfect lattice (a relaxed reference moves the atoms only): the
+    // strain of M's sites is taken from there, so that the PD field is exactly uniform.
+    let perfect = s.geometry();
+    let u0: Vec<[f64; 3]> = g
+        .sites
+        .iter()
+        .zip(&perfect.sites)
+        .map(|(r, p)| [eps * if r.region == peribridge::scene::Region::Macro { p.x[0] } else { r.x[0] }, 0.0, 0.0])
+        .collect();
     let v0 = vec![[0.0; 3]; u0.len()];
-    let mut c = peribridge::run::coupled::Coupled::new(&s, &u0, &v0, false).unwrap();
+    let mut c = peribridge::run::coupled::Coupled::new(&s, g.clone(), &u0, &v0, false).unwrap();
     c.lmp.command("run 0 post no").unwrap();
-    // The scale: the bond tension φ'(a0 (1 + ε)) ≈ φ''(a0) a0 ε.
-    let scale = 2.0 * 0.0965 * 2.71 * 2.71 * 2.878 * eps;
-    let tol = 1e-10 * scale;
     let f = c.lmp.gather("f", 3).unwrap();
     let mut worst: Vec<(&str, usize, f64)> = Vec::new();
     let mut check = |what: &'static str, i: usize, v: f64| match worst.iter_mut().find(|w| w.0 == what) {
@@ -117,23 +122,25 @@ fn uniform_strain_puts_no_force_on_any_atom_cell_or_point() {
         None => worst.push((what, i, v)),
     };
     for (k, &i) in c.lmp_sites.iter().enumerate() {
-        if g.sites[i].region == peribridge::scene::Region::Atomistic && k > 0 {
+        if g.sites[i].region == peribridge::scene::Region::Atomistic && k >= skip {
             check("A atom", k, f[3 * k]);
         }
     }
     let z = c.zone.borrow();
+    // The cells' rms |S| = √(J/M): the lever that turns φ̈ J into a force.
+    let rms = (z.cells[0].j0[0][0] / z.cells[0].total_mass).sqrt();
     for (cell, fs) in z.f_now.iter().enumerate() {
         for (a, fa) in fs.iter().enumerate() {
-            check("T atom (with the interface bond)", 5 * cell + a, fa[0]);
+            check("T atom (with the join's force)", 5 * cell + a, fa[0]);
         }
-        // The cell's generalised forces: M r̈ and φ̈ J (in eV/Å and eV).
+        // The cell's generalised forces: M r̈ and φ̈ J / rms |S| (in eV/Å).
         let acc = z.cells[cell].accelerations(fs);
         check("cell M r̈", cell, acc.r[0] * z.cells[cell].total_mass / 9648.533);
-        check("cell φ̈ J / |S|", cell, acc.phi[0][0] * z.cells[cell].j0[0][0] / 9648.533 / 5.756);
+        check("cell φ̈ J / |S|", cell, acc.phi[0][0] * z.cells[cell].j0[0][0] / 9648.533 / rms);
     }
     let side = c.side.borrow();
     let n = side.body.len();
-    for a in 0..n - 2 {
+    for a in (0..n - 2).filter(|&a| side.free(a)) {
         let mut fa = side.body.force[a][0];
         for (j, b) in side.bonds.iter().enumerate() {
             if b.point == a {
@@ -142,10 +149,61 @@ fn uniform_strain_puts_no_force_on_any_atom_cell_or_point() {
         }
         check("PD point", a, fa);
     }
-    for (what, i, v) in &worst {
-        eprintln!("largest under uniform strain: {what} {i}: {v:.3e} (bond tension {scale:.3e} eV/Å)");
-        assert!(v.abs() <= tol, "{what} {i}: {v:e} > {tol:e}");
+    let mut strain = [[0.0; 3]; 3];
+    strain[0][0] = eps;
+    let tension = side.body.material().stress(&strain)[0][0];
+    (worst, tension)
+}
+
+/// wave1d with the join `interface` (and its pad atoms).
+fn with_join(text: &str, interface: &str) -> String {
+    assert!(text.contains("[peridynamics]"));
+    let text = text.replace("[peridynamics]", &format!("[coupling]\ninterface = \"{interface}\"\n\n[peridynamics]"));
+    text.replace("name = \"wave1d\"", &format!("name = \"wave1d-{interface}\""))
+}
+
+#[test]
+fn uniform_strain_puts_no_force_on_any_atom_cell_or_point() {
+    // u = ε X over the whole coupled wave1d chain (A, the 40-cell T with its absorber, M),
+    // joined by the interface bond and by the displacement join, and the EAM chain of
+    // wave1d-eam by the displacement join with its 5 pad atoms.
+    // ε = 1 %: positions of up to 3600 Å carry 1e-13 Å of round-off, i.e. ~3e-13 eV/Å of force
+    // in the Morse chain and ~6e-12 in the 12× stiffer EAM chain; 1e-10 of the tension at this
+    // strain (4e-12 and 5e-11 eV/Å) is above that floor. The relaxed EAM surface answers the
+    // strain over its first atoms: its relaxation falls tenfold every 10 atoms (0.14 Å at the
+    // end, 2e-5 Å at atom 20), and so do its forces (4e-6 eV/Å at atom 20); A is checked from
+    // atom 100 on. A relaxed reference keeps minimize's own residual force at any strain (2e-9
+    // eV/Å at the edge of its relaxed layer, md::RELAX_DEPTH): the bound adds what each kind
+    // carries at ε = 0.
+    let wave1d = std::fs::read_to_string("configs/wave1d.toml").unwrap();
+    let eam = std::fs::read_to_string("configs/wave1d-eam.toml").unwrap();
+    for (name, text, skip) in
+        [("bond", wave1d.clone(), 1), ("displacement", with_join(&wave1d, "displacement"), 1), ("EAM, displacement", eam, 100)]
+    {
+        let (worst, tension) = patch_test(&text, skip, 1e-2);
+        let (reference, _) = patch_test(&text, skip, 0.0);
+        for (what, i, v) in &worst {
+            let residual = reference.iter().find(|w| w.0 == *what).map_or(0.0, |w| w.2.abs());
+            let tol = 1e-10 * tension + residual;
+            eprintln!("{name}: largest under uniform strain: {what} {i}: {v:.3e} (tension {tension:.3e} eV/Å; {residual:.1e} at ε = 0)");
+            assert!(v.abs() <= tol, "{name}: {what} {i}: {v:e} > {tol:e}");
+        }
     }
+}
+
+#[test]
+fn the_traction_join_loads_the_last_cell_under_uniform_strain() {
+    // DESIGN.md: a traction on r_α alone does no work on φ_α (Eqs. 9, 14), so a loaded cell
+    // face contracts. Under uniform strain T's last atom lacks its right bond (−P) and the
+    // traction P is spread over the cell's five atoms: that atom keeps −0.8 P, which no other
+    // force balances; M's side has no ghost force.
+    let wave1d = std::fs::read_to_string("configs/wave1d.toml").unwrap();
+    let (worst, tension) = patch_test(&with_join(&wave1d, "traction"), 1, 1e-2);
+    let get = |what: &str| worst.iter().find(|w| w.0 == what).unwrap().2;
+    let (atom, r, pd) = (get("T atom (with the join's force)"), get("cell M r̈"), get("PD point"));
+    eprintln!("traction join under uniform strain: T atom {atom:.4e}, cell M r̈ {r:.3e}, PD point {pd:.3e} (tension {tension:.4e} eV/Å)");
+    assert!((atom.abs() / tension - 0.8).abs() < 1e-3, "T's last atom: {atom:e}");
+    assert!(r.abs() <= 1e-10 * tension && pd.abs() <= 1e-10 * tension, "r: {r:e}, PD: {pd:e}");
 }
 
 /// wave1d-nofilter for `duration` ps with the macro step `macro_step` (0.006: the paper's
@@ -194,25 +252,82 @@ fn without_absorber_energy_and_momentum_are_conserved_over_300_ps() {
     }
 }
 
+/// Runs `s` coupled and as its pure-MD baseline: ε_res of both at each of `times` (the keys
+/// of `output.residual_times`), and macro_error at `profile` Δt_m.
+fn coupled_and_md(s: &Scene, times: [&str; 2], profile: u64) -> ([(f64, f64); 2], f64) {
+    let tmp = tempfile::tempdir().unwrap();
+    let opts = |d: &str| peribridge::output::RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false };
+    let coupled = peribridge::run::run(s, &opts("coupled")).unwrap();
+    let base = peribridge::baseline::run(s, &opts("baseline")).unwrap();
+    let res = |o: &serde_json::Value, t: &str| o["metrics"]["residual_energy_at"][t].as_f64().unwrap();
+    let residuals = times.map(|t| (res(&coupled.summary, t), res(&base.summary, t)));
+    let errors = peribridge::compare::compare(&coupled.dir, &base.dir).unwrap();
+    let e = errors.iter().find(|e| e.0 == profile).unwrap().1;
+    eprintln!(
+        "{}: ε_res {} ps: {:.3e} (MD {:.3e}); {} ps: {:.3e} (MD {:.3e}); e_M({profile}) = {e:.3e}",
+        s.name, times[0], residuals[0].0, residuals[0].1, times[1], residuals[1].0, residuals[1].1
+    );
+    (residuals, e)
+}
+
 #[test]
 fn wave1d_leaves_no_more_in_a_than_pure_md_and_matches_it_in_m() {
     // The bounds: ε_res(30 ps) − ε_res,MD(30 ps) ≤ 1e-3 and e_M(5000 Δt_m) ≤ 2 %.
     // At 50 ps, when the pulse has left A in pure MD (4.6e-6), the coupled run keeps the
     // reflection of the T | M junction: ≈ 1.5e-3, bounded here at 2e-3 (docs/coupling.md).
-    let tmp = tempfile::tempdir().unwrap();
-    let s = wave1d();
-    let opts = |d: &str| peribridge::output::RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false };
-    let coupled = peribridge::run::run(&s, &opts("coupled")).unwrap();
-    let base = peribridge::baseline::run(&s, &opts("baseline")).unwrap();
-    let res = |o: &serde_json::Value, t: &str| o["metrics"]["residual_energy_at"][t].as_f64().unwrap();
-    let (c30, b30, c50, b50) =
-        (res(&coupled.summary, "30"), res(&base.summary, "30"), res(&coupled.summary, "50"), res(&base.summary, "50"));
-    let errors = peribridge::compare::compare(&coupled.dir, &base.dir).unwrap();
-    let e5000 = errors.iter().find(|e| e.0 == 5000).unwrap().1;
-    eprintln!("ε_res 30 ps: {c30:.3e} (MD {b30:.3e}); 50 ps: {c50:.3e} (MD {b50:.3e}); e_M(5000) = {e5000:.3e}");
+    let ([(c30, b30), (c50, b50)], e5000) = coupled_and_md(&wave1d(), ["30", "50"], 5000);
     assert!(c30 - b30 <= 1e-3, "ε_res(30) excess {}", c30 - b30);
     assert!(c50 - b50 <= 2e-3, "ε_res(50) excess {}", c50 - b50);
     assert!(e5000 <= 0.02, "macro error {e5000}");
+}
+
+#[test]
+fn the_papers_joins_conserve_or_pass_the_patch_test_but_not_both() {
+    // DESIGN.md's measured facts, against this code: over wave1d-nofilter's 50 ps (one time
+    // step for all, so that Verlet's own fluctuation is 2e-6) the traction join conserves the
+    // energy like the bond (≤ 1e-5; its ghost force is the previous test) and the displacement
+    // join, which passes the patch test, does not: it changes the total by percents.
+    let text = std::fs::read_to_string("configs/wave1d-nofilter.toml").unwrap();
+    let one_step = "macro_step = 0.006";
+    assert!(text.contains(one_step) && text.contains("name = \"wave1d-nofilter\""));
+    let text = text.replace(one_step, "macro_step = 0.001").replace("name = \"wave1d-nofilter\"", "name = \"wave1d\"");
+    let tmp = tempfile::tempdir().unwrap();
+    let mut balance = Vec::new();
+    for join in ["bond", "traction", "displacement"] {
+        let s = Scene::parse(&with_join(&text, join)).unwrap();
+        let opts = peribridge::output::RunOptions { out: Some(tmp.path().join(join)), force: false, progress: false };
+        let m = peribridge::run::run(&s, &opts).unwrap().summary["metrics"].clone();
+        let b = m["energy_balance"].as_f64().unwrap();
+        eprintln!("{join} join: energy balance over 50 ps {b:.3e}, ε_res(50) = {:.3e}", m["residual_energy_at"]["50"].as_f64().unwrap());
+        balance.push(b);
+    }
+    assert!(balance[0] <= 1e-5 && balance[1] <= 1e-5, "bond {:e}, traction {:e}", balance[0], balance[1]);
+    assert!(balance[2] >= 1e-2, "displacement join {:e}", balance[2]);
+}
+
+/// wave1d-eam (EAM aluminium, displacement join) and its pure-MD baseline: ε_res at wave1d's
+/// two times and macro_error at its 5000 Δt_m, all scaled by the EAM chain's 3.27× faster
+/// waves.
+#[test]
+fn wave1d_eam_couples_through_pad_atoms_and_matches_its_own_md() {
+    // The bounds of wave1d's test 4 (ε_res(30 ps) excess ≤ 1e-3, e_M ≤ 2 %) at the same stages
+    // of the pulse's journey. The 15.27 ps excess is the displacement join's: it is not
+    // conservative (≈ 3 % of the energy; previous test), measured ≈ 4.5e-3, bounded at 1e-2.
+    let s = Scene::load(Path::new("configs/wave1d-eam.toml")).unwrap();
+    let ([(c1, b1), (c2, b2)], e) = coupled_and_md(&s, ["9.18", "15.27"], 1527);
+    assert!(c1 - b1 <= 1e-3, "ε_res(9.18) excess {}", c1 - b1);
+    assert!(c2 - b2 <= 1e-2, "ε_res(15.27) excess {}", c2 - b2);
+    assert!(e <= 0.02, "macro error {e}");
+}
+
+#[test]
+fn too_few_pad_atoms_for_eam_are_refused_naming_the_field() {
+    // EAM reaches two cutoffs (13.4 Å, 5 atoms) from T's last atom; 2 pad atoms leave T's end
+    // with a surface force, which the run names before writing anything.
+    let text = std::fs::read_to_string("configs/wave1d-eam.toml").unwrap();
+    assert!(text.contains("pad_atoms = 5"));
+    let err = refused(&text.replace("pad_atoms = 5", "pad_atoms = 2"));
+    assert!(err.contains("`coupling.pad_atoms`: 2:") && err.contains("do not cover the potential's reach"), "{err}");
 }
 
 #[test]
@@ -264,18 +379,11 @@ fn a_macro_step_past_the_stable_limit_is_refused_and_with_force_stopped_before_n
     assert!(!out.exists(), "a blown-up run must not leave a run directory");
 }
 
-#[test]
-fn a_many_body_potential_is_refused_by_the_coupled_run_with_the_reason() {
-    // EAM puts a surface force on T's last atom in the perfect lattice; the interface bond
-    // does not carry it. The refusal names the field, the force and what to do instead.
+/// `peribridge run` of the scene `text`, which must be refused as bad input (exit 2) before
+/// anything is written: its error message.
+fn refused(text: &str) -> String {
     let tmp = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string("configs/wave1d.toml")
-        .unwrap()
-        .replace("pair_style = \"morse 4.317\"", "pair_style = \"eam/alloy\"")
-        .replace("pair_coeff = [\"* * 0.0965 2.71 2.878\"]", "pair_coeff = [\"* * AlCu.eam.alloy Al\"]")
-        .replace("analytic = { kind = \"morse\", d = 0.0965, a = 2.71, r0 = 2.878, cutoff = 4.317 }", "cauchy_born = \"lammps\"")
-        .replace("a0 = 2.878", "a0 = 2.587076");
-    let scene = tmp.path().join("eam.toml");
+    let scene = tmp.path().join("scene.toml");
     std::fs::write(&scene, text).unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_peribridge"))
         .args(["run", "--quiet", "--out"])
@@ -284,8 +392,22 @@ fn a_many_body_potential_is_refused_by_the_coupled_run_with_the_reason() {
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("`material.pair_style`") && err.contains("on T's last atom") && err.contains("pad atoms"), "{err}");
     assert!(!tmp.path().join("run").exists());
+    err
+}
+
+#[test]
+fn a_many_body_potential_is_refused_by_the_bond_join_with_the_reason() {
+    // EAM puts a surface force on T's last atom in the perfect lattice; the interface bond
+    // does not carry it. The refusal names the field, the force and what to do instead.
+    let text = std::fs::read_to_string("configs/wave1d.toml")
+        .unwrap()
+        .replace("pair_style = \"morse 4.317\"", "pair_style = \"eam/alloy\"")
+        .replace("pair_coeff = [\"* * 0.0965 2.71 2.878\"]", "pair_coeff = [\"* * AlCu.eam.alloy Al\"]")
+        .replace("analytic = { kind = \"morse\", d = 0.0965, a = 2.71, r0 = 2.878, cutoff = 4.317 }", "cauchy_born = \"lammps\"")
+        .replace("a0 = 2.878", "a0 = 2.587075964");
+    let err = refused(&text);
+    assert!(err.contains("`material.pair_style`") && err.contains("on T's atom") && err.contains("pad atoms"), "{err}");
 }

@@ -3,6 +3,14 @@
 //! evaluation per macro step Δt_m, half kicks at its ends), the interface bonds the fast one
 //! (every MD step Δt_a, on their PD points), and every point drifts each MD step. The scheme is
 //! symplectic and time-reversible for any Δt_m = k Δt_a, and is plain velocity Verlet for k = 1.
+//!
+//! The paper's two joins (Sec. 2.4) use a [`Ghost`] instead of the bond: T's last cell centre
+//! as a PD point of the body at half energy weight (the weight that leaves M's end without a
+//! ghost force, as for the bond), placed at the cell's centre of mass and never integrated.
+//! *Traction*: the ghost's PD force is the traction on the cell's r_α (Eq. 14), given to its
+//! atoms in proportion to their masses, which moves r_α alone (Σ m S = 0); it is a slow force,
+//! so it comes as an impulse k f at macro steps. *Displacement*: the ghost's force is dropped,
+//! and virtual atoms beyond T follow the PD field ([`Pad`]).
 
 use super::interface::InterfaceBond;
 use crate::diagnostics::MAX_DISPLACEMENT;
@@ -25,10 +33,46 @@ pub struct MacroState {
     pub interface_energy: f64,
 }
 
+/// A virtual atom of the displacement join at reference position `x_ref`, moved with the PD
+/// field interpolated linearly between body points `a` and `b`: u = (1 − w) u_a + w u_b.
+#[derive(Debug, Clone, Copy)]
+pub struct Pad {
+    pub x_ref: V3,
+    pub a: usize,
+    pub b: usize,
+    pub w: f64,
+}
+
+/// The ghost point of the paper's joins: body point `point` at the centre of T's cell `cell`,
+/// whose atoms weigh `weights` (m_i / M_α).
+#[derive(Debug, Clone)]
+pub struct Ghost {
+    pub point: usize,
+    pub cell: usize,
+    pub weights: Vec<f64>,
+    /// The traction join (else the displacement join).
+    pub traction: bool,
+    pub pads: Vec<Pad>,
+}
+
+impl Ghost {
+    /// Centre-of-mass displacement of the cell from its atoms' positions `x` and references.
+    fn displacement(&self, x: &[V3], x_ref: &[V3]) -> V3 {
+        let mut u = [0.0; 3];
+        for ((xa, xr), w) in x.iter().zip(x_ref).zip(&self.weights) {
+            for k in 0..3 {
+                u[k] += w * (xa[k] - xr[k]);
+            }
+        }
+        u
+    }
+}
+
 /// The PD side of the coupled step.
 pub struct MacroSide {
     pub body: PdBody,
     pub bonds: Vec<InterfaceBond>,
+    pub ghost: Option<Ghost>,
     /// Δt_a, and MD steps per macro step.
     dt: f64,
     per_macro: u64,
@@ -48,13 +92,19 @@ pub struct MacroSide {
 }
 
 impl MacroSide {
-    pub fn new(body: PdBody, bonds: Vec<InterfaceBond>, a0: f64, dt: f64, per_macro: u64) -> Self {
+    /// The macro side of `body` joined to T by `bonds`, or by `ghost` (whose point the body
+    /// must already weigh at ½).
+    pub fn new(mut body: PdBody, bonds: Vec<InterfaceBond>, ghost: Option<Ghost>, a0: f64, dt: f64, per_macro: u64) -> Self {
         let n = bonds.len();
+        if let Some(g) = &ghost {
+            body.v[g.point] = [0.0; 3];
+        }
         let (u, v) = (body.u.clone(), body.v.clone());
         let energy_now = body.potential_energy() + body.kinetic_energy();
         MacroSide {
             body,
             bonds,
+            ghost,
             dt,
             per_macro,
             fast: vec![[0.0; 3]; n],
@@ -101,8 +151,16 @@ impl MacroSide {
         }
     }
 
+    /// Whether point `a` is integrated (every point but the ghost).
+    pub fn free(&self, a: usize) -> bool {
+        self.ghost.as_ref().map_or(true, |g| g.point != a)
+    }
+
     fn slow_kick(&mut self, dt: f64) {
         for a in 0..self.body.len() {
+            if !self.free(a) {
+                continue;
+            }
             let acc = self.body.acceleration(a);
             for k in 0..3 {
                 self.body.v[a][k] += dt * acc[k];
@@ -113,6 +171,9 @@ impl MacroSide {
     /// One MD step `step` of M, given the transition atoms' positions x^n (by cell): adds the
     /// interface forces to the atoms' forces `f` and advances the body to x^{n+1}.
     pub fn step(&mut self, step: i64, x_t: &[Vec<V3>], f_t: &mut [Vec<V3>], x_ref_t: &[Vec<V3>]) -> CallbackResult {
+        if let Some(g) = &self.ghost {
+            self.body.u[g.point] = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
+        }
         let mut energy = 0.0;
         for (j, b) in self.bonds.iter().enumerate() {
             let xp = self.body.x[b.point];
@@ -145,14 +206,39 @@ impl MacroSide {
                 self.energy_now = self.body.potential_energy() + crate::peridynamics::body::kinetic_energy(&self.body.mass, &self.v_now);
             }
             self.slow_kick(0.5 * dt_m);
+            if let Some(g) = self.ghost.as_ref().filter(|g| g.traction) {
+                // The traction on r_α as the slow force's impulse: k f, k = Δt_m / Δt_a.
+                let f = self.body.force[g.point];
+                for (fa, w) in f_t[g.cell].iter_mut().zip(&g.weights) {
+                    for k in 0..3 {
+                        fa[k] += self.per_macro as f64 * w * f[k];
+                    }
+                }
+            }
         }
         self.started = true;
         self.fast_kick(half);
         for a in 0..self.body.len() {
+            if !self.free(a) {
+                continue;
+            }
             for k in 0..3 {
                 self.body.u[a][k] += self.dt * self.body.v[a][k];
             }
         }
         Ok(())
+    }
+
+    /// Positions of the displacement join's virtual atoms after a step, given T's new atom
+    /// positions `x_t` (by cell) and references: the PD field at x^{n+1}, the ghost at its
+    /// cell's new centre of mass.
+    pub fn pad_positions(&self, x_t: &[Vec<V3>], x_ref_t: &[Vec<V3>], out: &mut [V3]) {
+        let Some(g) = &self.ghost else { return };
+        let ug = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
+        let u = |a: usize| if a == g.point { ug } else { self.body.u[a] };
+        for (p, x) in g.pads.iter().zip(out) {
+            let (ua, ub) = (u(p.a), u(p.b));
+            *x = std::array::from_fn(|k| p.x_ref[k] + (1.0 - p.w) * ua[k] + p.w * ub[k]);
+        }
     }
 }

@@ -67,7 +67,16 @@ pub struct TransitionZone {
     /// Extra forces on the zone's atoms (eV/Å) added to LAMMPS's before each step's update: the
     /// T ↔ M interface. Called with the cells and their current atom positions x^n.
     pub extra_force: Option<Box<ExtraForce>>,
+    /// Virtual atoms beyond T (the displacement join): LAMMPS ids, local indices, and their
+    /// positions x^{n+1} as `place_pads` gives them from T's x^{n+1} after every step.
+    pub pads: Vec<Tag>,
+    pad_local: Vec<usize>,
+    pub pad_x: Vec<V3>,
+    pub place_pads: Option<Box<PlacePads>>,
 }
+
+/// Writes the virtual atoms' positions (the slice) from T's new atom positions (by cell).
+pub type PlacePads = dyn FnMut(&[Vec<V3>], &mut [V3]);
 
 /// The part of a zone that changes during a run: what a checkpoint stores to continue it bit
 /// for bit.
@@ -83,6 +92,8 @@ pub struct ZoneState {
     pub last_step: Option<i64>,
     pub seconds: f64,
     pub absorbed: f64,
+    #[serde(default)]
+    pub pad_x: Vec<V3>,
 }
 
 /// Adds forces (eV/Å) to `f` (by cell and atom) from the positions `x` at time step `step`.
@@ -125,6 +136,10 @@ impl TransitionZone {
             acc: (0..n_cells).map(|_| Accelerations { r: [0.0; 3], phi: crate::tensor::ZERO, s: Vec::new() }).collect(),
             absorber: None,
             extra_force: None,
+            pads: Vec::new(),
+            pad_local: Vec::new(),
+            pad_x: Vec::new(),
+            place_pads: None,
         }
     }
 
@@ -147,6 +162,7 @@ impl TransitionZone {
             last_step: self.last_step,
             seconds: self.seconds,
             absorbed: self.absorber.as_ref().map_or(0.0, |a| a.removed),
+            pad_x: self.pad_x.clone(),
         }
     }
 
@@ -157,6 +173,7 @@ impl TransitionZone {
         if let Some(a) = self.absorber.as_mut() {
             a.removed = s.absorbed;
         }
+        self.pad_x = s.pad_x;
         self.rewrite = true;
     }
 
@@ -166,8 +183,10 @@ impl TransitionZone {
     }
 
     fn map_locals(&mut self, ids: &[Tag]) -> CallbackResult {
-        let ok =
-            !self.local.is_empty() && self.tags.iter().zip(&self.local).all(|(t, l)| t.iter().zip(l).all(|(t, &i)| ids.get(i) == Some(t)));
+        let same = |t: &[Tag], l: &[usize]| t.len() == l.len() && t.iter().zip(l).all(|(t, &i)| ids.get(i) == Some(t));
+        let ok = !self.local.is_empty()
+            && self.tags.iter().zip(&self.local).all(|(t, l)| same(t, l))
+            && same(&self.pads, &self.pad_local);
         if ok {
             return Ok(());
         }
@@ -177,17 +196,16 @@ impl TransitionZone {
         for (i, &t) in ids.iter().enumerate() {
             index[t as usize] = i;
         }
-        self.local = Vec::with_capacity(self.tags.len());
-        for t in &self.tags {
-            let mut l = Vec::with_capacity(t.len());
-            for &tag in t {
-                match index.get(tag as usize) {
-                    Some(&i) if i != usize::MAX => l.push(i),
-                    _ => return Err(format!("transition atom {tag} is not a local atom of this LAMMPS process").into()),
-                }
-            }
-            self.local.push(l);
-        }
+        let find = |t: &[Tag]| -> Result<Vec<usize>, String> {
+            t.iter()
+                .map(|&tag| match index.get(tag as usize) {
+                    Some(&i) if i != usize::MAX => Ok(i),
+                    _ => Err(format!("transition atom {tag} is not a local atom of this LAMMPS process")),
+                })
+                .collect()
+        };
+        self.local = self.tags.iter().map(|t| find(t)).collect::<Result<_, _>>()?;
+        self.pad_local = find(&self.pads)?;
         Ok(())
     }
 
@@ -218,6 +236,7 @@ impl TransitionZone {
                         (s.x[i], s.v[i]) = (self.x_next[c][k], self.v_now[c][k]);
                     }
                 }
+                self.write_pads(s);
             }
             return Ok(());
         }
@@ -313,7 +332,18 @@ impl TransitionZone {
                 s.x[i] = self.x_next[c][k];
             }
         }
+        if let Some(place) = self.place_pads.as_mut() {
+            place(&self.x_next, &mut self.pad_x);
+        }
+        self.write_pads(s);
         Ok(())
+    }
+
+    /// The virtual atoms at x^{n+1}, at rest (LAMMPS does not integrate them).
+    fn write_pads(&self, s: &mut ExternalStep<'_>) {
+        for (&i, x) in self.pad_local.iter().zip(&self.pad_x) {
+            (s.x[i], s.v[i]) = (*x, [0.0; 3]);
+        }
     }
 }
 

@@ -84,3 +84,57 @@ pub fn open_checked(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> anyhow::Re
     check_against_lammps(scene).map_err(InputError::from)?;
     open_scene(scene, sites, dim).map_err(InputError::from)
 }
+
+/// Largest force (eV/Å) LAMMPS may leave on an atom of a relaxed reference: far below the
+/// pulses' forces (1e-4 eV/Å for wave1d's 0.01 Å), and reachable by `minimize` in double
+/// precision.
+pub const RELAX_FTOL: f64 = 1e-9;
+
+/// Depth of the relaxed surface layer, in nearest-neighbour distances. EAM aluminium's chain
+/// relaxation falls tenfold every ~10 atoms (0.14 Å at the end atom): at 150 atoms it is far
+/// below round-off.
+pub const RELAX_DEPTH: f64 = 150.0;
+
+/// The scene's partition with reference positions as the runs use them: the perfect lattice,
+/// or with `lattice.relax` its free surfaces relaxed by LAMMPS (`minimize`), so that the
+/// baseline and a coupled run of the scene start from the same reference. Only atoms within
+/// [`RELAX_DEPTH`] a0 of a free end move; the bulk stays on the perfect lattice, like the PD
+/// points (cell centres) and, exactly, the transition zone's atoms: a free `minimize` of the
+/// whole domain instead leaves a long-wavelength residue (1e-5 Å, strain 1e-8) that CG cannot
+/// take out within its force tolerance, and that would be a ghost force against M.
+pub fn reference_geometry(scene: &Scene) -> anyhow::Result<crate::scene::Geometry> {
+    let mut geometry = scene.geometry();
+    if !scene.lattice.relax {
+        return Ok(geometry);
+    }
+    let dim = geometry.lattice.dim();
+    let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
+    let mut lmp = open_checked(scene, &sites, dim)?;
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for x in &sites {
+        for d in 0..dim {
+            (lo[d], hi[d]) = (lo[d].min(x[d]), hi[d].max(x[d]));
+        }
+    }
+    let depth = RELAX_DEPTH * scene.lattice.a0;
+    let bulk: Vec<crate::lammps::Tag> = (0..sites.len())
+        .filter(|&i| (0..dim).all(|d| sites[i][d] - lo[d] > depth && hi[d] - sites[i][d] > depth))
+        .map(|i| i as crate::lammps::Tag + 1)
+        .collect();
+    if !bulk.is_empty() {
+        lmp.command(&format!("group bulk id {}", crate::coupling::id_ranges(&bulk)))?;
+        lmp.command("fix hold bulk setforce 0.0 0.0 0.0")?;
+    }
+    lmp.command("min_style cg")?;
+    lmp.command(&format!("minimize 0.0 {RELAX_FTOL:e} 100000 1000000"))?;
+    let f = lmp.gather("f", 3)?;
+    let worst = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if !(worst <= 10.0 * RELAX_FTOL) {
+        anyhow::bail!("LAMMPS's minimize left {worst:.3e} eV/Å on an atom of the relaxed reference (lattice.relax = true needs ≤ {:.0e}): the lattice is not near a minimum of this potential (check lattice.a0 with `peribridge material`)", 10.0 * RELAX_FTOL);
+    }
+    let x = lmp.gather("x", 3)?;
+    for (i, s) in geometry.sites.iter_mut().enumerate() {
+        s.x.copy_from_slice(&x[3 * i..3 * i + 3]);
+    }
+    Ok(geometry)
+}

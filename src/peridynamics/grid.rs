@@ -26,10 +26,18 @@ pub fn spacing(scene: &Scene) -> f64 {
 /// The PD body of a scene's macro region and, per point, the index of its cell in `geometry`.
 /// A point sits at its cell's centre and carries the cell's mass and volume; its initial
 /// displacement and velocity are the cell means of the atomistic initial state `u0`, `v0` (the
-/// same averaging the baseline's coarse-grained profiles use).
-pub fn macro_body(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3]) -> Result<(PdBody, Vec<usize>), MacroBodyError> {
+/// same averaging the baseline's coarse-grained profiles use). The cells `ghosts` of other
+/// regions are points of the body too (the ghost points of the T ↔ M joins that have them).
+pub fn macro_body(
+    scene: &Scene,
+    geometry: &Geometry,
+    u0: &[V3],
+    v0: &[V3],
+    ghosts: &[usize],
+) -> Result<(PdBody, Vec<usize>), MacroBodyError> {
     let dim = geometry.lattice.dim();
-    let cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Macro).collect();
+    let cells: Vec<usize> =
+        (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Macro || ghosts.contains(&c)).collect();
     let sites_per_cell = geometry.cell_size.iter().product::<usize>() as f64;
     let x: Vec<V3> = cells.iter().map(|&c| geometry.cell_centres[c]).collect();
     let n = x.len();

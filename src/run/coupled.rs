@@ -17,7 +17,7 @@ use serde_json::json;
 use super::checkpoint::{Checkpoint, CHECKPOINT_VERSION};
 use super::{check_stable_step, Outcome};
 use crate::coupling::interface::InterfaceBond;
-use crate::coupling::macro_side::MacroSide;
+use crate::coupling::macro_side::{Ghost, MacroSide, Pad};
 use crate::coupling::{self, TransitionZone};
 use crate::diagnostics::{self, EnergySample};
 use crate::error::InputError;
@@ -27,7 +27,8 @@ use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::mmmd::Absorber;
 use crate::output::{report, RunDir, RunOptions};
 use crate::peridynamics::grid::{macro_body, spacing};
-use crate::scene::{FilterKind, Geometry, Region, Scene};
+use crate::peridynamics::PdBody;
+use crate::scene::{FilterKind, Geometry, InterfaceKind, Region, Scene};
 use crate::tensor::V3;
 
 /// The transition zone's cells from the scene: (ids, reference positions, masses, x0, v0) per
@@ -61,8 +62,7 @@ impl Coupled {
     /// Sets up `scene` with the initial displacements and velocities `u0`, `v0` of every site
     /// (LAMMPS's `run 0` has not run yet: the first call of the callback starts the step).
     /// `force` accepts a macro step above the PD's stable limit.
-    pub fn new(scene: &Scene, u0: &[V3], v0: &[V3], force: bool) -> Result<Self> {
-        let geometry = scene.geometry();
+    pub fn new(scene: &Scene, geometry: Geometry, u0: &[V3], v0: &[V3], force: bool) -> Result<Self> {
         let dim = geometry.lattice.dim();
         if dim != 1 {
             return Err(input(
@@ -95,8 +95,16 @@ impl Coupled {
             ));
         }
 
-        // LAMMPS holds A ∪ T; its ids follow the sites' order.
-        let lmp_sites: Vec<usize> = (0..geometry.sites.len()).filter(|&i| geometry.sites[i].region != Region::Macro).collect();
+        // LAMMPS holds A ∪ T and the displacement join's virtual atoms (M's first sites); its ids
+        // follow the sites' order.
+        let join = scene.coupling.interface;
+        let n_pads = match join {
+            InterfaceKind::Displacement => scene.coupling.pad_atoms.unwrap_or(geometry.cell_size[0]),
+            _ => 0,
+        };
+        let pad_sites: Vec<usize> = (0..geometry.sites.len()).filter(|&i| geometry.sites[i].region == Region::Macro).take(n_pads).collect();
+        let lmp_sites: Vec<usize> =
+            (0..geometry.sites.len()).filter(|&i| geometry.sites[i].region != Region::Macro || pad_sites.contains(&i)).collect();
         let mut lmp_index = vec![usize::MAX; geometry.sites.len()];
         for (k, &i) in lmp_sites.iter().enumerate() {
             lmp_index[i] = k;
@@ -107,32 +115,14 @@ impl Coupled {
         lmp.command("thermo_style custom step pe ke etotal")?;
         lmp.command("run 0 post no")?;
         let pe_ref = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
-        let (mut body, _) = macro_body(scene, &geometry, u0, v0).map_err(InputError::from)?;
+        let t_cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Transition).collect();
+        let ghost_cell = *t_cells.last().expect("T has cells");
+        let ghosts = if join == InterfaceKind::Bond { vec![] } else { vec![ghost_cell] };
+        let (mut body, body_cells) = macro_body(scene, &geometry, u0, v0, &ghosts).map_err(InputError::from)?;
         let stable_step = check_stable_step(scene, &mut body, force)?;
-        // The interface bond stands for the bonds T's last atom lacks in LAMMPS. That is exact
-        // when the perfect lattice puts no force on that atom (nearest-neighbour pair
-        // potentials); a many-body potential (EAM) or a longer cutoff gives the end atoms a
-        // surface force that would relax T's end and load the interface (a ghost force).
-        // Tolerance: the tension of a 1e-9 strain, far above round-off (1e-16 eV/Å for Morse).
-        let f_ref = lmp.gather("f", 3)?;
-        let last = (0..lmp_sites.len())
-            .filter(|&k| geometry.sites[lmp_sites[k]].region == Region::Transition)
-            .max_by(|&a, &b| geometry.sites[lmp_sites[a]].x[0].total_cmp(&geometry.sites[lmp_sites[b]].x[0]));
-        if let Some(k) = last {
-            let fx = f_ref[3 * k];
-            if fx.abs() > 1e-9 * body.material().modulus_xx() {
-                return Err(input(
-                    "material.pair_style",
-                    format!(
-                        "{:?}: LAMMPS puts {fx:.3e} eV/Å on T's last atom in the perfect lattice, so the T ↔ M interface bond (exact for nearest-neighbour pair potentials only) would carry a ghost force; many-body potentials need pad atoms, which are not built yet. Run it as pure MD (`peribridge baseline`) or pure PD",
-                        scene.material.pair_style
-                    ),
-                ));
-            }
-        }
+        check_reference_forces(scene, &geometry, &lmp_sites, &lmp.gather("f", 3)?, body.material().modulus_xx(), n_pads)?;
 
         // T: its cells in order of x, atoms in order of x.
-        let t_cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Transition).collect();
         let mut init: Vec<CellInit> = Vec::new();
         for &c in &t_cells {
             let sites: Vec<usize> = (0..geometry.sites.len()).filter(|&i| geometry.sites[i].cell == c).collect();
@@ -169,23 +159,41 @@ impl Coupled {
             FilterKind::Absorber => {}
         }
 
-        // The interface bond: T's last atom to M's first point, that point's energy at half weight.
-        let p0 = (0..body.len()).min_by(|&a, &b| body.x[a][0].total_cmp(&body.x[b][0])).expect("M has points");
+        // The join. The bond: T's last atom to M's first point, that point's energy at half
+        // weight. The paper's joins: the ghost (T's last cell centre) at half weight.
         let (tc, ta) = (nt - 1, zone_ref[nt - 1].len() - 1);
-        let bond = InterfaceBond { cell: tc, atom: ta, point: p0, d: body.x[p0][0] - zone_ref[tc][ta][0] };
-        body.set_energy_weight(p0, 0.5);
+        let mut bonds = Vec::new();
+        let mut ghost = None;
+        if join == InterfaceKind::Bond {
+            let p0 = (0..body.len()).min_by(|&a, &b| body.x[a][0].total_cmp(&body.x[b][0])).expect("M has points");
+            bonds.push(InterfaceBond { cell: tc, atom: ta, point: p0, d: body.x[p0][0] - zone_ref[tc][ta][0] });
+            body.set_energy_weight(p0, 0.5);
+        } else {
+            let point = body_cells.iter().position(|&c| c == ghost_cell).expect("the ghost is a body point");
+            body.set_energy_weight(point, 0.5);
+            let total: f64 = zone.cells[tc].mass.iter().sum();
+            let weights = zone.cells[tc].mass.iter().map(|m| m / total).collect();
+            let pads = pad_sites.iter().map(|&i| pad_between(&body, geometry.sites[i].x)).collect::<Result<_>>()?;
+            ghost = Some(Ghost { point, cell: tc, weights, traction: join == InterfaceKind::Traction, pads });
+        }
         body.compute_forces();
-        let mut side = MacroSide::new(body, vec![bond], scene.lattice.a0, scene.time.md_step, per_macro);
+        let mut side = MacroSide::new(body, bonds, ghost, scene.lattice.a0, scene.time.md_step, per_macro);
         side.energy_every = every;
         let side = Rc::new(RefCell::new(side));
         let hook = Rc::clone(&side);
         let refs = zone_ref.clone();
         zone.extra_force = Some(Box::new(move |step, x, f| hook.borrow_mut().step(step, x, f, &refs)));
+        if n_pads > 0 {
+            zone.pads = pad_sites.iter().map(|&i| lmp_index[i] as Tag + 1).collect();
+            zone.pad_x = pad_sites.iter().map(|&i| std::array::from_fn(|k| geometry.sites[i].x[k] + u0[i][k])).collect();
+            let (hook, refs) = (Rc::clone(&side), zone_ref.clone());
+            zone.place_pads = Some(Box::new(move |x, out| hook.borrow().pad_positions(x, &refs, out)));
+        }
 
         // Initial state of LAMMPS's atoms, then T behind the callback and A under fix nve.
         let ids: Vec<Tag> = (1..=lmp_sites.len() as Tag).collect();
         let x0: Vec<f64> = lmp_sites.iter().flat_map(|&i| [0, 1, 2].map(|k| geometry.sites[i].x[k] + u0[i][k])).collect();
-        let vv0: Vec<f64> = lmp_sites.iter().flat_map(|&i| v0[i]).collect();
+        let vv0: Vec<f64> = lmp_sites.iter().flat_map(|&i| if pad_sites.contains(&i) { [0.0; 3] } else { v0[i] }).collect();
         lmp.scatter_subset("x", 3, &ids, &x0)?;
         lmp.scatter_subset("v", 3, &ids, &vv0)?;
         let a_ids: Vec<Tag> =
@@ -201,7 +209,10 @@ impl Coupled {
         let pe = self.lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
         let mut e = [0.0; 3];
         for (k, &i) in self.lmp_sites.iter().enumerate() {
-            e[self.geometry.sites[i].region as usize] += ke[k] + pe[k] - self.pe_ref[k];
+            match self.geometry.sites[i].region {
+                Region::Macro => {} // a virtual atom of the displacement join
+                r => e[r as usize] += ke[k] + pe[k] - self.pe_ref[k],
+            }
         }
         let s = self.side.borrow();
         e[Region::Transition as usize] += 0.5 * s.interface_energy;
@@ -216,6 +227,7 @@ impl Coupled {
         let mass = self.mass;
         let (mut p, mut scale) = (0.0, 0.0);
         for k in 0..self.lmp_sites.len() {
+            // Virtual atoms are at rest: they add nothing.
             p += mass * v[3 * k];
             scale += mass * v[3 * k].abs();
         }
@@ -228,10 +240,54 @@ impl Coupled {
     }
 }
 
+/// The virtual atom at reference `x` of the displacement join: between the two body points
+/// (the ghost or M's) that enclose it along the chain.
+fn pad_between(body: &PdBody, x: V3) -> Result<Pad> {
+    let mut order: Vec<usize> = (0..body.len()).collect();
+    order.sort_by(|&a, &b| body.x[a][0].total_cmp(&body.x[b][0]));
+    let seg = order.windows(2).find(|w| body.x[w[0]][0] <= x[0] && x[0] <= body.x[w[1]][0]);
+    let Some(&[a, b]) = seg else {
+        return Err(input("coupling.pad_atoms", format!("the virtual atom at x = {:.3} Å lies beyond M's points", x[0])));
+    };
+    Ok(Pad { x_ref: x, a, b, w: (x[0] - body.x[a][0]) / (body.x[b][0] - body.x[a][0]) })
+}
+
+/// The transition atoms' forces in the reference state, before anything is written: each join
+/// stands for what T's atoms lack in LAMMPS, which is exact only if the reference puts no force
+/// on them. The bond and the traction stand for the missing bonds of a nearest-neighbour pair
+/// potential; a many-body potential (EAM) or a longer cutoff loads T's end atoms with a surface
+/// force (a ghost force). The displacement join's virtual atoms give every T atom a bulk
+/// environment if there are enough of them. Tolerance: the tension of a 1e-9 strain, far above
+/// round-off (1e-16 eV/Å for Morse), or a relaxed reference's residual.
+fn check_reference_forces(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize], f: &[f64], modulus: f64, pads: usize) -> Result<()> {
+    let tol = (1e-9 * modulus).max(if scene.lattice.relax { 10.0 * md::RELAX_FTOL } else { 0.0 });
+    let worst = (0..lmp_sites.len())
+        .filter(|&k| geometry.sites[lmp_sites[k]].region == Region::Transition)
+        .map(|k| (k, f[3 * k]))
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+    let Some((k, fx)) = worst.filter(|w| w.1.abs() > tol) else { return Ok(()) };
+    let what = format!("LAMMPS puts {fx:.3e} eV/Å on T's atom {} (x = {:.2} Å) in the reference lattice", k + 1, geometry.sites[lmp_sites[k]].x[0]);
+    Err(match scene.coupling.interface {
+        InterfaceKind::Displacement => input(
+            "coupling.pad_atoms",
+            format!("{pads}: {what}, so the virtual atoms do not cover the potential's reach: add more (two cutoffs' worth for EAM)"),
+        ),
+        kind => input(
+            "material.pair_style",
+            format!(
+                "{:?}: {what}, so the {} join (exact for nearest-neighbour pair potentials only) would carry a ghost force; use coupling.interface = \"displacement\", whose pad atoms give T's end a bulk environment, or run the scene as pure MD (`peribridge baseline`) or pure PD",
+                scene.material.pair_style,
+                kind.name()
+            ),
+        ),
+    })
+}
+
 /// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`).
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
-    let (u0, v0) = initial_state(scene, &scene.geometry());
-    let c = Coupled::new(scene, &u0, &v0, opts.force)?;
+    let geometry = md::reference_geometry(scene)?;
+    let (u0, v0) = initial_state(scene, &geometry);
+    let c = Coupled::new(scene, geometry, &u0, &v0, opts.force)?;
     let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
     let dir = RunDir::create_resumable(&target, opts.force).map_err(InputError::from)?;
     let opts = RunOptions { out: Some(target), ..opts.clone() };
@@ -243,8 +299,9 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     let dir = RunDir::reopen(target).map_err(InputError::from)?;
     let ck = Checkpoint::read(&dir.path(""))?;
     let scene = ck.scene.clone();
-    let (u0, v0) = initial_state(&scene, &scene.geometry());
-    let mut c = Coupled::new(&scene, &u0, &v0, ck.force)?;
+    let geometry = md::reference_geometry(&scene)?;
+    let (u0, v0) = initial_state(&scene, &geometry);
+    let mut c = Coupled::new(&scene, geometry, &u0, &v0, ck.force)?;
     // LAMMPS's atoms as they were at step n: A from LAMMPS, T at the zone's x^n (LAMMPS had
     // x^{n+1}; the first call of the callback writes that again), so that the forces LAMMPS
     // recomputes at the set-up are the step's own.
@@ -336,7 +393,8 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
                 atoms.extend(xs.iter().zip(&c.zone_ref[cell]).map(|(x, r)| (r[0], x[0] - r[0])));
             }
             let s = c.side.borrow();
-            let points: Vec<(f64, f64)> = s.body.x.iter().zip(&s.u_now).map(|(x, u)| (x[0], u[0])).collect();
+            let points: Vec<(f64, f64)> =
+                (0..s.body.len()).filter(|&a| s.free(a)).map(|a| (s.body.x[a][0], s.u_now[a][0])).collect();
             profiles.push((step / per_macro, atoms, points));
         }
         sample_now = true;

@@ -26,7 +26,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     check_against_lammps(scene).map_err(InputError::from)?;
     let lammps_info = Lammps::open_quiet()?.build_info();
     let (u0, v0) = initial_state(scene, &geometry);
-    let (mut body, _) = macro_body(scene, &geometry, &u0, &v0).map_err(InputError::from)?;
+    let (mut body, _) = macro_body(scene, &geometry, &u0, &v0, &[]).map_err(InputError::from)?;
     let limit = check_stable_step(scene, &mut body, opts.force)?;
     let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-pd", scene.name).into());
     let dir = RunDir::create(&target, opts.force).map_err(InputError::from)?;

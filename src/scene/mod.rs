@@ -38,8 +38,61 @@ pub struct Scene {
     /// The PD body of the macro region (all defaults when absent).
     #[serde(default)]
     pub peridynamics: PeridynamicsSpec,
+    /// The T ↔ M join of a coupled run (the interface bond when absent).
+    #[serde(default)]
+    pub coupling: CouplingSpec,
     #[serde(default)]
     pub output: OutputSpec,
+}
+
+/// How T and M are joined (DESIGN.md, "Coupling T ↔ M"; docs/coupling.md compares the three).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InterfaceKind {
+    /// One bond from T's last atom to M's first point with the Cauchy–Born energy of the gap:
+    /// no ghost force and energy-conserving, for nearest-neighbour pair potentials.
+    Bond,
+    /// The paper's traction-force match (Sec. 2.4, option 1): T's last cell centre is a ghost
+    /// PD point, and its PD force acts on the cell's centre of mass r_α (Eq. 14).
+    /// Energy-conserving, but a loaded cell face contracts: it has ghost forces.
+    Traction,
+    /// The paper's displacement match (Sec. 2.4, option 2), read as the DESIGN.md prototype
+    /// does: T's last cell centre is a ghost PD point that M sees, and `pad_atoms` virtual atoms
+    /// beyond T follow the PD field, so that T's atoms keep a bulk environment. No ghost force
+    /// for any potential (EAM included) but not conservative.
+    Displacement,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplingSpec {
+    #[serde(default = "default_interface")]
+    pub interface: InterfaceKind,
+    /// Virtual atoms beyond T (displacement interface only; default: one PD cell's atoms).
+    /// They must cover the potential's reach of T's last atom: 1 for nearest-neighbour pairs,
+    /// two cutoffs for EAM (the density of a neighbour's neighbours).
+    pub pad_atoms: Option<usize>,
+}
+
+impl InterfaceKind {
+    /// The name a scene file uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            InterfaceKind::Bond => "bond",
+            InterfaceKind::Traction => "traction",
+            InterfaceKind::Displacement => "displacement",
+        }
+    }
+}
+
+fn default_interface() -> InterfaceKind {
+    InterfaceKind::Bond
+}
+
+impl Default for CouplingSpec {
+    fn default() -> Self {
+        CouplingSpec { interface: default_interface(), pad_atoms: None }
+    }
 }
 
 /// The filter cells of T (`regions.filter_cells` of them, next to M).
@@ -123,6 +176,11 @@ pub struct LatticeSpec {
     pub kind: LatticeKind,
     /// Nearest-neighbour distance (Å).
     pub a0: f64,
+    /// Start from the relaxed free-ended lattice (a LAMMPS `minimize` of the whole domain)
+    /// instead of the perfect one, for potentials whose free surfaces are not in equilibrium
+    /// (EAM, longer-range pairs). Displacements are measured from the relaxed positions.
+    #[serde(default)]
+    pub relax: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

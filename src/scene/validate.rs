@@ -1,6 +1,6 @@
 //! Validation of a parsed scene: every failure names the field, the value and what is accepted.
 
-use super::{InitialCondition, Layout, Scene, SCENE_VERSION};
+use super::{InitialCondition, InterfaceKind, Layout, Scene, SCENE_VERSION};
 use crate::lattice::LatticeKind;
 use crate::material::AnalyticPotential;
 
@@ -104,7 +104,31 @@ impl Scene {
         self.validate_peridynamics()?;
         positive("filter.gamma", self.filter.gamma)?;
         positive("filter.knot_spacing", self.filter.knot_spacing)?;
+        self.validate_coupling()?;
         self.validate_time()
+    }
+
+    fn validate_coupling(&self) -> Check {
+        let Some(pads) = self.coupling.pad_atoms else { return Ok(()) };
+        if self.coupling.interface != InterfaceKind::Displacement {
+            return Err(SceneError::new(
+                "coupling.pad_atoms",
+                format!(
+                    "is for coupling.interface = \"displacement\" only (this scene has \"{}\"): the other joins have no virtual atoms",
+                    self.coupling.interface.name()
+                ),
+            ));
+        }
+        // The pads lie on M's first sites, so M must hold them (one-sided chain: macro_points × cell).
+        let r = &self.regions;
+        let m_sites = r.macro_points.first().copied().unwrap_or(0) * r.cell.first().copied().unwrap_or(0);
+        if pads == 0 || pads > m_sites {
+            return Err(SceneError::new(
+                "coupling.pad_atoms",
+                format!("{pads} is not accepted: from 1 to the {m_sites} sites of M (they are M's first sites, moved with the PD field)"),
+            ));
+        }
+        Ok(())
     }
 
     /// Bounds that keep a scene inside this machine's memory before anything is allocated.
