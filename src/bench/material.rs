@@ -21,6 +21,14 @@ pub struct Case {
     pub table_step: f64,
 }
 
+/// Alternating timed runs per material.
+const REPEATS: usize = 5;
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 fn step_time(body: &mut PdBody, steps: usize) -> f64 {
     for a in 0..body.len() {
         body.u[a] = [0, 1, 2].map(|k| if k < body.dim { 1e-4 * ((((a * 7 + k * 13) % 17) as f64) / 8.0 - 1.0) } else { 0.0 });
@@ -56,13 +64,11 @@ fn case(name: &str, scene: &Scene, x: Vec<[f64; 3]>, dim: usize, spacing: f64, v
     let build_seconds = t0.elapsed().as_secs_f64();
     let opts = PdOptions { horizon: spacing, influence: Influence::Constant, stabilization: 1.0, periodic: [0.0; 3] };
     let n = x.len();
-    let time = |m: Box<dyn Material>| -> Result<f64> {
-        let mut body = PdBody::new(dim, x.clone(), vec![1000.0; n], vec![volume; n], m, &opts)?;
-        Ok(step_time(&mut body, steps))
-    };
-    let analytic_step = time(Box::new(CauchyBorn::new(pot, &lattice)))?;
-    let table_step = time(Box::new(table))?;
-    Ok(Case { name: name.into(), build_seconds, analytic_step, table_step })
+    let body = |m: Box<dyn Material>| PdBody::new(dim, x.clone(), vec![1000.0; n], vec![volume; n], m, &opts);
+    let (mut analytic, mut fitted) = (body(Box::new(CauchyBorn::new(pot, &lattice)))?, body(Box::new(table))?);
+    // Medians of alternating runs: single runs on this 2-core machine vary by ±50 %.
+    let (mut a, mut t): (Vec<f64>, Vec<f64>) = (0..REPEATS).map(|_| (step_time(&mut analytic, steps), step_time(&mut fitted, steps))).unzip();
+    Ok(Case { name: name.into(), build_seconds, analytic_step: median(&mut a), table_step: median(&mut t) })
 }
 
 pub fn run() -> Result<Vec<Case>> {

@@ -55,15 +55,77 @@ fn monomials(n: usize) -> Vec<Vec<u8>> {
     out
 }
 
-/// ∂W/∂x_k of every component k as flat terms: term t of component k (in `offsets[k]..
-/// offsets[k + 1]`) is `coefficient[t]` times the product of `powers[q][p]` over its factors
-/// `factors[first[t]..first[t + 1]]` = (q, p), p ≥ 1.
+/// Most monomials of degree ≤ 3 in 6 variables: C(9, 3).
+const MAX_BASIS: usize = 84;
+
+/// ∂W/∂x as a dense cubic: the monomials of degree ≤ 3 (the basis), each built as its parent
+/// basis monomial times one variable, and for basis monomial b the row of its coefficients in
+/// the six components ∂W/∂x_k. Evaluating it is 83 products and one 84 × 6 multiply-add
+/// sweep that vectorises, the PD's hot path.
 #[derive(Debug, Default)]
 struct Derivative {
-    offsets: Vec<usize>,
-    coefficient: Vec<f64>,
-    first: Vec<usize>,
-    factors: Vec<(u8, u8)>,
+    /// (parent, variable) of basis monomials 1.. (monomial 0 is 1).
+    build: Vec<(usize, usize)>,
+    rows: Vec<[f64; 6]>,
+}
+
+impl Derivative {
+    fn new(n: usize, exponents: &[Vec<u8>], coefficients: &[f64]) -> Self {
+        let mut basis: Vec<Vec<u8>> = vec![vec![0; n]];
+        let mut build = Vec::new();
+        let mut i = 0;
+        while i < basis.len() {
+            let m = basis[i].clone();
+            let deg: u8 = m.iter().sum();
+            // Children x_v · m with v ≥ the last variable of m: every monomial exactly once.
+            let last = m.iter().rposition(|&p| p > 0).unwrap_or(0);
+            for v in last..n {
+                if deg < 3 {
+                    let mut c = m.clone();
+                    c[v] += 1;
+                    basis.push(c);
+                    build.push((i, v));
+                }
+            }
+            i += 1;
+        }
+        let mut rows = vec![[0.0; 6]; basis.len()];
+        for (m, c) in exponents.iter().zip(coefficients) {
+            for k in (0..n).filter(|&k| m[k] > 0) {
+                let mut d = m.clone();
+                d[k] -= 1;
+                let b = basis.iter().position(|x| *x == d).expect("a derivative of a quartic is a cubic");
+                rows[b][k] += c * m[k] as f64;
+            }
+        }
+        Derivative { build, rows }
+    }
+
+    /// ∂W/∂x_k at the scaled strain x (the basis on the stack at its size for 1, 2 and 3-D:
+    /// zeroing 84 entries for a chain's 4 doubled its cost).
+    fn at(&self, x: &[f64]) -> [f64; 6] {
+        match self.rows.len() {
+            4 => self.at_sized::<4>(x),
+            10 => self.at_sized::<10>(x),
+            20 => self.at_sized::<20>(x),
+            _ => self.at_sized::<MAX_BASIS>(x),
+        }
+    }
+
+    fn at_sized<const NB: usize>(&self, x: &[f64]) -> [f64; 6] {
+        let mut m = [0.0; NB];
+        m[0] = 1.0;
+        for (b, &(parent, v)) in self.build.iter().enumerate() {
+            m[b + 1] = m[parent] * x[v];
+        }
+        let mut g = [0.0; 6];
+        for (row, &mb) in self.rows.iter().zip(&m) {
+            for k in 0..6 {
+                g[k] += row[k] * mb;
+            }
+        }
+        g
+    }
 }
 
 /// A fitted W(E) and its accuracy.
@@ -81,7 +143,7 @@ pub struct FittedMaterial {
     pub build_seconds: f64,
     #[serde(skip)]
     out_of_range: AtomicBool,
-    /// ∂W/∂x_k as flat sparse terms, built on first use (the hot path).
+    /// ∂W/∂x_k as a dense cubic, built on first use (the hot path).
     #[serde(skip)]
     derivative: std::sync::OnceLock<Derivative>,
 }
@@ -213,39 +275,10 @@ impl FittedMaterial {
         (x, comps.len())
     }
 
-    /// ∂W/∂e_k at the scaled strain `x`, from the sparse derivative terms.
+    /// ∂W/∂e_k at the scaled strain `x`.
     fn gradient_scaled(&self, x: &[f64]) -> [f64; 6] {
-        let d = self.derivative.get_or_init(|| {
-            let mut d = Derivative { offsets: vec![0], first: vec![0], ..Default::default() };
-            for k in 0..x.len() {
-                for (m, c) in self.exponents.iter().zip(&self.coefficients).filter(|(m, _)| m[k] > 0) {
-                    d.coefficient.push(c * m[k] as f64);
-                    for (q, &p) in m.iter().enumerate() {
-                        let p = if q == k { p - 1 } else { p };
-                        if p > 0 {
-                            d.factors.push((q as u8, p));
-                        }
-                    }
-                    d.first.push(d.factors.len());
-                }
-                d.offsets.push(d.coefficient.len());
-            }
-            d
-        });
-        let p = powers(x);
-        let mut g = [0.0; 6];
-        for (k, gk) in g.iter_mut().enumerate().take(x.len()) {
-            let mut sum = 0.0;
-            for t in d.offsets[k]..d.offsets[k + 1] {
-                let mut term = d.coefficient[t];
-                for &(q, pw) in &d.factors[d.first[t]..d.first[t + 1]] {
-                    term *= p[q as usize][pw as usize];
-                }
-                sum += term;
-            }
-            *gk = sum / self.range;
-        }
-        g
+        let d = self.derivative.get_or_init(|| Derivative::new(x.len(), &self.exponents, &self.coefficients));
+        d.at(x).map(|g| g / self.range)
     }
 
     fn gradient(&self, e: &[f64]) -> Vec<f64> {
@@ -420,6 +453,44 @@ mod tests {
         .unwrap();
         eprintln!("held-out stress error {:.2e}", fit.stress_error);
         assert!(fit.stress_error < 3e-3);
+    }
+
+    #[test]
+    fn the_stress_is_the_derivative_of_the_energy() {
+        // P = ∂W/∂F of the fitted material, from the hot path's dense cubic, against central
+        // differences of W in 1-, 2- and 3-D at a strain inside the range. Step 1e-7 of F: the
+        // truncation, W''' h^2 / 6, was measured to scale as h^2 (1.8e-8 of P at 1e-6, so
+        // 1.8e-10 at 1e-7), and round-off is eps W / h, about 5e-12 of P.
+        use crate::lattice::{Lattice, LatticeKind};
+        for (kind, dim) in [(LatticeKind::Chain, 1), (LatticeKind::Triangular, 2), (LatticeKind::Fcc, 3)] {
+            let lat = Lattice::new(kind, 2.878);
+            let morse = crate::material::Morse { d: 0.0965, a: 2.71, r0: 2.878, cutoff: 3.4536 };
+            let cb = crate::peridynamics::CauchyBorn::new(Box::new(morse), &lat);
+            let fit = FittedMaterial::fit(dim, 0.01, |f| {
+                let h: M3 = std::array::from_fn(|i| std::array::from_fn(|j| f[i][j] - if i == j { 1.0 } else { 0.0 }));
+                Ok((cb.energy(&h), cb.stress(&h)))
+            })
+            .unwrap();
+            let mut h = ZERO;
+            for i in 0..dim {
+                for j in 0..dim {
+                    h[i][j] = 0.002 * (1.0 + (3 * i + j) as f64) / 9.0 * if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+                }
+            }
+            let p = fit.stress(&h);
+            let scale = (0..dim).map(|i| p[i][i].abs()).fold(0.0, f64::max);
+            for i in 0..dim {
+                for j in 0..dim {
+                    let step = 1e-7;
+                    let (mut hp, mut hm) = (h, h);
+                    hp[i][j] += step;
+                    hm[i][j] -= step;
+                    let fd = (fit.energy(&hp) - fit.energy(&hm)) / (2.0 * step);
+                    assert!((fd - p[i][j]).abs() <= 1e-8 * scale, "{kind:?} P[{i}][{j}] = {:e}, ∂W/∂F = {fd:e}", p[i][j]);
+                }
+            }
+            assert!(!fit.take_out_of_range());
+        }
     }
 
     #[test]
