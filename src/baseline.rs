@@ -33,6 +33,7 @@ fn displacements(x: &[f64], geometry: &Geometry) -> Vec<[f64; 3]> {
 
 /// Runs the baseline of `scene` and writes its run directory.
 pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
+    scene.check_runnable().map_err(InputError::from)?;
     let wall = Instant::now();
     let geometry = md::reference_geometry(scene)?;
     let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();

@@ -288,17 +288,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 3 => vec!["11", "22", "12"],
                 _ => vec!["11", "22", "33", "23", "13", "12"],
             };
-            println!("elastic constants C_IJ ({units}; Voigt): table | LAMMPS directly");
+            // Differences relative to the largest constant (the tests' bound); entries that
+            // vanish by symmetry (below 1e-4 of it in the fit's noise) are left out.
+            let scale = r.direct.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            let gpa = if r.table.len() == 6 { " = GPa / 160.2177" } else { "" };
+            println!("elastic constants C_IJ ({units}{gpa}; Voigt): table | LAMMPS directly | difference, % of the largest");
             for (a, (rt, rd)) in r.table.iter().zip(&r.direct).enumerate() {
                 for b in a..rt.len() {
-                    if rd[b].abs() > 1e-9 * rd[0].abs() || rt[b].abs() > 1e-6 * rt[0].abs() {
+                    if rd[b].abs() > 1e-4 * scale || rt[b].abs() > 1e-4 * scale {
+                        let in_gpa = if gpa.is_empty() { String::new() } else { format!("  [{:.2} GPa]", rd[b] * 160.217_66) };
                         println!(
-                            "  C[{}][{}]  {:>14.6e}  {:>14.6e}  ({:+.3} %)",
+                            "  C[{}][{}]  {:>14.6e}  {:>14.6e}  ({:+.3} %){in_gpa}",
                             names[a],
                             names[b],
                             rt[b],
                             rd[b],
-                            100.0 * (rt[b] - rd[b]) / rd[0].abs()
+                            100.0 * (rt[b] - rd[b]) / scale
                         );
                     }
                 }

@@ -34,6 +34,7 @@ fn shipped_configs_load() {
         "configs/wave1d-paperfilter.toml",
         "configs/wave1d-pd.toml",
         "configs/wave1d-eam.toml",
+        "configs/material-si-diamond.toml",
         "configs/wavepacket1d.toml",
         "configs/wavepacket1d-paperfilter.toml",
         "configs/wave2d.toml",
@@ -69,4 +70,27 @@ fn a_potential_file_lammps_ships_is_found() {
     let text =
         std::fs::read_to_string("tests/bad_scenes/potential_file_missing.toml").unwrap().replace("NoSuchAl.eam.alloy", "AlCu.eam.alloy");
     Scene::parse(&text).unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
+fn a_diamond_scene_is_for_the_material_command_only() {
+    // The table relaxes diamond's motif; MD scenes and PD grids are Bravais, so `baseline` and
+    // `run` refuse the scene as bad input before writing anything, naming the field.
+    let bin = env!("CARGO_BIN_EXE_peribridge");
+    let tmp = tempfile::tempdir().unwrap();
+    for cmd in ["baseline", "run"] {
+        let out = std::process::Command::new(bin)
+            .args([cmd, "--quiet", "--out"])
+            .arg(tmp.path().join(cmd))
+            .arg("configs/material-si-diamond.toml")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {err}");
+        assert!(err.contains("`lattice.kind`: diamond has a two-atom motif"), "{cmd}: {err}");
+        assert!(!tmp.path().join(cmd).exists());
+    }
+    let out = std::process::Command::new(bin).args(["material", "configs/material-si-diamond.toml"]).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("C[23][23]") && text.contains("GPa"), "{text}");
 }

@@ -61,7 +61,8 @@ fn lammps_cell_gives_the_analytic_cauchy_born_energy_and_stress() {
 
 /// A scene of `lattice` with the given material lines (for the LAMMPS cell only).
 fn material_scene(kind: &str, a0: f64, pair_style: &str, pair_coeff: &str, analytic: Option<&str>) -> Scene {
-    let mut s = scene(kind);
+    // The placeholder regions come from an fcc scene: diamond takes no analytic material.
+    let mut s = scene(if kind == "diamond" { "fcc" } else { kind });
     let text = format!(
         "version = 1\nname = \"m\"\n[lattice]\nkind = \"{kind}\"\na0 = {a0}\n[material]\nmass = 26.98\npair_style = \"{pair_style}\"\npair_coeff = [\"{pair_coeff}\"]\n{}",
         analytic.map_or(String::new(), |a| format!("analytic = {a}\n"))
@@ -143,4 +144,33 @@ fn elastic_constants_from_the_table_match_lammps_for_four_potential_families() {
     // lattice: the diamond lattice's two-atom basis would need internal relaxation).
     let sw = material_scene("triangular", 2.35, "sw", "* * Si.sw Si", None);
     check_family("Stillinger-Weber Si (triangular)", &sw, 4.0);
+}
+
+#[test]
+fn diamond_silicon_with_its_basis_relaxed_has_the_published_elastic_constants() {
+    // Stillinger-Weber silicon on its own lattice, diamond, at the potential's equilibrium
+    // (nearest neighbours at 2^{1/6} σ = 2.351670 Å): the motif's second atom relaxes inside
+    // every deformed cell. Against E. R. Cowley's analytic values for this potential, quoted
+    // by LAMMPS's examples/ELASTIC: C11 = 151.4, C12 = 76.4, C44 = 56.4 GPa, within 0.5 %
+    // (the bound; the values have four digits). Without the relaxation C44 is the
+    // unrelaxed C44⁰, far above: the internal strain is what the option is for.
+    let gpa = |x: f64| x * 160.217_66;
+    let mut sw = material_scene("diamond", 2.351670, "sw", "* * Si.sw Si", None);
+    assert!(sw.relax_basis());
+    let c = check_family("Stillinger-Weber Si (diamond, relaxed)", &sw, 4.0);
+    let (c11, c12, c44) = (gpa(c[0][0]), gpa(c[0][1]), gpa(c[3][3]));
+    eprintln!("SW diamond, relaxed: C11 {c11:.2}, C12 {c12:.2}, C44 {c44:.2} GPa (Cowley: 151.4, 76.4, 56.4)");
+    for (got, published) in [(c11, 151.4), (c12, 76.4), (c44, 56.4)] {
+        assert!((got - published).abs() <= 0.005 * published, "{got} GPa vs {published}");
+    }
+    sw.material.relax_basis = Some(false);
+    let c0 = check_family("Stillinger-Weber Si (diamond, unrelaxed)", &sw, 4.0);
+    let c44_0 = gpa(c0[3][3]);
+    eprintln!("SW diamond, unrelaxed: C11 {:.2}, C12 {:.2}, C44⁰ {c44_0:.2} GPa", gpa(c0[0][0]), gpa(c0[0][1]));
+    assert!((gpa(c0[0][0]) - c11).abs() <= 0.005 * c11, "C11 has no internal strain in a cubic crystal");
+    assert!(c44_0 > 1.5 * c44, "C44⁰ {c44_0} vs C44 {c44}");
+    // Tersoff silicon (the wheel's Si.tersoff, PRB 37, 6991), relaxed, table against LAMMPS.
+    let tersoff = material_scene("diamond", 5.432 * 3f64.sqrt() / 4.0, "tersoff", "* * Si.tersoff Si", None);
+    let c = check_family("Tersoff Si (diamond, relaxed)", &tersoff, 3.2);
+    eprintln!("Tersoff diamond, relaxed: C11 {:.2}, C12 {:.2}, C44 {:.2} GPa", gpa(c[0][0]), gpa(c[0][1]), gpa(c[3][3]));
 }

@@ -1,6 +1,8 @@
 //! Lattices of the scenes: the chain (1-D), the triangular lattice (2-D, the basal plane of hcp)
 //! and fcc (3-D), each a Bravais lattice with nearest-neighbour distance `a0`. Sites are given
-//! by integer coordinates n in the primitive basis: X = Σ_d n_d a_d.
+//! by integer coordinates n in the primitive basis: X = Σ_d n_d a_d. Diamond (fcc with a
+//! two-atom motif) is for the Cauchy–Born table only (`peribridge material`): a scene's sites
+//! and PD grids are Bravais.
 
 use serde::{Deserialize, Serialize};
 
@@ -11,6 +13,15 @@ pub enum LatticeKind {
     Chain,
     Triangular,
     Fcc,
+    /// Diamond cubic (Si, C, Ge): fcc with a motif of two atoms, a0 = √3/4 of the cube edge.
+    Diamond,
+}
+
+impl LatticeKind {
+    /// Whether every site is a lattice point (no motif, so no internal relaxation).
+    pub fn is_bravais(self) -> bool {
+        self != LatticeKind::Diamond
+    }
 }
 
 /// A Bravais lattice: its dimension and primitive vectors.
@@ -31,6 +42,11 @@ impl Lattice {
             LatticeKind::Triangular => [[a0, 0.0, 0.0], [0.5 * a0, h * a0, 0.0], [0.0; 3]],
             // Primitive fcc vectors with |a_d| = a0 (the nearest-neighbour distance).
             LatticeKind::Fcc => [[0.0, s * a0, s * a0], [s * a0, 0.0, s * a0], [s * a0, s * a0, 0.0]],
+            // The fcc vectors of the cube edge 4 a0/√3: |a_d| = (4/√6) a0.
+            LatticeKind::Diamond => {
+                let c = 2.0 * a0 / 3f64.sqrt();
+                [[0.0, c, c], [c, 0.0, c], [c, c, 0.0]]
+            }
         };
         Lattice { kind, a0, basis }
     }
@@ -40,18 +56,28 @@ impl Lattice {
         match self.kind {
             LatticeKind::Chain => 1,
             LatticeKind::Triangular => 2,
-            LatticeKind::Fcc => 3,
+            LatticeKind::Fcc | LatticeKind::Diamond => 3,
         }
     }
 
-    /// Volume (length in 1-D, area in 2-D) per site.
+    /// The atoms of one primitive cell, in primitive coordinates: the origin, and for diamond
+    /// the second atom at (a₁ + a₂ + a₃)/4, i.e. (1, 1, 1) a/4.
+    pub fn motif(&self) -> Vec<[f64; 3]> {
+        match self.kind {
+            LatticeKind::Diamond => vec![[0.0; 3], [0.25; 3]],
+            _ => vec![[0.0; 3]],
+        }
+    }
+
+    /// Volume (length in 1-D, area in 2-D) per site (atom).
     pub fn site_volume(&self) -> f64 {
         let [a, b, c] = self.basis;
-        match self.dim() {
+        let cell = match self.dim() {
             1 => a[0],
             2 => (a[0] * b[1] - a[1] * b[0]).abs(),
             _ => (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])).abs(),
-        }
+        };
+        cell / self.motif().len() as f64
     }
 
     /// Reference position of the site with integer coordinates `n`.
@@ -111,5 +137,11 @@ mod tests {
         // fcc: cubic constant √2 a0, 4 sites per cube.
         let cube = (2f64.sqrt() * a).powi(3);
         assert!((Lattice::new(LatticeKind::Fcc, a).site_volume() - cube / 4.0).abs() < 1e-12);
+        // Diamond: cube edge 4 a0/√3, 8 atoms per cube; the motif's two atoms are a0 apart.
+        let d = Lattice::new(LatticeKind::Diamond, a);
+        assert!((d.site_volume() - (4.0 * a / 3f64.sqrt()).powi(3) / 8.0).abs() < 1e-12);
+        let m = d.motif()[1];
+        let x: Vec<f64> = (0..3).map(|k| (0..3).map(|i| m[i] * d.basis[i][k]).sum()).collect();
+        assert!((norm([x[0], x[1], x[2]]) - a).abs() < 1e-12);
     }
 }

@@ -2,8 +2,10 @@
 //! lattice in its own LAMMPS instance, with the scene's own `pair_style`/`pair_coeff` lines.
 //! For a deformation F it gives W(F) − W(I) per reference volume (length in 1-D, area in 2-D)
 //! from LAMMPS's energy, and the first Piola–Kirchhoff stress P = J σ F⁻ᵀ from LAMMPS's pressure
-//! tensor (σ = −p). Bravais lattices only: a non-Bravais basis would need its internal
-//! relaxation at every F.
+//! tensor (σ = −p). A lattice with a motif (diamond) has its atoms relaxed inside every deformed
+//! cell when asked (`material.relax_basis`, the default there): they start from the affine
+//! positions and LAMMPS `minimize`s at fixed box, so W is the relaxed-ion energy and, the
+//! forces being zero, the virial stress is its derivative ∂W/∂F.
 //!
 //! LAMMPS keeps a triclinic box as rows a = (lx, 0, 0), b = (xy, ly, 0), c = (xz, yz, lz). The
 //! deformed cell vectors V = F A are brought to that form by a rotation R (from the Cholesky
@@ -24,6 +26,9 @@ pub struct LammpsCell {
     /// Cell vectors (rows) of the undeformed periodic cell, padded on unused axes.
     cell0: M3,
     natoms: usize,
+    /// Fractional coordinates of the atoms in the cell, and whether they relax at every F.
+    frac: Vec<[f64; 3]>,
+    relax: bool,
     /// Reference measure of the cell (length, area or volume) and its energy at F = I (eV).
     measure0: f64,
     pe0: f64,
@@ -51,12 +56,22 @@ fn lammps_form(v: &M3) -> M3 {
     l
 }
 
+/// Positions of atoms at fractional coordinates `frac` of LAMMPS's cell rows `l`, shifted by
+/// `z0` along z (the 2-D box's centring).
+fn affine(frac: &[[f64; 3]], l: &M3, z0: f64) -> Vec<[f64; 3]> {
+    frac.iter().map(|s| std::array::from_fn(|q| s[0] * l[0][q] + s[1] * l[1][q] + s[2] * l[2][q] + if q == 2 { z0 } else { 0.0 })).collect()
+}
+
 impl LammpsCell {
     /// The cell of `scene`'s lattice, repeated until it is more than twice `cutoff` across.
     pub fn new(scene: &Scene, cutoff: f64) -> Result<Self> {
         let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);
         let dim = lattice.dim();
-        let reps = ((2.0 * cutoff * 1.1) / lattice.a0).ceil() as i64 + 1;
+        // A relaxed motif minimises at every F, so its cell is kept small: 2 primitive cells a
+        // side (LAMMPS's periodic images stand in for the rest; the relaxed state of a uniform
+        // deformation repeats with the primitive cell). Unrelaxed cells cost one `run 0`.
+        let relax = scene.relax_basis();
+        let reps = if relax { 2 } else { ((2.0 * cutoff * 1.1) / lattice.a0).ceil() as i64 + 1 };
         let pad = 2.0 * cutoff + 4.0;
         let mut cell0 = ZERO;
         for d in 0..3 {
@@ -84,25 +99,25 @@ impl LammpsCell {
         lmp.command("create_box 1 cell")?;
         lmp.commands(crate::md::potential(scene).iter().map(String::as_str))?;
         let range = |d: usize| if d < dim { 0..reps } else { 0..1 };
-        let mut x = Vec::new();
+        let mut frac = Vec::new();
         for i in range(0) {
             for j in range(1) {
                 for k in range(2) {
-                    let s = [i, j, k].map(|v| v as f64 / reps as f64);
-                    x.push(std::array::from_fn(|q| {
-                        s[0] * l[0][q] + s[1] * l[1][q] + s[2] * l[2][q] + if q == 2 { zlo.max(0.0) } else { 0.0 }
-                    }));
+                    for m in lattice.motif() {
+                        frac.push(std::array::from_fn(|d| if d < dim { ([i, j, k][d] as f64 + m[d]) / reps as f64 } else { 0.0 }));
+                    }
                 }
             }
         }
-        let natoms = x.len();
+        let natoms = frac.len();
         let ids: Vec<Tag> = (1..=natoms as Tag).collect();
-        lmp.create_atoms(&ids, &vec![1; natoms], &x, None)?;
+        let z0 = zlo.max(0.0);
+        lmp.create_atoms(&ids, &vec![1; natoms], &affine(&frac, &l, z0), None)?;
         lmp.command("thermo_style custom step pe vol pxx pyy pzz pxy pxz pyz")?;
         lmp.command("run 0 post no")?;
         let pe0 = lmp.thermo("pe")?;
         let measure0 = natoms as f64 * lattice.site_volume();
-        Ok(LammpsCell { lmp, dim, cell0, natoms, measure0, pe0 })
+        Ok(LammpsCell { lmp, dim, cell0, natoms, frac, relax, measure0, pe0 })
     }
 
     /// Atoms in the periodic cell.
@@ -131,6 +146,13 @@ impl LammpsCell {
             )
         };
         self.lmp.command(&cmd)?;
+        if self.relax {
+            // From the affine positions every time, so that W(F) does not depend on the order
+            // of the evaluations.
+            let ids: Vec<Tag> = (1..=self.natoms as Tag).collect();
+            self.lmp.scatter_subset("x", 3, &ids, &affine(&self.frac, &l, 0.0).concat())?;
+            self.lmp.command("minimize 0.0 1.0e-12 2000 20000")?;
+        }
         self.lmp.command("run 0 post no")?;
         let pe = self.lmp.thermo("pe")?;
         let mut p = [0.0; 6];

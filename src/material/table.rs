@@ -521,8 +521,8 @@ pub fn cached(scene: &crate::scene::Scene) -> anyhow::Result<(FittedMaterial, bo
     let range = scene.material.table_range.unwrap_or(0.01);
     let lines = scene.resolved_pair_coeff();
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
-    (&scene.material.pair_style, &lines, format!("{:?}", scene.lattice.kind), scene.lattice.a0.to_bits(), range.to_bits(), 1u32)
-        .hash(&mut hasher);
+    let key = (&scene.material.pair_style, &lines, format!("{:?}", scene.lattice.kind), scene.lattice.a0.to_bits(), range.to_bits());
+    (key, scene.relax_basis(), 2u32).hash(&mut hasher);
     for line in &lines {
         for word in line.split_whitespace() {
             if let Ok(m) = std::fs::metadata(word) {

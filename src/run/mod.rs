@@ -21,6 +21,7 @@ pub struct Outcome {
 
 /// Runs `scene` and writes its run directory.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
+    scene.check_runnable().map_err(InputError::from)?;
     if scene.is_pure_pd() {
         return pure_pd::run(scene, opts);
     }

@@ -203,6 +203,11 @@ pub struct MaterialSpec {
     /// Largest Green–Lagrange strain component the LAMMPS table covers (default 0.01).
     #[serde(default)]
     pub table_range: Option<f64>,
+    /// Relax the motif's atoms inside every deformed cell of the LAMMPS table (LAMMPS
+    /// `minimize` at fixed box): the relaxed-ion response. Default: on for non-Bravais
+    /// lattices (diamond), where it is the physics; off turns it into the unrelaxed response.
+    #[serde(default)]
+    pub relax_basis: Option<bool>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -371,6 +376,11 @@ impl Scene {
         } else {
             CauchyBornSource::Lammps
         })
+    }
+
+    /// Whether the LAMMPS table relaxes the motif inside each deformed cell.
+    pub fn relax_basis(&self) -> bool {
+        self.material.relax_basis.unwrap_or(!self.lattice.kind.is_bravais())
     }
 
     /// A scene with no atoms: the PD body fills the domain (one end of the speed–accuracy chart).

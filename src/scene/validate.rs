@@ -108,6 +108,21 @@ impl Scene {
         self.validate_time()
     }
 
+    /// What `baseline` and `run` need beyond a valid scene: a Bravais lattice. Diamond is for
+    /// the Cauchy–Born table (`peribridge material`); a scene's sites and PD grids have no motif.
+    pub fn check_runnable(&self) -> Check {
+        if self.lattice.kind.is_bravais() {
+            return Ok(());
+        }
+        Err(SceneError::new(
+            "lattice.kind",
+            format!(
+                "{} has a two-atom motif: MD scenes and PD grids are built on Bravais lattices (chain, triangular, fcc); `peribridge material` takes this lattice",
+                format!("{:?}", self.lattice.kind).to_lowercase()
+            ),
+        ))
+    }
+
     fn validate_coupling(&self) -> Check {
         let Some(pads) = self.coupling.pad_atoms else { return Ok(()) };
         if self.coupling.interface != InterfaceKind::Displacement {
@@ -185,6 +200,15 @@ impl Scene {
             return Err(SceneError::new(
                 "material.cauchy_born",
                 "\"analytic\" needs material.analytic; \"lammps\" fits the material to LAMMPS instead",
+            ));
+        }
+        if m.analytic.is_some() && !self.lattice.kind.is_bravais() {
+            return Err(SceneError::new(
+                "material.analytic",
+                format!(
+                    "is for Bravais lattices (chain, triangular, fcc): the analytic Cauchy–Born sum over one site's bonds misses the {} motif's internal relaxation; leave it out and the material is fitted to LAMMPS with the motif relaxed",
+                    format!("{:?}", self.lattice.kind).to_lowercase()
+                ),
             ));
         }
         if let Some(r) = m.table_range {
