@@ -174,3 +174,45 @@ fn diamond_silicon_with_its_basis_relaxed_has_the_published_elastic_constants() 
     let c = check_family("Tersoff Si (diamond, relaxed)", &tersoff, 3.2);
     eprintln!("Tersoff diamond, relaxed: C11 {:.2}, C12 {:.2}, C44 {:.2} GPa", gpa(c[0][0]), gpa(c[0][1]), gpa(c[3][3]));
 }
+
+#[test]
+fn lammps_stress_is_the_derivative_of_lammps_energy_for_every_family() {
+    // P(F) from LAMMPS's virial against central differences of W(F) from LAMMPS's energy, for
+    // each potential family and, for diamond, with the motif relaxed (where P = ∂W/∂F holds
+    // only because the relaxed forces vanish). Step 1e-5 of F: truncation W''' h²/6 and the
+    // energy's round-off (1e-12 of the cell's cohesive energy over ΔW ≈ P h V) are both below
+    // 1e-5 of P's scale; the bound is 1e-4 of it.
+    let cases = [
+        ("Morse fcc", material_scene("fcc", 2.878, "morse 3.4536", "* * 0.0965 2.71 2.878", None), 3.4536),
+        ("EAM Al fcc", material_scene("fcc", 4.05 / 2f64.sqrt(), "eam/alloy", "* * AlCu.eam.alloy Al", None), 6.5),
+        ("SW Si triangular", material_scene("triangular", 2.35, "sw", "* * Si.sw Si", None), 4.0),
+        ("SW Si diamond, relaxed", material_scene("diamond", 2.351670, "sw", "* * Si.sw Si", None), 4.0),
+        ("Tersoff Si diamond, relaxed", material_scene("diamond", 5.432 * 3f64.sqrt() / 4.0, "tersoff", "* * Si.tersoff Si", None), 3.2),
+    ];
+    for (name, s, cutoff) in cases {
+        let dim = Lattice::new(s.lattice.kind, s.lattice.a0).dim();
+        let mut cell = LammpsCell::new(&s, cutoff).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut f = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let shear = [[0.004, 0.003, -0.002], [-0.001, -0.003, 0.002], [0.002, 0.001, 0.005]];
+        for i in 0..dim {
+            for j in 0..dim {
+                f[i][j] += shear[i][j];
+            }
+        }
+        let (_, p) = cell.evaluate(&f).unwrap();
+        let scale = p.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut worst = 0.0f64;
+        for i in 0..dim {
+            for j in 0..dim {
+                let h = 1e-5;
+                let (mut fp, mut fm) = (f, f);
+                fp[i][j] += h;
+                fm[i][j] -= h;
+                let fd = (cell.evaluate(&fp).unwrap().0 - cell.evaluate(&fm).unwrap().0) / (2.0 * h);
+                worst = worst.max((fd - p[i][j]).abs() / scale);
+            }
+        }
+        eprintln!("{name}: largest |P − ∂W/∂F| = {worst:.2e} of max |P| = {scale:.3e}");
+        assert!(worst <= 1e-4, "{name}: {worst:e}");
+    }
+}
