@@ -13,7 +13,7 @@ fn wave1d() -> Scene {
 
 /// Displacements of the whole wave1d chain at each of `stops` (MD steps), with the sites in
 /// `block` (5-atom cells) moved by peribridge as MMMD supercells, or none.
-fn chain_run(block: Option<std::ops::Range<usize>>, atomwise: bool, stops: &[u64]) -> Vec<Vec<f64>> {
+fn chain_run(block: Option<std::ops::Range<usize>>, atomwise: bool, gear: bool, stops: &[u64]) -> Vec<Vec<f64>> {
     let s = wave1d();
     let g = s.geometry();
     let sites: Vec<[f64; 3]> = g.sites.iter().map(|s| s.x).collect();
@@ -46,6 +46,7 @@ fn chain_run(block: Option<std::ops::Range<usize>>, atomwise: bool, stops: &[u64
                 .collect();
             let mut zone = TransitionZone::new(1, cells, s.time.md_step);
             zone.atomwise = atomwise;
+            zone.gear = gear;
             let a: Vec<Tag> = (0..n).filter(|i| !r.contains(i)).map(|i| i as Tag + 1).collect();
             Some(coupling::attach(&mut lmp, zone, &a).unwrap())
         }
@@ -80,13 +81,15 @@ fn a_free_mmmd_block_moves_as_the_atoms_would() {
     // differing from Cartesian Verlet by O(Δt³ φ̇ S̈) per step) and atom by atom (the
     // coupled run's default for free single-rate cells).
     let stops = [10_000, 20_000, 30_000];
-    let md = chain_run(None, true, &stops);
-    for atomwise in [false, true] {
-        let mmmd = chain_run(Some(600..650), atomwise, &stops);
+    let md = chain_run(None, true, false, &stops);
+    // (atom by atom, Gear): the cells' own variables by velocity Verlet, atom by atom, and φ, S
+    // by the paper's Gear predictor–corrector (r by Verlet).
+    for (atomwise, gear) in [(false, false), (true, false), (false, true)] {
+        let mmmd = chain_run(Some(600..650), atomwise, gear, &stops);
         for (k, (a, b)) in md.iter().zip(&mmmd).enumerate() {
             let umax = a.iter().fold(0.0f64, |m, u| m.max(u.abs()));
             let err = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-            eprintln!("atom by atom {atomwise}, t = {} ps: max |u − u_MD| / max |u| = {:.3e}", stops[k] / 1000, err / umax);
+            eprintln!("atom by atom {atomwise}, Gear {gear}, t = {} ps: max |u − u_MD| / max |u| = {:.3e}", stops[k] / 1000, err / umax);
             assert!(err <= 1e-6 * umax, "t = {} ps: {err:e} vs max |u| {umax:e}", stops[k] / 1000);
         }
     }
@@ -208,15 +211,15 @@ fn the_traction_join_loads_the_last_cell_under_uniform_strain() {
 
 /// wave1d-nofilter for `duration` ps with the macro step `macro_step` (0.006: the paper's
 /// schedule, with Δt_r = Δt_φ = 2 fs for the transition cells; otherwise that step for all),
-/// sampled every 0.3 ps.
-fn long_run(macro_step: &str, duration: &str) -> serde_json::Value {
+/// the cells' φ and S advanced by `integrator`, sampled every 0.3 ps.
+fn long_run(macro_step: &str, integrator: &str, duration: &str) -> serde_json::Value {
     let text = std::fs::read_to_string("configs/wave1d-nofilter.toml").unwrap();
     let one_step = "transition = { r = 0.001, phi = 0.001, s = 0.001 }";
     assert!(text.contains(one_step));
     let transition = if macro_step == "0.006" {
-        "transition = { r = 0.002, phi = 0.002, s = 0.001 }".to_string()
+        format!("transition = {{ r = 0.002, phi = 0.002, s = 0.001, integrator = \"{integrator}\" }}")
     } else {
-        format!("transition = {{ r = {macro_step}, phi = {macro_step}, s = {macro_step} }}")
+        format!("transition = {{ r = {macro_step}, phi = {macro_step}, s = {macro_step}, integrator = \"{integrator}\" }}")
     };
     let text = text.replace(one_step, &transition);
     let text = text
@@ -241,12 +244,17 @@ fn without_absorber_energy_and_momentum_are_conserved_over_300_ps() {
     // A's atoms take the T atoms' forces every step while r takes them every other step (2 Δt
     // at once), so Σ m v is off by the alternating sum Σ (−1)^n Δt f^n: bounded, O(Δt f), not
     // growing — 1e-5 of Σ m |v|.
-    for (dt_m, bound, p_bound) in [("0.001", 1e-5, 1e-10), ("0.006", 1e-4, 1e-5)] {
-        let summary = long_run(dt_m, "300.0");
+    // The paper's Gear predictor–corrector for φ and S (the option `gear`) meets the same bound
+    // on its schedule: its lack of symplecticity does not show in 300 ps of this pulse
+    // (measured 3.5e-5 against 3.8e-5).
+    for (dt_m, integrator, bound, p_bound) in
+        [("0.001", "impulse", 1e-5, 1e-10), ("0.006", "impulse", 1e-4, 1e-5), ("0.006", "gear", 1e-4, 1e-5)]
+    {
+        let summary = long_run(dt_m, integrator, "300.0");
         let m = &summary["metrics"];
         let drift = m["energy_drift"].as_f64().unwrap();
         let p = m["momentum_relative"].as_f64().unwrap();
-        eprintln!("Δt_m = {dt_m} ps: energy drift over 300 ps {drift:.3e}, |Σ m v| / Σ m |v| = {p:.1e}");
+        eprintln!("Δt_m = {dt_m} ps, {integrator}: energy drift over 300 ps {drift:.3e}, |Σ m v| / Σ m |v| = {p:.1e}");
         assert!(drift <= bound, "Δt_m = {dt_m}: drift {drift:e} > {bound:e}");
         assert!(p <= p_bound, "momentum {p:e}");
     }

@@ -8,13 +8,16 @@
 //! Per-variable time steps (the paper's Δt_r, Δt_φ, Δt_s, each k Δt): every variable drifts
 //! every MD step, and a variable whose step is k Δt gets its two half kicks of ½ k Δt a only at
 //! MD steps n ≡ 0 (mod k) — impulse multiple time stepping, symplectic like the single-rate
-//! scheme. The paper uses a Gear predictor–corrector for φ and S; it is not symplectic, and
-//! this scheme was chosen instead (energy over 300 ps: docs/coupling.md). The kicks of the three
+//! scheme. The paper's Gear predictor–corrector for φ and S is the option `gear`
+//! ([`crate::mmmd::gear`]): r keeps velocity Verlet, and φ and S are corrected with the
+//! accelerations at their predicted values every k-th step; it is not symplectic (energy over
+//! 300 ps against this scheme: docs/coupling.md). The kicks of the three
 //! variables are consistent with each other on their own: S̈ is the residual after r̈ and φ̈
 //! (Σ m S̈ = 0 and Σ m S̈ ⊗ S = −Σ m Ṡ ⊗ Ṡ hold for any one of them).
 
 use crate::lammps::{CallbackResult, ExternalStep, Tag};
 use crate::mmmd::cell::Accelerations;
+use crate::mmmd::gear::CellGear;
 use crate::mmmd::{Absorber, Supercell};
 use crate::tensor::V3;
 use crate::units::FTM2V;
@@ -73,6 +76,9 @@ pub struct TransitionZone {
     pad_local: Vec<usize>,
     pub pad_x: Vec<V3>,
     pub place_pads: Option<Box<PlacePads>>,
+    /// Integrate φ and S with Gear's predictor–corrector, and each cell's Nordsieck vectors.
+    pub gear: bool,
+    gears: Vec<Option<CellGear>>,
 }
 
 /// Writes the virtual atoms' positions (the slice) from T's new atom positions (by cell).
@@ -94,6 +100,8 @@ pub struct ZoneState {
     pub absorbed: f64,
     #[serde(default)]
     pub pad_x: Vec<V3>,
+    #[serde(default)]
+    pub gears: Vec<Option<CellGear>>,
 }
 
 /// Adds forces (eV/Å) to `f` (by cell and atom) from the positions `x` at time step `step`.
@@ -140,6 +148,8 @@ impl TransitionZone {
             pad_local: Vec::new(),
             pad_x: Vec::new(),
             place_pads: None,
+            gear: false,
+            gears: vec![None; n_cells],
         }
     }
 
@@ -163,6 +173,7 @@ impl TransitionZone {
             seconds: self.seconds,
             absorbed: self.absorber.as_ref().map_or(0.0, |a| a.removed),
             pad_x: self.pad_x.clone(),
+            gears: self.gears.clone(),
         }
     }
 
@@ -174,6 +185,9 @@ impl TransitionZone {
             a.removed = s.absorbed;
         }
         self.pad_x = s.pad_x;
+        if !s.gears.is_empty() {
+            self.gears = s.gears;
+        }
         self.rewrite = true;
     }
 
@@ -224,7 +238,16 @@ impl TransitionZone {
     /// fraction of the cost. Such a cell's r, φ, S are not kept up to date (the absorber, the
     /// outputs and checkpoints use the atoms); `Supercell::set_from_atoms` gives them.
     fn cartesian(&self, c: usize) -> bool {
-        self.atomwise && self.steps == [1; 3] && self.frozen[c].is_none()
+        self.atomwise && !self.gear && self.steps == [1; 3] && self.frozen[c].is_none()
+    }
+
+    /// MD steps of φ and S, and the fractions of their current steps reached at MD step n
+    /// (1 at the step's end, where the corrector acts).
+    fn gear_fractions(&self, n: i64) -> [f64; 2] {
+        [self.steps[1], self.steps[2]].map(|k| {
+            let r = n.rem_euclid(k);
+            if r == 0 { 1.0 } else { r as f64 / k as f64 }
+        })
     }
 
     fn advance(&mut self, s: &mut ExternalStep<'_>) -> CallbackResult {
@@ -271,12 +294,29 @@ impl TransitionZone {
                 // v^n = v^{n−½} + ½Δt a^n. a^n depends on the rates only through the small
                 // φ Σ m Ṡ⊗Ṡ and φ̇ Ṡ terms; they are taken at v^{n−½} for both half kicks
                 // (the free-block test bounds the effect: 1e-8 of the pulse over 30 ps).
+                // Gear: the cell sits at its predicted φ, S and rates, where a^n is evaluated.
                 accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc[c]);
-                cell.kick(&self.acc[c], half);
+                match self.gears[c].as_mut() {
+                    Some(g) => {
+                        cell.kick(&self.acc[c], [half[0], 0.0, 0.0]);
+                        let due = [n % self.steps[1] == 0, n % self.steps[2] == 0];
+                        g.correct(&self.acc[c], due);
+                        // At a corrected point the fraction is 0; otherwise the cell stays where
+                        // the last step's prediction put it.
+                        if due[0] || due[1] {
+                            g.place(cell, [1, 2].map(|j| (n % self.steps[j]) as f64 / self.steps[j] as f64));
+                        }
+                    }
+                    None => cell.kick(&self.acc[c], half),
+                }
+                let at_corrected = self.gears[c].is_none() || (n % self.steps[1] == 0 && n % self.steps[2] == 0);
                 match &self.frozen[c] {
-                    Some(s0) => cell.freeze(s0),
-                    None if n % PROJECT_EVERY == 0 => cell.project(),
-                    None => {}
+                    Some(s0) if at_corrected => cell.freeze(s0),
+                    None if n % PROJECT_EVERY == 0 && at_corrected => cell.project(),
+                    _ => {}
+                }
+                if let (Some(g), true) = (self.gears[c].as_mut(), at_corrected && (self.frozen[c].is_some() || n % PROJECT_EVERY == 0)) {
+                    g.reset(cell);
                 }
                 for k in 0..cell.len() {
                     self.v_now[c][k] = cell.velocity(k);
@@ -292,6 +332,9 @@ impl TransitionZone {
                     for c in 0..self.cells.len() {
                         if !self.cartesian(c) {
                             self.cells[c].set_velocities(&self.v_now[c]);
+                            if let Some(g) = self.gears[c].as_mut() {
+                                g.reset(&self.cells[c]);
+                            }
                         }
                     }
                 }
@@ -301,12 +344,17 @@ impl TransitionZone {
                 if !self.cartesian(c) {
                     let cell = &self.cells[c];
                     accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc[c]);
+                    if self.gear {
+                        let h = [self.steps[1], self.steps[2]].map(|k| k as f64 * dt);
+                        self.gears[c] = Some(CellGear::new(cell, &self.acc[c], h));
+                    }
                     for k in 0..cell.len() {
                         self.v_now[c][k] = cell.velocity(k);
                     }
                 }
             }
         }
+        let fractions = self.gear_fractions(n + 1);
         for c in 0..self.cells.len() {
             for (k, &i) in self.local[c].iter().enumerate() {
                 s.v[i] = self.v_now[c][k];
@@ -325,8 +373,18 @@ impl TransitionZone {
                 continue;
             }
             let cell = &mut self.cells[c];
-            cell.kick(&self.acc[c], half);
-            cell.drift(dt);
+            match self.gears[c].as_mut() {
+                Some(g) => {
+                    // r: velocity Verlet; φ and S: the predictor at step n + 1.
+                    cell.kick(&self.acc[c], [half[0], 0.0, 0.0]);
+                    cell.drift_r(dt);
+                    g.place(cell, fractions);
+                }
+                None => {
+                    cell.kick(&self.acc[c], half);
+                    cell.drift(dt);
+                }
+            }
             for (k, &i) in self.local[c].iter().enumerate() {
                 self.x_next[c][k] = cell.position(k);
                 s.x[i] = self.x_next[c][k];

@@ -16,6 +16,7 @@
 
 pub mod absorber;
 pub mod cell;
+pub mod gear;
 
 pub use absorber::Absorber;
 pub use cell::Supercell;

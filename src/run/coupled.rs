@@ -28,7 +28,7 @@ use crate::mmmd::Absorber;
 use crate::output::{report, RunDir, RunOptions};
 use crate::peridynamics::grid::{macro_body, spacing};
 use crate::peridynamics::PdBody;
-use crate::scene::{FilterKind, Geometry, InterfaceKind, Region, Scene};
+use crate::scene::{FilterKind, Geometry, InterfaceKind, Region, Scene, TransitionIntegrator};
 use crate::tensor::V3;
 
 /// The transition zone's cells from the scene: (ids, reference positions, masses, x0, v0) per
@@ -138,6 +138,7 @@ impl Coupled {
         let mut zone = TransitionZone::new(dim, init, scene.time.md_step);
         if let Some(t) = &scene.time.transition {
             zone.steps = [t.r, t.phi, t.s].map(|dt| (dt / scene.time.md_step).round() as i64);
+            zone.gear = t.integrator == TransitionIntegrator::Gear;
         }
         let nt = zone.cells.len();
         let filter_cells = scene.regions.filter_cells;

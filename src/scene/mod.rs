@@ -291,6 +291,19 @@ pub struct TransitionSteps {
     pub phi: f64,
     /// Δt_s of the internal coordinates S_i.
     pub s: f64,
+    /// How φ and S advance: `impulse` (the default: symplectic velocity Verlet with impulse
+    /// multiple time stepping) or `gear` (the paper's Gear predictor–corrector, Sec. 2.4).
+    #[serde(default)]
+    pub integrator: TransitionIntegrator,
+}
+
+/// The integrator of the cells' φ and S (r always takes velocity Verlet).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TransitionIntegrator {
+    #[default]
+    Impulse,
+    Gear,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
