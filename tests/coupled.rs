@@ -61,8 +61,8 @@ fn chain_run(block: Option<std::ops::Range<usize>>, atomwise: bool, gear: bool, 
         let mut u: Vec<f64> = (0..n).map(|i| x[3 * i] - sites[i][0]).collect();
         if let (Some(z), Some(r)) = (&zone, &block) {
             let z = z.borrow();
-            for (c, xs) in z.x_now.iter().enumerate() {
-                for (k, x) in xs.iter().enumerate() {
+            for c in 0..z.cells.len() {
+                for (k, x) in z.positions(c, &x).iter().enumerate() {
                     let i = r.start + 5 * c + k;
                     u[i] = x[0] - sites[i][0];
                 }
@@ -132,7 +132,8 @@ fn patch_test(text: &str, skip: usize, eps: f64) -> (Vec<(&'static str, usize, f
     let z = c.zone.borrow();
     // The cells' rms |S| = √(J/M): the lever that turns φ̈ J into a force.
     let rms = (z.cells[0].j0[0][0] / z.cells[0].total_mass).sqrt();
-    for (cell, fs) in z.f_now.iter().enumerate() {
+    for cell in 0..z.cells.len() {
+        let fs = &z.forces(cell, &f);
         for (a, fa) in fs.iter().enumerate() {
             check("T atom (with the join's force)", 5 * cell + a, fa[0]);
         }

@@ -24,13 +24,15 @@ impl InterfaceBond {
     /// The gap is the 1-D material stretched uniformly by λ = ℓ/d: E = d W(λ) and the tension
     /// is P(λ) (for a nearest-neighbour pair potential, (d/a0) φ(a0 λ) and φ'(a0 λ)), so any
     /// Cauchy–Born material serves, the LAMMPS-backed one included.
-    pub fn evaluate(&self, material: &dyn Material, big_r: V3, du: V3) -> (f64, V3) {
+    /// The energy is computed only `with_energy` (else 0): it is a diagnostic, and its
+    /// evaluation costs as much as the force's.
+    pub fn evaluate(&self, material: &dyn Material, big_r: V3, du: V3, with_energy: bool) -> (f64, V3) {
         let r = [big_r[0] + du[0], big_r[1] + du[1], big_r[2] + du[2]];
         let len = dot(r, r).sqrt();
         // λ − 1 = (ℓ − d)/d without cancellation: (|R + Δu|² − |R|²) / ((ℓ + d) d).
         let mut h = ZERO;
         h[0][0] = (2.0 * dot(big_r, du) + dot(du, du)) / ((len + self.d) * self.d);
-        let energy = self.d * material.energy(&h);
+        let energy = if with_energy { self.d * material.energy(&h) } else { 0.0 };
         let tension = material.stress(&h)[0][0];
         (energy, r.map(|c| tension * c / len))
     }

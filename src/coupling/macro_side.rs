@@ -31,6 +31,8 @@ pub struct MacroState {
     pub v_now: Vec<V3>,
     pub energy_now: f64,
     pub interface_energy: f64,
+    #[serde(default)]
+    pub lag: u64,
 }
 
 /// A virtual atom of the displacement join at reference position `x_ref`, moved with the PD
@@ -89,6 +91,13 @@ pub struct MacroSide {
     pub bound: f64,
     /// MD steps between evaluations of `energy_now` (a multiple of the macro step).
     pub energy_every: u64,
+    /// Points drifted every MD step (the join's: the bond's PD point, the pads' nodes) and the
+    /// others, whose velocity changes at macro steps only and which drift there in one go by
+    /// `lag` MD steps — the same positions wherever they are read (macro steps), at a fraction
+    /// of the cost.
+    eager: Vec<usize>,
+    lazy: Vec<usize>,
+    lag: u64,
 }
 
 impl MacroSide {
@@ -101,6 +110,14 @@ impl MacroSide {
         }
         let (u, v) = (body.u.clone(), body.v.clone());
         let energy_now = body.potential_energy() + body.kinetic_energy();
+        let mut eager: Vec<usize> = bonds.iter().map(|b| b.point).collect();
+        if let Some(g) = &ghost {
+            eager.extend(g.pads.iter().flat_map(|p| [p.a, p.b]).filter(|&a| a != g.point));
+        }
+        eager.sort_unstable();
+        eager.dedup();
+        let ghost_point = ghost.as_ref().map(|g| g.point);
+        let lazy = (0..body.len()).filter(|a| !eager.contains(a) && Some(*a) != ghost_point).collect();
         MacroSide {
             body,
             bonds,
@@ -115,6 +132,9 @@ impl MacroSide {
             interface_energy: 0.0,
             bound: MAX_DISPLACEMENT * a0,
             energy_every: per_macro,
+            eager,
+            lazy,
+            lag: 0,
         }
     }
 
@@ -129,12 +149,14 @@ impl MacroSide {
             v_now: self.v_now.clone(),
             energy_now: self.energy_now,
             interface_energy: self.interface_energy,
+            lag: self.lag,
         }
     }
 
     pub fn restore(&mut self, s: MacroState) {
         (self.body.u, self.body.v, self.body.force, self.fast, self.started) = (s.u, s.v, s.force, s.fast, s.started);
         (self.u_now, self.v_now, self.energy_now, self.interface_energy) = (s.u_now, s.v_now, s.energy_now, s.interface_energy);
+        self.lag = s.lag;
     }
 
     /// The interface force on the PD point of bond `j` at the last step (eV/Å).
@@ -175,26 +197,30 @@ impl MacroSide {
             self.body.u[g.point] = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
         }
         let mut energy = 0.0;
+        let with_energy = step as u64 % self.energy_every == 0;
         for (j, b) in self.bonds.iter().enumerate() {
             let xp = self.body.x[b.point];
             let (xt, xt0) = (x_t[b.cell][b.atom], x_ref_t[b.cell][b.atom]);
             let up = self.body.u[b.point];
             let big_r = [xp[0] - xt0[0], xp[1] - xt0[1], xp[2] - xt0[2]];
             let du = [up[0] - (xt[0] - xt0[0]), up[1] - (xt[1] - xt0[1]), up[2] - (xt[2] - xt0[2])];
-            let (e, f) = b.evaluate(self.body.material(), big_r, du);
+            let (e, f) = b.evaluate(self.body.material(), big_r, du, with_energy);
             energy += e;
             for k in 0..3 {
                 f_t[b.cell][b.atom][k] += f[k];
             }
             self.fast[j] = f.map(|c| -c);
         }
-        self.interface_energy = energy;
+        if with_energy {
+            self.interface_energy = energy;
+        }
         let half = 0.5 * self.dt;
         let dt_m = self.dt * self.per_macro as f64;
         if self.started {
             self.fast_kick(half);
         }
         if step as u64 % self.per_macro == 0 {
+            self.catch_up();
             if self.started {
                 self.body.compute_forces();
                 self.slow_kick(0.5 * dt_m);
@@ -218,15 +244,24 @@ impl MacroSide {
         }
         self.started = true;
         self.fast_kick(half);
-        for a in 0..self.body.len() {
-            if !self.free(a) {
-                continue;
-            }
+        for &a in &self.eager {
             for k in 0..3 {
                 self.body.u[a][k] += self.dt * self.body.v[a][k];
             }
         }
+        self.lag += 1;
         Ok(())
+    }
+
+    /// The drift the lazy points owe: `lag` MD steps at their constant velocity.
+    fn catch_up(&mut self) {
+        let t = self.lag as f64 * self.dt;
+        for &a in &self.lazy {
+            for k in 0..3 {
+                self.body.u[a][k] += t * self.body.v[a][k];
+            }
+        }
+        self.lag = 0;
     }
 
     /// Positions of the displacement join's virtual atoms after a step, given T's new atom

@@ -1,6 +1,9 @@
 //! The coupled step (DESIGN.md section 1): LAMMPS integrates A with `fix nve` and computes the
 //! forces on every atom; a `fix external … pf/callback` on T hands the total forces of T's atoms
 //! to the [`zone::TransitionZone`], which advances the supercells and writes their atoms back.
+//! Free single-rate cells are exactly MD, so LAMMPS's `fix nve` integrates them too; the zone
+//! then only reads the cells the T ↔ M join touches and gives their atoms the join's force
+//! through `fix external`.
 
 pub mod interface;
 pub mod macro_side;
@@ -16,15 +19,20 @@ use crate::lammps::{Lammps, Result, Tag};
 /// Id of the `fix external` that drives T.
 pub const ZONE_FIX: &str = "transition";
 
-/// Puts the zone's atoms in group `transition`, the atoms `atomistic` (A) under `fix nve`, and
-/// the zone behind a `fix external pf/callback` on its group. The zone stays readable through
-/// the returned handle between runs.
+/// Puts the zone's atoms in group `transition`, the atoms `atomistic` (A) and those of the
+/// zone's free single-rate cells under `fix nve`, and the zone behind a `fix external
+/// pf/callback` on its group. Configure the zone (steps, filter, join) before: it decides which
+/// cells LAMMPS integrates. The zone stays readable through the returned handle between runs.
 pub fn attach(lmp: &mut Lammps, zone: TransitionZone, atomistic: &[Tag]) -> Result<Rc<RefCell<TransitionZone>>> {
     let t_ids: Vec<Tag> = zone.tags.iter().flatten().copied().collect();
     lmp.command(&format!("group transition id {}", id_ranges(&t_ids)))?;
-    if !atomistic.is_empty() {
-        lmp.command(&format!("group atomistic id {}", id_ranges(atomistic)))?;
-        lmp.command("fix integrate atomistic nve")?;
+    let mut integrated = atomistic.to_vec();
+    for c in (0..zone.cells.len()).filter(|&c| zone.cartesian(c)) {
+        integrated.extend(&zone.tags[c]);
+    }
+    if !integrated.is_empty() {
+        lmp.command(&format!("group integrated id {}", id_ranges(&integrated)))?;
+        lmp.command("fix integrate integrated nve")?;
     }
     lmp.command(&format!("fix {ZONE_FIX} transition external pf/callback 1 1"))?;
     let zone = Rc::new(RefCell::new(zone));

@@ -45,8 +45,6 @@ pub struct TransitionZone {
     /// x^n and v^n of every atom at the last step handled (LAMMPS already holds x^{n+1}).
     pub x_now: Vec<Vec<V3>>,
     pub v_now: Vec<Vec<V3>>,
-    /// v^{n+½} of the atom-by-atom cells between steps.
-    v_half: Vec<Vec<V3>>,
     /// x^{n+1} as written to LAMMPS at the last step.
     x_next: Vec<Vec<V3>>,
     /// After [`restore`](Self::restore): the next call (the set-up of LAMMPS's first run, at
@@ -75,10 +73,34 @@ pub struct TransitionZone {
     pub pads: Vec<Tag>,
     pad_local: Vec<usize>,
     pub pad_x: Vec<V3>,
+    /// The pads' x^n, where LAMMPS's forces of step n saw them (a resumed run's set-up puts
+    /// them back there before recomputing the forces).
+    pub pad_x_now: Vec<V3>,
     pub place_pads: Option<Box<PlacePads>>,
     /// Integrate φ and S with Gear's predictor–corrector, and each cell's Nordsieck vectors.
     pub gear: bool,
     gears: Vec<Option<CellGear>>,
+    /// ½ Δt FTM2V / m of every atom.
+    half_kick: Vec<Vec<f64>>,
+    /// Cells the join reads and loads (T's last): for those LAMMPS integrates, their x^n and
+    /// f^n are read and the join's force goes through `fix external`.
+    pub joined: Vec<usize>,
+    /// The join's `fix external` forces of this step (cell, atom, eV/Å), for a run's set-up.
+    external: Vec<(usize, usize, V3)>,
+    /// Scratch of the absorber's velocities.
+    absorb_v: Vec<f64>,
+    /// The cells sorted by [`plan`](Self::plan).
+    by_lammps: Vec<bool>,
+    own: Vec<usize>,
+    joined_lammps: Vec<usize>,
+    read: Vec<usize>,
+}
+
+/// Which cells' local indices a call checks.
+#[derive(Clone, Copy)]
+enum Cells {
+    All,
+    Read,
 }
 
 /// Writes the virtual atoms' positions (the slice) from T's new atom positions (by cell).
@@ -91,7 +113,6 @@ pub struct ZoneState {
     pub cells: Vec<Supercell>,
     pub x_now: Vec<Vec<V3>>,
     pub v_now: Vec<Vec<V3>>,
-    pub v_half: Vec<Vec<V3>>,
     pub x_next: Vec<Vec<V3>>,
     pub f_now: Vec<Vec<V3>>,
     pub acc: Vec<Accelerations>,
@@ -101,7 +122,11 @@ pub struct ZoneState {
     #[serde(default)]
     pub pad_x: Vec<V3>,
     #[serde(default)]
+    pub pad_x_now: Vec<V3>,
+    #[serde(default)]
     pub gears: Vec<Option<CellGear>>,
+    #[serde(default)]
+    pub external: Vec<(usize, usize, V3)>,
 }
 
 /// Adds forces (eV/Å) to `f` (by cell and atom) from the positions `x` at time step `step`.
@@ -125,6 +150,7 @@ impl TransitionZone {
         let f = xs.iter().map(|x: &Vec<V3>| vec![[0.0; 3]; x.len()]).collect();
         let frozen = vec![None; out.len()];
         let n_cells = out.len();
+        let half_kick = out.iter().map(|c| c.mass.iter().map(|m| 0.5 * dt * FTM2V / m).collect()).collect();
         TransitionZone {
             cells: out,
             tags,
@@ -132,7 +158,6 @@ impl TransitionZone {
             last_step: None,
             local: Vec::new(),
             x_now: xs.clone(),
-            v_half: vs.clone(),
             x_next: xs.clone(),
             rewrite: false,
             v_now: vs,
@@ -147,9 +172,18 @@ impl TransitionZone {
             pads: Vec::new(),
             pad_local: Vec::new(),
             pad_x: Vec::new(),
+            pad_x_now: Vec::new(),
             place_pads: None,
             gear: false,
             gears: vec![None; n_cells],
+            half_kick,
+            joined: Vec::new(),
+            external: Vec::new(),
+            absorb_v: Vec::new(),
+            by_lammps: Vec::new(),
+            own: Vec::new(),
+            joined_lammps: Vec::new(),
+            read: Vec::new(),
         }
     }
 
@@ -165,7 +199,6 @@ impl TransitionZone {
             cells: self.cells.clone(),
             x_now: self.x_now.clone(),
             v_now: self.v_now.clone(),
-            v_half: self.v_half.clone(),
             x_next: self.x_next.clone(),
             f_now: self.f_now.clone(),
             acc: self.acc.clone(),
@@ -173,21 +206,24 @@ impl TransitionZone {
             seconds: self.seconds,
             absorbed: self.absorber.as_ref().map_or(0.0, |a| a.removed),
             pad_x: self.pad_x.clone(),
+            pad_x_now: self.pad_x_now.clone(),
             gears: self.gears.clone(),
+            external: self.external.clone(),
         }
     }
 
     /// Puts a checkpoint's state back; LAMMPS's next call at that step rewrites the atoms.
     pub fn restore(&mut self, s: ZoneState) {
-        (self.cells, self.x_now, self.v_now, self.v_half, self.x_next) = (s.cells, s.x_now, s.v_now, s.v_half, s.x_next);
+        (self.cells, self.x_now, self.v_now, self.x_next) = (s.cells, s.x_now, s.v_now, s.x_next);
         (self.f_now, self.acc, self.last_step, self.seconds) = (s.f_now, s.acc, s.last_step, s.seconds);
         if let Some(a) = self.absorber.as_mut() {
             a.removed = s.absorbed;
         }
-        self.pad_x = s.pad_x;
+        (self.pad_x, self.pad_x_now) = (s.pad_x, s.pad_x_now);
         if !s.gears.is_empty() {
             self.gears = s.gears;
         }
+        self.external = s.external;
         self.rewrite = true;
     }
 
@@ -196,10 +232,15 @@ impl TransitionZone {
         self.tags.iter().map(Vec::len).sum()
     }
 
-    fn map_locals(&mut self, ids: &[Tag]) -> CallbackResult {
+    /// Local indices of the zone's atoms, checked against LAMMPS's ids for the cells `cells`
+    /// (those a call touches) and the pads, and rebuilt from the ids if any moved.
+    fn map_locals(&mut self, ids: &[Tag], cells: Cells) -> CallbackResult {
         let same = |t: &[Tag], l: &[usize]| t.len() == l.len() && t.iter().zip(l).all(|(t, &i)| ids.get(i) == Some(t));
-        let ok = !self.local.is_empty()
-            && self.tags.iter().zip(&self.local).all(|(t, l)| same(t, l))
+        let ok = self.local.len() == self.tags.len()
+            && match cells {
+                Cells::All => (0..self.tags.len()).all(|c| same(&self.tags[c], &self.local[c])),
+                Cells::Read => self.read.iter().all(|&c| same(&self.tags[c], &self.local[c])),
+            }
             && same(&self.pads, &self.pad_local);
         if ok {
             return Ok(());
@@ -231,14 +272,35 @@ impl TransitionZone {
         out
     }
 
-    /// Whether cell `c` is integrated atom by atom: a free cell on one time step for all its
+    /// Whether cell `c` is left to LAMMPS's `fix nve`: a free cell on one time step for all its
     /// variables. Its constrained MMMD equations are then exactly the atoms' own ẍ = f/m (module
     /// doc of [`crate::mmmd`]), so velocity Verlet on the atoms is the same dynamics — the
-    /// free-block test gives 7e-9 through the cell variables and bit for bit this way — at a
-    /// fraction of the cost. Such a cell's r, φ, S are not kept up to date (the absorber, the
-    /// outputs and checkpoints use the atoms); `Supercell::set_from_atoms` gives them.
-    fn cartesian(&self, c: usize) -> bool {
+    /// free-block test gives 7e-9 through the cell variables and bit for bit this way — at no
+    /// cost to the coupler. Such a cell's r, φ, S are not kept (the absorber, the outputs and
+    /// checkpoints use the atoms); `Supercell::set_from_atoms` gives them.
+    pub fn cartesian(&self, c: usize) -> bool {
         self.atomwise && !self.gear && self.steps == [1; 3] && self.frozen[c].is_none()
+    }
+
+    /// Positions of cell `c`'s atoms at the last step handled, given LAMMPS's positions by id
+    /// (`lmp_x`, 3 per atom): LAMMPS's own for the cells it integrates (it holds x^n between
+    /// runs), the zone's x^n for the others (LAMMPS holds their x^{n+1}).
+    pub fn positions(&self, c: usize, lmp_x: &[f64]) -> Vec<V3> {
+        self.by_id(c, lmp_x, &self.x_now[c])
+    }
+
+    /// Total forces on cell `c`'s atoms at the last step handled, the join's included, given
+    /// LAMMPS's forces by id (which include what the zone put in `fix external`).
+    pub fn forces(&self, c: usize, lmp_f: &[f64]) -> Vec<V3> {
+        self.by_id(c, lmp_f, &self.f_now[c])
+    }
+
+    fn by_id(&self, c: usize, lmp: &[f64], own: &[V3]) -> Vec<V3> {
+        if self.cartesian(c) {
+            self.tags[c].iter().map(|&t| std::array::from_fn(|k| lmp[3 * (t as usize - 1) + k])).collect()
+        } else {
+            own.to_vec()
+        }
     }
 
     /// MD steps of φ and S, and the fractions of their current steps reached at MD step n
@@ -250,24 +312,44 @@ impl TransitionZone {
         })
     }
 
+    /// Sorts the cells once the zone is configured: the zone's own (`own`), those LAMMPS
+    /// integrates, and of these the ones the join touches (`joined_lammps`); `read` are the
+    /// cells whose atoms each step reads.
+    fn plan(&mut self) {
+        if self.by_lammps.len() == self.cells.len() {
+            return;
+        }
+        self.by_lammps = (0..self.cells.len()).map(|c| self.cartesian(c)).collect();
+        self.own = (0..self.cells.len()).filter(|&c| !self.by_lammps[c]).collect();
+        self.joined_lammps = self.joined.iter().copied().filter(|&c| self.by_lammps[c]).collect();
+        self.read = (0..self.cells.len()).filter(|&c| !self.by_lammps[c] || self.joined.contains(&c)).collect();
+    }
+
     fn advance(&mut self, s: &mut ExternalStep<'_>) -> CallbackResult {
+        self.plan();
         if self.last_step == Some(s.timestep) {
             if std::mem::take(&mut self.rewrite) {
-                self.map_locals(s.ids)?;
-                for (c, l) in self.local.iter().enumerate() {
-                    for (k, &i) in l.iter().enumerate() {
+                self.map_locals(s.ids, Cells::All)?;
+                for &c in &self.own {
+                    for (k, &i) in self.local[c].iter().enumerate() {
                         (s.x[i], s.v[i]) = (self.x_next[c][k], self.v_now[c][k]);
                     }
                 }
                 self.write_pads(s);
             }
+            // A run's set-up (`pre yes`) recomputes the forces: the join's part goes in again.
+            for &(c, k, f) in &self.external {
+                s.f_external.set(self.local[c][k], f);
+            }
             return Ok(());
         }
         let first = self.last_step.is_none();
         self.last_step = Some(s.timestep);
-        self.map_locals(s.ids)?;
-        for (c, l) in self.local.iter().enumerate() {
-            for (k, &i) in l.iter().enumerate() {
+        let absorbing = self.absorber.is_some() && s.timestep % ABSORB_EVERY == 0;
+        self.map_locals(s.ids, if first || absorbing { Cells::All } else { Cells::Read })?;
+        for j in 0..self.read.len() {
+            let c = self.read[j];
+            for (k, &i) in self.local[c].iter().enumerate() {
                 self.f_now[c][k] = s.f[i];
                 self.x_now[c][k] = s.x[i];
             }
@@ -275,126 +357,159 @@ impl TransitionZone {
         if let Some(extra) = self.extra_force.as_mut() {
             extra(s.timestep, &self.x_now, &mut self.f_now)?;
         }
-        let n = s.timestep;
-        let half: [f64; 3] = std::array::from_fn(|j| if n % self.steps[j] == 0 { 0.5 * self.steps[j] as f64 * self.dt } else { 0.0 });
-        let dt = self.dt;
-        if !first {
-            for c in 0..self.cells.len() {
-                if self.cartesian(c) {
-                    // v^n = v^{n−½} + ½Δt f^n/m.
-                    let cell = &self.cells[c];
-                    for k in 0..cell.len() {
-                        let w = 0.5 * dt * FTM2V / cell.mass[k];
-                        let (vh, f) = (self.v_half[c][k], self.f_now[c][k]);
-                        self.v_now[c][k] = [vh[0] + w * f[0], vh[1] + w * f[1], vh[2] + w * f[2]];
-                    }
-                    continue;
-                }
-                let cell = &mut self.cells[c];
-                // v^n = v^{n−½} + ½Δt a^n. a^n depends on the rates only through the small
-                // φ Σ m Ṡ⊗Ṡ and φ̇ Ṡ terms; they are taken at v^{n−½} for both half kicks
-                // (the free-block test bounds the effect: 1e-8 of the pulse over 30 ps).
-                // Gear: the cell sits at its predicted φ, S and rates, where a^n is evaluated.
-                accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc[c]);
-                match self.gears[c].as_mut() {
-                    Some(g) => {
-                        cell.kick(&self.acc[c], [half[0], 0.0, 0.0]);
-                        let due = [n % self.steps[1] == 0, n % self.steps[2] == 0];
-                        g.correct(&self.acc[c], due);
-                        // At a corrected point the fraction is 0; otherwise the cell stays where
-                        // the last step's prediction put it.
-                        if due[0] || due[1] {
-                            g.place(cell, [1, 2].map(|j| (n % self.steps[j]) as f64 / self.steps[j] as f64));
-                        }
-                    }
-                    None => cell.kick(&self.acc[c], half),
-                }
-                let at_corrected = self.gears[c].is_none() || (n % self.steps[1] == 0 && n % self.steps[2] == 0);
-                match &self.frozen[c] {
-                    Some(s0) if at_corrected => cell.freeze(s0),
-                    None if n % PROJECT_EVERY == 0 && at_corrected => cell.project(),
-                    _ => {}
-                }
-                if let (Some(g), true) = (self.gears[c].as_mut(), at_corrected && (self.frozen[c].is_some() || n % PROJECT_EVERY == 0)) {
-                    g.reset(cell);
-                }
-                for k in 0..cell.len() {
-                    self.v_now[c][k] = cell.velocity(k);
-                }
-            }
-            if let Some(absorber) = self.absorber.as_mut() {
-                if n % ABSORB_EVERY == 0 {
-                    let mut v: Vec<f64> = self.v_now.iter().flatten().map(|v| v[0]).collect();
-                    absorber.apply(&mut v, ABSORB_EVERY as f64 * dt);
-                    for (w, vx) in self.v_now.iter_mut().flatten().zip(v) {
-                        w[0] = vx;
-                    }
-                    for c in 0..self.cells.len() {
-                        if !self.cartesian(c) {
-                            self.cells[c].set_velocities(&self.v_now[c]);
-                            if let Some(g) = self.gears[c].as_mut() {
-                                g.reset(&self.cells[c]);
-                            }
-                        }
-                    }
-                }
-            }
-        } else {
-            for c in 0..self.cells.len() {
-                if !self.cartesian(c) {
-                    let cell = &self.cells[c];
-                    accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc[c]);
-                    if self.gear {
-                        let h = [self.steps[1], self.steps[2]].map(|k| k as f64 * dt);
-                        self.gears[c] = Some(CellGear::new(cell, &self.acc[c], h));
-                    }
-                    for k in 0..cell.len() {
-                        self.v_now[c][k] = cell.velocity(k);
-                    }
+        // What the join adds to LAMMPS-integrated atoms goes through `fix external`.
+        self.external.clear();
+        for j in 0..self.joined_lammps.len() {
+            let c = self.joined_lammps[j];
+            for (k, &i) in self.local[c].iter().enumerate() {
+                let (f, g) = (self.f_now[c][k], s.f[i]);
+                let extra = [f[0] - g[0], f[1] - g[1], f[2] - g[2]];
+                if extra != [0.0; 3] {
+                    self.external.push((c, k, extra));
+                    s.f_external.set(i, extra);
                 }
             }
         }
-        let fractions = self.gear_fractions(n + 1);
+        let n = s.timestep;
+        let half: [f64; 3] = std::array::from_fn(|j| if n % self.steps[j] == 0 { 0.5 * self.steps[j] as f64 * self.dt } else { 0.0 });
+        if first {
+            self.start_cells();
+        } else {
+            self.finish_cells(n, half);
+            self.absorb(n, s);
+        }
+        // x^{n+1} of the joined LAMMPS-integrated cells, as LAMMPS will compute it: v^{n+½} =
+        // v^{n−½} + Δt f^n/m, or v^n + ½Δt f^n/m at a run's first step, when `v` is v^n.
+        let dt = self.dt;
+        for j in 0..self.joined_lammps.len() {
+            let c = self.joined_lammps[j];
+            let kicks = if first { 1.0 } else { 2.0 };
+            for (k, &i) in self.local[c].iter().enumerate() {
+                let (v, f, x, w) = (s.v[i], self.f_now[c][k], self.x_now[c][k], kicks * self.half_kick[c][k]);
+                self.x_next[c][k] = std::array::from_fn(|q| x[q] + dt * (v[q] + w * f[q]));
+            }
+        }
+        self.start_next_step(n, half, s);
+        if let Some(place) = self.place_pads.as_mut() {
+            self.pad_x_now.clone_from(&self.pad_x);
+            place(&self.x_next, &mut self.pad_x);
+        }
+        self.write_pads(s);
+        Ok(())
+    }
+
+    /// The first call of a run: accelerations of the zone's own cells (and their Gear vectors).
+    fn start_cells(&mut self) {
+        for j in 0..self.own.len() {
+            let c = self.own[j];
+            let cell = &self.cells[c];
+            accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc[c]);
+            if self.gear {
+                let h = [self.steps[1], self.steps[2]].map(|k| k as f64 * self.dt);
+                self.gears[c] = Some(CellGear::new(cell, &self.acc[c], h));
+            }
+            for k in 0..cell.len() {
+                self.v_now[c][k] = cell.velocity(k);
+            }
+        }
+    }
+
+    /// v^n of the zone's own cells: the second half kick of step n (Gear: the correction).
+    fn finish_cells(&mut self, n: i64, half: [f64; 3]) {
+        for j in 0..self.own.len() {
+            let c = self.own[j];
+            let cell = &mut self.cells[c];
+            // v^n = v^{n−½} + ½Δt a^n. a^n depends on the rates only through the small
+            // φ Σ m Ṡ⊗Ṡ and φ̇ Ṡ terms; they are taken at v^{n−½} for both half kicks
+            // (the free-block test bounds the effect: 1e-8 of the pulse over 30 ps).
+            // Gear: the cell sits at its predicted φ, S and rates, where a^n is evaluated.
+            accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc[c]);
+            match self.gears[c].as_mut() {
+                Some(g) => {
+                    cell.kick(&self.acc[c], [half[0], 0.0, 0.0]);
+                    let due = [n % self.steps[1] == 0, n % self.steps[2] == 0];
+                    g.correct(&self.acc[c], due);
+                    // At a corrected point the fraction is 0; otherwise the cell stays where
+                    // the last step's prediction put it.
+                    if due[0] || due[1] {
+                        g.place(cell, [1, 2].map(|j| (n % self.steps[j]) as f64 / self.steps[j] as f64));
+                    }
+                }
+                None => cell.kick(&self.acc[c], half),
+            }
+            let at_corrected = self.gears[c].is_none() || (n % self.steps[1] == 0 && n % self.steps[2] == 0);
+            match &self.frozen[c] {
+                Some(s0) if at_corrected => cell.freeze(s0),
+                None if n % PROJECT_EVERY == 0 && at_corrected => cell.project(),
+                _ => {}
+            }
+            if let (Some(g), true) = (self.gears[c].as_mut(), at_corrected && (self.frozen[c].is_some() || n % PROJECT_EVERY == 0)) {
+                g.reset(cell);
+            }
+            for k in 0..cell.len() {
+                self.v_now[c][k] = cell.velocity(k);
+            }
+        }
+    }
+
+    /// The absorber every `ABSORB_EVERY` steps, on the zone's v^n and on LAMMPS's v^{n−½} of
+    /// the cells it integrates (a damping between the two half kicks of LAMMPS's step).
+    fn absorb(&mut self, n: i64, s: &mut ExternalStep<'_>) {
+        if self.absorber.is_none() || n % ABSORB_EVERY != 0 {
+            return;
+        }
+        self.absorb_v.clear();
         for c in 0..self.cells.len() {
             for (k, &i) in self.local[c].iter().enumerate() {
-                s.v[i] = self.v_now[c][k];
+                self.absorb_v.push(if self.by_lammps[c] { s.v[i][0] } else { self.v_now[c][k][0] });
             }
-            if self.cartesian(c) {
-                // v^{n+½} = v^n + ½Δt f^n/m, x^{n+1} = x^n + Δt v^{n+½}.
-                let cell = &self.cells[c];
-                for (k, &i) in self.local[c].iter().enumerate() {
-                    let w = 0.5 * dt * FTM2V / cell.mass[k];
-                    let (v, f, x) = (self.v_now[c][k], self.f_now[c][k], self.x_now[c][k]);
-                    let vh = [v[0] + w * f[0], v[1] + w * f[1], v[2] + w * f[2]];
-                    self.v_half[c][k] = vh;
-                    self.x_next[c][k] = [x[0] + dt * vh[0], x[1] + dt * vh[1], x[2] + dt * vh[2]];
-                    s.x[i] = self.x_next[c][k];
+        }
+        if let Some(absorber) = self.absorber.as_mut() {
+            absorber.apply(&mut self.absorb_v, ABSORB_EVERY as f64 * self.dt);
+        }
+        let mut vx = self.absorb_v.iter();
+        for c in 0..self.cells.len() {
+            for (k, &i) in self.local[c].iter().enumerate() {
+                let v = *vx.next().expect("one velocity per atom");
+                if self.by_lammps[c] {
+                    s.v[i][0] = v;
+                } else {
+                    self.v_now[c][k][0] = v;
                 }
-                continue;
             }
+            if !self.by_lammps[c] {
+                self.cells[c].set_velocities(&self.v_now[c]);
+                if let Some(g) = self.gears[c].as_mut() {
+                    g.reset(&self.cells[c]);
+                }
+            }
+        }
+    }
+
+    /// Writes v^n and starts step n + 1 of the zone's own cells: x^{n+1} to LAMMPS.
+    fn start_next_step(&mut self, n: i64, half: [f64; 3], s: &mut ExternalStep<'_>) {
+        let fractions = self.gear_fractions(n + 1);
+        for j in 0..self.own.len() {
+            let c = self.own[j];
             let cell = &mut self.cells[c];
             match self.gears[c].as_mut() {
                 Some(g) => {
                     // r: velocity Verlet; φ and S: the predictor at step n + 1.
                     cell.kick(&self.acc[c], [half[0], 0.0, 0.0]);
-                    cell.drift_r(dt);
+                    cell.drift_r(self.dt);
                     g.place(cell, fractions);
                 }
                 None => {
                     cell.kick(&self.acc[c], half);
-                    cell.drift(dt);
+                    cell.drift(self.dt);
                 }
             }
             for (k, &i) in self.local[c].iter().enumerate() {
+                s.v[i] = self.v_now[c][k];
                 self.x_next[c][k] = cell.position(k);
                 s.x[i] = self.x_next[c][k];
             }
         }
-        if let Some(place) = self.place_pads.as_mut() {
-            place(&self.x_next, &mut self.pad_x);
-        }
-        self.write_pads(s);
-        Ok(())
     }
 
     /// The virtual atoms at x^{n+1}, at rest (LAMMPS does not integrate them).

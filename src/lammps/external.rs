@@ -3,7 +3,9 @@
 //! LAMMPS calls [`trampoline`] at `post_force` of every step (and once at the set-up of a `run`
 //! without `pre no`, with the time step number it starts from: guard on it). The closure receives the local atoms'
 //! positions, velocities, total forces and the fix's own force array, which LAMMPS adds to `f`
-//! after the call and never zeroes: the trampoline zeroes it before every call.
+//! after the call and never zeroes: the rows the closure set at its previous call are zeroed
+//! before the next (all of them if the number of local atoms changed), so a closure that
+//! loads a few atoms costs nothing for the others.
 
 use std::any::Any;
 use std::ffi::{c_int, c_void};
@@ -23,8 +25,22 @@ pub struct ExternalStep<'a> {
     pub v: &'a mut [[f64; 3]],
     /// Total force on each local atom from the pair style and the fixes before this one.
     pub f: &'a [[f64; 3]],
-    /// Extra force that LAMMPS adds to the atoms of the fix's group (zeroed before each call).
-    pub f_external: &'a mut [[f64; 3]],
+    /// Extra force that LAMMPS adds to the atoms of the fix's group after the call.
+    pub f_external: ExternalForces<'a>,
+}
+
+/// The fix's extra forces: zero except the rows set during this call.
+pub struct ExternalForces<'a> {
+    rows: &'a mut [[f64; 3]],
+    touched: &'a mut Vec<usize>,
+}
+
+impl ExternalForces<'_> {
+    /// Sets the extra force on local atom `i` (eV/Å).
+    pub fn set(&mut self, i: usize, f: [f64; 3]) {
+        self.rows[i] = f;
+        self.touched.push(i);
+    }
 }
 
 /// What a callback returns: an error stops the run at the next step boundary and comes back
@@ -39,6 +55,9 @@ pub(super) struct Anchor {
     handle: *mut c_void,
     closure: Closure,
     failure: Option<(i64, String)>,
+    /// Rows of the fix's force array set at the last call, and the local atom count then.
+    touched: Vec<usize>,
+    nlocal: usize,
 }
 
 fn panic_message(p: Box<dyn Any + Send>) -> String {
@@ -51,13 +70,20 @@ fn panic_message(p: Box<dyn Any + Send>) -> String {
 unsafe extern "C" fn trampoline(ptr: *mut c_void, timestep: i64, nlocal: c_int, ids: *mut Tag, x: *mut *mut f64, fext: *mut *mut f64) {
     let anchor = &mut *(ptr as *mut Anchor);
     let n = nlocal.max(0) as usize;
-    let f_external = rows3(fext, n);
-    f_external.iter_mut().for_each(|r| *r = [0.0; 3]);
+    let rows = rows3(fext, n);
+    if n != anchor.nlocal {
+        rows.iter_mut().for_each(|r| *r = [0.0; 3]);
+        anchor.nlocal = n;
+    } else {
+        anchor.touched.iter().for_each(|&i| rows[i] = [0.0; 3]);
+    }
+    anchor.touched.clear();
     if anchor.failure.is_some() {
         return;
     }
     let extract = |name: &[u8]| sys::lammps_extract_atom(anchor.handle, name.as_ptr() as *const _) as *mut *mut f64;
     let (v, f) = (extract(b"v\0"), extract(b"f\0"));
+    let f_external = ExternalForces { rows, touched: &mut anchor.touched };
     let mut step = ExternalStep { timestep, ids: slice(ids, n), x: rows3(x, n), v: rows3(v, n), f: rows3(f, n), f_external };
     let outcome = catch_unwind(AssertUnwindSafe(|| (anchor.closure)(&mut step)));
     let failure = match outcome {
@@ -77,7 +103,14 @@ impl Lammps {
         F: FnMut(&mut ExternalStep<'_>) -> CallbackResult + 'static,
     {
         let id = cstring(fix_id)?;
-        let mut anchor = Box::new(Anchor { fix: fix_id.to_string(), handle: self.raw(), closure: Box::new(closure), failure: None });
+        let mut anchor = Box::new(Anchor {
+            fix: fix_id.to_string(),
+            handle: self.raw(),
+            closure: Box::new(closure),
+            failure: None,
+            touched: Vec::new(),
+            nlocal: usize::MAX,
+        });
         let ptr = &mut *anchor as *mut Anchor as *mut c_void;
         // SAFETY: the Box keeps the anchor at `ptr` until self is dropped (after lammps_close) or
         // the callback is replaced by a later call (which LAMMPS then uses instead). The pointer

@@ -26,11 +26,15 @@ fn bspline(s: f64) -> f64 {
 }
 
 /// A least-squares fit onto one knot grid: the basis at each atom and the Cholesky factor of
-/// the normal matrix, built once from the reference positions.
+/// the normal matrix, built once from the reference positions. The normal matrix has bandwidth
+/// SPAN − 1 (overlapping B-splines), and so has its factor, stored by rows as the SPAN entries
+/// L[i][i − SPAN + 1 ..= i] with the diagonal's inverse apart (the per-step path divides
+/// nothing).
 struct Grid {
     /// Per atom: index of its first basis function and the six values.
     basis: Vec<(usize, [f64; SPAN])>,
-    chol: Vec<Vec<f64>>,
+    band: Vec<[f64; SPAN]>,
+    inv_diag: Vec<f64>,
 }
 
 impl Grid {
@@ -56,7 +60,7 @@ impl Grid {
         for (i, row) in a.iter_mut().enumerate() {
             row[i] += ridge;
         }
-        // Dense Cholesky (nb is a few dozen).
+        // Dense Cholesky (nb is a few dozen), then its band.
         let mut l = vec![vec![0.0; nb]; nb];
         for i in 0..nb {
             for j in 0..=i {
@@ -64,29 +68,67 @@ impl Grid {
                 l[i][j] = if i == j { (a[i][i] - s).sqrt() } else { (a[i][j] - s) / l[j][j] };
             }
         }
-        Grid { basis, chol: l }
+        let band = (0..nb).map(|i| std::array::from_fn(|k| (i + k + 1).checked_sub(SPAN).map_or(0.0, |j| l[i][j]))).collect();
+        let inv_diag = (0..nb).map(|i| 1.0 / l[i][i]).collect();
+        Grid { basis, band, inv_diag }
+    }
+
+    /// The fit's coefficients of `v` into `c`.
+    fn solve(&self, v: &[f64], c: &mut Vec<f64>) {
+        let nb = self.band.len();
+        c.clear();
+        c.resize(nb, 0.0);
+        // Bᵀ v, summed in registers over the runs of atoms that share their first basis
+        // function (through memory, each atom waited for the previous one's stores).
+        let (mut first, mut acc) = (usize::MAX, [0.0; SPAN]);
+        let flush = |c: &mut [f64], first: usize, acc: &[f64; SPAN]| {
+            if first != usize::MAX {
+                c[first..first + SPAN].iter_mut().zip(acc).for_each(|(c, a)| *c += a);
+            }
+        };
+        for ((j0, b), vi) in self.basis.iter().zip(v) {
+            if *j0 != first {
+                flush(c, first, &acc);
+                (first, acc) = (*j0, [0.0; SPAN]);
+            }
+            for p in 0..SPAN {
+                acc[p] += b[p] * vi;
+            }
+        }
+        flush(c, first, &acc);
+        // L y = c, then Lᵀ c = y, within the band.
+        for i in 0..nb {
+            let row = &self.band[i];
+            let mut s = c[i];
+            for k in (SPAN - 1).saturating_sub(i)..SPAN - 1 {
+                s -= row[k] * c[i + k + 1 - SPAN];
+            }
+            c[i] = s * self.inv_diag[i];
+        }
+        for i in (0..nb).rev() {
+            c[i] *= self.inv_diag[i];
+            let ci = c[i];
+            let row = &self.band[i];
+            for k in (SPAN - 1).saturating_sub(i)..SPAN - 1 {
+                c[i + k + 1 - SPAN] -= row[k] * ci;
+            }
+        }
+    }
+
+    /// The fitted field at atom `i` from the coefficients `c`.
+    #[inline]
+    fn at(&self, i: usize, c: &[f64]) -> f64 {
+        let (j0, b) = &self.basis[i];
+        let cs = &c[*j0..*j0 + SPAN];
+        (0..SPAN).map(|p| b[p] * cs[p]).sum()
     }
 
     /// The fitted field at every atom.
+    #[cfg(test)]
     fn fit(&self, v: &[f64]) -> Vec<f64> {
-        let nb = self.chol.len();
-        let mut c = vec![0.0; nb];
-        for ((j0, b), vi) in self.basis.iter().zip(v) {
-            for p in 0..SPAN {
-                c[j0 + p] += b[p] * vi;
-            }
-        }
-        // The normal matrix has bandwidth SPAN − 1 (overlapping B-splines), and so has its
-        // Cholesky factor.
-        for i in 0..nb {
-            let s: f64 = (i.saturating_sub(SPAN - 1)..i).map(|k| self.chol[i][k] * c[k]).sum();
-            c[i] = (c[i] - s) / self.chol[i][i];
-        }
-        for i in (0..nb).rev() {
-            let s: f64 = (i + 1..(i + SPAN).min(nb)).map(|k| self.chol[k][i] * c[k]).sum();
-            c[i] = (c[i] - s) / self.chol[i][i];
-        }
-        self.basis.iter().map(|(j0, b)| (0..SPAN).map(|p| b[p] * c[j0 + p]).sum()).collect()
+        let mut c = Vec::new();
+        self.solve(v, &mut c);
+        (0..v.len()).map(|i| self.at(i, &c)).collect()
     }
 }
 
@@ -101,6 +143,8 @@ pub struct Absorber {
     mass: Vec<f64>,
     /// Energy taken out so far (eV).
     pub removed: f64,
+    /// Scratch: the two grids' coefficients.
+    coefficients: [Vec<f64>; 2],
 }
 
 impl Absorber {
@@ -131,6 +175,7 @@ impl Absorber {
             decay_dt: 0.0,
             mass: mass.to_vec(),
             removed: 0.0,
+            coefficients: [Vec::new(), Vec::new()],
         }
     }
 
@@ -140,16 +185,21 @@ impl Absorber {
             self.decay = self.gamma.iter().map(|g| (-g * dt).exp()).collect();
             self.decay_dt = dt;
         }
-        let (a, b) = (self.grids[0].fit(v), self.grids[1].fit(v));
+        let [ca, cb] = &mut self.coefficients;
+        self.grids[0].solve(v, ca);
+        self.grids[1].solve(v, cb);
+        // Σ m (v_before² − v_after²), turned into energy once.
+        let mut removed = 0.0;
         for i in 0..v.len() {
             if self.gamma[i] == 0.0 {
                 continue;
             }
-            let smooth = 0.5 * (a[i] + b[i]);
+            let smooth = 0.5 * (self.grids[0].at(i, ca) + self.grids[1].at(i, cb));
             let before = v[i];
-            v[i] = smooth + (v[i] - smooth) * self.decay[i];
-            self.removed += crate::units::kinetic_energy(self.mass[i], before * before - v[i] * v[i]);
+            v[i] = smooth + (before - smooth) * self.decay[i];
+            removed += self.mass[i] * (before * before - v[i] * v[i]);
         }
+        self.removed += crate::units::kinetic_energy(1.0, removed);
     }
 }
 

@@ -332,8 +332,14 @@ impl PdBody {
         let mut force = std::mem::take(&mut self.force);
         let gradient = |a: usize, (h, q): (&mut M3, &mut M3)| {
             *h = self.displacement_gradient(a);
-            let pk = mat_mul(&self.material.stress(h), &self.kinv[a]);
-            let (s, w) = (self.stab[a], self.weight[a]);
+            let p = self.material.stress(h);
+            let (k, s, w) = (&self.kinv[a], self.stab[a], self.weight[a]);
+            if self.dim == 1 {
+                // The chain's only component (the 3 × 3 product is a third of its cost).
+                q[0][0] = w * p[0][0] * k[0][0] - s * h[0][0];
+                return;
+            }
+            let pk = mat_mul(&p, k);
             for i in 0..3 {
                 for j in 0..3 {
                     q[i][j] = w * pk[i][j] - s * h[i][j];

@@ -65,6 +65,9 @@ impl Material for crate::material::table::FittedMaterial {
 /// W, P and ∂P/∂F of one lattice site's bonds.
 pub struct CauchyBorn {
     pot: Box<dyn PairPotential>,
+    /// One bond of each pair ±R: a Bravais lattice's bonds come in such pairs, whose terms are
+    /// equal (|F(−R)| = |F R|, and (−r) ⊗ (−R) = r ⊗ R), so the sums over half of them, with
+    /// 1/Ω₀ in place of 1/2Ω₀, cost half the potential evaluations.
     bonds: Vec<V3>,
     /// Ω₀: reference volume per site (length in 1-D, area in 2-D).
     omega0: f64,
@@ -73,7 +76,8 @@ pub struct CauchyBorn {
 impl CauchyBorn {
     pub fn new(pot: Box<dyn PairPotential>, lattice: &Lattice) -> Self {
         // Bonds that may enter the cutoff under the strains a run can reach (|H| < 0.2).
-        let bonds = lattice.bonds(pot.cutoff() * 1.25);
+        let positive = |b: &V3| b.iter().find(|c| **c != 0.0).is_some_and(|c| *c > 0.0);
+        let bonds = lattice.bonds(pot.cutoff() * 1.25).into_iter().filter(positive).collect();
         CauchyBorn { pot, bonds, omega0: lattice.site_volume() }
     }
 
@@ -101,16 +105,24 @@ impl CauchyBorn {
                 }
             })
             .sum();
-        sum / (2.0 * self.omega0)
+        sum / self.omega0
     }
 
     /// First Piola–Kirchhoff stress P(I + H) = (1/2Ω₀) Σ_k φ'(r_k) r_k ⊗ R_k / r_k (Eq. 22).
     /// (The PD force loop's hot spot: bonds outside the cutoff are skipped before any sqrt.)
     pub fn stress(&self, h: &M3) -> M3 {
-        const CHUNK: usize = 12;
+        // Chunks of bonds whose φ'/r is evaluated together (a potential may vectorise it); a
+        // chain's one bond gets a buffer of its size (zeroing 12 slots cost more than its exp).
+        if self.bonds.len() <= 2 {
+            return self.stress_in::<2>(h);
+        }
+        self.stress_in::<12>(h)
+    }
+
+    fn stress_in<const CHUNK: usize>(&self, h: &M3) -> M3 {
         let mut p = ZERO;
         let rc2 = self.pot.cutoff() * self.pot.cutoff();
-        let scale = 1.0 / (2.0 * self.omega0);
+        let scale = 1.0 / self.omega0;
         let (mut r, mut len, mut from) = ([[0.0; 3]; CHUNK], [0.0; CHUNK], [0usize; CHUNK]);
         for (c, chunk) in self.bonds.chunks(CHUNK).enumerate() {
             let mut m = 0;
@@ -144,7 +156,7 @@ impl CauchyBorn {
             for i in 0..3 {
                 for k in 0..3 {
                     let delta = if i == k { 1.0 } else { 0.0 };
-                    let c = (d2 * n[i] * n[k] + d1 / len * (delta - n[i] * n[k])) / (2.0 * self.omega0);
+                    let c = (d2 * n[i] * n[k] + d1 / len * (delta - n[i] * n[k])) / self.omega0;
                     for jj in 0..3 {
                         for l in 0..3 {
                             a[i][jj][k][l] += c * b[jj] * b[l];

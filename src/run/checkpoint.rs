@@ -15,7 +15,7 @@ use crate::diagnostics::EnergySample;
 use crate::scene::Scene;
 
 /// The checkpoint format this build reads.
-pub const CHECKPOINT_VERSION: u32 = 1;
+pub const CHECKPOINT_VERSION: u32 = 2;
 pub const FILE: &str = "checkpoint.json";
 
 /// A 1-D profile: macro step, atoms (x, u), macro points (x, u).

@@ -184,6 +184,7 @@ impl Coupled {
         let hook = Rc::clone(&side);
         let refs = zone_ref.clone();
         zone.extra_force = Some(Box::new(move |step, x, f| hook.borrow_mut().step(step, x, f, &refs)));
+        zone.joined = vec![tc];
         if n_pads > 0 {
             zone.pads = pad_sites.iter().map(|&i| lmp_index[i] as Tag + 1).collect();
             zone.pad_x = pad_sites.iter().map(|&i| std::array::from_fn(|k| geometry.sites[i].x[k] + u0[i][k])).collect();
@@ -303,13 +304,20 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     let geometry = md::reference_geometry(&scene)?;
     let (u0, v0) = initial_state(&scene, &geometry);
     let mut c = Coupled::new(&scene, geometry, &u0, &v0, ck.force)?;
-    // LAMMPS's atoms as they were at step n: A from LAMMPS, T at the zone's x^n (LAMMPS had
-    // x^{n+1}; the first call of the callback writes that again), so that the forces LAMMPS
-    // recomputes at the set-up are the step's own.
+    // LAMMPS's atoms as they were at step n: those LAMMPS integrates from LAMMPS, the zone's
+    // own cells and the pads at the zone's x^n (LAMMPS had x^{n+1}; the first call of the
+    // callback writes that again), so that the forces LAMMPS recomputes at the set-up are the
+    // step's own (a run continued with `pre no` keeps them and does not recompute).
     let (mut x, mut v) = (ck.atom_x.clone(), ck.atom_v.clone());
     {
         let z = c.zone.borrow();
-        for (tags, (xs, vs)) in z.tags.iter().zip(ck.zone.x_now.iter().zip(&ck.zone.v_now)) {
+        // The pads too: LAMMPS's forces of step n saw them at x^n.
+        for (t, xi) in z.pads.iter().zip(&ck.zone.pad_x_now) {
+            let k = 3 * (*t as usize - 1);
+            x[k..k + 3].copy_from_slice(xi);
+        }
+        let own = (0..z.cells.len()).filter(|&cell| !z.cartesian(cell));
+        for (tags, (xs, vs)) in own.map(|cell| (&z.tags[cell], (&ck.zone.x_now[cell], &ck.zone.v_now[cell]))) {
             for (t, (xi, vi)) in tags.iter().zip(xs.iter().zip(vs)) {
                 let k = 3 * (*t as usize - 1);
                 x[k..k + 3].copy_from_slice(xi);
@@ -390,8 +398,8 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
                 .filter(|(_, &i)| sites[i].region == Region::Atomistic)
                 .map(|(k, &i)| (sites[i].x[0], x[3 * k] - sites[i].x[0]))
                 .collect();
-            for (cell, xs) in z.x_now.iter().enumerate() {
-                atoms.extend(xs.iter().zip(&c.zone_ref[cell]).map(|(x, r)| (r[0], x[0] - r[0])));
+            for cell in 0..z.cells.len() {
+                atoms.extend(z.positions(cell, &x).iter().zip(&c.zone_ref[cell]).map(|(x, r)| (r[0], x[0] - r[0])));
             }
             let s = c.side.borrow();
             let points: Vec<(f64, f64)> =
