@@ -34,7 +34,16 @@ pub fn attach(lmp: &mut Lammps, zone: TransitionZone, atomistic: &[Tag]) -> Resu
         lmp.command(&format!("group integrated id {}", id_ranges(&integrated)))?;
         lmp.command("fix integrate integrated nve")?;
     }
-    lmp.command(&format!("fix {ZONE_FIX} transition external pf/callback 1 1"))?;
+    // LAMMPS adds the fix's forces to its group's atoms every step: only the joined cells
+    // receive any (the zone's own cells take their forces in the callback).
+    let loaded: Vec<Tag> = zone.joined.iter().flat_map(|&c| zone.tags[c].iter().copied()).collect();
+    let group = if loaded.is_empty() {
+        "transition"
+    } else {
+        lmp.command(&format!("group joined id {}", id_ranges(&loaded)))?;
+        "joined"
+    };
+    lmp.command(&format!("fix {ZONE_FIX} {group} external pf/callback 1 1"))?;
     let zone = Rc::new(RefCell::new(zone));
     let shared = Rc::clone(&zone);
     lmp.set_external_callback(ZONE_FIX, move |step| shared.borrow_mut().callback(step))?;
