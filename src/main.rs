@@ -252,11 +252,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Bench { what: BenchKind::Coupling { scene, steps } } => {
             let s = load(&scene)?;
-            let (coupled, alone, coupler) = peribridge::bench::coupling::coupled_vs_lammps(&s)?;
+            let (coupled, alone, coupler, mut ratios) = peribridge::bench::coupling::coupled_vs_lammps(&s)?;
             println!("{:<72} {:>9.2} µs/step", coupled.label, coupled.seconds_per_step * 1e6);
             println!("  of which the callback (T, M, interface, absorber)                        {:>9.2} µs/step", coupler * 1e6);
             println!("{:<72} {:>9.2} µs/step", alone.label, alone.seconds_per_step * 1e6);
-            println!("  ratio coupled / LAMMPS alone: {:.3}", coupled.seconds_per_step / alone.seconds_per_step);
+            let listed: Vec<String> = ratios.iter().map(|r| format!("{r:.3}")).collect();
+            println!(
+                "  ratio coupled / LAMMPS alone: {:.3} (median of the pairs {}); the callback alone: {:.3}",
+                peribridge::bench::coupling::median(&mut ratios),
+                listed.join(", "),
+                coupler / alone.seconds_per_step
+            );
             let (without, with, inside) = peribridge::bench::coupling::callback_cost(steps)?;
             println!("{:<72} {:>9.2} µs/step", without.label, without.seconds_per_step * 1e6);
             println!("{:<72} {:>9.2} µs/step", with.label, with.seconds_per_step * 1e6);

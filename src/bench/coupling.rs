@@ -24,20 +24,26 @@ pub struct Line {
     pub seconds_per_step: f64,
 }
 
-/// The coupled run of `scene` and LAMMPS alone on its A ∪ T atoms.
-pub fn coupled_vs_lammps(scene: &Scene) -> Result<(Line, Line, f64)> {
-    // Three runs of each, alternating which goes first; medians (single runs vary by ±15 %).
-    let (mut coupled, mut coupler, mut alone) = (Vec::new(), Vec::new(), Vec::new());
-    for k in 0..3 {
-        if k % 2 == 1 {
-            alone.push(lammps_alone(scene)?);
-        }
-        let (c, cb) = coupled_run(scene)?;
+/// Pairs of runs in [`coupled_vs_lammps`].
+const PAIRS: usize = 5;
+
+/// The coupled run of `scene` and LAMMPS alone on its A ∪ T atoms, and the ratio of each pair
+/// of runs (measured next to each other, so that the machine's drift cancels).
+pub fn coupled_vs_lammps(scene: &Scene) -> Result<(Line, Line, f64, Vec<f64>)> {
+    // Pairs of runs alternating which goes first; medians (single runs vary by ±15 %).
+    let (mut coupled, mut coupler, mut alone, mut ratios) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for k in 0..PAIRS {
+        let (a, (c, cb)) = if k % 2 == 1 {
+            let a = lammps_alone(scene)?;
+            (a, coupled_run(scene)?)
+        } else {
+            let c = coupled_run(scene)?;
+            (lammps_alone(scene)?, c)
+        };
         coupled.push(c);
         coupler.push(cb);
-        if k % 2 == 0 {
-            alone.push(lammps_alone(scene)?);
-        }
+        alone.push(a);
+        ratios.push(c / a);
     }
     let atoms = scene.geometry().sites.iter().filter(|s| s.region != Region::Macro).count();
     Ok((
@@ -47,10 +53,11 @@ pub fn coupled_vs_lammps(scene: &Scene) -> Result<(Line, Line, f64)> {
         },
         Line { label: format!("LAMMPS alone, the same {atoms} atoms, fix nve"), seconds_per_step: median(&mut alone) },
         median(&mut coupler),
+        ratios,
     ))
 }
 
-fn median(v: &mut [f64]) -> f64 {
+pub fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     if n % 2 == 1 {

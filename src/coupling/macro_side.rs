@@ -29,7 +29,6 @@ pub struct MacroState {
     pub started: bool,
     pub u_now: Vec<V3>,
     pub v_now: Vec<V3>,
-    pub energy_now: f64,
     pub interface_energy: f64,
     #[serde(default)]
     pub lag: u64,
@@ -84,12 +83,11 @@ pub struct MacroSide {
     /// Displacements, velocities and energies at the last macro step boundary.
     pub u_now: Vec<V3>,
     pub v_now: Vec<V3>,
-    pub energy_now: f64,
     /// Interface bond energy at the last step (eV), split half to T and half to M.
     pub interface_energy: f64,
     /// Displacement bound of the blow-up guard (Å).
     pub bound: f64,
-    /// MD steps between evaluations of `energy_now` (a multiple of the macro step).
+    /// MD steps between evaluations of `interface_energy` (a multiple of the macro step).
     pub energy_every: u64,
     /// Points drifted every MD step (the join's: the bond's PD point, the pads' nodes) and the
     /// others, whose velocity changes at macro steps only and which drift there in one go by
@@ -109,7 +107,6 @@ impl MacroSide {
             body.v[g.point] = [0.0; 3];
         }
         let (u, v) = (body.u.clone(), body.v.clone());
-        let energy_now = body.potential_energy() + body.kinetic_energy();
         let mut eager: Vec<usize> = bonds.iter().map(|b| b.point).collect();
         if let Some(g) = &ghost {
             eager.extend(g.pads.iter().flat_map(|p| [p.a, p.b]).filter(|&a| a != g.point));
@@ -128,7 +125,6 @@ impl MacroSide {
             started: false,
             u_now: u,
             v_now: v,
-            energy_now,
             interface_energy: 0.0,
             bound: MAX_DISPLACEMENT * a0,
             energy_every: per_macro,
@@ -147,7 +143,6 @@ impl MacroSide {
             started: self.started,
             u_now: self.u_now.clone(),
             v_now: self.v_now.clone(),
-            energy_now: self.energy_now,
             interface_energy: self.interface_energy,
             lag: self.lag,
         }
@@ -155,8 +150,16 @@ impl MacroSide {
 
     pub fn restore(&mut self, s: MacroState) {
         (self.body.u, self.body.v, self.body.force, self.fast, self.started) = (s.u, s.v, s.force, s.fast, s.started);
-        (self.u_now, self.v_now, self.energy_now, self.interface_energy) = (s.u_now, s.v_now, s.energy_now, s.interface_energy);
+        (self.u_now, self.v_now, self.interface_energy) = (s.u_now, s.v_now, s.interface_energy);
         self.lag = s.lag;
+    }
+
+    /// M's energy at the last macro step (eV): Σ V W + stabilisation + ½ M v², from its
+    /// displacements and velocities then. Evaluated when asked, between LAMMPS's runs (the
+    /// step does not pay for the diagnostic, as LAMMPS's own per-atom energies are computed
+    /// only when gathered).
+    pub fn energy(&self) -> f64 {
+        self.body.potential_energy_at(&self.u_now) + crate::peridynamics::body::kinetic_energy(&self.body.mass, &self.v_now)
     }
 
     /// The interface force on the PD point of bond `j` at the last step (eV/Å).
@@ -228,9 +231,6 @@ impl MacroSide {
             }
             self.u_now.clone_from(&self.body.u);
             self.v_now.clone_from(&self.body.v);
-            if step as u64 % self.energy_every == 0 {
-                self.energy_now = self.body.potential_energy() + crate::peridynamics::body::kinetic_energy(&self.body.mass, &self.v_now);
-            }
             self.slow_kick(0.5 * dt_m);
             if let Some(g) = self.ghost.as_ref().filter(|g| g.traction) {
                 // The traction on r_α as the slow force's impulse: k f, k = Δt_m / Δt_a.

@@ -268,23 +268,28 @@ impl PdBody {
 
     /// Displacement gradient H_α = F_α − I = Σ_β ω V_β Δu ⊗ ξ K_α⁻¹ (Eq. 7 in displacements).
     pub fn displacement_gradient(&self, a: usize) -> M3 {
+        self.gradient_of(a, &self.u)
+    }
+
+    /// H_α of the displacements `u`.
+    fn gradient_of(&self, a: usize, u: &[V3]) -> M3 {
         match self.dim {
-            1 => self.gradient::<1>(a),
-            2 => self.gradient::<2>(a),
-            _ => self.gradient::<3>(a),
+            1 => self.gradient::<1>(a, u),
+            2 => self.gradient::<2>(a, u),
+            _ => self.gradient::<3>(a, u),
         }
     }
 
     /// [`displacement_gradient`](Self::displacement_gradient) in `D` dimensions (the hot
     /// loop: components beyond D are zero and skipped).
     #[inline(always)]
-    fn gradient<const D: usize>(&self, a: usize) -> M3 {
+    fn gradient<const D: usize>(&self, a: usize, u: &[V3]) -> M3 {
         let mut n = ZERO;
-        let ua = self.u[a];
+        let ua = u[a];
         let range = self.start[a]..self.start[a + 1];
         for (&b, &c) in self.nbr[range.clone()].iter().zip(&self.c[range]) {
             let b = b as usize;
-            let (xi, ub) = (self.xi(a, b), &self.u[b]);
+            let (xi, ub) = (self.xi(a, b), &u[b]);
             for i in 0..D {
                 let du = c * (ub[i] - ua[i]);
                 for j in 0..D {
@@ -371,14 +376,25 @@ impl PdBody {
     /// Potential energy above the undeformed body: Σ V (W(F) − W(I)) + stabilisation energy.
     /// Uses H from the last [`compute_forces`](Self::compute_forces).
     pub fn potential_energy(&self) -> f64 {
+        self.energy_sum(&self.u, |a| self.h[a])
+    }
+
+    /// The potential energy at displacements `u` (H computed from them): a diagnostic that
+    /// needs no force evaluation, for a state kept aside (a coupled run's last macro step).
+    pub fn potential_energy_at(&self, u: &[V3]) -> f64 {
+        self.energy_sum(u, |a| self.gradient_of(a, u))
+    }
+
+    fn energy_sum(&self, u: &[V3], h_of: impl Fn(usize) -> M3 + Sync) -> f64 {
         let point = |a: usize| {
+            let h = h_of(a);
             let mut z2 = 0.0;
             for e in self.start[a]..self.start[a + 1] {
                 let b = self.nbr[e] as usize;
-                let hx = mat_vec(&self.h[a], self.xi(a, b));
-                z2 += self.c[e] * (0..3).map(|k| (self.u[b][k] - self.u[a][k] - hx[k]).powi(2)).sum::<f64>();
+                let hx = mat_vec(&h, self.xi(a, b));
+                z2 += self.c[e] * (0..3).map(|k| (u[b][k] - u[a][k] - hx[k]).powi(2)).sum::<f64>();
             }
-            self.weight[a] * self.volume[a] * self.material.energy(&self.h[a]) + 0.5 * self.stab[a] * z2
+            self.weight[a] * self.volume[a] * self.material.energy(&h) + 0.5 * self.stab[a] * z2
         };
         if self.len() < PARALLEL_MIN {
             (0..self.len()).map(point).sum()

@@ -218,7 +218,7 @@ impl Coupled {
         }
         let s = self.side.borrow();
         e[Region::Transition as usize] += 0.5 * s.interface_energy;
-        e[Region::Macro as usize] = s.energy_now + 0.5 * s.interface_energy;
+        e[Region::Macro as usize] = s.energy() + 0.5 * s.interface_energy;
         Ok(e)
     }
 
