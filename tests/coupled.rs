@@ -78,7 +78,7 @@ fn a_free_mmmd_block_moves_as_the_atoms_would() {
     // Ten cells (atoms 600–649, x ≈ 1727–1868 Å) inside the wave1d chain; the pulse (x ≤ 800 Å
     // at t = 0, 65 Å/ps) runs through them between ~14 and ~30 ps. One time step for all.
     // Both integrations of the cells: their own variables r, φ, S (velocity Verlet in them,
-    // differing from Cartesian Verlet by O(Δt³ φ̇ S̈) per step) and atom by atom (the
+    // differing from Cartesian Verlet by O(Δt³ φ̇ S̈) per step) and atom by atom by LAMMPS (the
     // coupled run's default for free single-rate cells).
     let stops = [10_000, 20_000, 30_000];
     let md = chain_run(None, true, false, &stops);

@@ -56,8 +56,8 @@ pub struct TransitionZone {
     pub f_now: Vec<Vec<V3>>,
     /// MD steps per step of r, φ and S.
     pub steps: [i64; 3],
-    /// Integrate free single-rate cells atom by atom (the default; false forces the cell
-    /// variables' own integration, for tests).
+    /// Leave free single-rate cells to LAMMPS's `fix nve`, atom by atom (the default; false
+    /// forces the cell variables' own integration, for tests).
     pub atomwise: bool,
     /// Wall seconds spent in the callback (the coupler's share of a run).
     pub seconds: f64,
