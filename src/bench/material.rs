@@ -67,7 +67,8 @@ fn case(name: &str, scene: &Scene, x: Vec<[f64; 3]>, dim: usize, spacing: f64, v
     let body = |m: Box<dyn Material>| PdBody::new(dim, x.clone(), vec![1000.0; n], vec![volume; n], m, &opts);
     let (mut analytic, mut fitted) = (body(Box::new(CauchyBorn::new(pot, &lattice)))?, body(Box::new(table))?);
     // Medians of alternating runs: single runs on this 2-core machine vary by ±50 %.
-    let (mut a, mut t): (Vec<f64>, Vec<f64>) = (0..REPEATS).map(|_| (step_time(&mut analytic, steps), step_time(&mut fitted, steps))).unzip();
+    let (mut a, mut t): (Vec<f64>, Vec<f64>) =
+        (0..REPEATS).map(|_| (step_time(&mut analytic, steps), step_time(&mut fitted, steps))).unzip();
     Ok(Case { name: name.into(), build_seconds, analytic_step: median(&mut a), table_step: median(&mut t) })
 }
 

@@ -310,7 +310,11 @@ impl TransitionZone {
     fn gear_fractions(&self, n: i64) -> [f64; 2] {
         [self.steps[1], self.steps[2]].map(|k| {
             let r = n.rem_euclid(k);
-            if r == 0 { 1.0 } else { r as f64 / k as f64 }
+            if r == 0 {
+                1.0
+            } else {
+                r as f64 / k as f64
+            }
         })
     }
 

@@ -268,7 +268,11 @@ fn check_reference_forces(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize
         .map(|k| (k, f[3 * k]))
         .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
     let Some((k, fx)) = worst.filter(|w| w.1.abs() > tol) else { return Ok(()) };
-    let what = format!("LAMMPS puts {fx:.3e} eV/Å on T's atom {} (x = {:.2} Å) in the reference lattice", k + 1, geometry.sites[lmp_sites[k]].x[0]);
+    let what = format!(
+        "LAMMPS puts {fx:.3e} eV/Å on T's atom {} (x = {:.2} Å) in the reference lattice",
+        k + 1,
+        geometry.sites[lmp_sites[k]].x[0]
+    );
     Err(match scene.coupling.interface {
         InterfaceKind::Displacement => input(
             "coupling.pad_atoms",
@@ -402,8 +406,7 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
                 atoms.extend(z.positions(cell, &x).iter().zip(&c.zone_ref[cell]).map(|(x, r)| (r[0], x[0] - r[0])));
             }
             let s = c.side.borrow();
-            let points: Vec<(f64, f64)> =
-                (0..s.body.len()).filter(|&a| s.free(a)).map(|a| (s.body.x[a][0], s.u_now[a][0])).collect();
+            let points: Vec<(f64, f64)> = (0..s.body.len()).filter(|&a| s.free(a)).map(|a| (s.body.x[a][0], s.u_now[a][0])).collect();
             profiles.push((step / per_macro, atoms, points));
         }
         sample_now = true;
