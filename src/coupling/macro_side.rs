@@ -30,7 +30,6 @@ pub struct MacroState {
     pub u_now: Vec<V3>,
     pub v_now: Vec<V3>,
     pub interface_energy: f64,
-    #[serde(default)]
     pub lag: u64,
 }
 

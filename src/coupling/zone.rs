@@ -1,9 +1,12 @@
-//! The transition zone T as LAMMPS sees it: supercells whose atoms LAMMPS holds (for their
-//! forces) but does not integrate. At every `post_force` the zone reads the total forces of its
-//! atoms, finishes their velocity-Verlet step, starts the next one and writes the new positions
-//! back (DESIGN.md section 1, "The step"): at step n the forces are f(x^n); the zone sets
+//! The transition zone T as LAMMPS sees it: supercells whose atoms LAMMPS holds for their
+//! forces. Free single-rate cells are exactly MD, and LAMMPS's `fix nve` integrates them; the
+//! zone integrates the others ("own" cells: multi-rate, frozen, Gear) in the cell variables.
+//! At every `post_force` it reads the total forces of its own atoms, finishes their
+//! velocity-Verlet step, starts the next one and writes the new positions back (DESIGN.md
+//! section 1, "The step"): at step n the forces are f(x^n); the zone sets
 //! v^n = v^{n−½} + ½Δt a^n, v^{n+½} = v^n + ½Δt a^n, x^{n+1} = x^n + Δt v^{n+½}, all in the
 //! cell variables r, φ, S, and LAMMPS computes f(x^{n+1}) at step n+1 with A moved by `fix nve`.
+//! The cell the T ↔ M join touches is read every step whoever integrates it.
 //!
 //! Per-variable time steps (the paper's Δt_r, Δt_φ, Δt_s, each k Δt): every variable drifts
 //! every MD step, and a variable whose step is k Δt gets its two half kicks of ½ k Δt a only at
@@ -44,16 +47,18 @@ pub struct TransitionZone {
     last_step: Option<i64>,
     /// Local index of each atom (by cell), checked against the ids on every call.
     local: Vec<Vec<usize>>,
-    /// x^n and v^n of every atom at the last step handled (LAMMPS already holds x^{n+1}).
-    pub x_now: Vec<Vec<V3>>,
-    pub v_now: Vec<Vec<V3>>,
+    /// x^n and v^n of the own and joined cells' atoms at the last step handled (LAMMPS
+    /// already holds the own cells' x^{n+1}); see [`positions`](Self::positions).
+    x_now: Vec<Vec<V3>>,
+    v_now: Vec<Vec<V3>>,
     /// x^{n+1} as written to LAMMPS at the last step.
     x_next: Vec<Vec<V3>>,
     /// After [`restore`](Self::restore): the next call (the set-up of LAMMPS's first run, at
     /// the checkpoint's step) writes x^{n+1} and v^n again instead of stepping.
     rewrite: bool,
-    /// Total forces f^n of every atom at the last step handled (eV/Å).
-    pub f_now: Vec<Vec<V3>>,
+    /// Total forces f^n of the same atoms, the join's included (eV/Å); see
+    /// [`forces`](Self::forces).
+    f_now: Vec<Vec<V3>>,
     /// MD steps per step of r, φ and S.
     pub steps: [i64; 3],
     /// Leave free single-rate cells to LAMMPS's `fix nve`, atom by atom (the default; false
@@ -121,13 +126,9 @@ pub struct ZoneState {
     pub last_step: Option<i64>,
     pub seconds: f64,
     pub absorbed: f64,
-    #[serde(default)]
     pub pad_x: Vec<V3>,
-    #[serde(default)]
     pub pad_x_now: Vec<V3>,
-    #[serde(default)]
     pub gears: Vec<Option<CellGear>>,
-    #[serde(default)]
     pub external: Vec<(usize, usize, V3)>,
 }
 
