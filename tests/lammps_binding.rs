@@ -172,3 +172,41 @@ fn concurrent_instances_on_threads_do_not_race_in_mpi() {
         t.join().unwrap();
     }
 }
+
+#[test]
+fn external_forces_last_only_for_the_steps_they_are_set() {
+    // One free atom (pair_style zero) under fix nve, pushed by F through the callback at steps
+    // 0–4 only. Velocity Verlet gives Δv = Δt (½ f⁰ + f¹ + … + f⁴) / m = 4.5 Δt F / m, and
+    // nothing after: rows the closure set at one call are zeroed before the next.
+    let mut lmp = Lammps::open_quiet().unwrap();
+    lmp.commands([
+        "units metal",
+        "atom_style atomic",
+        "atom_modify map array",
+        "region box block -10 10 -10 10 -10 10 units box",
+        "create_box 1 box",
+        "create_atoms 1 single 0 0 0 units box",
+        "mass 1 2.0",
+        "pair_style zero 3.0",
+        "pair_coeff * *",
+        "timestep 0.001",
+        "fix integrate all nve",
+        "fix ext all external pf/callback 1 1",
+    ])
+    .unwrap();
+    let force = 0.5;
+    lmp.set_external_callback("ext", move |s| {
+        if s.timestep <= 4 {
+            s.f_external.set(0, [force, 0.0, 0.0]);
+        }
+        Ok(())
+    })
+    .unwrap();
+    lmp.command("run 10").unwrap();
+    let v10 = lmp.gather("v", 3).unwrap()[0];
+    lmp.command("run 10 pre no").unwrap();
+    let v20 = lmp.gather("v", 3).unwrap()[0];
+    let expected = 4.5 * 0.001 * force * peribridge::units::FTM2V / 2.0;
+    assert!((v10 - expected).abs() < 1e-12 * expected, "v after 10 steps {v10:e}, expected {expected:e}");
+    assert_eq!(v10, v20, "the force must not outlive the steps it was set for");
+}

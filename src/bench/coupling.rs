@@ -139,7 +139,7 @@ pub fn callback_cost(steps: u64) -> Result<(Line, Line, f64)> {
         lmp.command("timestep 0.001")?;
         lmp.command("thermo 0")?;
         if with_callback {
-            lmp.command(&format!("group boundary id {}", crate::coupling::id_ranges(&boundary)))?;
+            lmp.command(&format!("group boundary id {}", md::id_ranges(&boundary)))?;
             lmp.command("fix boundary boundary external pf/callback 1 1")?;
             let tags = boundary.clone();
             let mut local: Vec<usize> = Vec::new();

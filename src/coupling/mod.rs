@@ -15,6 +15,7 @@ use std::rc::Rc;
 pub use zone::TransitionZone;
 
 use crate::lammps::{Lammps, Result, Tag};
+use crate::md::id_ranges;
 
 /// Id of the `fix external` that drives T.
 pub const ZONE_FIX: &str = "transition";
@@ -48,30 +49,4 @@ pub fn attach(lmp: &mut Lammps, zone: TransitionZone, atomistic: &[Tag]) -> Resu
     let shared = Rc::clone(&zone);
     lmp.set_external_callback(ZONE_FIX, move |step| shared.borrow_mut().callback(step))?;
     Ok(zone)
-}
-
-/// Ids as LAMMPS `group … id` ranges: `1:475 501:510`.
-pub fn id_ranges(ids: &[Tag]) -> String {
-    let mut sorted = ids.to_vec();
-    sorted.sort_unstable();
-    sorted.dedup();
-    let mut out: Vec<String> = Vec::new();
-    let mut i = 0;
-    while i < sorted.len() {
-        let start = sorted[i];
-        while i + 1 < sorted.len() && sorted[i + 1] == sorted[i] + 1 {
-            i += 1;
-        }
-        out.push(if sorted[i] == start { start.to_string() } else { format!("{start}:{}", sorted[i]) });
-        i += 1;
-    }
-    out.join(" ")
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn id_ranges_compress_runs() {
-        assert_eq!(super::id_ranges(&[5, 1, 2, 3, 7, 8, 10]), "1:3 5 7:8 10");
-    }
 }

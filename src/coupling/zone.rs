@@ -386,7 +386,8 @@ impl TransitionZone {
             self.absorb(n, s);
         }
         // x^{n+1} of the joined LAMMPS-integrated cells, as LAMMPS will compute it: v^{n+½} =
-        // v^{n−½} + Δt f^n/m, or v^n + ½Δt f^n/m at a run's first step, when `v` is v^n.
+        // v^{n−½} + Δt f^n/m, or v^0 + ½Δt f^0/m at the first call (the set-up at step 0, where
+        // `v` is v^0 rather than a half-step velocity).
         let dt = self.dt;
         for j in 0..self.joined_lammps.len() {
             let c = self.joined_lammps[j];

@@ -122,7 +122,7 @@ pub fn reference_geometry(scene: &Scene) -> anyhow::Result<crate::scene::Geometr
         .map(|i| i as crate::lammps::Tag + 1)
         .collect();
     if !bulk.is_empty() {
-        lmp.command(&format!("group bulk id {}", crate::coupling::id_ranges(&bulk)))?;
+        lmp.command(&format!("group bulk id {}", id_ranges(&bulk)))?;
         lmp.command("fix hold bulk setforce 0.0 0.0 0.0")?;
     }
     lmp.command("min_style cg")?;
@@ -137,4 +137,30 @@ pub fn reference_geometry(scene: &Scene) -> anyhow::Result<crate::scene::Geometr
         s.x.copy_from_slice(&x[3 * i..3 * i + 3]);
     }
     Ok(geometry)
+}
+
+/// Ids as LAMMPS `group … id` ranges: `1:475 501:510`.
+pub fn id_ranges(ids: &[Tag]) -> String {
+    let mut sorted = ids.to_vec();
+    sorted.sort_unstable();
+    sorted.dedup();
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < sorted.len() {
+        let start = sorted[i];
+        while i + 1 < sorted.len() && sorted[i + 1] == sorted[i] + 1 {
+            i += 1;
+        }
+        out.push(if sorted[i] == start { start.to_string() } else { format!("{start}:{}", sorted[i]) });
+        i += 1;
+    }
+    out.join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn id_ranges_compress_runs() {
+        assert_eq!(super::id_ranges(&[5, 1, 2, 3, 7, 8, 10]), "1:3 5 7:8 10");
+    }
 }

@@ -172,8 +172,7 @@ impl Coupled {
         } else {
             let point = body_cells.iter().position(|&c| c == ghost_cell).expect("the ghost is a body point");
             body.set_energy_weight(point, 0.5);
-            let total: f64 = zone.cells[tc].mass.iter().sum();
-            let weights = zone.cells[tc].mass.iter().map(|m| m / total).collect();
+            let weights = zone.cells[tc].mass.iter().map(|m| m / zone.cells[tc].total_mass).collect();
             let pads = pad_sites.iter().map(|&i| pad_between(&body, geometry.sites[i].x)).collect::<Result<_>>()?;
             ghost = Some(Ghost { point, cell: tc, weights, traction: join == InterfaceKind::Traction, pads });
         }
