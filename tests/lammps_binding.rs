@@ -174,10 +174,11 @@ fn concurrent_instances_on_threads_do_not_race_in_mpi() {
 }
 
 #[test]
-fn external_forces_last_only_for_the_steps_they_are_set() {
-    // One free atom (pair_style zero) under fix nve, pushed by F through the callback at steps
-    // 0–4 only. Velocity Verlet gives Δv = Δt (½ f⁰ + f¹ + … + f⁴) / m = 4.5 Δt F / m, and
-    // nothing after: rows the closure set at one call are zeroed before the next.
+fn forces_added_in_the_callback_act_in_their_step_only() {
+    // One free atom (pair_style zero) under fix nve, pushed by F added to its force in the
+    // callback at steps 0–4 only. Velocity Verlet gives Δv = Δt (½ f⁰ + f¹ + … + f⁴) / m =
+    // 4.5 Δt F / m, and nothing after: the force acts in the step it is added (before fix
+    // nve's second half kick) and LAMMPS clears it before the next.
     let mut lmp = Lammps::open_quiet().unwrap();
     lmp.commands([
         "units metal",
@@ -191,13 +192,12 @@ fn external_forces_last_only_for_the_steps_they_are_set() {
         "pair_coeff * *",
         "timestep 0.001",
         "fix integrate all nve",
-        "fix ext all external pf/callback 1 1",
     ])
     .unwrap();
     let force = 0.5;
-    lmp.set_external_callback("ext", move |s| {
+    lmp.callback_fix("ext", "all", move |s| {
         if s.timestep <= 4 {
-            s.f_external.set(0, [force, 0.0, 0.0]);
+            s.f[0][0] += force;
         }
         Ok(())
     })

@@ -2,8 +2,8 @@
 //! forces on every atom; a `fix external … pf/callback` on T hands the total forces of T's atoms
 //! to the [`zone::TransitionZone`], which advances the supercells and writes their atoms back.
 //! Free single-rate cells are exactly MD, so LAMMPS's `fix nve` integrates them too; the zone
-//! then only reads the cells the T ↔ M join touches and gives their atoms the join's force
-//! through `fix external`.
+//! then only reads the cells the T ↔ M join touches and adds the join's force to their atoms'
+//! LAMMPS forces in the callback, before `fix nve`'s second half kick.
 
 pub mod interface;
 pub mod macro_side;
@@ -22,7 +22,7 @@ pub const ZONE_FIX: &str = "transition";
 
 /// Puts the zone's atoms in group `transition`, the atoms `atomistic` (A) and those of the
 /// zone's free single-rate cells under `fix nve`, and the zone behind a `fix external
-/// pf/callback` on its group. Configure the zone (steps, filter, join) before: it decides which
+/// pf/callback`. Configure the zone (steps, filter, join) before: it decides which
 /// cells LAMMPS integrates. The zone stays readable through the returned handle between runs.
 pub fn attach(lmp: &mut Lammps, zone: TransitionZone, atomistic: &[Tag]) -> Result<Rc<RefCell<TransitionZone>>> {
     let t_ids: Vec<Tag> = zone.tags.iter().flatten().copied().collect();
@@ -35,18 +35,8 @@ pub fn attach(lmp: &mut Lammps, zone: TransitionZone, atomistic: &[Tag]) -> Resu
         lmp.command(&format!("group integrated id {}", id_ranges(&integrated)))?;
         lmp.command("fix integrate integrated nve")?;
     }
-    // LAMMPS adds the fix's forces to its group's atoms every step: only the joined cells
-    // receive any (the zone's own cells take their forces in the callback).
-    let loaded: Vec<Tag> = zone.joined.iter().flat_map(|&c| zone.tags[c].iter().copied()).collect();
-    let group = if loaded.is_empty() {
-        "transition"
-    } else {
-        lmp.command(&format!("group joined id {}", id_ranges(&loaded)))?;
-        "joined"
-    };
-    lmp.command(&format!("fix {ZONE_FIX} {group} external pf/callback 1 1"))?;
     let zone = Rc::new(RefCell::new(zone));
     let shared = Rc::clone(&zone);
-    lmp.set_external_callback(ZONE_FIX, move |step| shared.borrow_mut().callback(step))?;
+    lmp.callback_fix(ZONE_FIX, "transition", move |step| shared.borrow_mut().callback(step))?;
     Ok(zone)
 }

@@ -90,9 +90,10 @@ pub struct TransitionZone {
     /// ½ Δt FTM2V / m of every atom.
     half_kick: Vec<Vec<f64>>,
     /// Cells the join reads and loads (T's last): for those LAMMPS integrates, their x^n and
-    /// f^n are read and the join's force goes through `fix external`.
+    /// f^n are read and the join's force is added to LAMMPS's.
     pub joined: Vec<usize>,
-    /// The join's `fix external` forces of this step (cell, atom, eV/Å), for a run's set-up.
+    /// The join's forces on LAMMPS-integrated atoms at this step (cell, atom, eV/Å), added
+    /// again when a run's set-up recomputes LAMMPS's forces.
     external: Vec<(usize, usize, V3)>,
     /// Scratch of the absorber's velocities.
     absorb_v: Vec<f64>,
@@ -293,7 +294,7 @@ impl TransitionZone {
     }
 
     /// Total forces on cell `c`'s atoms at the last step handled, the join's included, given
-    /// LAMMPS's forces by id (which include what the zone put in `fix external`).
+    /// LAMMPS's forces by id (which include the join's force the zone added).
     pub fn forces(&self, c: usize, lmp_f: &[f64]) -> Vec<V3> {
         self.by_id(c, lmp_f, &self.f_now[c])
     }
@@ -346,7 +347,7 @@ impl TransitionZone {
             }
             // A run's set-up (`pre yes`) recomputes the forces: the join's part goes in again.
             for &(c, k, f) in &self.external {
-                s.f_external.set(self.local[c][k], f);
+                add(&mut s.f[self.local[c][k]], f);
             }
             return Ok(());
         }
@@ -364,7 +365,7 @@ impl TransitionZone {
         if let Some(extra) = self.extra_force.as_mut() {
             extra(s.timestep, &self.x_now, &mut self.f_now)?;
         }
-        // What the join adds to LAMMPS-integrated atoms goes through `fix external`.
+        // What the join adds to LAMMPS-integrated atoms acts in LAMMPS's second half kick.
         self.external.clear();
         for j in 0..self.joined_lammps.len() {
             let c = self.joined_lammps[j];
@@ -373,7 +374,7 @@ impl TransitionZone {
                 let extra = [f[0] - g[0], f[1] - g[1], f[2] - g[2]];
                 if extra != [0.0; 3] {
                     self.external.push((c, k, extra));
-                    s.f_external.set(i, extra);
+                    s.f[i] = f;
                 }
             }
         }
@@ -525,6 +526,12 @@ impl TransitionZone {
         for (&i, x) in self.pad_local.iter().zip(&self.pad_x) {
             (s.x[i], s.v[i]) = (*x, [0.0; 3]);
         }
+    }
+}
+
+fn add(f: &mut V3, g: V3) {
+    for k in 0..3 {
+        f[k] += g[k];
     }
 }
 

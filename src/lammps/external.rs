@@ -1,11 +1,15 @@
 //! `fix external … pf/callback` driven by a Rust closure.
 //!
 //! LAMMPS calls [`trampoline`] at `post_force` of every step (and once at the set-up of a `run`
-//! without `pre no`, with the time step number it starts from: guard on it). The closure receives the local atoms'
-//! positions, velocities, total forces and the fix's own force array, which LAMMPS adds to `f`
-//! after the call and never zeroes: the rows the closure set at its previous call are zeroed
-//! before the next (all of them if the number of local atoms changed), so a closure that
-//! loads a few atoms costs nothing for the others.
+//! without `pre no`, with the time step number it starts from: guard on it). The closure receives
+//! the local atoms' positions, velocities and total forces, all writable. A force it adds to `f`
+//! acts in this step: `fix nve`'s second half kick comes after `post_force`, and LAMMPS clears
+//! `f` before the next step's force computation.
+//!
+//! The fix's own force array (`fexternal`, which LAMMPS adds to its group's atoms every
+//! `Napply` steps by a loop over all local atoms) is not used: [`Lammps::callback_fix`] makes
+//! the fix with an `Napply` no run reaches, so that the loop costs nothing, and the trampoline
+//! keeps the array zero for fixes made otherwise.
 
 use std::any::Any;
 use std::ffi::{c_int, c_void};
@@ -23,25 +27,14 @@ pub struct ExternalStep<'a> {
     pub ids: &'a [Tag],
     pub x: &'a mut [[f64; 3]],
     pub v: &'a mut [[f64; 3]],
-    /// Total force on each local atom from the pair style and the fixes before this one.
-    pub f: &'a [[f64; 3]],
-    /// Extra force that LAMMPS adds to the atoms of the fix's group after the call.
-    pub f_external: ExternalForces<'a>,
+    /// Total force on each local atom from the pair style and the fixes before this one (eV/Å);
+    /// what the closure adds acts on the atom in this step only.
+    pub f: &'a mut [[f64; 3]],
 }
 
-/// The fix's extra forces: zero except the rows set during this call.
-pub struct ExternalForces<'a> {
-    rows: &'a mut [[f64; 3]],
-    touched: &'a mut Vec<usize>,
-}
-
-impl ExternalForces<'_> {
-    /// Sets the extra force on local atom `i` (eV/Å).
-    pub fn set(&mut self, i: usize, f: [f64; 3]) {
-        self.rows[i] = f;
-        self.touched.push(i);
-    }
-}
+/// `Napply` of the fixes [`Lammps::callback_fix`] makes: LAMMPS adds the fix's (zero) force
+/// array only at multiples of it, and a run never gets there but at step 0.
+const APPLY_NEVER: i64 = 2_000_000_000;
 
 /// What a callback returns: an error stops the run at the next step boundary and comes back
 /// from the command that ran it.
@@ -55,8 +48,7 @@ pub(super) struct Anchor {
     handle: *mut c_void,
     closure: Closure,
     failure: Option<(i64, String)>,
-    /// Rows of the fix's force array set at the last call, and the local atom count then.
-    touched: Vec<usize>,
+    /// The local atom count at the last call (the fix's force array is zeroed when it changes).
     nlocal: usize,
 }
 
@@ -70,21 +62,17 @@ fn panic_message(p: Box<dyn Any + Send>) -> String {
 unsafe extern "C" fn trampoline(ptr: *mut c_void, timestep: i64, nlocal: c_int, ids: *mut Tag, x: *mut *mut f64, fext: *mut *mut f64) {
     let anchor = &mut *(ptr as *mut Anchor);
     let n = nlocal.max(0) as usize;
-    let rows = rows3(fext, n);
     if n != anchor.nlocal {
-        rows.iter_mut().for_each(|r| *r = [0.0; 3]);
+        // Rows LAMMPS grew need not be zero, and it may add them at step 0.
+        rows3(fext, n).iter_mut().for_each(|r| *r = [0.0; 3]);
         anchor.nlocal = n;
-    } else {
-        anchor.touched.iter().for_each(|&i| rows[i] = [0.0; 3]);
     }
-    anchor.touched.clear();
     if anchor.failure.is_some() {
         return;
     }
     let extract = |name: &[u8]| sys::lammps_extract_atom(anchor.handle, name.as_ptr() as *const _) as *mut *mut f64;
     let (v, f) = (extract(b"v\0"), extract(b"f\0"));
-    let f_external = ExternalForces { rows, touched: &mut anchor.touched };
-    let mut step = ExternalStep { timestep, ids: slice(ids, n), x: rows3(x, n), v: rows3(v, n), f: rows3(f, n), f_external };
+    let mut step = ExternalStep { timestep, ids: slice(ids, n), x: rows3(x, n), v: rows3(v, n), f: rows3(f, n) };
     let outcome = catch_unwind(AssertUnwindSafe(|| (anchor.closure)(&mut step)));
     let failure = match outcome {
         Ok(Ok(())) => return,
@@ -96,6 +84,17 @@ unsafe extern "C" fn trampoline(ptr: *mut c_void, timestep: i64, nlocal: c_int, 
 }
 
 impl Lammps {
+    /// Makes `fix <fix_id> <group> external pf/callback` with `closure` as its callback, called
+    /// at every step; the closure adds its forces to [`ExternalStep::f`] (the fix's own force
+    /// array is never applied, which spares LAMMPS a loop over all local atoms per step).
+    pub fn callback_fix<F>(&mut self, fix_id: &str, group: &str, closure: F) -> Result<()>
+    where
+        F: FnMut(&mut ExternalStep<'_>) -> CallbackResult + 'static,
+    {
+        self.command(&format!("fix {fix_id} {group} external pf/callback 1 {APPLY_NEVER}"))?;
+        self.set_external_callback(fix_id, closure)
+    }
+
     /// Makes `closure` the callback of the existing `fix <fix_id> … external pf/callback`.
     /// Replaces a closure set before for the same fix.
     pub fn set_external_callback<F>(&mut self, fix_id: &str, closure: F) -> Result<()>
@@ -103,14 +102,8 @@ impl Lammps {
         F: FnMut(&mut ExternalStep<'_>) -> CallbackResult + 'static,
     {
         let id = cstring(fix_id)?;
-        let mut anchor = Box::new(Anchor {
-            fix: fix_id.to_string(),
-            handle: self.raw(),
-            closure: Box::new(closure),
-            failure: None,
-            touched: Vec::new(),
-            nlocal: usize::MAX,
-        });
+        let mut anchor =
+            Box::new(Anchor { fix: fix_id.to_string(), handle: self.raw(), closure: Box::new(closure), failure: None, nlocal: usize::MAX });
         let ptr = &mut *anchor as *mut Anchor as *mut c_void;
         // SAFETY: the Box keeps the anchor at `ptr` until self is dropped (after lammps_close) or
         // the callback is replaced by a later call (which LAMMPS then uses instead). The pointer
