@@ -33,7 +33,7 @@ impl InterfaceBond {
         let mut h = ZERO;
         h[0][0] = (2.0 * dot(big_r, du) + dot(du, du)) / ((len + self.d) * self.d);
         let energy = if with_energy { self.d * material.energy(&h) } else { 0.0 };
-        let tension = material.stress(&h)[0][0];
+        let tension = material.stress_xx(h[0][0]);
         (energy, r.map(|c| tension * c / len))
     }
 }

@@ -333,17 +333,15 @@ impl PdBody {
     /// over the points: H_α and A_α = P(H_α) K_α⁻¹ − G s_α H_α, then
     /// f_α = Σ_β c_αβ [(A_α + A_β) ξ + G (s_α + s_β) Δu] (the module's formula, regrouped).
     pub fn compute_forces(&mut self) {
+        if self.dim == 1 {
+            return self.compute_forces_chain();
+        }
         let (mut h, mut q) = (std::mem::take(&mut self.h), std::mem::take(&mut self.q));
         let mut force = std::mem::take(&mut self.force);
         let gradient = |a: usize, (h, q): (&mut M3, &mut M3)| {
             *h = self.displacement_gradient(a);
             let p = self.material.stress(h);
             let (k, s, w) = (&self.kinv[a], self.stab[a], self.weight[a]);
-            if self.dim == 1 {
-                // The chain's only component (the 3 × 3 product is a third of its cost).
-                q[0][0] = w * p[0][0] * k[0][0] - s * h[0][0];
-                return;
-            }
             let pk = mat_mul(&p, k);
             for i in 0..3 {
                 for j in 0..3 {
@@ -371,6 +369,38 @@ impl PdBody {
             force.par_iter_mut().enumerate().with_min_len(CHUNK).for_each(|(a, f)| *f = point(a));
         }
         self.force = force;
+    }
+
+    /// [`compute_forces`](Self::compute_forces) of a 1-D body, in scalars: H, P and Q have
+    /// one component (a 1-D body is a few hundred points, so this runs serially), and the
+    /// stress is the material's uniaxial [`Material::stress_xx`]. A third of the 3 × 3 path's
+    /// cost, which the coupled chain pays every macro step.
+    fn compute_forces_chain(&mut self) {
+        let wrap = |d: f64| if self.periodic[0] > 0.0 { d - self.periodic[0] * (d / self.periodic[0]).round() } else { d };
+        for a in 0..self.len() {
+            let ua = self.u[a][0];
+            let range = self.start[a]..self.start[a + 1];
+            let mut n = 0.0;
+            for (&b, &c) in self.nbr[range.clone()].iter().zip(&self.c[range]) {
+                let b = b as usize;
+                n += c * (self.u[b][0] - ua) * wrap(self.x[b][0] - self.x[a][0]);
+            }
+            let h = n * self.kinv[a][0][0] / self.volume[a];
+            let p = self.material.stress_xx(h);
+            self.h[a][0][0] = h;
+            self.q[a][0][0] = self.weight[a] * p * self.kinv[a][0][0] - self.stab[a] * h;
+        }
+        for a in 0..self.len() {
+            let (qa, sa, ua) = (self.q[a][0][0], self.stab[a], self.u[a][0]);
+            let range = self.start[a]..self.start[a + 1];
+            let mut f = 0.0;
+            for (&b, &c) in self.nbr[range.clone()].iter().zip(&self.c[range]) {
+                let b = b as usize;
+                let xi = wrap(self.x[b][0] - self.x[a][0]);
+                f += c * ((qa + self.q[b][0][0]) * xi + (sa + self.stab[b]) * (self.u[b][0] - ua));
+            }
+            self.force[a] = [f, 0.0, 0.0];
+        }
     }
 
     /// Potential energy above the undeformed body: Σ V (W(F) − W(I)) + stabilisation energy.

@@ -12,6 +12,12 @@ pub trait Material: Send + Sync {
     fn energy(&self, h: &M3) -> f64;
     /// First Piola–Kirchhoff stress P(I + H).
     fn stress(&self, h: &M3) -> M3;
+    /// P_xx under a uniaxial H = h e_x ⊗ e_x: the whole stress a 1-D body needs.
+    fn stress_xx(&self, h: f64) -> f64 {
+        let mut m = ZERO;
+        m[0][0] = h;
+        self.stress(&m)[0][0]
+    }
     /// C_1111 at F = I (scales the stabilisation).
     fn modulus_xx(&self) -> f64;
     /// Whether a strain outside the material's validity was asked for since the last call.
@@ -27,6 +33,9 @@ impl<T: Material + ?Sized> Material for Box<T> {
     fn stress(&self, h: &M3) -> M3 {
         (**self).stress(h)
     }
+    fn stress_xx(&self, h: f64) -> f64 {
+        (**self).stress_xx(h)
+    }
     fn modulus_xx(&self) -> f64 {
         (**self).modulus_xx()
     }
@@ -41,6 +50,9 @@ impl Material for CauchyBorn {
     }
     fn stress(&self, h: &M3) -> M3 {
         CauchyBorn::stress(self, h)
+    }
+    fn stress_xx(&self, h: f64) -> f64 {
+        CauchyBorn::stress_xx(self, h)
     }
     fn modulus_xx(&self) -> f64 {
         CauchyBorn::modulus_xx(self)
@@ -143,6 +155,28 @@ impl CauchyBorn {
         p
     }
 
+    /// P_xx(I + h e_x ⊗ e_x) = (1/Ω₀) Σ_k φ'(r_k) (r_k)_x (R_k)_x / r_k over the half bonds,
+    /// r_k = R_k + h (R_k)_x e_x: [`stress`](Self::stress)'s xx entry at a sixth of its cost
+    /// for the chain, whose bonds lie along x (r_k = R_k (1 + h), so φ'/r · r_x = φ').
+    pub fn stress_xx(&self, h: f64) -> f64 {
+        let rc = self.pot.cutoff();
+        let mut p = 0.0;
+        for b in &self.bonds {
+            let rx = b[0] + h * b[0];
+            if b[1] == 0.0 && b[2] == 0.0 {
+                if rx.abs() < rc {
+                    p += self.pot.d1(rx.abs()) * rx.signum() * b[0];
+                }
+            } else {
+                let r = (rx * rx + b[1] * b[1] + b[2] * b[2]).sqrt();
+                if r < rc {
+                    p += self.pot.d1(r) / r * rx * b[0];
+                }
+            }
+        }
+        p / self.omega0
+    }
+
     /// Tangent A_iJkL = ∂P_iJ/∂F_kL = (1/2Ω₀) Σ [φ'' r̂_i r̂_k + φ'/r (δ_ik − r̂_i r̂_k)] R_J R_L.
     pub fn tangent(&self, h: &M3) -> [[[[f64; 3]; 3]; 3]; 3] {
         let mut a = [[[[0.0; 3]; 3]; 3]; 3];
@@ -217,6 +251,21 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    /// The uniaxial shortcut is the full stress's xx entry, on lattices with bonds on and off
+    /// the x axis (to round-off: the two sum the same terms in a different order).
+    #[test]
+    fn uniaxial_stress_is_the_xx_entry() {
+        for kind in [LatticeKind::Chain, LatticeKind::Triangular, LatticeKind::Fcc] {
+            let cb = CauchyBorn::new(morse(), &Lattice::new(kind, 2.878));
+            for h in [-0.03, -1e-5, 0.0, 2e-4, 0.02, 0.1] {
+                let mut m = ZERO;
+                m[0][0] = h;
+                let (full, xx) = (cb.stress(&m)[0][0], cb.stress_xx(h));
+                assert!((full - xx).abs() <= 1e-14 * full.abs().max(1e-3), "{kind:?} h = {h}: {full:e} vs {xx:e}");
             }
         }
     }
