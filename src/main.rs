@@ -258,8 +258,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{:<72} {:>9.2} µs/step", alone.label, alone.seconds_per_step * 1e6);
             let listed: Vec<String> = ratios.iter().map(|r| format!("{r:.3}")).collect();
             println!(
-                "  ratio coupled / LAMMPS alone: {:.3} (median of the pairs {}); the callback alone: {:.3}",
+                "  ratio coupled / LAMMPS alone: {:.3} (median of {} interleaved runs: {}); the callback alone: {:.3}",
                 peribridge::bench::coupling::median(&mut ratios),
+                ratios.len(),
                 listed.join(", "),
                 coupler / alone.seconds_per_step
             );

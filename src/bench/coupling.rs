@@ -1,7 +1,8 @@
 //! `peribridge bench coupling`: the coupled run's cost against LAMMPS alone, both timed in the
 //! same process (DESIGN.md section 4, "cost"; issue item 6).
 //! 1. The coupled wave1d (seconds per MD step inside LAMMPS's `run`, callback included) against
-//!    a plain LAMMPS run of the same atoms (A ∪ T) under `fix nve`, same steps, same chunks.
+//!    a plain LAMMPS run of the same atoms (A ∪ T) under `fix nve`, same steps, same chunks,
+//!    the two interleaved chunk by chunk.
 //! 2. The binding's own callback cost: a 150 × 150 triangular Morse lattice (22,500 atoms) under
 //!    `fix nve`, with and without a `fix external` whose callback reads the forces and writes the
 //!    positions of the outer 4 rows of atoms (2,336) every step; medians of six alternating runs.
@@ -14,8 +15,9 @@ use crate::initial::initial_state;
 use crate::lammps::{Lammps, Tag};
 use crate::lattice::{Lattice, LatticeKind};
 use crate::md;
-use crate::output::RunOptions;
-use crate::scene::{Region, Scene};
+use crate::run::coupled::Coupled;
+use crate::scene::{Geometry, Region, Scene};
+use crate::tensor::V3;
 
 /// One line of the report.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -24,35 +26,33 @@ pub struct Line {
     pub seconds_per_step: f64,
 }
 
-/// Pairs of runs in [`coupled_vs_lammps`].
-const PAIRS: usize = 5;
+/// Repeats of the interleaved measurement in [`coupled_vs_lammps`].
+const REPEATS: usize = 3;
 
-/// The coupled run of `scene` and LAMMPS alone on its A ∪ T atoms, and the ratio of each pair
-/// of runs (measured next to each other, so that the machine's drift cancels).
+/// The coupled run of `scene` against LAMMPS alone on its A ∪ T atoms, interleaved: both are
+/// set up side by side in this process and advance in turns, one of the coupled run's chunks
+/// (its stops between samples, `run N pre no post no`) at a time, which goes first alternating.
+/// So the machine's drift, ±15 % between runs a minute apart on this VM, falls on both alike;
+/// whole runs one after the other gave paired ratios of 1.06–1.50 for the same code.
+/// Only the `run` commands are timed, in both; between them the coupled run gathers and
+/// guards its atoms and samples its energies as `peribridge run` does (outputs aside), and
+/// LAMMPS alone gathers the same per-atom energies. Returns the two seconds per MD step and
+/// the callback's over all repeats, and each repeat's ratio.
 pub fn coupled_vs_lammps(scene: &Scene) -> Result<(Line, Line, f64, Vec<f64>)> {
-    // Pairs of runs alternating which goes first; medians (single runs vary by ±15 %).
-    let (mut coupled, mut coupler, mut alone, mut ratios) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for k in 0..PAIRS {
-        let (a, (c, cb)) = if k % 2 == 1 {
-            let a = lammps_alone(scene)?;
-            (a, coupled_run(scene)?)
-        } else {
-            let c = coupled_run(scene)?;
-            (lammps_alone(scene)?, c)
-        };
-        coupled.push(c);
-        coupler.push(cb);
-        alone.push(a);
+    let (mut coupled, mut alone, mut callback, mut ratios) = (0.0, 0.0, 0.0, Vec::new());
+    let mut steps = 0;
+    for _ in 0..REPEATS {
+        let (c, a, cb) = interleaved(scene)?;
         ratios.push(c / a);
+        (coupled, alone, callback) = (coupled + c, alone + a, callback + cb);
+        steps += scene.md_steps();
     }
     let atoms = scene.geometry().sites.iter().filter(|s| s.region != Region::Macro).count();
+    let per_step = |t: f64| t / steps as f64;
     Ok((
-        Line {
-            label: format!("coupled {} (A ∪ T in LAMMPS, T and M in the callback)", scene.name),
-            seconds_per_step: median(&mut coupled),
-        },
-        Line { label: format!("LAMMPS alone, the same {atoms} atoms, fix nve"), seconds_per_step: median(&mut alone) },
-        median(&mut coupler),
+        Line { label: format!("coupled {} (A ∪ T in LAMMPS, T and M in the callback)", scene.name), seconds_per_step: per_step(coupled) },
+        Line { label: format!("LAMMPS alone, the same {atoms} atoms, fix nve"), seconds_per_step: per_step(alone) },
+        per_step(callback),
         ratios,
     ))
 }
@@ -67,22 +67,42 @@ pub fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-/// Seconds per MD step of the coupled run, and of its callback.
-fn coupled_run(scene: &Scene) -> Result<(f64, f64)> {
-    let tmp = tempfile::tempdir()?;
-    let outcome = crate::run::run(scene, &RunOptions { out: Some(tmp.path().join("run")), force: true, progress: false })?;
-    let m = &outcome.summary["metrics"];
-    let steps = m["md_steps"].as_f64().unwrap_or(1.0);
-    Ok((m["seconds_per_md_step"].as_f64().unwrap_or(f64::NAN), m["coupler_seconds"].as_f64().unwrap_or(f64::NAN) / steps))
+/// One interleaved pass over the scene's steps: seconds in the coupled run's `run` commands,
+/// in LAMMPS alone's, and in the coupled run's callback.
+fn interleaved(scene: &Scene) -> Result<(f64, f64, f64)> {
+    let geometry = md::reference_geometry(scene)?;
+    let (u0, v0) = initial_state(scene, &geometry);
+    let mut alone = lammps_alone(scene, &geometry, &u0, &v0)?;
+    let mut c = Coupled::new(scene, geometry, &u0, &v0, false)?;
+    c.lmp.command("run 0 post no")?;
+    let (every, mut step) = (scene.energy_every(), 0);
+    let (mut t_coupled, mut t_alone) = (0.0, 0.0);
+    for (k, next) in scene.stops().into_iter().enumerate() {
+        let run = format!("run {} pre no post no", next - step);
+        for coupled_turn in if k % 2 == 0 { [true, false] } else { [false, true] } {
+            let (lmp, seconds) = if coupled_turn { (&mut c.lmp, &mut t_coupled) } else { (&mut alone, &mut t_alone) };
+            let t0 = Instant::now();
+            lmp.command(&run)?;
+            *seconds += t0.elapsed().as_secs_f64();
+        }
+        step = next;
+        let (x, v) = (c.lmp.gather("x", 3)?, c.lmp.gather("v", 3)?);
+        crate::diagnostics::guard_atoms(step, &c.geometry, &c.lmp_sites, &x, &v)?;
+        if step % every == 0 {
+            c.energies()?;
+        }
+        alone.gather(&format!("c_{}", md::PE_COMPUTE), 1)?;
+        alone.gather(&format!("c_{}", md::KE_COMPUTE), 1)?;
+    }
+    let callback = c.zone.borrow().seconds;
+    Ok((t_coupled, t_alone, callback))
 }
 
-/// Seconds per MD step of LAMMPS alone on the scene's A ∪ T atoms, same steps and chunks.
-fn lammps_alone(scene: &Scene) -> Result<f64> {
-    let g = scene.geometry();
+/// LAMMPS alone on the scene's A ∪ T atoms from the same initial state, under `fix nve`, set up.
+fn lammps_alone(scene: &Scene, g: &Geometry, u0: &[V3], v0: &[V3]) -> Result<Lammps> {
     let sites: Vec<usize> = (0..g.sites.len()).filter(|&i| g.sites[i].region != Region::Macro).collect();
     let x_ref: Vec<[f64; 3]> = sites.iter().map(|&i| g.sites[i].x).collect();
     let mut lmp = md::open_scene(scene, &x_ref, g.lattice.dim())?;
-    let (u0, v0) = initial_state(scene, &g);
     let ids: Vec<Tag> = (1..=sites.len() as Tag).collect();
     let x0: Vec<f64> = sites.iter().flat_map(|&i| [0, 1, 2].map(|k| g.sites[i].x[k] + u0[i][k])).collect();
     let vv: Vec<f64> = sites.iter().flat_map(|&i| v0[i]).collect();
@@ -91,20 +111,7 @@ fn lammps_alone(scene: &Scene) -> Result<f64> {
     lmp.command("fix integrate all nve")?;
     lmp.command(&format!("thermo {}", scene.energy_every()))?;
     lmp.command("run 0 post no")?;
-    let (total, every) = (scene.md_steps(), scene.energy_every());
-    let mut seconds = 0.0;
-    let mut step = 0;
-    while step < total {
-        let n = every.min(total - step);
-        let t0 = Instant::now();
-        lmp.command(&format!("run {n} pre no post no"))?;
-        seconds += t0.elapsed().as_secs_f64();
-        // The coupled run gathers energies at each stop; so does this one.
-        lmp.gather(&format!("c_{}", md::PE_COMPUTE), 1)?;
-        lmp.gather(&format!("c_{}", md::KE_COMPUTE), 1)?;
-        step += n;
-    }
-    Ok(seconds / total as f64)
+    Ok(lmp)
 }
 
 /// The callback cost on a 150 × 150 triangular lattice: (without, with) seconds per step, and
@@ -140,12 +147,11 @@ pub fn callback_cost(steps: u64) -> Result<(Line, Line, f64)> {
         lmp.command("thermo 0")?;
         if with_callback {
             lmp.command(&format!("group boundary id {}", md::id_ranges(&boundary)))?;
-            lmp.command("fix boundary boundary external pf/callback 1 1")?;
             let tags = boundary.clone();
             let mut local: Vec<usize> = Vec::new();
             let mut sink = 0.0;
             let clock = std::rc::Rc::clone(&inside);
-            lmp.set_external_callback("boundary", move |s| {
+            lmp.callback_fix("boundary", "boundary", move |s| {
                 let t0 = Instant::now();
                 if local.len() != tags.len() || tags.iter().zip(&local).any(|(t, &i)| s.ids.get(i) != Some(t)) {
                     let mut index = vec![usize::MAX; s.ids.len() + 1];
