@@ -5,7 +5,7 @@
 //!    the two interleaved chunk by chunk.
 //! 2. The binding's own callback cost: a 150 × 150 triangular Morse lattice (22,500 atoms) under
 //!    `fix nve`, with and without a `fix external` whose callback reads the forces and writes the
-//!    positions of the outer 4 rows of atoms (2,336) every step; medians of six alternating runs.
+//!    positions of the outer 4 rows of atoms (2,336) every step; the two interleaved.
 
 use std::time::Instant;
 
@@ -114,8 +114,14 @@ fn lammps_alone(scene: &Scene, g: &Geometry, u0: &[V3], v0: &[V3]) -> Result<Lam
     Ok(lmp)
 }
 
+/// Steps per turn of [`callback_cost`]'s interleaved runs.
+const CHUNK: u64 = 50;
+
 /// The callback cost on a 150 × 150 triangular lattice: (without, with) seconds per step, and
-/// the seconds per step spent inside the Rust closure.
+/// the seconds per step spent inside the Rust closure, medians of `REPEATS` pairs. A pair's
+/// two instances are set up side by side and advance in turns of `CHUNK` steps, which goes
+/// first alternating (whole runs one after the other varied by ±30 % on this 2-core machine,
+/// more than the cost measured).
 pub fn callback_cost(steps: u64) -> Result<(Line, Line, f64)> {
     let n = 150;
     let lat = Lattice::new(LatticeKind::Triangular, 2.878);
@@ -129,9 +135,8 @@ pub fn callback_cost(steps: u64) -> Result<(Line, Line, f64)> {
             }
         }
     }
-    // (seconds per step, of which inside the Rust closure)
-    let time = |with_callback: bool| -> Result<(f64, f64)> {
-        let inside = std::rc::Rc::new(std::cell::Cell::new(0.0));
+    let inside = std::rc::Rc::new(std::cell::Cell::new(0.0));
+    let open = |with_callback: bool| -> Result<Lammps> {
         let mut lmp = Lammps::open_quiet()?;
         let script = md::header(2)
             .into_iter()
@@ -171,32 +176,33 @@ pub fn callback_cost(steps: u64) -> Result<(Line, Line, f64)> {
             })?;
         }
         lmp.command("run 10")?;
-        inside.set(0.0);
-        let t0 = Instant::now();
-        lmp.command(&format!("run {steps} pre no post no"))?;
-        Ok((t0.elapsed().as_secs_f64() / steps as f64, inside.get() / steps as f64))
+        Ok(lmp)
     };
-    // Alternate six runs of each and take the medians: single runs on this 2-core machine
-    // vary by ±30 %, more than the cost being measured.
-    // The closure's own time is measured inside it too: the difference of the two runs is
-    // within the machine's noise (±4 %), the closure's time is not.
-    let (mut without, mut with, mut inside) = (Vec::new(), Vec::new(), Vec::new());
-    for k in 0..6 {
-        // Alternate which goes first, against any drift of the machine's speed.
-        for callback in if k % 2 == 0 { [false, true] } else { [true, false] } {
-            let (t, i) = time(callback)?;
-            if callback {
-                with.push(t);
-                inside.push(i);
-            } else {
-                without.push(t)
+    // Pairs of fresh instances, each pair interleaved: a pair's two instances can differ by a
+    // few per cent by where their arrays fall in memory, whichever has the callback.
+    let (mut without, mut with, mut closure) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..REPEATS {
+        let mut lmps = [open(false)?, open(true)?];
+        inside.set(0.0);
+        let mut seconds = [0.0; 2];
+        for k in 0..steps.div_ceil(CHUNK) {
+            for j in if k % 2 == 0 { [0, 1] } else { [1, 0] } {
+                let t0 = Instant::now();
+                lmps[j].command(&format!("run {CHUNK} pre no post no"))?;
+                seconds[j] += t0.elapsed().as_secs_f64();
             }
         }
+        let done = (steps.div_ceil(CHUNK) * CHUNK) as f64;
+        without.push(seconds[0] / done);
+        with.push(seconds[1] / done);
+        closure.push(inside.get() / done);
     }
-    let (without, with) = (median(&mut without), median(&mut with));
     Ok((
-        Line { label: format!("LAMMPS, {} atoms, fix nve", x.len()), seconds_per_step: without },
-        Line { label: format!("the same with a callback reading f and writing x of {} atoms", boundary.len()), seconds_per_step: with },
-        median(&mut inside),
+        Line { label: format!("LAMMPS, {} atoms, fix nve", x.len()), seconds_per_step: median(&mut without) },
+        Line {
+            label: format!("the same with a callback reading f and writing x of {} atoms", boundary.len()),
+            seconds_per_step: median(&mut with),
+        },
+        median(&mut closure),
     ))
 }
