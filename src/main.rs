@@ -268,7 +268,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{:<72} {:>9.2} µs/step", without.label, without.seconds_per_step * 1e6);
             println!("{:<72} {:>9.2} µs/step", with.label, with.seconds_per_step * 1e6);
             println!(
-                "  difference: {:.1} µs/step ({:+.1} %, within the noise of a few per cent); inside the callback: {:.1} µs/step ({:.2} %)",
+                "  difference: {:.1} µs/step ({:+.1} %); inside the callback: {:.1} µs/step ({:.2} %)",
                 (with.seconds_per_step - without.seconds_per_step) * 1e6,
                 100.0 * (with.seconds_per_step / without.seconds_per_step - 1.0),
                 inside * 1e6,
