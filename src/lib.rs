@@ -1,6 +1,9 @@
 //! peribridge: concurrent multiscale simulation of solids after Tong & Li (2016), with LAMMPS
 //! moving the atoms and peribridge the transition zone and the peridynamic far field.
 #![deny(unsafe_code)]
+// Index loops over 0..3 (and 0..D) are the tensor notation of the paper's equations; the
+// iterator forms clippy suggests hide which index is which.
+#![allow(clippy::needless_range_loop)]
 // The binding module is the one exception: it is the only place that talks to C.
 pub mod baseline;
 pub mod bench;

@@ -135,7 +135,7 @@ fn parse_range(text: &str) -> anyhow::Result<Vec<f64>> {
     }
 }
 
-fn load(path: &PathBuf) -> anyhow::Result<Scene> {
+fn load(path: &Path) -> anyhow::Result<Scene> {
     Scene::load(path).map_err(|e: SceneError| InputError(format!("{}: {e}", path.display())).into())
 }
 

@@ -167,8 +167,8 @@ pub fn callback_cost(steps: u64) -> Result<(Line, Line, f64)> {
                 }
                 for &i in &local {
                     sink += s.f[i][0];
-                    let xi = s.x[i];
-                    s.x[i] = xi;
+                    // The write is the cost measured: black_box keeps it.
+                    s.x[i] = std::hint::black_box(s.x[i]);
                 }
                 std::hint::black_box(sink);
                 clock.set(clock.get() + t0.elapsed().as_secs_f64());

@@ -141,14 +141,13 @@ fn time_lammps_mpi(n: [usize; 3], h: f64, delta: f64, steps: usize, bonds: usize
         anyhow::bail!("mpiexec -np {ranks} lmp failed: {}", text.lines().rev().take(3).collect::<Vec<_>>().join(" | "));
     }
     // "Loop time of 0.23 on 2 procs for 10 steps with 10648 atoms"
-    let loop_line = text.lines().filter(|l| l.starts_with("Loop time of")).last().context("no Loop time line")?;
+    let loop_line = text.lines().rfind(|l| l.starts_with("Loop time of")).context("no Loop time line")?;
     let words: Vec<&str> = loop_line.split_whitespace().collect();
     let (seconds, points): (f64, usize) = (words[3].parse()?, words[words.len() - 2].parse()?);
     // "Per MPI rank memory allocation (min/avg/max) = a | b | c Mbytes"
     let mib = text
         .lines()
-        .filter(|l| l.starts_with("Per MPI rank memory"))
-        .last()
+        .rfind(|l| l.starts_with("Per MPI rank memory"))
         .and_then(|l| l.split('=').nth(1)?.split('|').nth(1)?.trim().parse::<f64>().ok())
         .map_or(0.0, |m| m * ranks as f64);
     Ok(Some(lammps_timing(format!("LAMMPS peri/lps, {ranks} MPI ranks"), points, bonds, steps, seconds, mib)))

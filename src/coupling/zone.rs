@@ -133,13 +133,17 @@ pub struct ZoneState {
     pub external: Vec<(usize, usize, V3)>,
 }
 
+/// One cell as [`TransitionZone::new`] takes it: its atoms' LAMMPS ids, reference positions,
+/// masses, and initial positions and velocities.
+pub type CellInit = (Vec<Tag>, Vec<V3>, Vec<f64>, Vec<V3>, Vec<V3>);
+
 /// Adds forces (eV/Å) to `f` (by cell and atom) from the positions `x` at time step `step`.
 pub type ExtraForce = dyn FnMut(i64, &[Vec<V3>], &mut [Vec<V3>]) -> CallbackResult;
 
 impl TransitionZone {
     /// Cells built from their atoms' ids, reference positions, masses and initial positions and
     /// velocities; `dt` is the MD step.
-    pub fn new(dim: usize, cells: Vec<(Vec<Tag>, Vec<V3>, Vec<f64>, Vec<V3>, Vec<V3>)>, dt: f64) -> Self {
+    pub fn new(dim: usize, cells: Vec<CellInit>, dt: f64) -> Self {
         let mut out = Vec::new();
         let mut tags = Vec::new();
         let (mut xs, mut vs) = (Vec::new(), Vec::new());

@@ -9,6 +9,8 @@ use super::{sys, LammpsError, Result, Tag};
 /// One LAMMPS instance. Closed when dropped; the closures given to `fix external` live as long.
 pub struct Lammps {
     ptr: NonNull<c_void>,
+    /// Boxed: LAMMPS holds each anchor's address, which must not move when the Vec grows.
+    #[allow(clippy::vec_box)]
     pub(super) anchors: Vec<Box<Anchor>>,
 }
 

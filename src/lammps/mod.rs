@@ -9,7 +9,8 @@
 //! * `fix external … pf/callback` takes a Rust closure ([`Lammps::set_external_callback`]); the
 //!   closure is kept alive as long as the instance, panics are caught in the trampoline and
 //!   reported when the command that ran it returns.
-#![allow(unsafe_code)]
+//!
+//! (`unsafe` is allowed for this module alone, where `lib.rs` declares it.)
 
 mod atoms;
 mod child;

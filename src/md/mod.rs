@@ -129,7 +129,7 @@ pub fn reference_geometry(scene: &Scene) -> anyhow::Result<crate::scene::Geometr
     lmp.command(&format!("minimize 0.0 {RELAX_FTOL:e} 100000 1000000"))?;
     let f = lmp.gather("f", 3)?;
     let worst = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    if !(worst <= 10.0 * RELAX_FTOL) {
+    if worst.is_nan() || worst > 10.0 * RELAX_FTOL {
         anyhow::bail!("LAMMPS's minimize left {worst:.3e} eV/Å on an atom of the relaxed reference (lattice.relax = true needs ≤ {:.0e}): the lattice is not near a minimum of this potential (check lattice.a0 with `peribridge material`)", 10.0 * RELAX_FTOL);
     }
     let x = lmp.gather("x", 3)?;

@@ -18,6 +18,7 @@ use super::checkpoint::{Checkpoint, CHECKPOINT_VERSION};
 use super::{check_stable_step, Outcome};
 use crate::coupling::interface::InterfaceBond;
 use crate::coupling::macro_side::{Ghost, MacroSide, Pad};
+use crate::coupling::zone::CellInit;
 use crate::coupling::{self, TransitionZone};
 use crate::diagnostics::{self, EnergySample};
 use crate::error::InputError;
@@ -30,10 +31,6 @@ use crate::peridynamics::grid::{macro_body, spacing};
 use crate::peridynamics::PdBody;
 use crate::scene::{FilterKind, Geometry, InterfaceKind, Region, Scene, TransitionIntegrator};
 use crate::tensor::V3;
-
-/// The transition zone's cells from the scene: (ids, reference positions, masses, x0, v0) per
-/// cell in order of x, with `lmp_index[site]` the LAMMPS index of each A ∪ T site.
-type CellInit = (Vec<Tag>, Vec<V3>, Vec<f64>, Vec<V3>, Vec<V3>);
 
 fn input(field: &str, message: String) -> anyhow::Error {
     InputError(format!("scene: `{field}`: {message}")).into()

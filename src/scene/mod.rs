@@ -306,7 +306,7 @@ pub enum TransitionIntegrator {
     Gear,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
     /// Profile (1-D) or field (2-D, 3-D) snapshots, in macro steps Δt_m.
@@ -325,12 +325,6 @@ pub struct OutputSpec {
     /// it after a kill; SIGINT and SIGTERM always checkpoint before stopping.
     #[serde(default)]
     pub checkpoint_interval: Option<f64>,
-}
-
-impl Default for OutputSpec {
-    fn default() -> Self {
-        OutputSpec { profiles: Vec::new(), energy_interval: None, dump_every: None, residual_times: Vec::new(), checkpoint_interval: None }
-    }
 }
 
 impl Scene {
