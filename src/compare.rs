@@ -1,7 +1,9 @@
 //! `peribridge compare RUN BASELINE`: the macro error e_M = ‖u_M − ū_MD‖₂ / ‖ū_MD‖₂ of a run
 //! against its pure-MD baseline at every common output step (DESIGN.md section 4), ū_MD being
 //! the baseline's displacement averaged over the atoms of each PD cell. The result goes into
-//! the run's `summary.json` (`metrics.macro_error`, keyed by macro step).
+//! the run's `summary.json` (`metrics.macro_error`, keyed by macro step). Where the baseline's
+//! M is still at rest (the wave has not reached it) e_M is a ratio of round-off and is recorded
+//! as undefined (null), with the reason printed.
 
 use std::path::Path;
 
@@ -10,8 +12,44 @@ use serde_json::json;
 
 use crate::output::read_csv;
 
+/// Below this fraction of the baseline's largest cell displacement anywhere, the baseline's M
+/// counts as at rest and e_M as undefined: at 2250 Δt_m of wave1d M holds 3.5e-10 of the
+/// pulse's peak, and e_M would be 785 (the run's 5e-9 Å precursor over the baseline's 2e-12).
+pub const AT_REST: f64 = 1e-3;
+
+/// e_M at one macro step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MacroError {
+    Defined(f64),
+    /// The baseline's M is at rest: its largest cell displacement there, and anywhere (Å).
+    AtRest {
+        in_m: f64,
+        peak: f64,
+    },
+}
+
+impl MacroError {
+    pub fn value(self) -> Option<f64> {
+        match self {
+            MacroError::Defined(e) => Some(e),
+            MacroError::AtRest { .. } => None,
+        }
+    }
+}
+
+impl std::fmt::Display for MacroError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            MacroError::Defined(e) => write!(f, "{e:.4e}"),
+            MacroError::AtRest { in_m, peak } => {
+                write!(f, "undefined: the baseline's M is at rest (|ū| ≤ {in_m:.1e} Å there, below {AT_REST:.0e} of its peak {peak:.2e} Å)")
+            }
+        }
+    }
+}
+
 /// e_M at each macro step that both runs wrote.
-pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, f64)>> {
+pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)>> {
     let summary = read_summary(run)?;
     let base_summary = read_summary(baseline)?;
     if base_summary["mode"] != "baseline" {
@@ -41,17 +79,20 @@ pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, f64)>> {
     Ok(out)
 }
 
-/// e_M over the run's macro points (rows x, u), matched by x to the baseline's cell means.
-fn macro_error(mine: &[Vec<f64>], cells: &[Vec<f64>]) -> Result<f64> {
-    let (mut num, mut den) = (0.0, 0.0);
+/// e_M over the run's macro points (rows x, u), matched by x to the baseline's cell means
+/// (rows x, ū over the whole domain).
+fn macro_error(mine: &[Vec<f64>], cells: &[Vec<f64>]) -> Result<MacroError> {
+    let (mut num, mut den, mut in_m) = (0.0, 0.0, 0.0f64);
     for row in mine {
         let Some(c) = cells.iter().find(|c| (c[0] - row[0]).abs() < 1e-6) else {
             bail!("macro point at x = {} Å has no baseline cell: were the two runs made from the same scene geometry?", row[0])
         };
         num += (row[1] - c[1]).powi(2);
         den += c[1] * c[1];
+        in_m = in_m.max(c[1].abs());
     }
-    Ok((num / den).sqrt())
+    let peak = cells.iter().fold(0.0f64, |m, c| m.max(c[1].abs()));
+    Ok(if in_m < AT_REST * peak { MacroError::AtRest { in_m, peak } } else { MacroError::Defined((num / den).sqrt()) })
 }
 
 fn read_summary(dir: &Path) -> Result<serde_json::Value> {
@@ -61,10 +102,10 @@ fn read_summary(dir: &Path) -> Result<serde_json::Value> {
 }
 
 /// Computes e_M and records it in the run's summary (rewritten atomically).
-pub fn compare(run: &Path, baseline: &Path) -> Result<Vec<(u64, f64)>> {
+pub fn compare(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)>> {
     let errors = macro_errors(run, baseline)?;
     let mut summary = read_summary(run)?;
-    let by_step: serde_json::Map<String, serde_json::Value> = errors.iter().map(|(s, e)| (s.to_string(), json!(e))).collect();
+    let by_step: serde_json::Map<String, serde_json::Value> = errors.iter().map(|(s, e)| (s.to_string(), json!(e.value()))).collect();
     summary["metrics"]["macro_error"] = by_step.into();
     summary["metrics"]["macro_error_baseline"] = json!(baseline.display().to_string());
     crate::output::write_atomic(&run.join("summary.json"), &(serde_json::to_string_pretty(&summary)? + "\n"))?;

@@ -182,7 +182,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Compare { run, baseline } => {
             for (step, e) in peribridge::compare::compare(&run, &baseline)? {
-                println!("macro_error at {step} Δt_m: {e:.4e}");
+                println!("macro_error at {step} Δt_m: {e}");
             }
             println!("recorded in {}/summary.json", run.display());
             Ok(())

@@ -271,7 +271,7 @@ fn coupled_and_md(s: &Scene, times: [&str; 2], profile: u64) -> ([(f64, f64); 2]
     let res = |o: &serde_json::Value, t: &str| o["metrics"]["residual_energy_at"][t].as_f64().unwrap();
     let residuals = times.map(|t| (res(&coupled.summary, t), res(&base.summary, t)));
     let errors = peribridge::compare::compare(&coupled.dir, &base.dir).unwrap();
-    let e = errors.iter().find(|e| e.0 == profile).unwrap().1;
+    let e = errors.iter().find(|e| e.0 == profile).unwrap().1.value().expect("the baseline's M moves");
     eprintln!(
         "{}: ε_res {} ps: {:.3e} (MD {:.3e}); {} ps: {:.3e} (MD {:.3e}); e_M({profile}) = {e:.3e}",
         s.name, times[0], residuals[0].0, residuals[0].1, times[1], residuals[1].0, residuals[1].1

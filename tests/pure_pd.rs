@@ -73,12 +73,13 @@ fn a_macro_step_above_the_stable_limit_is_refused_and_with_force_stopped_before_
 #[test]
 fn compare_gives_the_relative_l2_error_of_the_macro_points() {
     // Two hand-made run directories: u_run = 1.01 ū_MD on the macro points, and a baseline
-    // with one more cell (in A) that the macro error must not see: e_M = 0.01 exactly.
+    // with one more cell (in A) that the macro error must not see: e_M = 0.01 exactly. At a
+    // second step the baseline's M is at rest (1e-12 Å against 5e-3 in A): e_M is undefined.
     let tmp = tempfile::tempdir().unwrap();
     let (run, base) = (tmp.path().join("run"), tmp.path().join("base"));
     for (dir, mode) in [(&run, "pure_pd"), (&base, "baseline")] {
         std::fs::create_dir(dir).unwrap();
-        let summary = serde_json::json!({ "mode": mode, "scene": { "output": { "profiles": [7] } }, "metrics": {} });
+        let summary = serde_json::json!({ "mode": mode, "scene": { "output": { "profiles": [7, 8] } }, "metrics": {} });
         std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
     }
     let cells: Vec<(f64, f64)> = (0..20).map(|i| (i as f64 * 14.39, (i as f64 * 0.3).sin() * 1e-3)).collect();
@@ -92,11 +93,21 @@ fn compare_gives_the_relative_l2_error_of_the_macro_points() {
         text += &format!("{x:.10e},{u:.10e}\n");
     }
     std::fs::write(base.join("profile_7_cells.csv"), text).unwrap();
+    // Cell 0 is A's; the macro points are cells 1…
+    let rows = |f: &dyn Fn(usize, f64) -> f64, from: usize| {
+        let body: String = (from..cells.len()).map(|i| format!("{:.10e},{:.10e}\n", cells[i].0, f(i, cells[i].1))).collect();
+        String::from("x,u\n") + &body
+    };
+    std::fs::write(run.join("profile_8_macro.csv"), rows(&|_, u| u, 1)).unwrap();
+    std::fs::write(base.join("profile_8_cells.csv"), rows(&|i, u| if i == 0 { 5e-3 } else { 1e-9 * u }, 0)).unwrap();
     let errors = peribridge::compare::compare(&run, &base).unwrap();
-    assert_eq!(errors.len(), 1);
-    assert!((errors[0].1 - 0.01).abs() < 1e-9, "{errors:?}");
+    assert_eq!(errors.len(), 2);
+    assert!((errors[0].1.value().unwrap() - 0.01).abs() < 1e-9, "{errors:?}");
+    assert!(matches!(errors[1].1, peribridge::compare::MacroError::AtRest { .. }), "{errors:?}");
+    assert!(errors[1].1.to_string().starts_with("undefined: the baseline's M is at rest"), "{}", errors[1].1);
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
     assert!((summary["metrics"]["macro_error"]["7"].as_f64().unwrap() - 0.01).abs() < 1e-9);
+    assert!(summary["metrics"]["macro_error"]["8"].is_null(), "{}", summary["metrics"]["macro_error"]);
     // A run is not a baseline.
     assert!(peribridge::compare::compare(&base, &run).unwrap_err().to_string().contains("not a baseline"));
 }
