@@ -23,5 +23,6 @@ pub mod peridynamics;
 pub mod rk;
 pub mod run;
 pub mod scene;
+pub mod sweep;
 pub mod tensor;
 pub mod units;

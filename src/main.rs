@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use anyhow::Context;
 use clap::{Parser, Subcommand};
 use peribridge::error::InputError;
 use peribridge::output::RunOptions;
@@ -76,6 +77,34 @@ enum Command {
         out: Option<PathBuf>,
         #[arg(long)]
         force: bool,
+    },
+    /// The speed–accuracy chart: every combination of the varied keys run and compared with its
+    /// pure-MD baseline; writes sweep.csv, sweep.json and two PNGs (runs/<scene>-sweep).
+    Sweep {
+        scene: PathBuf,
+        /// KEY=V1,V2,… (repeatable; all combinations), e.g. filter.kind=none,absorber; keys that
+        /// vary in step: KEY1,KEY2=V1a:V1b,V2a:V2b,… (regions.transition_cells,regions.filter_cells=10:6,40:36).
+        #[arg(long, required = true)]
+        vary: Vec<String>,
+        /// Keep the domain the base scene's: regions.macro_points absorbs any change in the
+        /// atoms of A and T (1-D), so that ε_res and e_M compare across variants.
+        #[arg(long)]
+        keep_domain: bool,
+        /// e_m=VALUE or eps_res=VALUE (repeatable): name the cheapest variant within them.
+        #[arg(long)]
+        tolerance: Vec<String>,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace an existing sweep directory, and run macro steps above the stable limit.
+        #[arg(long)]
+        force: bool,
+        /// Runs timed per variant and baseline, the least time kept: single runs of wave1d
+        /// spread over ±25 % on a shared machine.
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
+        repeats: u32,
+        /// No line per variant.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Benchmarks against a yardstick measured in the same run.
     Bench {
@@ -234,6 +263,35 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Overlay { out, runs } => {
             for f in peribridge::compare::overlay(&out, &runs)? {
                 println!("{}", f.display());
+            }
+            Ok(())
+        }
+        Command::Sweep { scene, vary, keep_domain, tolerance, out, force, repeats, quiet } => {
+            let base = load(&scene)?;
+            let text = std::fs::read_to_string(&scene).with_context(|| format!("reading {}", scene.display()))?;
+            let vary = vary.iter().map(|v| v.parse()).collect::<Result<Vec<peribridge::sweep::Variation>, _>>()?;
+            let tolerances = tolerance.iter().map(|t| t.parse()).collect::<Result<Vec<peribridge::sweep::Tolerance>, _>>()?;
+            let mut variants = peribridge::sweep::variants(&text, &vary)?;
+            if keep_domain {
+                peribridge::sweep::keep_domain(&base, &mut variants)?;
+            }
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-sweep", base.name)));
+            let done = peribridge::sweep::run(
+                &variants,
+                &tolerances,
+                &peribridge::sweep::Options { out, force, progress: !quiet, repeats: repeats as usize },
+            )?;
+            println!("{} variants: {}/sweep.csv, sweep_macro_error.png, sweep_residual.png", done.rows.len(), done.dir.display());
+            match (tolerances.is_empty(), done.cheapest) {
+                (true, _) => {}
+                (false, Some(i)) => println!(
+                    "cheapest within {}: variant {} ({}), {:.3} × pure MD",
+                    tolerance.join(", "),
+                    i + 1,
+                    done.rows[i].label,
+                    done.rows[i].relative_cost.unwrap_or(f64::NAN)
+                ),
+                (false, None) => println!("no variant is within {}", tolerance.join(", ")),
             }
             Ok(())
         }

@@ -107,3 +107,46 @@ pub fn line_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<()> {
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }
+
+/// Draws labelled points into a PNG at `path`: each point numbered by its label's text up to
+/// the first colon, the labels listed in full below the chart; `axes.marks` are vertical lines.
+pub fn scatter_plot(path: &Path, axes: &Axes, points: &[(String, (f64, f64))]) -> Result<()> {
+    register_font();
+    let err = |e: &dyn std::fmt::Display| anyhow!("plot {}: {e}", path.display());
+    let (chart_height, line) = (560, 22);
+    let root = BitMapBackend::new(path, (1000, chart_height + 20 + line * points.len() as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let (upper, lower) = root.split_vertically(chart_height);
+    let (x0, x1) = range(points.iter().map(|p| p.1 .0).chain(axes.marks.iter().copied()));
+    let (y0, y1) = range(points.iter().map(|p| p.1 .1));
+    let mut chart = ChartBuilder::on(&upper)
+        .caption(axes.title, ("sans-serif", 26))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(85)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(axes.x)
+        .y_desc(axes.y)
+        .label_style(("sans-serif", 16))
+        .y_label_formatter(&|v| tick(*v))
+        .draw()
+        .map_err(|e| err(&e))?;
+    for &m in axes.marks {
+        chart.draw_series(LineSeries::new([(m, y0), (m, y1)], BLACK.mix(0.3))).map_err(|e| err(&e))?;
+    }
+    for (i, (label, p)) in points.iter().enumerate() {
+        let colour = COLOURS[i % COLOURS.len()];
+        let number = label.split(':').next().unwrap_or("").to_string();
+        chart
+            .draw_series([EmptyElement::at(*p) + Circle::new((0, 0), 6, colour.filled()) + Text::new(number, (8, -18), ("sans-serif", 16))])
+            .map_err(|e| err(&e))?;
+        let y = 10 + line as i32 * i as i32;
+        lower.draw(&Circle::new((110, y + 8), 5, colour.filled())).map_err(|e| err(&e))?;
+        lower.draw(&Text::new(label.clone(), (125, y), ("sans-serif", 15))).map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
