@@ -449,13 +449,16 @@ fn summary_line(r: &Row) -> String {
 }
 
 fn write_outputs(dir: &RunDir, rows: &[Row], tolerances: &[Tolerance], cheapest: Option<usize>) -> Result<()> {
-    let first = &rows[0];
+    // Columns by position: variants may vary the profile steps (with time.macro_step) or the
+    // residual times, so each error comes with the time (ps) it was taken at.
+    let profiles = rows.iter().map(|r| r.macro_error.len()).max().unwrap_or(0);
+    let residuals = rows.iter().map(|r| r.residual_excess.len()).max().unwrap_or(0);
     let mut csv = String::from("variant,label,status,relative_cost,seconds,macro_step,stable_macro_step");
-    for (step, _) in &first.macro_error {
-        let _ = write!(csv, ",macro_error_{step}");
+    for k in 1..=profiles {
+        let _ = write!(csv, ",profile_{k}_ps,macro_error_{k}");
     }
-    for (t, _) in &first.residual_excess {
-        let _ = write!(csv, ",residual_excess_{t}ps");
+    for k in 1..=residuals {
+        let _ = write!(csv, ",residual_{k}_ps,residual_excess_{k}");
     }
     csv.push('\n');
     let num = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6e}"));
@@ -472,12 +475,11 @@ fn write_outputs(dir: &RunDir, rows: &[Row], tolerances: &[Tolerance], cheapest:
             r.macro_step,
             num(r.stable_macro_step)
         );
-        for (_, e) in &r.macro_error {
-            let _ = write!(csv, ",{}", num(*e));
-        }
-        for (_, e) in &r.residual_excess {
-            let _ = write!(csv, ",{}", num(*e));
-        }
+        let cells = |n: usize, taken: Vec<(f64, Option<f64>)>| -> String {
+            (0..n).map(|i| taken.get(i).map_or(",,".into(), |(t, e)| format!(",{},{}", num(Some(*t)), num(*e)))).collect()
+        };
+        csv += &cells(profiles, r.macro_error.iter().map(|&(step, e)| (step as f64 * r.macro_step, e)).collect());
+        csv += &cells(residuals, r.residual_excess.clone());
         csv.push('\n');
     }
     std::fs::write(dir.path("sweep.csv"), csv).context("writing sweep.csv")?;

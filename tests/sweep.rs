@@ -63,7 +63,11 @@ fn variants_share_their_baseline_and_reproduce_the_plain_run() {
 
     let csv = std::fs::read_to_string(done.dir.join("sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 3, "{csv}");
-    assert!(csv.starts_with("variant,label,status,relative_cost,seconds,macro_step,stable_macro_step,macro_error_2250,macro_error_5000"));
+    let header = "variant,label,status,relative_cost,seconds,macro_step,stable_macro_step,profile_1_ps,macro_error_1,profile_2_ps,macro_error_2,residual_1_ps,residual_excess_1,residual_2_ps,residual_excess_2";
+    assert_eq!(csv.lines().next(), Some(header));
+    // Profile steps 2250 and 5000 of 0.006 ps, the residual times 30 and 50 ps.
+    let absorber: Vec<&str> = csv.lines().nth(2).unwrap().split(',').collect();
+    assert_eq!([absorber[7], absorber[9], absorber[11], absorber[13]], ["1.350000e1", "3.000000e1", "3.000000e1", "5.000000e1"]);
     for png in ["sweep_macro_error.png", "sweep_residual.png"] {
         assert!(std::fs::metadata(done.dir.join(png)).unwrap().len() > 1000, "{png}");
     }
