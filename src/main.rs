@@ -93,6 +93,7 @@ enum Command {
         /// e_m=VALUE or eps_res=VALUE (repeatable): name the cheapest variant within them.
         #[arg(long)]
         tolerance: Vec<String>,
+        /// The sweep's directory [default: runs/<scene>-sweep].
         #[arg(long)]
         out: Option<PathBuf>,
         /// Replace an existing sweep directory, and run macro steps above the stable limit.
