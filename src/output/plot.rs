@@ -54,13 +54,44 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// A tick label: plain decimals in the ordinary range, scientific otherwise.
-fn tick(v: f64) -> String {
+/// A tick label on an axis spanning `span`: plain decimals in the ordinary range, with digits
+/// enough to tell ticks a tenth of the span apart; scientific otherwise.
+fn tick(v: f64, span: f64) -> String {
     if v == 0.0 || (1e-2..1e5).contains(&v.abs()) {
-        format!("{v:.3}").trim_end_matches('0').trim_end_matches('.').to_string()
+        let digits = (1.0 - (span / 10.0).log10().floor()).clamp(3.0, 12.0) as usize;
+        format!("{v:.digits$}").trim_end_matches('0').trim_end_matches('.').to_string()
     } else {
         format!("{v:.2e}")
     }
+}
+
+type Chart<'a> =
+    ChartContext<'a, BitMapBackend<'a>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// The chart of `axes` on `area` over `x` × `y`: title, mesh with labels, and the marks.
+fn chart<'a>(
+    area: &DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>,
+    axes: &Axes,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> Result<Chart<'a>, DrawingAreaErrorKind<<BitMapBackend<'a> as DrawingBackend>::ErrorType>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(axes.title, ("sans-serif", 26))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(85)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc(axes.x)
+        .y_desc(axes.y)
+        .label_style(("sans-serif", 16))
+        .y_label_formatter(&|v| tick(*v, y1 - y0))
+        .draw()?;
+    for &m in axes.marks {
+        chart.draw_series(LineSeries::new([(m, y0), (m, y1)], BLACK.mix(0.3)))?;
+    }
+    Ok(chart)
 }
 
 /// Draws `series` into a 1000×600 PNG at `path`.
@@ -71,24 +102,7 @@ pub fn line_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<()> {
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let (x0, x1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
     let (y0, y1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(axes.title, ("sans-serif", 26))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(85)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc(axes.x)
-        .y_desc(axes.y)
-        .label_style(("sans-serif", 16))
-        .y_label_formatter(&|v| tick(*v))
-        .draw()
-        .map_err(|e| err(&e))?;
-    for &m in axes.marks {
-        chart.draw_series(LineSeries::new([(m, y0), (m, y1)], BLACK.mix(0.3))).map_err(|e| err(&e))?;
-    }
+    let mut chart = chart(&root, axes, (x0, x1), (y0, y1)).map_err(|e| err(&e))?;
     for (i, s) in series.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         chart
@@ -119,24 +133,7 @@ pub fn scatter_plot(path: &Path, axes: &Axes, points: &[(String, (f64, f64))]) -
     let (upper, lower) = root.split_vertically(chart_height);
     let (x0, x1) = range(points.iter().map(|p| p.1 .0).chain(axes.marks.iter().copied()));
     let (y0, y1) = range(points.iter().map(|p| p.1 .1));
-    let mut chart = ChartBuilder::on(&upper)
-        .caption(axes.title, ("sans-serif", 26))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(85)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc(axes.x)
-        .y_desc(axes.y)
-        .label_style(("sans-serif", 16))
-        .y_label_formatter(&|v| tick(*v))
-        .draw()
-        .map_err(|e| err(&e))?;
-    for &m in axes.marks {
-        chart.draw_series(LineSeries::new([(m, y0), (m, y1)], BLACK.mix(0.3))).map_err(|e| err(&e))?;
-    }
+    let mut chart = chart(&upper, axes, (x0, x1), (y0, y1)).map_err(|e| err(&e))?;
     for (i, (label, p)) in points.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         let number = label.split(':').next().unwrap_or("").to_string();
@@ -149,4 +146,19 @@ pub fn scatter_plot(path: &Path, axes: &Axes, points: &[(String, (f64, f64))]) -
     }
     root.present().map_err(|e| err(&e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick;
+
+    #[test]
+    fn tick_labels_tell_close_ticks_apart() {
+        // A log10 e_M axis spanning 1.5e-3 (two variants 0.3 % apart) needs five decimals.
+        assert_eq!(tick(-1.7722, 1.5e-3), "-1.7722");
+        assert_ne!(tick(-1.7722, 1.5e-3), tick(-1.7724, 1.5e-3));
+        assert_eq!(tick(1000.0, 3500.0), "1000");
+        assert_eq!(tick(0.25, 1.0), "0.25");
+        assert_eq!(tick(5e-3, 1e-2), "5.00e-3");
+    }
 }
