@@ -31,11 +31,12 @@ use crate::units::FTM2V;
 const PROJECT_EVERY: i64 = 8;
 
 /// MD steps between applications of the absorber (each with e^{−γ k Δt}): its damping is a
-/// first-order splitting, and the fastest wave it must take out turns by ω k Δt ≈ 0.1 rad
-/// between applications (ω ≤ 13 rad/ps for kh ≤ 3). Every 4 steps gave the same R(k) to two
-/// digits (R(0.9) = 3.70e-3, 5.2e-4 of a kh = 0.9 packet taken, 99.8 % at kh = 2.4) at twice
-/// the cost.
-const ABSORB_EVERY: i64 = 8;
+/// first-order splitting, and the fastest wave it must take out turns by ω k Δt ≈ 0.2 rad
+/// between applications (ω ≤ 13 rad/ps for kh ≤ 3), well short of the aliasing at π. Every 4,
+/// 8 and 16 steps gave the same R(k) to two digits (R(0.9) = 3.70e-3, 5.2e-4 of a kh = 0.9
+/// packet taken, 96.5 % at kh = 2.0; docs/coupling.md), each halving the absorber's cost
+/// (0.36 µs per MD step at 8).
+const ABSORB_EVERY: i64 = 16;
 
 /// The supercells of T, their atoms' LAMMPS ids, and the step state.
 pub struct TransitionZone {

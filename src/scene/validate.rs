@@ -424,13 +424,13 @@ impl Scene {
             multiple("time.transition.r", tr.r, "time.md_step", t.md_step)?;
             multiple("time.transition.phi", tr.phi, "time.md_step", t.md_step)?;
             multiple("time.transition.s", tr.s, "time.md_step", t.md_step)?;
-            // The zone damps (absorber) and projects every 8 MD steps, when Gear's variables
-            // must all sit at a corrected point.
+            // The zone projects every 8 MD steps and damps (absorber) every 16, when Gear's
+            // variables must all sit at a corrected point.
             let k = [tr.phi, tr.s].map(|dt| (dt / t.md_step).round() as u64);
             if tr.integrator == super::TransitionIntegrator::Gear && k.iter().any(|k| 8 % k != 0) {
                 return Err(SceneError::new(
                     "time.transition",
-                    format!("phi = {} and s = {} ps with integrator = \"gear\": each must be 1, 2, 4 or 8 MD steps (the absorber and the projection act every 8)", tr.phi, tr.s),
+                    format!("phi = {} and s = {} ps with integrator = \"gear\": each must be 1, 2, 4 or 8 MD steps (the projection acts every 8, the absorber every 16)", tr.phi, tr.s),
                 ));
             }
         }
