@@ -34,6 +34,7 @@ fn displacements(x: &[f64], geometry: &Geometry) -> Vec<[f64; 3]> {
 /// Runs the baseline of `scene` and writes its run directory.
 pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     scene.check_runnable().map_err(InputError::from)?;
+    crate::interrupt::install();
     let wall = Instant::now();
     let geometry = md::reference_geometry(scene)?;
     let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
@@ -91,6 +92,13 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
             profiles.push((step / per_macro, u));
         }
         let Some(&next) = stops.iter().find(|&&s| s > step) else { break };
+        if crate::interrupt::requested() {
+            bar.finish_and_clear();
+            return Err(crate::interrupt::Interrupted(format!(
+                "interrupted at MD step {step}; a baseline is not resumable: its partial directory is removed, run it again"
+            ))
+            .into());
+        }
         let t0 = Instant::now();
         lmp.command(&format!("run {} pre no post no", next - step))?;
         lammps_seconds += t0.elapsed().as_secs_f64();

@@ -12,6 +12,7 @@ pub mod coupling;
 pub mod diagnostics;
 pub mod error;
 pub mod initial;
+pub mod interrupt;
 #[allow(unsafe_code)]
 pub mod lammps;
 pub mod lattice;

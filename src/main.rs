@@ -404,7 +404,7 @@ fn main() -> ExitCode {
             eprintln!("peribridge: error: {e:#}");
             if e.downcast_ref::<InputError>().is_some() {
                 ExitCode::from(2)
-            } else if e.downcast_ref::<peribridge::run::coupled::Interrupted>().is_some() {
+            } else if e.downcast_ref::<peribridge::interrupt::Interrupted>().is_some() {
                 ExitCode::from(130)
             } else {
                 ExitCode::from(1)

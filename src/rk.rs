@@ -66,6 +66,7 @@ pub fn packet_scene(base: &Scene, kh: f64, filter: FilterKind) -> Result<Scene> 
 /// Runs the sweep over `khs` for each filter kind and writes `rk.csv`, `rk.json` and `rk.png`
 /// into `out`.
 pub fn sweep(base: &Scene, khs: &[f64], filters: &[FilterKind], baseline: bool, out: &std::path::Path, force: bool) -> Result<Vec<Point>> {
+    crate::interrupt::install();
     let dir = RunDir::create(out, force).map_err(crate::error::InputError::from)?;
     let scratch = tempfile::tempdir()?;
     let quiet = RunOptions { out: None, force: true, progress: false };
@@ -73,14 +74,16 @@ pub fn sweep(base: &Scene, khs: &[f64], filters: &[FilterKind], baseline: bool, 
     for &kh in khs {
         let reflected_md = if baseline {
             let s = packet_scene(base, kh, FilterKind::None)?;
-            let o = crate::baseline::run(&s, &RunOptions { out: Some(scratch.path().join("md")), ..quiet.clone() })?;
+            let md = crate::baseline::run(&s, &RunOptions { out: Some(scratch.path().join("md")), ..quiet.clone() });
+            let o = md.map_err(|e| crate::interrupt::restate(e, &format!("at k h = {kh}")))?;
             o.summary["metrics"]["residual_energy"].as_f64()
         } else {
             None
         };
         for &filter in filters {
             let s = packet_scene(base, kh, filter)?;
-            let o = crate::run::run(&s, &RunOptions { out: Some(scratch.path().join("run")), ..quiet.clone() })?;
+            let run = crate::run::run(&s, &RunOptions { out: Some(scratch.path().join("run")), ..quiet.clone() });
+            let o = run.map_err(|e| crate::interrupt::restate(e, &format!("at k h = {kh}")))?;
             let m = &o.summary["metrics"];
             let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
             let p = Point {

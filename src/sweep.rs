@@ -300,28 +300,28 @@ pub fn run(variants: &[Variant], tolerances: &[Tolerance], opts: &Options) -> Re
     if variants.is_empty() {
         bail!(InputError("sweep: no variants (give at least one --vary KEY=V1,…)".into()));
     }
+    crate::interrupt::install();
     let dir = RunDir::create(&opts.out, opts.force).map_err(InputError::from)?;
     // Baselines by key: their directory (relative to the sweep's) and summary, or why not.
     let mut baselines: HashMap<String, Result<Base, String>> = HashMap::new();
     let mut rows = Vec::new();
     for (k, v) in variants.iter().enumerate() {
+        let stopped = |e| crate::interrupt::restate(e, &format!("at variant {} of {}", k + 1, variants.len()));
         let key = baseline_key(&v.scene)?;
-        let n = baselines.len();
-        let base = baselines
-            .entry(key)
-            .or_insert_with(|| {
-                let name = format!("baselines/{n:02}");
-                let at = |out| RunOptions { out: Some(out), force: false, progress: false };
-                crate::baseline::run(&v.scene, &at(dir.path(&name)))
-                    .and_then(|o| {
-                        let seconds =
-                            least_seconds(&dir, &o.summary, opts.repeats, |out| Ok(crate::baseline::run(&v.scene, &at(out))?.summary))?;
-                        Ok(Base { dir: name, summary: o.summary, seconds })
-                    })
-                    .map_err(|e| format!("baseline: {e:#}"))
-            })
-            .clone();
-        let row = one(v, &dir, &format!("runs/{:02}", k + 1), base, opts);
+        if !baselines.contains_key(&key) {
+            let name = format!("baselines/{:02}", baselines.len());
+            let at = |out| RunOptions { out: Some(out), force: false, progress: false };
+            let base = crate::baseline::run(&v.scene, &at(dir.path(&name))).and_then(|o| {
+                let seconds = least_seconds(&dir, &o.summary, opts.repeats, |out| Ok(crate::baseline::run(&v.scene, &at(out))?.summary))?;
+                Ok(Base { dir: name, summary: o.summary, seconds })
+            });
+            let base = match base {
+                Err(e) if crate::interrupt::is(&e) => return Err(stopped(e)),
+                b => b.map_err(|e| format!("baseline: {e:#}")),
+            };
+            baselines.insert(key.clone(), base);
+        }
+        let row = one(v, &dir, &format!("runs/{:02}", k + 1), baselines[&key].clone(), opts).map_err(stopped)?;
         if opts.progress {
             eprintln!("sweep [{}/{}] {}: {}", k + 1, variants.len(), v.label, summary_line(&row));
         }
@@ -372,8 +372,9 @@ fn least_seconds(sweep: &RunDir, first: &Value, repeats: usize, again: impl Fn(P
     Ok(least)
 }
 
-/// Runs one variant into `sweep`'s `name` against its baseline (or the baseline's failure).
-fn one(v: &Variant, sweep: &RunDir, name: &str, base: Result<Base, String>, opts: &Options) -> Row {
+/// Runs one variant into `sweep`'s `name` against its baseline (or the baseline's failure): a
+/// row, whatever the variant did, unless a signal stopped it.
+fn one(v: &Variant, sweep: &RunDir, name: &str, base: Result<Base, String>, opts: &Options) -> Result<Row> {
     let s = &v.scene;
     let mut row = Row {
         label: v.label.clone(),
@@ -391,17 +392,18 @@ fn one(v: &Variant, sweep: &RunDir, name: &str, base: Result<Base, String>, opts
         Ok(b) => b,
         Err(e) => {
             row.status = format!("failed: {e}");
-            return row;
+            return Ok(row);
         }
     };
     row.baseline_dir = Some(base.dir.clone());
     let at = |out| RunOptions { out: Some(out), force: opts.force, progress: false };
     let outcome = match crate::run::run(s, &at(sweep.path(name))) {
         Ok(o) => o,
+        Err(e) if crate::interrupt::is(&e) => return Err(e),
         Err(e) => {
             let kind = if e.downcast_ref::<InputError>().is_some() { "refused" } else { "failed" };
             row.status = format!("{kind}: {e:#}");
-            return row;
+            return Ok(row);
         }
     };
     row.run_dir = Some(name.to_string());
@@ -412,9 +414,10 @@ fn one(v: &Variant, sweep: &RunDir, name: &str, base: Result<Base, String>, opts
             row.seconds = Some(seconds);
             row.relative_cost = Some(seconds / base.seconds);
         }
+        Err(e) if crate::interrupt::is(&e) => return Err(e),
         Err(e) => {
             row.status = format!("failed: timing repeat: {e:#}");
-            return row;
+            return Ok(row);
         }
     }
     for (t, excess) in &mut row.residual_excess {
@@ -432,7 +435,7 @@ fn one(v: &Variant, sweep: &RunDir, name: &str, base: Result<Base, String>, opts
         }
         Err(e) => row.status = format!("failed: compare: {e:#}"),
     }
-    row
+    Ok(row)
 }
 
 fn summary_line(r: &Row) -> String {

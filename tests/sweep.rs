@@ -116,3 +116,36 @@ fn bad_sweep_command_lines_are_refused_before_anything_runs() {
         assert!(!out.exists(), "{args:?}: nothing may be written");
     }
 }
+
+#[test]
+fn a_signal_stops_a_sweep_or_a_baseline_and_leaves_nothing() {
+    // SIGINT once the first variant's run directory exists: the sweep stops at the next stop
+    // between LAMMPS runs, exits 130 and removes its partial directory (runs and baselines
+    // inside). A baseline interrupted alone does the same.
+    let tmp = tempfile::tempdir().unwrap();
+    let cases: [(&[&str], &str, &str); 2] = [
+        (
+            &["sweep", "configs/wave1d.toml", "--vary", "filter.kind=none,absorber,frozen", "--repeats", "1"],
+            "runs/01",
+            "interrupted at variant ",
+        ),
+        (&["baseline", "configs/wave1d.toml"], "", "interrupted at MD step "),
+    ];
+    for (k, (args, wait_for, message)) in cases.into_iter().enumerate() {
+        let out = tmp.path().join(format!("out{k}"));
+        let child = Command::new(BIN).args(args).args(["--quiet", "--out"]).arg(&out).stderr(std::process::Stdio::piped()).spawn().unwrap();
+        let partial = tmp.path().join(format!(".out{k}.partial-{}", child.id()));
+        let t0 = std::time::Instant::now();
+        while !partial.join(wait_for).exists() {
+            assert!(t0.elapsed().as_secs() < 60, "{args:?}: {} never appeared", partial.join(wait_for).display());
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(130), "{args:?}: {err}");
+        assert!(err.contains(message), "{args:?}: {err}");
+        let left: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert!(left.is_empty(), "{args:?} left {left:?}");
+    }
+}

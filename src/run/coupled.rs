@@ -7,8 +7,6 @@
 
 use std::cell::RefCell;
 use std::rc::Rc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -23,6 +21,7 @@ use crate::coupling::{self, TransitionZone};
 use crate::diagnostics::{self, EnergySample};
 use crate::error::InputError;
 use crate::initial::initial_state;
+use crate::interrupt::Interrupted;
 use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::mmmd::Absorber;
@@ -335,36 +334,13 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     drive(&scene, &opts, c, dir, Some(ck))
 }
 
-/// Set when SIGINT or SIGTERM arrives: the run stops at the next sample, checkpointed.
-fn interrupt_flag() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    FLAG.get_or_init(|| {
-        let flag = Arc::new(AtomicBool::new(false));
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            // If registration fails the run simply cannot be interrupted cleanly.
-            let _ = signal_hook::flag::register(sig, Arc::clone(&flag));
-        }
-        flag
-    })
-    .clone()
-}
-
-/// A run stopped by SIGINT or SIGTERM, checkpointed.
-#[derive(Debug, thiserror::Error)]
-#[error("interrupted at MD step {step}; the run is checkpointed in {partial}: continue it with `peribridge run --resume {target}`")]
-pub struct Interrupted {
-    pub step: u64,
-    pub partial: String,
-    pub target: String,
-}
-
 /// The run loop of a fresh or resumed coupled run.
 fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resumed: Option<Checkpoint>) -> Result<Outcome> {
     let wall = Instant::now();
     let per_macro = scene.md_steps_per_macro();
     let every = scene.energy_every();
     let checkpoint_every = scene.output.checkpoint_interval.map(|t| ((t / scene.time.md_step).round() as u64).max(1));
-    let interrupt = interrupt_flag();
+    crate::interrupt::install();
     c.lmp.command("run 0 post no")?;
 
     let total = scene.md_steps();
@@ -406,7 +382,7 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
             profiles.push((step / per_macro, atoms, points));
         }
         sample_now = true;
-        let stop_now = interrupt.load(Ordering::Relaxed);
+        let stop_now = crate::interrupt::requested();
         let due = checkpoint_every.is_some_and(|k| step >= last_checkpoint + k);
         if (stop_now || due) && step < total && step % per_macro == 0 {
             let ck = Checkpoint {
@@ -429,7 +405,12 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
             if stop_now {
                 bar.finish_and_clear();
                 let target = opts.out.clone().unwrap_or_default();
-                return Err(Interrupted { step, partial: dir.path("").display().to_string(), target: target.display().to_string() }.into());
+                return Err(Interrupted(format!(
+                    "interrupted at MD step {step}; the run is checkpointed in {}: continue it with `peribridge run --resume {}`",
+                    dir.path("").display(),
+                    target.display()
+                ))
+                .into());
             }
         }
         let Some(&next) = stops.iter().find(|&&s| s > step) else { break };

@@ -29,6 +29,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let (mut body, _) = macro_body(scene, &geometry, &u0, &v0, &[]).map_err(InputError::from)?;
     let limit = check_stable_step(scene, &mut body, opts.force)?;
     let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-pd", scene.name).into());
+    crate::interrupt::install();
     let dir = RunDir::create(&target, opts.force).map_err(InputError::from)?;
 
     let dt = scene.time.macro_step;
@@ -55,6 +56,13 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
         }
         if step % 64 == 0 {
             bar.set_position(step);
+            if crate::interrupt::requested() {
+                bar.finish_and_clear();
+                return Err(crate::interrupt::Interrupted(format!(
+                    "interrupted at macro step {step}; a pure-PD run is not resumable: its partial directory is removed, run it again"
+                ))
+                .into());
+            }
         }
     }
     let pd_seconds = pd_clock.elapsed().as_secs_f64();
