@@ -21,7 +21,10 @@ for name, d in rows:
     m = json.load(open(d + "/summary.json"))["metrics"]
     r = m.get("residual_energy_at", {})
     me = m.get("macro_error", {}).get("5000")
-    print(f"{name:<24}{r.get('30', float('nan')):>14.3e}{r.get('50', float('nan')):>14.3e}"
-          f"{(me if me is not None else float('nan')):>16.3e}{m.get('absorbed_energy', 0.0):>10.2e}{m['seconds_per_md_step']:>11.2e}")
+    # The baseline is the reference of e_M: "—" there, and wherever a figure is undefined.
+    num = lambda v, w, f: f"{v:>{w}{f}}" if v is not None else f"{'—':>{w}}"
+    print(f"{name:<24}{num(r.get('30'), 14, '.3e')}{num(r.get('50'), 14, '.3e')}"
+          f"{num(me, 16, '.3e')}{num(m.get('absorbed_energy', 0.0), 10, '.2e')}{num(m['seconds_per_md_step'], 11, '.2e')}")
+print("(s/MD step: one run each, ±25 % on a shared machine; `peribridge bench coupling` measures the overhead)")
 PY
 echo "plots: runs/wave1d-figures/profiles_2250.png, profiles_5000.png, residual.png; each run's own energy.png and profiles.png in runs/<scene>-<mode>/"
