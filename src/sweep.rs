@@ -130,6 +130,10 @@ pub struct Variant {
 /// before anything runs.
 pub fn variants(base: &str, variations: &[Variation]) -> Result<Vec<Variant>> {
     let table: toml::Table = toml::from_str(base).map_err(InputError::from)?;
+    let mut seen = std::collections::HashSet::new();
+    if let Some(key) = variations.iter().flat_map(|v| &v.keys).find(|k| !seen.insert(k.as_str())) {
+        return Err(InputError(format!("--vary: `{key}` is varied twice; give all its values in one --vary")).into());
+    }
     let mut combos: Vec<Vec<(&str, &toml::Value)>> = vec![Vec::new()];
     for v in variations {
         combos = combos
@@ -535,6 +539,18 @@ mod tests {
         for bad in ["regions.cell", "=3", "regions..cell=3", "regions.cell=", "a,b=1:2,3", "a=1:2"] {
             assert!(bad.parse::<Variation>().unwrap_err().0.starts_with("--vary: expected KEY=V1,V2"), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_key_varied_twice_is_refused() {
+        let base = "[filter]\nkind = \"none\"\n";
+        let twice = [vary("filter.kind=none"), vary("filter.kind,filter.gamma=absorber:5")];
+        let e = variants(base, &twice).err().expect("refused").to_string();
+        assert!(e.contains("`filter.kind` is varied twice"), "{e}");
+    }
+
+    fn vary(text: &str) -> Variation {
+        text.parse().unwrap()
     }
 
     #[test]
