@@ -144,13 +144,14 @@ pub fn variants(base: &str, variations: &[Variation]) -> Result<Vec<Variant>> {
     let mut out = Vec::new();
     for (k, combo) in combos.iter().enumerate() {
         let label = combo.iter().map(|(key, v)| format!("{key}={}", show(v))).collect::<Vec<_>>().join("; ");
+        let fail = |e: &dyn std::fmt::Display| InputError(format!("sweep variant {} ({label}): {e}", k + 1));
         let mut t = table.clone();
         for (key, value) in combo {
-            set(&mut t, key, (*value).clone()).map_err(|e| InputError(format!("sweep variant {} ({label}): {e}", k + 1)))?;
+            set(&mut t, key, (*value).clone()).map_err(|e| fail(&e))?;
         }
         let text = toml::to_string(&t).map_err(InputError::from)?;
-        let scene = Scene::parse(&text).map_err(|e| InputError(format!("sweep variant {} ({label}): {e}", k + 1)))?;
-        scene.check_runnable().map_err(|e| InputError(format!("sweep variant {} ({label}): {e}", k + 1)))?;
+        let scene = Scene::parse(&text).map_err(|e| fail(&e))?;
+        scene.check_runnable().map_err(|e| fail(&e))?;
         out.push(Variant { label, scene });
     }
     Ok(out)
