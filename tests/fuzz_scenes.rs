@@ -108,3 +108,42 @@ fn a_thousand_mutated_scenes_end_in_a_scene_or_a_clear_error() {
     eprintln!("1200 mutated scenes: {valid} valid, {errors} rejected with a field-naming message, {checked} run for 200 steps (and their baselines)");
     assert!(valid > 50 && errors > 500, "{valid} valid, {errors} errors: the mutations are not exercising both paths");
 }
+
+/// Every string field of every shipped scene, with a line break, another control character or a
+/// LAMMPS metacharacter put into its value: each is refused with a field-naming message (every
+/// string a scene holds is a name, a keyword, or the arguments of one LAMMPS command).
+#[test]
+fn line_breaks_and_control_characters_in_every_string_field_are_refused() {
+    let injections =
+        ["\\n", "\\r", "\\r\\n", "\\u2028", "\\u2029", "\\u0085", "\\u000b", "\\u000c", "\\t", "\\u0000", "\\u001b", " &", "${x}", " #"];
+    let mut refused = 0;
+    for path in ["configs/wave1d.toml", "configs/wave1d-eam.toml", "configs/wave2d-small.toml", "configs/wavepacket1d.toml"] {
+        let text = std::fs::read_to_string(path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        for (i, line) in lines.iter().enumerate() {
+            // Every "…" literal on a `key = …` line (inline tables and arrays included).
+            let quotes: Vec<usize> = line.match_indices('"').map(|(k, _)| k).collect();
+            if line.trim_start().starts_with('#') || !line.contains(" = ") {
+                continue;
+            }
+            for pair in quotes.chunks_exact(2) {
+                let (open, close) = (pair[0], pair[1]);
+                for inj in injections {
+                    for at in [open + 1, close] {
+                        let mut edited = lines.clone();
+                        let new_line = format!("{}{inj}{}", &line[..at], &line[at..]);
+                        edited[i] = &new_line;
+                        let scene = edited.join("\n");
+                        match Scene::parse(&scene) {
+                            Ok(_) => panic!("{path}:{}: {new_line:?} was accepted", i + 1),
+                            Err(e) => assert!(e.to_string().starts_with("scene: "), "{path}:{}: unclear error {e}", i + 1),
+                        }
+                        refused += 1;
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{refused} injected string values refused");
+    assert!(refused > 500, "only {refused} injections: the scenes' string fields were not found");
+}

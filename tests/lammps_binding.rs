@@ -8,18 +8,20 @@ use peribridge::lammps::{Lammps, LammpsError};
 /// A small 3-D Morse fcc block, 4×4×4 cells (256 atoms), periodic, with an atom map.
 fn fcc_block() -> Lammps {
     let mut lmp = Lammps::open_quiet().expect("open");
-    lmp.commands(["units metal
-         atom_style atomic
-         atom_modify map array
-         lattice fcc 4.05
-         region box block 0 4 0 4 0 4
-         create_box 1 box
-         create_atoms 1 box
-         mass 1 26.98
-         pair_style morse 6.0
-         pair_coeff * * 0.2703 1.1646 3.253
-         timestep 0.001"])
-        .expect("setup");
+    lmp.commands([
+        "units metal",
+        "atom_style atomic",
+        "atom_modify map array",
+        "lattice fcc 4.05",
+        "region box block 0 4 0 4 0 4",
+        "create_box 1 box",
+        "create_atoms 1 box",
+        "mass 1 26.98",
+        "pair_style morse 6.0",
+        "pair_coeff * * 0.2703 1.1646 3.253",
+        "timestep 0.001",
+    ])
+    .expect("setup");
     lmp
 }
 
@@ -37,6 +39,31 @@ fn bad_pair_style_carries_lammps_message() {
     }
     // The instance is still usable after an error.
     lmp.command("pair_style morse 4.0").unwrap();
+}
+
+/// The hardening issue's first defect: a line break inside one command ran the rest as a second
+/// command (`shell` included). The binding refuses any string LAMMPS would read as two.
+#[test]
+fn a_command_with_a_line_break_or_continuation_is_refused_before_lammps_sees_it() {
+    let dir = std::env::temp_dir().join(format!("peribridge-smuggle-{}", std::process::id()));
+    let marker = dir.join("marker");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut lmp = Lammps::open_quiet().unwrap();
+    lmp.commands(["units metal", "atom_style atomic"]).unwrap();
+    let touch = format!("shell touch {}", marker.display());
+    for sep in ["\n", "\r", "\r\n", "\u{b}", "\u{c}", "\u{85}", "\u{2028}", "\u{2029}", "\0"] {
+        let err = lmp.command(&format!("pair_style morse 4.0{sep}{touch}")).unwrap_err();
+        assert!(matches!(err, LammpsError::Argument(_)), "{sep:?}: {err:?}");
+    }
+    let err = lmp.command("pair_style morse &").unwrap_err();
+    assert!(err.to_string().contains("continuation"), "{err}");
+    // `commands` runs each item as one command: a multi-line item is refused too.
+    assert!(lmp.commands(["pair_style morse 4.0", &format!("mass * 1.0\n{touch}")]).is_err());
+    assert!(!marker.exists(), "a smuggled shell command ran");
+    // The one-line form of the same command does run: the refusal is about the line break.
+    lmp.command(&touch).unwrap();
+    assert!(marker.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

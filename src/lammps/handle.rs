@@ -89,8 +89,16 @@ impl Lammps {
         Ok(())
     }
 
-    /// Executes one LAMMPS command; an error carries LAMMPS's message and the command.
+    /// Executes one LAMMPS command; an error carries LAMMPS's message and the command. A string
+    /// that LAMMPS would read as more than one command (a line break or any other control
+    /// character, a continuation `&` at its end) is refused before LAMMPS sees it.
     pub fn command(&mut self, cmd: &str) -> Result<()> {
+        if let Some(c) = cmd.chars().find(|&c| c.is_control() || c == '\u{2028}' || c == '\u{2029}') {
+            return Err(LammpsError::Argument(format!("{cmd:?} is not one LAMMPS command: it holds the control character {c:?}")));
+        }
+        if cmd.trim_end().ends_with('&') {
+            return Err(LammpsError::Argument(format!("{cmd:?} is not one LAMMPS command: it ends in the continuation '&'")));
+        }
         let c = cstring(cmd)?;
         // SAFETY: valid handle and NUL-terminated command; the returned pointer is LAMMPS's own
         // and not freed by us.
@@ -102,15 +110,9 @@ impl Lammps {
         self.take_callback_failure(cmd)
     }
 
-    /// Executes each non-empty line of `script` (or each item) as one command, stopping at the
-    /// first error.
-    pub fn commands<'a>(&mut self, lines: impl IntoIterator<Item = &'a str>) -> Result<()> {
-        for block in lines {
-            for line in block.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with('#')) {
-                self.command(line)?;
-            }
-        }
-        Ok(())
+    /// Executes each item as one [`command`](Self::command), stopping at the first error.
+    pub fn commands<'a>(&mut self, cmds: impl IntoIterator<Item = &'a str>) -> Result<()> {
+        cmds.into_iter().try_for_each(|c| self.command(c))
     }
 
     /// `lammps_extract_setting`: an integer setting (`dimension`, `nlocal`, `tagint` …), -1 if

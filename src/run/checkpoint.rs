@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::coupling::macro_side::MacroState;
 use crate::coupling::zone::ZoneState;
 use crate::diagnostics::EnergySample;
+use crate::error::InputError;
 use crate::scene::Scene;
 
 /// The checkpoint format this build reads.
@@ -47,10 +48,18 @@ impl Checkpoint {
     pub fn read(dir: &Path) -> Result<Self> {
         let path = dir.join(FILE);
         let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-        let c: Checkpoint = serde_json::from_str(&text).with_context(|| format!("{} is not a peribridge checkpoint", path.display()))?;
-        if c.version != CHECKPOINT_VERSION {
-            bail!("{} is checkpoint version {}; this peribridge reads version {CHECKPOINT_VERSION}", path.display(), c.version);
+        let not_ours = || format!("{} is not a peribridge checkpoint", path.display());
+        let value: serde_json::Value = serde_json::from_str(&text).with_context(not_ours)?;
+        let version = value.get("version").and_then(serde_json::Value::as_u64);
+        if version != Some(CHECKPOINT_VERSION as u64) {
+            bail!("{} is checkpoint version {version:?}; this peribridge reads version {CHECKPOINT_VERSION}", path.display());
         }
+        // The scene inside is input like any scene file: validated as strictly, before any of it
+        // reaches LAMMPS, so that an edited checkpoint cannot carry what a scene file may not.
+        let scene = value.get("scene").cloned().with_context(not_ours)?;
+        let scene = Scene::from_value(scene).map_err(|e| InputError(format!("{}: the scene it holds: {e}", path.display())))?;
+        let mut c: Checkpoint = serde_json::from_value(value).with_context(not_ours)?;
+        c.scene = scene;
         Ok(c)
     }
 }

@@ -341,6 +341,13 @@ impl Scene {
         Ok(scene)
     }
 
+    /// A scene stored elsewhere (a checkpoint's copy), validated as a scene file is.
+    pub fn from_value(value: serde_json::Value) -> Result<Scene, SceneError> {
+        let scene: Scene = serde_json::from_value(value).map_err(|e| SceneError::new("(stored scene)", e.to_string()))?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
     pub fn layout(&self) -> Layout {
         self.regions.layout.unwrap_or(match self.lattice.kind {
             LatticeKind::Chain => Layout::OneSided,

@@ -187,6 +187,10 @@ impl Scene {
     fn validate_material(&self) -> Check {
         let m = &self.material;
         positive("material.mass", m.mass)?;
+        one_command("material.pair_style", &m.pair_style)?;
+        for line in &m.pair_coeff {
+            one_command("material.pair_coeff", line)?;
+        }
         if m.pair_style.trim().is_empty() {
             return Err(SceneError::new("material.pair_style", "is empty: give the LAMMPS pair_style arguments, e.g. \"morse 4.317\""));
         }
@@ -480,6 +484,30 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// A field that holds one LAMMPS command's arguments must hold exactly that: LAMMPS reads a line
+/// break as the end of the command (and what follows as the next one, `shell` included), `&` at
+/// a line's end as a continuation, `$` as a variable substitution that can expand to anything,
+/// `#` as a comment that silently drops the rest, and `"""` as a quote that may span lines.
+pub(crate) fn one_command(field: &str, s: &str) -> Check {
+    for (n, (i, c)) in s.char_indices().enumerate() {
+        let (what, would) = match c {
+            '&' => (format!("{c:?}"), "continue the command onto another line"),
+            '$' => (format!("{c:?}"), "substitute a LAMMPS variable"),
+            '#' => (format!("{c:?}"), "start a comment that drops the rest"),
+            '"' if s[i..].starts_with("\"\"\"") => ("a triple quote".to_string(), "quote across lines"),
+            _ if c.is_control() || c == '\u{2028}' || c == '\u{2029}' => {
+                (format!("the line break or control character {c:?}"), "end the command and start another")
+            }
+            _ => continue,
+        };
+        return Err(SceneError::new(
+            field,
+            format!("{s:?} is not accepted: it holds the arguments of one LAMMPS command, and {what} at character {} would {would}", n + 1),
+        ));
+    }
+    Ok(())
 }
 
 /// Whether `pair_style` reads a potential file named by the third word of `pair_coeff`.
