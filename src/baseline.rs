@@ -36,6 +36,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     scene.check_runnable().map_err(InputError::from)?;
     crate::interrupt::install();
     let wall = Instant::now();
+    md::check_md_step(scene, opts.force)?;
     let geometry = md::reference_geometry(scene)?;
     let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
     let mut lmp = md::open_checked(scene, &sites, geometry.lattice.dim())?;
@@ -100,7 +101,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
             .into());
         }
         let t0 = Instant::now();
-        lmp.command(&format!("run {} pre no post no", next - step))?;
+        md::run_guarded(&mut lmp, step, next - step, &geometry, &all_sites)?;
         lammps_seconds += t0.elapsed().as_secs_f64();
         step = next;
         bar.set_position(step);

@@ -1,4 +1,4 @@
-//! Randomly mutated scene files (types swapped, numbers negated, zeroed or huge, keys dropped):
+//! Randomly mutated scene files (types swapped, numbers negated, zeroed, huge or 10 % larger, keys dropped):
 //! every one must end in a scene or a clear error naming a field — never a panic. The valid ones
 //! go on through geometry, initial state and the sampling schedule, and 25 of them through a
 //! short run and its pure-MD baseline.
@@ -32,7 +32,7 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
         let (key, value) = lines[i].split_once(" = ").map(|(k, v)| (k.to_string(), v.to_string())).unwrap();
         let value = value.split('#').next().unwrap_or("").trim().to_string();
         let number = value.trim_matches(|c| c == '[' || c == ']').split(',').next().unwrap_or("").trim().to_string();
-        lines[i] = match rng.below(9) {
+        lines[i] = match rng.below(10) {
             0 => String::new(),
             1 => format!("{key} = \"x\""),
             2 => format!("{key} = true"),
@@ -41,6 +41,11 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
             5 => format!("{key} = {}", value.replacen(&number, "0", 1)),
             6 => format!("{key} = {}", value.replacen(&number, "1e300", 1)),
             7 => format!("{key} = {}", value.replacen(&number, "1e9", 1)),
+            // A plausible edit (a number 10 % larger), which keeps many scenes valid.
+            8 => match number.parse::<f64>() {
+                Ok(x) => format!("{key} = {}", value.replacen(&number, &format!("{:?}", x * 1.1), 1)),
+                Err(_) => format!("{key} = {value}"),
+            },
             _ => format!("{key} = {}", value.replacen(&number, "nan", 1)),
         };
     }

@@ -72,3 +72,81 @@ fn a_checkpoint_whose_scene_smuggles_a_command_is_refused_on_resume() {
     assert_refused(&out, "material.pair_coeff", "run --resume");
     assert!(!tmp.path().join("marker").exists() && !tmp.path().join("run").exists());
 }
+
+/// wave1d shortened to `duration` ps with `edits` (old, new) applied to its text.
+fn short_wave1d(duration: f64, edits: &[(&str, &str)]) -> String {
+    let mut text = std::fs::read_to_string("configs/wave1d.toml").unwrap();
+    for (old, new) in [
+        ("duration = 50.0", format!("duration = {duration}").as_str()),
+        ("profiles = [2250, 5000]", "profiles = []"),
+        ("residual_times = [30.0, 50.0]", "residual_times = []"),
+    ]
+    .iter()
+    .copied()
+    .chain(edits.iter().copied())
+    {
+        assert!(text.contains(old), "{old}");
+        text = text.replacen(old, new, 1);
+    }
+    text
+}
+
+/// An MD step above the lattice's stable limit 2/ω_max (0.0444 ps for wave1d's Morse chain,
+/// also reached by a light mass) is refused before LAMMPS runs; with --force the run blows up
+/// and ends with the guard's diagnosis (atom, region, displacement) next to LAMMPS's own words,
+/// exit 1, nothing left behind. LAMMPS alone said "Too many neighbor bins" and nothing else.
+#[test]
+fn an_unstable_md_step_is_refused_and_forced_it_ends_with_the_guards_diagnosis() {
+    let unstable = [
+        ("md_step = 0.001 ", "md_step = 0.05 "),
+        ("macro_step = 0.006 ", "macro_step = 0.15 "),
+        ("energy_interval = 0.03 ", "energy_interval = 0.6 "),
+    ];
+    let no_transition = ("transition = { r = 0.001, phi = 0.001, s = 0.001 }", "");
+    let light = [("mass = 26.98 ", "mass = 0.01 ")];
+    let cases =
+        [("md_step", short_wave1d(1.2, &[unstable[0], unstable[1], unstable[2], no_transition])), ("mass", short_wave1d(0.6, &light))];
+    for (what, text) in cases {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(tmp.path().join("scene.toml"), text).unwrap();
+        for mode in ["baseline", "run"] {
+            let out = peribridge(tmp.path(), &[mode, "scene.toml", "--quiet", "--out", "out"]);
+            assert_refused(&out, "time.md_step", &format!("{mode} with an unstable {what}"));
+            assert!(String::from_utf8_lossy(&out.stderr).contains("MD stable limit 2/ω_max"));
+            assert_nothing_written(tmp.path(), &[], mode);
+        }
+    }
+    // Forced: LAMMPS fails between two samples, and the guard explains it (`run` goes through
+    // the same md::run_guarded; one mode is enough, since LAMMPS spends ~20 s of page faults
+    // binning the exploded chain before it gives up).
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("scene.toml"), short_wave1d(1.2, &[unstable[0], unstable[1], unstable[2], no_transition])).unwrap();
+    let mode = "baseline";
+    let out = peribridge(tmp.path(), &[mode, "scene.toml", "--quiet", "--out", "out", "--force"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{mode} --force: {stderr}");
+    assert!(stderr.contains("blow-up between MD steps") && stderr.contains("Atomistic region"), "{mode}: no diagnosis: {stderr}");
+    assert!(stderr.contains("LAMMPS stopped there with"), "{mode}: LAMMPS's own words are dropped: {stderr}");
+    assert_nothing_written(tmp.path(), &[], &format!("{mode} --force"));
+}
+
+/// A scene path that is not a regular file, or a file too large to be a scene, is refused at
+/// once (`check /dev/zero` used to read until memory ran out).
+#[test]
+fn endless_or_oversized_scene_files_are_refused_at_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let big = tmp.path().join("big.toml");
+    std::fs::write(&big, " ".repeat(2 << 20)).unwrap();
+    let fifo = tmp.path().join("fifo.toml");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    for (path, why) in
+        [(Path::new("/dev/zero"), "not a regular file"), (fifo.as_path(), "not a regular file"), (big.as_path(), "larger than")]
+    {
+        let t0 = std::time::Instant::now();
+        let out = Command::new(BIN).arg("check").arg(path).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{}: {stderr}", path.display());
+        assert!(stderr.contains(why), "{}: {stderr}", path.display());
+        assert!(t0.elapsed().as_secs_f64() < 10.0, "{} took {:?}", path.display(), t0.elapsed());
+    }
+}

@@ -6,8 +6,7 @@ use serde::Serialize;
 use crate::initial::chain_wave_speed;
 use crate::scene::{Geometry, InitialCondition, Region, Scene};
 
-/// Largest displacement (in a0) the blow-up guards accept before they stop a run.
-pub const MAX_DISPLACEMENT: f64 = 0.5;
+pub use crate::scene::MAX_DISPLACEMENT;
 
 /// Energies (eV, kinetic + potential above the perfect lattice) of A, T and M at one time.
 #[derive(Debug, Clone, Copy, Serialize, serde::Deserialize)]
@@ -25,23 +24,32 @@ impl EnergySample {
 /// Stops a run whose atoms are not finite or have moved beyond physical bounds: `x`, `v` are
 /// LAMMPS's arrays (by id) of the atoms at `sites`.
 pub fn guard_atoms(step: u64, geometry: &Geometry, sites: &[usize], x: &[f64], v: &[f64]) -> anyhow::Result<()> {
+    match runaway_atom(geometry, sites, x, v) {
+        Some(atom) => anyhow::bail!("blow-up at MD step {step}: {atom}"),
+        None => Ok(()),
+    }
+}
+
+/// The first atom that is not finite or has moved beyond [`MAX_DISPLACEMENT`] a0, described
+/// by its id, region, reference position, displacement and velocity.
+pub fn runaway_atom(geometry: &Geometry, sites: &[usize], x: &[f64], v: &[f64]) -> Option<String> {
     let bound = MAX_DISPLACEMENT * geometry.lattice.a0;
-    for (k, &i) in sites.iter().enumerate() {
+    sites.iter().enumerate().find_map(|(k, &i)| {
         let s = &geometry.sites[i];
         let (xi, vi) = (&x[3 * k..3 * k + 3], &v[3 * k..3 * k + 3]);
         let u = [xi[0] - s.x[0], xi[1] - s.x[1], xi[2] - s.x[2]];
-        if u.iter().any(|c| !c.is_finite() || c.abs() > bound) || vi.iter().any(|c| !c.is_finite()) {
-            anyhow::bail!(
-                "blow-up at MD step {step}: atom {} ({:?} region, reference x = {:?}) has u = {:?} Å, v = {:?} Å/ps (accepted: finite, |u| ≤ {bound:.3} Å)",
+        let bad = u.iter().any(|c| !c.is_finite() || c.abs() > bound) || vi.iter().any(|c| !c.is_finite());
+        bad.then(|| {
+            format!(
+                "atom {} ({:?} region, reference x = {:?}) has u = {:?} Å, v = {:?} Å/ps (accepted: finite, |u| ≤ {bound:.3} Å)",
                 k + 1,
                 s.region,
                 s.x,
                 u,
                 vi
-            );
-        }
-    }
-    Ok(())
+            )
+        })
+    })
 }
 
 /// Sums per-site energies by region. `pe` and `pe_ref` are LAMMPS's per-atom energies

@@ -61,7 +61,9 @@ pub fn check_against_lammps(scene: &Scene) -> Result<Option<Vec<CheckRow>>, Chec
         let lammps = cell.site_energy(&f)?;
         let analytic = cauchy_born_site_energy(pot.as_ref(), &candidates, &f);
         scale = scale.max(analytic.abs()).max(1e-300);
-        if (lammps - analytic).abs() > TOLERANCE * scale.max(lammps.abs()) {
+        // Written so that a NaN on either side is a mismatch, never an agreement.
+        let agrees = (lammps - analytic).abs() <= TOLERANCE * scale.max(lammps.abs());
+        if !agrees {
             return Err(CheckError::Mismatch { f, lammps, analytic });
         }
         rows.push(CheckRow { f, lammps, analytic });

@@ -1,6 +1,8 @@
 //! The LAMMPS side of a scene: the set-up commands (units, box, potential verbatim), atoms
 //! created from the scene's sites, and per-atom energies relative to the perfect lattice.
 
+pub mod stability;
+
 use std::path::Path;
 
 use crate::error::InputError;
@@ -83,6 +85,42 @@ pub fn open_checked(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> anyhow::Re
     drop(probe);
     check_against_lammps(scene).map_err(InputError::from)?;
     open_scene(scene, sites, dim).map_err(InputError::from)
+}
+
+/// Refuses a `time.md_step` above the lattice's stable limit 2/ω_max ([`stability`]) unless
+/// `force`; returns the limit, or `None` for a potential without an analytic form (its
+/// blow-ups are caught by [`run_guarded`]).
+pub fn check_md_step(scene: &Scene, force: bool) -> anyhow::Result<Option<f64>> {
+    let Some(spec) = scene.material.analytic else { return Ok(None) };
+    let lattice = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0);
+    let omega = stability::omega_max(&lattice, spec.build().as_ref(), scene.material.mass);
+    let limit = 2.0 / omega;
+    if scene.time.md_step > limit && !force {
+        return Err(InputError(format!(
+            "scene: `time.md_step`: {} ps is above the MD stable limit 2/ω_max = {limit:.6} ps of this lattice and material (ω_max = {omega:.4} rad/ps, the top of the phonon spectrum of material.analytic with material.mass = {} g/mol); lower it, or pass --force to run anyway",
+            scene.time.md_step, scene.material.mass
+        ))
+        .into());
+    }
+    Ok(Some(limit))
+}
+
+/// `run N pre no post no` from MD step `step`, with the blow-up guard's diagnosis when LAMMPS
+/// stops with an error: an unstable run ends in LAMMPS's "Lost atoms" or "Too many neighbor
+/// bins", which name no atom; the guard, given the positions LAMMPS still holds, names the
+/// atom, its region and its displacement. `sites` are the scene's sites of LAMMPS's atoms, by id.
+pub fn run_guarded(lmp: &mut Lammps, step: u64, n: u64, geometry: &crate::scene::Geometry, sites: &[usize]) -> anyhow::Result<()> {
+    let Err(failure) = lmp.command(&format!("run {n} pre no post no")) else { return Ok(()) };
+    let (x, v) = match (lmp.gather("x", 3), lmp.gather("v", 3)) {
+        (Ok(x), Ok(v)) if x.len() == 3 * sites.len() => (x, v),
+        _ => return Err(failure.into()),
+    };
+    match crate::diagnostics::runaway_atom(geometry, sites, &x, &v) {
+        Some(atom) => {
+            Err(anyhow::anyhow!("blow-up between MD steps {step} and {}: {atom}; LAMMPS stopped there with: {failure}", step + n))
+        }
+        None => Err(failure.into()),
+    }
 }
 
 /// Largest force (eV/Å) LAMMPS may leave on an atom of a relaxed reference: far below the

@@ -78,6 +78,7 @@ impl Coupled {
                 ),
             ));
         }
+        md::check_md_step(scene, force)?;
         let per_macro = scene.md_steps_per_macro();
         let every = scene.energy_every();
         if every % per_macro != 0 {
@@ -417,7 +418,7 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
         let t0 = Instant::now();
         let partial = dir.path("");
         let checkpointed = partial.join(super::checkpoint::FILE).is_file();
-        c.lmp.command(&format!("run {} pre no post no", next - step)).with_context(|| {
+        md::run_guarded(&mut c.lmp, step, next - step, &c.geometry, &c.lmp_sites).with_context(|| {
             let kept = if checkpointed {
                 format!("; the last good checkpoint (MD step {last_checkpoint}) is kept in {}", partial.display())
             } else {

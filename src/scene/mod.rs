@@ -17,6 +17,13 @@ use crate::lattice::LatticeKind;
 use crate::material::AnalyticPotential;
 use crate::peridynamics::Influence;
 
+/// Largest displacement (in a0) a scene may start with and the blow-up guards accept before
+/// they stop a run.
+pub const MAX_DISPLACEMENT: f64 = 0.5;
+
+/// The largest scene file read (bytes).
+pub const MAX_SCENE_BYTES: u64 = 1 << 20;
+
 /// The scene format version this build reads.
 pub const SCENE_VERSION: u32 = 1;
 
@@ -329,8 +336,22 @@ pub struct OutputSpec {
 
 impl Scene {
     /// Reads and validates a scene file.
+    /// A scene file must be a regular file of at most [`MAX_SCENE_BYTES`] (`/dev/zero` or a FIFO
+    /// would otherwise be read without end).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError::new("(file)", format!("cannot read {}: {e}", path.display())))?;
+        use std::io::Read;
+        let cannot = |why: String| SceneError::new("(file)", format!("cannot read {}: {why}", path.display()));
+        let meta = std::fs::metadata(path).map_err(|e| cannot(e.to_string()))?;
+        if !meta.is_file() {
+            return Err(cannot("not a regular file (a scene is a TOML file)".into()));
+        }
+        let mut bytes = Vec::new();
+        let file = std::fs::File::open(path).map_err(|e| cannot(e.to_string()))?;
+        file.take(MAX_SCENE_BYTES + 1).read_to_end(&mut bytes).map_err(|e| cannot(e.to_string()))?;
+        if bytes.len() as u64 > MAX_SCENE_BYTES {
+            return Err(cannot(format!("larger than {MAX_SCENE_BYTES} bytes, more than any scene needs")));
+        }
+        let text = String::from_utf8(bytes).map_err(|e| cannot(format!("not UTF-8 text ({e})")))?;
         Self::parse(&text)
     }
 

@@ -43,14 +43,26 @@ const MAX_SITES: f64 = 2e7;
 const MAX_SAMPLES: f64 = 1e7;
 /// Largest number of MD steps of a run (a week of the fastest scene here).
 const MAX_STEPS: f64 = 1e10;
+/// Accepted atomic masses (g/mol).
+const MASS_RANGE: (f64, f64) = (1e-3, 1e6);
 /// Largest nearest-neighbour distance (Å).
 const MAX_A0: f64 = 20.0;
+
+/// A number as a message shows it: plainly in the usual range, in exponent form beyond it
+/// (1e300 in full is 301 digits).
+pub(crate) fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
 
 fn positive(field: &str, v: f64) -> Check {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(SceneError::new(field, format!("{v} is not accepted: a finite number > 0")))
+        Err(SceneError::new(field, format!("{} is not accepted: a finite number > 0", num(v))))
     }
 }
 
@@ -61,7 +73,7 @@ fn multiple(field: &str, x: f64, unit_field: &str, unit: f64) -> Check {
     if k.round() >= 1.0 && (k - k.round()).abs() < 1e-6 {
         Ok(())
     } else {
-        Err(SceneError::new(field, format!("{x} is not an integer multiple of `{unit_field}` = {unit}")))
+        Err(SceneError::new(field, format!("{} is not an integer multiple of `{unit_field}` = {unit}", num(x))))
     }
 }
 
@@ -187,6 +199,13 @@ impl Scene {
     fn validate_material(&self) -> Check {
         let m = &self.material;
         positive("material.mass", m.mass)?;
+        if !(MASS_RANGE.0..=MASS_RANGE.1).contains(&m.mass) {
+            return Err(SceneError::new(
+                "material.mass",
+                format!("{} g/mol is not accepted: a mass from {:e} to {:e} g/mol (metal units; beyond them the stable steps and energies leave double precision)", num(m.mass), MASS_RANGE.0, MASS_RANGE.1),
+            ));
+        }
+        self.validate_analytic()?;
         one_command("material.pair_style", &m.pair_style)?;
         for line in &m.pair_coeff {
             one_command("material.pair_coeff", line)?;
@@ -222,6 +241,19 @@ impl Scene {
         }
         self.validate_cutoff()?;
         self.validate_potential_files()
+    }
+
+    /// Every parameter of the analytic form is a finite number > 0 (a NaN would compare as
+    /// "agreeing" with LAMMPS and poison the Cauchy–Born material).
+    fn validate_analytic(&self) -> Check {
+        let params: Vec<(&str, f64)> = match self.material.analytic {
+            None => return Ok(()),
+            Some(AnalyticPotential::Morse { d, a, r0, cutoff }) => vec![("d", d), ("a", a), ("r0", r0), ("cutoff", cutoff)],
+            Some(AnalyticPotential::LennardJones { epsilon, sigma, cutoff }) => {
+                vec![("epsilon", epsilon), ("sigma", sigma), ("cutoff", cutoff)]
+            }
+        };
+        params.into_iter().try_for_each(|(name, v)| positive(&format!("material.analytic.{name}"), v))
     }
 
     /// The analytic form's cutoff must be the one in the `pair_style` line: it decides the
@@ -377,13 +409,11 @@ impl Scene {
         let dim = crate::lattice::Lattice::new(self.lattice.kind, 1.0).dim();
         match &self.initial {
             InitialCondition::GaussianPulse { amplitude, sigma, modulation, wavelength, cutoff, center } => {
-                if !amplitude.is_finite() {
-                    return Err(SceneError::new("initial.amplitude", format!("{amplitude} is not a finite number")));
-                }
                 if !modulation.is_finite() {
                     return Err(SceneError::new("initial.modulation", format!("{modulation} is not a finite number")));
                 }
-                positive("initial.sigma", *sigma)?;
+                self.validate_amplitude("initial.amplitude", *amplitude, 1.0 + modulation.abs())?;
+                self.validate_width("initial.sigma", *sigma)?;
                 positive("initial.wavelength", *wavelength)?;
                 positive("initial.cutoff", *cutoff)?;
                 if let Some(c) = center {
@@ -397,10 +427,11 @@ impl Scene {
                 if dim != 1 {
                     return Err(SceneError::new("initial.kind", "wavepacket is for the chain only; other lattices accept gaussian_pulse"));
                 }
-                if !amplitude.is_finite() || !center.is_finite() {
-                    return Err(SceneError::new("initial.amplitude", "amplitude and center must be finite numbers"));
+                if !center.is_finite() {
+                    return Err(SceneError::new("initial.center", format!("{center} is not a finite number (Å)")));
                 }
-                positive("initial.width", *width)?;
+                self.validate_amplitude("initial.amplitude", *amplitude, 1.0)?;
+                self.validate_width("initial.width", *width)?;
                 positive("initial.wavenumber", *wavenumber)?;
                 let kmax = std::f64::consts::PI / self.lattice.a0;
                 if *wavenumber >= kmax {
@@ -420,6 +451,42 @@ impl Scene {
         }
     }
 
+    /// A displacement amplitude (times `peak`, the largest factor of the profile) must be non-zero
+    /// (every figure is relative to E(0)) and within the blow-up guard's bound, which would
+    /// otherwise stop the run at its first sample, or LAMMPS before it.
+    fn validate_amplitude(&self, field: &str, amplitude: f64, peak: f64) -> Check {
+        let bound = super::MAX_DISPLACEMENT * self.lattice.a0;
+        if !amplitude.is_finite() || amplitude == 0.0 {
+            return Err(SceneError::new(
+                field,
+                format!("{} is not accepted: a finite, non-zero displacement (Å); a pulse of amplitude 0 carries no energy, and ε_res and the other figures are relative to E(0)", num(amplitude)),
+            ));
+        }
+        if amplitude.abs() * peak > bound {
+            return Err(SceneError::new(
+                field,
+                format!(
+                    "{} Å displaces atoms by up to {:.4e} Å, beyond the blow-up guard's {bound:.4} Å ({} a0)",
+                    num(amplitude),
+                    amplitude.abs() * peak,
+                    super::MAX_DISPLACEMENT
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// A pulse width: at least a hundredth of a0 (a narrower one displaces one atom alone, and
+    /// below ~1e-154 Å its square underflows and the profile is NaN).
+    fn validate_width(&self, field: &str, width: f64) -> Check {
+        positive(field, width)?;
+        let min = 0.01 * self.lattice.a0;
+        if width < min {
+            return Err(SceneError::new(field, format!("{} Å is not accepted: a width of at least 0.01 a0 = {min} Å", num(width))));
+        }
+        Ok(())
+    }
+
     fn validate_time(&self) -> Check {
         let t = &self.time;
         positive("time.md_step", t.md_step)?;
@@ -428,6 +495,18 @@ impl Scene {
             multiple("time.transition.r", tr.r, "time.md_step", t.md_step)?;
             multiple("time.transition.phi", tr.phi, "time.md_step", t.md_step)?;
             multiple("time.transition.s", tr.s, "time.md_step", t.md_step)?;
+            for (name, dt) in [("r", tr.r), ("phi", tr.phi), ("s", tr.s)] {
+                if dt > t.macro_step * (1.0 + 1e-9) {
+                    return Err(SceneError::new(
+                        &format!("time.transition.{name}"),
+                        format!(
+                            "{} ps is longer than time.macro_step = {} ps: the cells' steps lie between the MD step and the macro step",
+                            num(dt),
+                            t.macro_step
+                        ),
+                    ));
+                }
+            }
             // The zone projects every 8 MD steps and damps (absorber) every 16, when Gear's
             // variables must all sit at a corrected point.
             let k = [tr.phi, tr.s].map(|dt| (dt / t.md_step).round() as u64);

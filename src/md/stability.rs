@@ -1,0 +1,108 @@
+//! The MD time step's stable limit for a scene's lattice and analytic potential: velocity
+//! Verlet is stable for Δt < 2/ω_max, ω_max the top of the harmonic lattice's phonon spectrum.
+//! A step above it blows up within a few steps, and LAMMPS then stops with words of its own
+//! ("Too many neighbor bins", "Lost atoms") that name no atom or cause: refused first.
+
+use crate::lattice::Lattice;
+use crate::material::PairPotential;
+use crate::tensor::{inverse, M3};
+use crate::units::FTM2V;
+
+/// Points per reciprocal axis of the sampling grid: divisible by 2 and 3, so that the zone-edge
+/// points where the triangular and fcc spectra peak (M, K; X, L) lie on it.
+const GRID: usize = 48;
+
+/// ω_max (rad/ps) of the perfect lattice: the largest eigenvalue of the dynamical matrix
+/// D(k) = (1/m) Σ_R K_R (1 − cos k·R), K_R = φ''(|R|) R̂R̂ᵀ + φ'(|R|)/|R| (I − R̂R̂ᵀ),
+/// over k on a grid of the Brillouin zone (in the lattice's own coordinates).
+pub fn omega_max(lattice: &Lattice, pot: &dyn PairPotential, mass: f64) -> f64 {
+    let dim = lattice.dim();
+    let bonds = lattice.bonds(pot.cutoff());
+    let binv = inverse(&lattice.basis, dim).expect("a lattice's basis is invertible");
+    // Each bond as (integer coordinates n with R = Σ n_d a_d, its stiffness K_R in ps⁻² · m).
+    let stiff: Vec<([f64; 3], M3)> = bonds
+        .iter()
+        .map(|r| {
+            let len = crate::lattice::norm(*r);
+            let (k_par, k_perp) = (pot.d2(len), pot.d1(len) / len);
+            let rh = r.map(|c| c / len);
+            let k: M3 = std::array::from_fn(|i| {
+                std::array::from_fn(|j| {
+                    let id = if i == j && i < dim { 1.0 } else { 0.0 };
+                    (k_par * rh[i] * rh[j] + k_perp * (id - rh[i] * rh[j])) * FTM2V / mass
+                })
+            });
+            let n: [f64; 3] = std::array::from_fn(|d| (0..dim).map(|e| r[e] * binv[e][d]).sum());
+            (n, k)
+        })
+        .collect();
+    let axes: Vec<usize> = (0..3).map(|d| if d < dim { GRID } else { 1 }).collect();
+    let mut top = 0.0f64;
+    for a in 0..axes[0] {
+        for b in 0..axes[1] {
+            for c in 0..axes[2] {
+                let theta = [a, b, c].map(|j| j as f64 / GRID as f64);
+                let mut d: M3 = [[0.0; 3]; 3];
+                for (n, k) in &stiff {
+                    let w = 1.0 - (std::f64::consts::TAU * (n[0] * theta[0] + n[1] * theta[1] + n[2] * theta[2])).cos();
+                    for i in 0..3 {
+                        for j in 0..3 {
+                            d[i][j] += w * k[i][j];
+                        }
+                    }
+                }
+                top = top.max(largest_eigenvalue(&d));
+            }
+        }
+    }
+    top.max(0.0).sqrt()
+}
+
+/// The largest eigenvalue of a symmetric 3×3 matrix (the trigonometric closed form).
+fn largest_eigenvalue(a: &M3) -> f64 {
+    let p1 = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
+    let q = (a[0][0] + a[1][1] + a[2][2]) / 3.0;
+    if p1 == 0.0 {
+        return a[0][0].max(a[1][1]).max(a[2][2]);
+    }
+    let p2 = (a[0][0] - q).powi(2) + (a[1][1] - q).powi(2) + (a[2][2] - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    let b: M3 = std::array::from_fn(|i| std::array::from_fn(|j| (a[i][j] - if i == j { q } else { 0.0 }) / p));
+    let det = b[0][0] * (b[1][1] * b[2][2] - b[1][2] * b[2][1]) - b[0][1] * (b[1][0] * b[2][2] - b[1][2] * b[2][0])
+        + b[0][2] * (b[1][0] * b[2][1] - b[1][1] * b[2][0]);
+    let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+    q + 2.0 * p * phi.cos()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::LatticeKind;
+    use crate::material::AnalyticPotential;
+
+    /// wave1d's Morse, nearest neighbours only.
+    fn morse() -> Box<dyn PairPotential> {
+        AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: 2.878, cutoff: 4.317 }.build()
+    }
+
+    /// Against the closed forms of nearest-neighbour central springs k = φ''(a0) at φ' = 0:
+    /// chain ω_max² = 4k/m (k = π/a0); triangular 6k/m (the M point, where four bonds have
+    /// k·R = π; 4.5k/m at K); fcc 8k/m (longitudinal at X, where eight bonds have k·R = π).
+    #[test]
+    fn omega_max_matches_the_nearest_neighbour_closed_forms() {
+        let (m, pot) = (26.98, morse());
+        let k = pot.d2(2.878) * FTM2V / m;
+        for (kind, factor) in [(LatticeKind::Chain, 4.0), (LatticeKind::Triangular, 6.0), (LatticeKind::Fcc, 8.0)] {
+            let w = omega_max(&Lattice::new(kind, 2.878), pot.as_ref(), m);
+            let exact = (factor * k).sqrt();
+            assert!((w / exact - 1.0).abs() < 1e-12, "{kind:?}: {w} against {exact}");
+        }
+    }
+
+    #[test]
+    fn largest_eigenvalue_of_known_matrices() {
+        let a = [[2.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 1.0]];
+        assert!((largest_eigenvalue(&a) - 3.0).abs() < 1e-12);
+        assert_eq!(largest_eigenvalue(&[[1.0, 0.0, 0.0], [0.0, 5.0, 0.0], [0.0, 0.0, 2.0]]), 5.0);
+    }
+}
