@@ -38,6 +38,7 @@ fn shipped_configs_load() {
         "configs/wavepacket1d.toml",
         "configs/wavepacket1d-paperfilter.toml",
         "configs/wave2d.toml",
+        "configs/wave2d-parallelogram.toml",
         "configs/wave2d-small.toml",
     ];
     for p in configs {
@@ -51,8 +52,17 @@ fn shipped_configs_load() {
             }
             // The project's layout: the same A and domain end, T lengthened to 40 cells.
             "wave1d" | "wave1d-nofilter" => assert_eq!(g.region_counts(), [475, 200, 575]),
-            // 150 × 150 atoms in A, T 5 cells of 3 atoms thick, 160 × 160 cells of 9 atoms.
+            // The paper's rectangle: 150 × 150 atoms in A, 160 × 160 cells of 9 atoms; T is the
+            // 180 × 180 rectangle around A plus the jag of the cells crossing its vertical edges
+            // (tests/geometry.rs checks the shape).
             "wave2d" => {
+                assert_eq!(g.region_counts()[0], 150 * 150);
+                assert!(g.region_counts()[1] >= 180 * 180 - 150 * 150, "{:?}", g.region_counts());
+                assert_eq!(g.sites.len(), 480 * 480);
+                assert_eq!(g.cells, [160, 160, 1]);
+            }
+            // The lattice's parallelogram: T exactly 5 cells of 3 atoms thick.
+            "wave2d-parallelogram" => {
                 assert_eq!(g.region_counts()[0], 150 * 150);
                 assert_eq!(g.region_counts()[1], 180 * 180 - 150 * 150);
                 assert_eq!(g.cells, [160, 160, 1]);

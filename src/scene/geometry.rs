@@ -43,6 +43,8 @@ pub struct Geometry {
     /// Reference centre of each cell (mean of its sites), and the region of its sites.
     pub cell_centres: Vec<[f64; 3]>,
     pub cell_regions: Vec<Region>,
+    /// Reference centre of A.
+    centre: [f64; 3],
 }
 
 fn inside(n: [usize; 3], b: &([usize; 3], [usize; 3])) -> bool {
@@ -52,6 +54,9 @@ fn inside(n: [usize; 3], b: &([usize; 3], [usize; 3])) -> bool {
 impl Geometry {
     /// The partition of a validated scene.
     pub fn new(scene: &Scene) -> Self {
+        if scene.layout() == Layout::Rectangle {
+            return Self::rectangle(scene);
+        }
         let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);
         let r = &scene.regions;
         let dim = lattice.dim();
@@ -61,19 +66,16 @@ impl Geometry {
             let c = r.cell[d];
             let thick = r.transition_cells * c;
             cell_size[d] = c;
-            match scene.layout() {
-                Layout::OneSided => {
-                    extent[d] = r.atomistic[d] + thick + r.macro_points[d] * c;
-                    a_hi[d] = r.atomistic[d];
-                    t_hi[d] = r.atomistic[d] + thick;
-                }
-                Layout::Centered => {
-                    extent[d] = r.macro_points[d] * c;
-                    a_lo[d] = (extent[d] - r.atomistic[d]) / 2;
-                    a_hi[d] = a_lo[d] + r.atomistic[d];
-                    t_lo[d] = a_lo[d] - thick;
-                    t_hi[d] = a_hi[d] + thick;
-                }
+            if scene.layout() == Layout::OneSided {
+                extent[d] = r.atomistic[d] + thick + r.macro_points[d] * c;
+                a_hi[d] = r.atomistic[d];
+                t_hi[d] = r.atomistic[d] + thick;
+            } else {
+                extent[d] = r.macro_points[d] * c;
+                a_lo[d] = (extent[d] - r.atomistic[d]) / 2;
+                a_hi[d] = a_lo[d] + r.atomistic[d];
+                t_lo[d] = a_lo[d] - thick;
+                t_hi[d] = a_hi[d] + thick;
             }
         }
         let cells = [0, 1, 2].map(|d| extent[d] / cell_size[d]);
@@ -105,7 +107,10 @@ impl Geometry {
             }
         }
         let cell_centres = sums.iter().zip(&counts).map(|(s, &c)| s.map(|v| v / c as f64)).collect();
+        let mid = [0, 1, 2].map(|d| (a_lo[d] + a_hi[d] - 1) as i64);
+        let centre = lattice.position(mid).map(|v| v / 2.0);
         Geometry {
+            centre,
             lattice,
             extent,
             cells,
@@ -118,11 +123,67 @@ impl Geometry {
         }
     }
 
-    /// Reference centre of A (the default centre of a `centered` pulse).
+    /// The paper's rectangle (Fig. 11) on the triangular lattice. Atom rows j are y = j (√3/2) a0,
+    /// and row-offset coordinates (i, j) put atom i of row j at x = (i + (j mod 2)/2) a0: the
+    /// lattice site n = (i − ⌊j/2⌋, j). The cells are the super-lattice's c × c rhombi of
+    /// lattice coordinates, cell (p, q) holding n ∈ [c p, c p + c) × [c q, c q + c), centred on
+    /// its middle atom; each row of cells q takes the `macro_points[0]` cells whose centres fall
+    /// in the domain's width (p shifted by ⌊q/2⌋), so the domain is whole cells, and its left
+    /// and right edges step by up to two atoms (successive rows of rhombi are 1.5 a0 apart). A is the exact rectangle of `atomistic` atoms × rows at
+    /// the centre, A ∪ T the rectangle `transition_cells` cells wider on every side; a cell
+    /// with an atom in A ∪ T's rectangle is T's (bar its atoms in A): the jag where the
+    /// rhombi cross a vertical edge belongs to T. `extent` and the boxes are in (i, j).
+    fn rectangle(scene: &Scene) -> Self {
+        let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);
+        let r = &scene.regions;
+        let c = [r.cell[0], r.cell[1]];
+        let extent = [r.macro_points[0] * c[0], r.macro_points[1] * c[1], 1];
+        let box_of = |width: [usize; 2]| -> ([usize; 3], [usize; 3]) {
+            let lo = [(extent[0] - width[0]) / 2, (extent[1] - width[1]) / 2, 0];
+            (lo, [lo[0] + width[0], lo[1] + width[1], 1])
+        };
+        let atomistic_box = box_of([r.atomistic[0], r.atomistic[1]]);
+        let inner_box = box_of([0, 1].map(|d| r.atomistic[d] + 2 * r.transition_cells * c[d]));
+        let row_offset = |n: [i64; 2]| [(n[0] + n[1].div_euclid(2)) as usize, n[1] as usize, 0];
+        let cells = [r.macro_points[0], r.macro_points[1], 1];
+        let (mut sites, mut cell_centres, mut cell_regions) = (Vec::new(), Vec::new(), Vec::new());
+        for q in 0..cells[1] as i64 {
+            for p in 0..cells[0] as i64 {
+                let p = p - q.div_euclid(2);
+                let members: Vec<[i64; 2]> =
+                    (0..c[1] as i64).flat_map(|b| (0..c[0] as i64).map(move |a| [c[0] as i64 * p + a, c[1] as i64 * q + b])).collect();
+                let in_inner = members.iter().any(|&n| inside(row_offset(n), &inner_box));
+                let cell = cell_centres.len();
+                let mut centre = [0.0; 3];
+                let mut kinds = Vec::new();
+                for &n in &members {
+                    let region = match (inside(row_offset(n), &atomistic_box), in_inner) {
+                        (true, _) => Region::Atomistic,
+                        (false, true) => Region::Transition,
+                        (false, false) => Region::Macro,
+                    };
+                    let x = lattice.position([n[0], n[1], 0]);
+                    (0..3).for_each(|d| centre[d] += x[d] / members.len() as f64);
+                    kinds.push(region);
+                    sites.push(Site { n: [n[0], n[1], 0], x, region, cell });
+                }
+                cell_centres.push(centre);
+                cell_regions.push(if kinds.contains(&Region::Transition) { Region::Transition } else { kinds[0] });
+            }
+        }
+        let a: Vec<&Site> = sites.iter().filter(|s| s.region == Region::Atomistic).collect();
+        let centre = [0, 1, 2].map(|d| a.iter().map(|s| s.x[d]).sum::<f64>() / a.len().max(1) as f64);
+        // Sites in row order (j, then i), the order of LAMMPS's ids.
+        sites.sort_by_key(|s| {
+            let o = row_offset([s.n[0], s.n[1]]);
+            (o[1], o[0])
+        });
+        Geometry { centre, lattice, extent, cells, cell_size: [c[0], c[1], 1], atomistic_box, inner_box, sites, cell_centres, cell_regions }
+    }
+
+    /// Reference centre of A (the default centre of a `centered` or `rectangle` pulse).
     pub fn atomistic_centre(&self) -> [f64; 3] {
-        let (lo, hi) = self.atomistic_box;
-        let mid = [0, 1, 2].map(|d| (lo[d] + hi[d] - 1) as i64);
-        self.lattice.position(mid).map(|v| v / 2.0)
+        self.centre
     }
 
     /// Number of sites in each region (A, T, M).

@@ -230,8 +230,14 @@ pub enum CauchyBornSource {
 pub enum Layout {
     /// 1-D: A from the free left end (x = 0), then T, then M to the right (the paper's Fig. 6).
     OneSided,
-    /// A at the centre, T around it, M around both (the paper's Fig. 11).
+    /// A at the centre, T around it, M around both, each a parallelogram of the lattice's own
+    /// axes (for the triangular lattice, A has 60° and 120° corners).
     Centered,
+    /// The paper's Fig. 11 for the triangular lattice: the domain, A and A ∪ T are rectangles of
+    /// atom rows (`atomistic`, `macro_points × cell` atoms per row and rows), centred; the
+    /// cells are the super-lattice's, and where they cross A ∪ T's rectangle the jag belongs
+    /// to T ([`Geometry`]).
+    Rectangle,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -166,7 +166,7 @@ impl Scene {
         for d in 0..dim {
             let along = match self.layout() {
                 Layout::OneSided => (r.atomistic[d] + (r.transition_cells + r.macro_points[d]) * r.cell[d]) as f64,
-                Layout::Centered => (r.macro_points[d] * r.cell[d]) as f64,
+                Layout::Centered | Layout::Rectangle => (r.macro_points[d] * r.cell[d]) as f64,
             };
             sites *= along;
         }
@@ -382,7 +382,11 @@ impl Scene {
                 Err(SceneError::new("regions.layout", format!("one_sided is for the chain only; a {kind:?} lattice accepts centered")))
             }
             Layout::OneSided => Ok(()),
-            Layout::Centered => {
+            Layout::Rectangle if kind != LatticeKind::Triangular => Err(SceneError::new(
+                "regions.layout",
+                format!("rectangle is for the triangular lattice (rows of atoms); a {kind:?} lattice accepts centered"),
+            )),
+            Layout::Rectangle | Layout::Centered => {
                 for d in 0..dim {
                     let total = r.macro_points[d] * r.cell[d];
                     let inner = r.atomistic[d] + 2 * r.transition_cells * r.cell[d];
