@@ -5,8 +5,77 @@
 //! the Cauchy–Born stress, so with the PD end point's energy at half weight (the other half of
 //! its cell is the bond's) the interface has no ghost force; and being an energy, it conserves.
 
-use crate::peridynamics::Material;
+use crate::peridynamics::{Material, PdBody};
 use crate::tensor::{dot, V3, ZERO};
+
+/// A T ↔ M join whose forces act every MD step (the fast force of r-RESPA,
+/// [`super::macro_side`]): an energy of T's atom positions and M's point displacements, so
+/// that its forces are −∂E/∂x and the coupled run conserves energy. The 1-D interface bond is
+/// one ([`Bonds`]); the paper's ghost-point joins are not (their forces come from the PD body
+/// at macro steps).
+pub trait Join {
+    /// The PD points the join loads, in the order of [`forces`](Join::forces)'s `f_points`: they
+    /// drift every MD step.
+    fn points(&self) -> &[usize];
+    /// The join's energy above the perfect lattice (eV; computed only `with_energy`, else 0) at
+    /// T's atom positions `x_t` (by cell, references `x_ref_t`) and the body's displacements;
+    /// adds its forces on T's atoms to `f_t` and writes those on `points()[j]` to `f_points[j]`
+    /// (eV/Å).
+    fn forces(
+        &self,
+        body: &PdBody,
+        x_t: &[Vec<V3>],
+        x_ref_t: &[Vec<V3>],
+        f_t: &mut [Vec<V3>],
+        f_points: &mut [V3],
+        with_energy: bool,
+    ) -> f64;
+}
+
+/// Interface bonds, each between a T atom and a PD point.
+pub struct Bonds {
+    pub bonds: Vec<InterfaceBond>,
+    points: Vec<usize>,
+}
+
+impl Bonds {
+    pub fn new(bonds: Vec<InterfaceBond>) -> Self {
+        let points = bonds.iter().map(|b| b.point).collect();
+        Bonds { bonds, points }
+    }
+}
+
+impl Join for Bonds {
+    fn points(&self) -> &[usize] {
+        &self.points
+    }
+
+    fn forces(
+        &self,
+        body: &PdBody,
+        x_t: &[Vec<V3>],
+        x_ref_t: &[Vec<V3>],
+        f_t: &mut [Vec<V3>],
+        f_points: &mut [V3],
+        with_energy: bool,
+    ) -> f64 {
+        let mut energy = 0.0;
+        for (b, fp) in self.bonds.iter().zip(f_points) {
+            let xp = body.x[b.point];
+            let (xt, xt0) = (x_t[b.cell][b.atom], x_ref_t[b.cell][b.atom]);
+            let up = body.u[b.point];
+            let big_r = [xp[0] - xt0[0], xp[1] - xt0[1], xp[2] - xt0[2]];
+            let du = [up[0] - (xt[0] - xt0[0]), up[1] - (xt[1] - xt0[1]), up[2] - (xt[2] - xt0[2])];
+            let (e, f) = b.evaluate(body.material(), big_r, du, with_energy);
+            energy += e;
+            for k in 0..3 {
+                f_t[b.cell][b.atom][k] += f[k];
+            }
+            *fp = f.map(|c| -c);
+        }
+        energy
+    }
+}
 
 /// One interface bond between atom `atom` of transition cell `cell` and PD point `point`.
 #[derive(Debug, Clone, Copy)]

@@ -12,7 +12,7 @@
 //! so it comes as an impulse k f at macro steps. *Displacement*: the ghost's force is dropped,
 //! and virtual atoms beyond T follow the PD field ([`Pad`]).
 
-use super::interface::InterfaceBond;
+use super::interface::Join;
 use crate::diagnostics::MAX_DISPLACEMENT;
 use crate::lammps::CallbackResult;
 use crate::peridynamics::{guard, PdBody};
@@ -71,12 +71,13 @@ impl Ghost {
 /// The PD side of the coupled step.
 pub struct MacroSide {
     pub body: PdBody,
-    pub bonds: Vec<InterfaceBond>,
+    /// The fast-force join (the interface bond), if the scene has one rather than a ghost.
+    pub join: Option<Box<dyn Join>>,
     pub ghost: Option<Ghost>,
     /// Δt_a, and MD steps per macro step.
     dt: f64,
     per_macro: u64,
-    /// Fast force on each interface point at the current step (eV/Å), by bond.
+    /// Fast force on each of the join's points at the current step (eV/Å).
     fast: Vec<V3>,
     started: bool,
     /// Displacements, velocities and energies at the last macro step boundary.
@@ -98,15 +99,16 @@ pub struct MacroSide {
 }
 
 impl MacroSide {
-    /// The macro side of `body` joined to T by `bonds`, or by `ghost` (whose point the body
+    /// The macro side of `body` joined to T by `join`, or by `ghost` (whose point the body
     /// must already weigh at ½).
-    pub fn new(mut body: PdBody, bonds: Vec<InterfaceBond>, ghost: Option<Ghost>, a0: f64, dt: f64, per_macro: u64) -> Self {
-        let n = bonds.len();
+    pub fn new(mut body: PdBody, join: Option<Box<dyn Join>>, ghost: Option<Ghost>, a0: f64, dt: f64, per_macro: u64) -> Self {
+        let join_points: Vec<usize> = join.as_ref().map_or(Vec::new(), |j| j.points().to_vec());
+        let n = join_points.len();
         if let Some(g) = &ghost {
             body.v[g.point] = [0.0; 3];
         }
         let (u, v) = (body.u.clone(), body.v.clone());
-        let mut eager: Vec<usize> = bonds.iter().map(|b| b.point).collect();
+        let mut eager = join_points;
         if let Some(g) = &ghost {
             eager.extend(g.pads.iter().flat_map(|p| [p.a, p.b]).filter(|&a| a != g.point));
         }
@@ -116,7 +118,7 @@ impl MacroSide {
         let lazy = (0..body.len()).filter(|a| !eager.contains(a) && Some(*a) != ghost_point).collect();
         MacroSide {
             body,
-            bonds,
+            join,
             ghost,
             dt,
             per_macro,
@@ -161,16 +163,18 @@ impl MacroSide {
         self.body.potential_energy_at(&self.u_now) + crate::peridynamics::body::kinetic_energy(&self.body.mass, &self.v_now)
     }
 
-    /// The interface force on the PD point of bond `j` at the last step (eV/Å).
-    pub fn interface_force(&self, j: usize) -> V3 {
-        self.fast[j]
+    /// The join's force on PD point `a` at the last step (eV/Å; zero off the join).
+    pub fn interface_force(&self, a: usize) -> V3 {
+        let points = self.join.as_ref().map_or(&[][..], |j| j.points());
+        points.iter().zip(&self.fast).filter(|(&p, _)| p == a).fold([0.0; 3], |s, (_, f)| std::array::from_fn(|k| s[k] + f[k]))
     }
 
     fn fast_kick(&mut self, dt: f64) {
-        for (b, f) in self.bonds.iter().zip(&self.fast) {
-            let c = dt * FTM2V / self.body.mass[b.point];
+        let Some(join) = &self.join else { return };
+        for (&a, f) in join.points().iter().zip(&self.fast) {
+            let c = dt * FTM2V / self.body.mass[a];
             for k in 0..3 {
-                self.body.v[b.point][k] += c * f[k];
+                self.body.v[a][k] += c * f[k];
             }
         }
     }
@@ -198,21 +202,11 @@ impl MacroSide {
         if let Some(g) = &self.ghost {
             self.body.u[g.point] = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
         }
-        let mut energy = 0.0;
         let with_energy = step as u64 % self.energy_every == 0;
-        for (j, b) in self.bonds.iter().enumerate() {
-            let xp = self.body.x[b.point];
-            let (xt, xt0) = (x_t[b.cell][b.atom], x_ref_t[b.cell][b.atom]);
-            let up = self.body.u[b.point];
-            let big_r = [xp[0] - xt0[0], xp[1] - xt0[1], xp[2] - xt0[2]];
-            let du = [up[0] - (xt[0] - xt0[0]), up[1] - (xt[1] - xt0[1]), up[2] - (xt[2] - xt0[2])];
-            let (e, f) = b.evaluate(self.body.material(), big_r, du, with_energy);
-            energy += e;
-            for k in 0..3 {
-                f_t[b.cell][b.atom][k] += f[k];
-            }
-            self.fast[j] = f.map(|c| -c);
-        }
+        let energy = match &self.join {
+            Some(join) => join.forces(&self.body, x_t, x_ref_t, f_t, &mut self.fast, with_energy),
+            None => 0.0,
+        };
         if with_energy {
             self.interface_energy = energy;
         }

@@ -14,7 +14,7 @@ use serde_json::json;
 
 use super::checkpoint::{Checkpoint, CHECKPOINT_VERSION};
 use super::{check_stable_step, Outcome};
-use crate::coupling::interface::InterfaceBond;
+use crate::coupling::interface::{Bonds, InterfaceBond, Join};
 use crate::coupling::macro_side::{Ghost, MacroSide, Pad};
 use crate::coupling::zone::CellInit;
 use crate::coupling::{self, TransitionZone};
@@ -160,11 +160,12 @@ impl Coupled {
         // The join. The bond: T's last atom to M's first point, that point's energy at half
         // weight. The paper's joins: the ghost (T's last cell centre) at half weight.
         let (tc, ta) = (nt - 1, zone_ref[nt - 1].len() - 1);
-        let mut bonds = Vec::new();
+        let mut bonds: Option<Box<dyn Join>> = None;
         let mut ghost = None;
         if join == InterfaceKind::Bond {
             let p0 = (0..body.len()).min_by(|&a, &b| body.x[a][0].total_cmp(&body.x[b][0])).expect("M has points");
-            bonds.push(InterfaceBond { cell: tc, atom: ta, point: p0, d: body.x[p0][0] - zone_ref[tc][ta][0] });
+            bonds =
+                Some(Box::new(Bonds::new(vec![InterfaceBond { cell: tc, atom: ta, point: p0, d: body.x[p0][0] - zone_ref[tc][ta][0] }])));
             body.set_energy_weight(p0, 0.5);
         } else {
             let point = body_cells.iter().position(|&c| c == ghost_cell).expect("the ghost is a body point");
