@@ -11,6 +11,7 @@ pub mod compare;
 pub mod coupling;
 pub mod diagnostics;
 pub mod error;
+pub mod export;
 pub mod initial;
 pub mod interrupt;
 #[allow(unsafe_code)]

@@ -38,6 +38,18 @@ impl RunArgs {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The scene's pure-MD baseline as a plain LAMMPS input (in.lammps, reference.data) that
+    /// `lmp -in in.lammps` runs; writes lammps_inputs/<scene>.
+    Export {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Directory (default lammps_inputs/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace an existing directory.
+        #[arg(long)]
+        force: bool,
+    },
     /// Pure-MD baseline: the whole scene atomistic in LAMMPS; writes runs/<scene>-baseline.
     Baseline {
         /// Scene file (TOML), e.g. configs/wave1d.toml.
@@ -193,6 +205,11 @@ fn report(mode: &str, s: &Scene, dir: &Path, summary: &serde_json::Value) {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Export { scene, out, force } => {
+            let dir = peribridge::export::export(&load(&scene)?, out, force)?;
+            println!("{}: LAMMPS input written to {} (run it there with `lmp -in in.lammps`)", scene.display(), dir.display());
+            Ok(())
+        }
         Command::Baseline { scene, args } => {
             let s = load(&scene)?;
             let outcome = peribridge::baseline::run(&s, &args.options())?;

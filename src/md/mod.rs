@@ -39,6 +39,23 @@ pub fn potential(scene: &Scene) -> Vec<String> {
 /// (shrink-wrapped on the lattice axes), the potential and the time step.
 pub fn open_scene(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> Result<Lammps> {
     let mut lmp = Lammps::open_quiet()?;
+    let (lo, hi) = scene_box(scene, sites, dim);
+    lmp.commands(header(dim).iter().map(String::as_str))?;
+    lmp.command(&format!("region domain block {} {} {} {} {} {} units box", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))?;
+    lmp.command("create_box 1 domain")?;
+    lmp.commands(potential(scene).iter().map(String::as_str))?;
+    lmp.command(&format!("timestep {}", scene.time.md_step))?;
+    lmp.command("neigh_modify every 1 delay 0 check yes")?;
+    let ids: Vec<Tag> = (1..=sites.len() as Tag).collect();
+    lmp.create_atoms(&ids, &vec![1; sites.len()], sites, None)?;
+    lmp.command(&format!("compute {PE_COMPUTE} all pe/atom"))?;
+    lmp.command(&format!("compute {KE_COMPUTE} all ke/atom"))?;
+    Ok(lmp)
+}
+
+/// The box of a scene's atoms at `sites`: 1 Å beyond them on the lattice's (shrink-wrapped)
+/// axes, and on the periodic others wider than the potential's reach (2-D: a unit slab).
+pub fn scene_box(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> ([f64; 3], [f64; 3]) {
     let cut = 2.0 * scene.lattice.a0 + 10.0;
     let mut lo = [-cut; 3];
     let mut hi = [cut; 3];
@@ -51,17 +68,7 @@ pub fn open_scene(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> Result<Lammp
     if dim == 2 {
         (lo[2], hi[2]) = (-0.5, 0.5);
     }
-    lmp.commands(header(dim).iter().map(String::as_str))?;
-    lmp.command(&format!("region domain block {} {} {} {} {} {} units box", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))?;
-    lmp.command("create_box 1 domain")?;
-    lmp.commands(potential(scene).iter().map(String::as_str))?;
-    lmp.command(&format!("timestep {}", scene.time.md_step))?;
-    lmp.command("neigh_modify every 1 delay 0 check yes")?;
-    let ids: Vec<Tag> = (1..=sites.len() as Tag).collect();
-    lmp.create_atoms(&ids, &vec![1; sites.len()], sites, None)?;
-    lmp.command(&format!("compute {PE_COMPUTE} all pe/atom"))?;
-    lmp.command(&format!("compute {KE_COMPUTE} all ke/atom"))?;
-    Ok(lmp)
+    (lo, hi)
 }
 
 /// Opens LAMMPS for a scene's atoms at `sites` after checking what can be checked before any
