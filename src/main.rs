@@ -398,7 +398,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match run(cli) {
+    let result = run(cli);
+    // Every LAMMPS instance is closed by now: end MPI, which removes MPICH's shared-memory
+    // segment (left in /dev/shm by every process otherwise).
+    peribridge::lammps::finalize_mpi();
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("peribridge: error: {e:#}");

@@ -40,15 +40,57 @@ pub(super) fn cstring(s: &str) -> Result<CString> {
     CString::new(s).map_err(|_| LammpsError::Argument(format!("interior NUL byte in {s:?}")))
 }
 
+/// Instances open now, and whether [`finalize_mpi`] has ended MPI for this process.
+static OPEN: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static FINALIZED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Ends MPI for this process (`lammps_mpi_finalize`) once no instance is open; returns whether
+/// it did. `lammps_open_no_mpi` initialises MPI on the first open and nothing finalises it, and
+/// MPICH then leaves its 1 MiB shared-memory segment (`/dev/shm/mpich_shm_*`) behind when the
+/// process exits. MPI cannot be initialised twice: no instance can be opened after this, so
+/// only the end of `main` calls it.
+pub fn finalize_mpi() -> bool {
+    use std::sync::atomic::Ordering;
+    let _mpi = mpi_lock();
+    if OPEN.load(Ordering::SeqCst) != 0 || FINALIZED.swap(true, Ordering::SeqCst) {
+        return false;
+    }
+    // SAFETY: no instance is open (they count themselves under the same lock), and MPI is
+    // finalised at most once; LAMMPS finalises only an MPI it initialised and not yet finalised.
+    unsafe { sys::lammps_mpi_finalize() };
+    true
+}
+
+/// Removes the name of this process's MPICH shared-memory segment, `/dev/shm/mpich_shm_<pid in
+/// hex>_<n>`, once the first `lammps_open_no_mpi` has initialised MPI: a singleton process is
+/// the segment's only user and keeps its mapping, and the name can no longer outlive a process
+/// killed before [`finalize_mpi`] (SIGKILL, a second signal). MPICH's finalisation does not mind
+/// the name gone (measured with MPICH 5.0.2 of the `lammps[mpi]` wheel). Another MPI, or an
+/// MPICH naming its segments otherwise, has no such file and nothing is removed.
+fn unlink_mpich_segment() {
+    let prefix = format!("mpich_shm_{:x}_", std::process::id());
+    for entry in std::fs::read_dir("/dev/shm").into_iter().flatten().flatten() {
+        if entry.file_name().to_string_lossy().starts_with(&prefix) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
 impl Lammps {
     /// Opens LAMMPS with the command-line `args` (without the program name).
     pub fn open(args: &[&str]) -> Result<Self> {
+        if FINALIZED.load(std::sync::atomic::Ordering::SeqCst) {
+            return Err(LammpsError::Open("MPI is finalised in this process: no LAMMPS instance can be opened any more".into()));
+        }
         let cargs = std::iter::once("peribridge").chain(args.iter().copied()).map(cstring).collect::<Result<Vec<_>>>()?;
         let mut argv: Vec<*mut c_char> = cargs.iter().map(|s| s.as_ptr() as *mut c_char).collect();
         // SAFETY: argv holds argc pointers to NUL-terminated strings that outlive the call;
         // LAMMPS copies what it keeps. A null communicator pointer is allowed.
         let raw = unsafe { sys::lammps_open_no_mpi(argv.len() as c_int, argv.as_mut_ptr(), std::ptr::null_mut()) };
         let ptr = NonNull::new(raw).ok_or_else(|| LammpsError::Open(format!("arguments {args:?}")))?;
+        OPEN.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        static UNLINKED: std::sync::Once = std::sync::Once::new();
+        UNLINKED.call_once(unlink_mpich_segment);
         let lmp = Lammps { ptr, anchors: Vec::new() };
         lmp.check("(open)")?;
         lmp.check_int_sizes()?;
@@ -241,5 +283,6 @@ impl Drop for Lammps {
         // callback anchors are dropped after this, when LAMMPS can no longer call them.
         let _mpi = mpi_lock();
         unsafe { sys::lammps_close(self.raw()) };
+        OPEN.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
     }
 }

@@ -26,7 +26,7 @@ pub use atoms::AtomArrays;
 pub use child::validate_in_child;
 pub use error::LammpsError;
 pub use external::{CallbackResult, ExternalStep};
-pub use handle::{BuildInfo, Lammps};
+pub use handle::{finalize_mpi, BuildInfo, Lammps};
 
 /// LAMMPS atom id (`tagint`): 32 bit in the default `-DLAMMPS_SMALLBIG` build.
 #[cfg(not(lammps_bigbig))]
