@@ -203,7 +203,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let opts = args.options();
             let outcome = match (scene, resume) {
                 (_, Some(target)) => peribridge::run::coupled::resume(&target, &opts)?,
-                (Some(scene), None) => peribridge::run::run(&load(&scene)?, &opts)?,
+                (Some(scene), None) => {
+                    let s = load(&scene)?;
+                    peribridge::run::run_from(&s, &opts, peribridge::run::checkpoint::SceneSource::of_file(&scene))?
+                }
                 (None, None) => unreachable!("clap requires a scene or --resume"),
             };
             let s: Scene = serde_json::from_value(outcome.summary["scene"].clone())?;

@@ -61,6 +61,11 @@ impl Gear {
         }
     }
 
+    /// Whether this holds `n` components and a usable step (a checkpoint's gear is checked so).
+    pub fn fits(&self, n: usize) -> bool {
+        self.y.iter().all(|y| y.len() == n) && self.h.is_finite() && self.h > 0.0
+    }
+
     /// Replaces value and rate at the last corrected point (after a projection onto the
     /// constraints or the absorber's damping), keeping the higher derivatives.
     pub fn reset(&mut self, q: &[f64], v: &[f64]) {
@@ -99,6 +104,11 @@ fn flat_v3<'a>(v: &[V3], out: &'a mut Vec<f64>) -> &'a [f64] {
 }
 
 impl CellGear {
+    /// Whether this is the gear of a cell of `atoms` atoms (φ's 9 components, S's 3 per atom).
+    pub fn fits(&self, atoms: usize) -> bool {
+        self.phi.fits(9) && self.s.fits(3 * atoms)
+    }
+
     /// Starts from the cell's state and its accelerations, with steps h_φ and h_S.
     pub fn new(cell: &Supercell, acc: &Accelerations, h: [f64; 2]) -> Self {
         let (mut a, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new());

@@ -12,7 +12,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use serde_json::json;
 
-use super::checkpoint::{Checkpoint, CHECKPOINT_VERSION};
+use super::checkpoint::{Checkpoint, Expected, SceneSource, CHECKPOINT_VERSION};
 use super::{check_stable_step, Outcome};
 use crate::coupling::interface::InterfaceBond;
 use crate::coupling::macro_side::{Ghost, MacroSide, Pad};
@@ -284,25 +284,53 @@ fn check_reference_forces(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize
     })
 }
 
-/// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`).
-pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
+/// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`);
+/// `source` is the scene file it came from, recorded in its checkpoints.
+pub fn run(scene: &Scene, opts: &RunOptions, source: Option<SceneSource>) -> Result<Outcome> {
     let geometry = md::reference_geometry(scene)?;
     let (u0, v0) = initial_state(scene, &geometry);
     let c = Coupled::new(scene, geometry, &u0, &v0, opts.force)?;
     let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
     let dir = RunDir::create_resumable(&target, opts.force).map_err(InputError::from)?;
     let opts = RunOptions { out: Some(target), ..opts.clone() };
-    drive(scene, &opts, c, dir, None)
+    drive(scene, &opts, c, dir, None, source)
 }
 
 /// Continues the interrupted coupled run of `target` from its last checkpoint.
 pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     let dir = RunDir::reopen(target).map_err(InputError::from)?;
-    let ck = Checkpoint::read(&dir.path(""))?;
+    let path = dir.path(super::checkpoint::FILE);
+    let ck = Checkpoint::read(&dir.path(""), target)?;
+    match ck.source.as_ref().map(|s| (s, s.changed())) {
+        Some((s, Some(true))) => eprintln!(
+            "warning: {} has changed since this run started; the run continues with the scene stored in {} (the edit does not apply): to run the edited scene, start over with `peribridge run {} --out {} --force`",
+            s.path.display(),
+            path.display(),
+            s.path.display(),
+            target.display()
+        ),
+        Some((s, None)) => {
+            eprintln!("note: {} is gone or unreadable; the run continues with the scene stored in {}", s.path.display(), path.display())
+        }
+        _ => {}
+    }
     let scene = ck.scene.clone();
-    let geometry = md::reference_geometry(&scene)?;
+    let stored = |e: anyhow::Error| match e.downcast_ref::<InputError>() {
+        Some(_) => InputError(format!("{}: the scene it holds: {e:#}", path.display())).into(),
+        None => e,
+    };
+    let geometry = md::reference_geometry(&scene).map_err(stored)?;
     let (u0, v0) = initial_state(&scene, &geometry);
-    let mut c = Coupled::new(&scene, geometry, &u0, &v0, ck.force)?;
+    let mut c = Coupled::new(&scene, geometry, &u0, &v0, ck.force).map_err(stored)?;
+    {
+        let (zone, side) = (c.zone.borrow().state(), c.side.borrow().state());
+        let sites = &c.geometry.sites;
+        let a_atoms = c.lmp_sites.iter().filter(|&&i| sites[i].region == Region::Atomistic).count();
+        let points = (0..side.u.len()).filter(|&a| c.side.borrow().free(a)).count();
+        let profile_atoms = a_atoms + c.zone.borrow().atoms();
+        let expected = Expected { zone: &zone, side: &side, atoms: c.lmp_sites.len(), profile_atoms, profile_points: points };
+        ck.check(&path, &expected)?;
+    }
     // LAMMPS's atoms as they were at step n: those LAMMPS integrates from LAMMPS, the zone's
     // own cells and the pads at the zone's x^n (LAMMPS had x^{n+1}; the first call of the
     // callback writes that again), so that the forces LAMMPS recomputes at the set-up are the
@@ -331,11 +359,19 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     c.zone.borrow_mut().restore(ck.zone.clone());
     c.side.borrow_mut().restore(ck.side.clone());
     let opts = RunOptions { out: Some(target.to_path_buf()), force: ck.force, ..opts.clone() };
-    drive(&scene, &opts, c, dir, Some(ck))
+    let source = ck.source.clone();
+    drive(&scene, &opts, c, dir, Some(ck), source)
 }
 
 /// The run loop of a fresh or resumed coupled run.
-fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resumed: Option<Checkpoint>) -> Result<Outcome> {
+fn drive(
+    scene: &Scene,
+    opts: &RunOptions,
+    mut c: Coupled,
+    mut dir: RunDir,
+    resumed: Option<Checkpoint>,
+    source: Option<SceneSource>,
+) -> Result<Outcome> {
     let wall = Instant::now();
     let per_macro = scene.md_steps_per_macro();
     let every = scene.energy_every();
@@ -388,6 +424,7 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
             let ck = Checkpoint {
                 version: CHECKPOINT_VERSION,
                 scene: scene.clone(),
+                source: source.clone(),
                 force: opts.force,
                 step,
                 atom_x: x,
@@ -398,8 +435,19 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
                 removed: removed.clone(),
                 profiles: profiles.clone(),
                 loop_seconds,
+                digest: String::new(),
             };
-            ck.write(&dir.path(""))?;
+            let checkpointed = dir.path(super::checkpoint::FILE).is_file();
+            ck.write(&dir.path("")).with_context(|| {
+                if checkpointed {
+                    format!(
+                        "checkpoint at MD step {step} not written; the last good one (MD step {last_checkpoint}) is kept in {}",
+                        dir.path("").display()
+                    )
+                } else {
+                    format!("checkpoint at MD step {step} not written; the run has no other")
+                }
+            })?;
             dir.keep_on_failure();
             last_checkpoint = step;
             if stop_now {

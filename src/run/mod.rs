@@ -21,11 +21,17 @@ pub struct Outcome {
 
 /// Runs `scene` and writes its run directory.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
+    run_from(scene, opts, None)
+}
+
+/// Runs `scene`, read from the scene file `source` (a coupled run's checkpoints record it, so
+/// that a resume notices the file edited since), and writes its run directory.
+pub fn run_from(scene: &Scene, opts: &RunOptions, source: Option<checkpoint::SceneSource>) -> Result<Outcome> {
     scene.check_runnable().map_err(InputError::from)?;
     if scene.is_pure_pd() {
         return pure_pd::run(scene, opts);
     }
-    coupled::run(scene, opts)
+    coupled::run(scene, opts, source)
 }
 
 /// Refuses a macro step above the PD body's stable limit 2/ω_max unless `force`; returns the
