@@ -14,7 +14,7 @@ use crate::initial::{chain_wave_speed, initial_state};
 use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::output::report;
-use crate::output::RunDir;
+use crate::output::{Claim, RunDir};
 use crate::scene::{Geometry, Scene};
 
 pub use crate::output::RunOptions as Options;
@@ -36,11 +36,13 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     scene.check_runnable().map_err(InputError::from)?;
     crate::interrupt::install();
     let wall = Instant::now();
+    let target = opts.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-baseline", scene.name)));
+    // Claimed first: a second run of the target is refused before this one's set-up.
+    let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
     let geometry = md::reference_geometry(scene)?;
     let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
     let mut lmp = md::open_checked(scene, &sites, geometry.lattice.dim())?;
-    let target = opts.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-baseline", scene.name)));
-    let dir = RunDir::create(&target, opts.force).map_err(InputError::from)?;
+    let dir = RunDir::create(claim, "baseline").map_err(InputError::from)?;
     let dim = geometry.lattice.dim();
     let n = geometry.sites.len();
     let ids: Vec<Tag> = (1..=n as Tag).collect();

@@ -7,10 +7,10 @@
 //! baseline gives R_MD, the energy a dispersing packet leaves behind by itself; the table
 //! reports both.
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 
 use crate::initial::chain_omega;
-use crate::output::{RunDir, RunOptions};
+use crate::output::{Claim, RunDir, RunOptions};
 use crate::scene::{FilterKind, InitialCondition, Scene};
 
 /// Packet amplitude (Å): strains of ~1e-5, so that the chain is linear. At wave1d's 0.01 Å the
@@ -67,14 +67,17 @@ pub fn packet_scene(base: &Scene, kh: f64, filter: FilterKind) -> Result<Scene> 
 /// into `out`.
 pub fn sweep(base: &Scene, khs: &[f64], filters: &[FilterKind], baseline: bool, out: &std::path::Path, force: bool) -> Result<Vec<Point>> {
     crate::interrupt::install();
-    let dir = RunDir::create(out, force).map_err(crate::error::InputError::from)?;
-    let scratch = tempfile::tempdir()?;
+    let claim = Claim::new(out, force).map_err(crate::error::InputError::from)?;
+    let dir = RunDir::create(claim, "rk").map_err(crate::error::InputError::from)?;
+    // The packets' runs go inside the sweep's own partial directory, so that a killed sweep
+    // leaves them only there, where the next sweep of the target removes them.
+    let scratch = dir.path("scratch");
     let quiet = RunOptions { out: None, force: true, progress: false };
     let mut points = Vec::new();
     for &kh in khs {
         let reflected_md = if baseline {
             let s = packet_scene(base, kh, FilterKind::None)?;
-            let md = crate::baseline::run(&s, &RunOptions { out: Some(scratch.path().join("md")), ..quiet.clone() });
+            let md = crate::baseline::run(&s, &RunOptions { out: Some(scratch.join("md")), ..quiet.clone() });
             let o = md.map_err(|e| crate::interrupt::restate(e, &format!("at k h = {kh}")))?;
             o.summary["metrics"]["residual_energy"].as_f64()
         } else {
@@ -82,7 +85,7 @@ pub fn sweep(base: &Scene, khs: &[f64], filters: &[FilterKind], baseline: bool, 
         };
         for &filter in filters {
             let s = packet_scene(base, kh, filter)?;
-            let run = crate::run::run(&s, &RunOptions { out: Some(scratch.path().join("run")), ..quiet.clone() });
+            let run = crate::run::run(&s, &RunOptions { out: Some(scratch.join("run")), ..quiet.clone() });
             let o = run.map_err(|e| crate::interrupt::restate(e, &format!("at k h = {kh}")))?;
             let m = &o.summary["metrics"];
             let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
@@ -133,6 +136,9 @@ pub fn sweep(base: &Scene, khs: &[f64], filters: &[FilterKind], baseline: bool, 
         &crate::output::plot::Axes { title: &format!("{}: reflection coefficient R(k)", base.name), x: "k h", y: "log10 R", marks: &[] },
         &series,
     )?;
+    if scratch.exists() {
+        std::fs::remove_dir_all(&scratch).with_context(|| format!("removing {}", scratch.display()))?;
+    }
     dir.finish()?;
     Ok(points)
 }

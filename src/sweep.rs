@@ -23,7 +23,7 @@ use serde_json::{json, Value};
 use crate::compare;
 use crate::error::InputError;
 use crate::lattice::LatticeKind;
-use crate::output::{RunDir, RunOptions};
+use crate::output::{Claim, RunDir, RunOptions};
 use crate::scene::{Layout, Scene};
 
 /// Scene keys varied together, and the values they take, as the command line gives them.
@@ -306,7 +306,7 @@ pub fn run(variants: &[Variant], tolerances: &[Tolerance], opts: &Options) -> Re
         bail!(InputError("sweep: no variants (give at least one --vary KEY=V1,…)".into()));
     }
     crate::interrupt::install();
-    let dir = RunDir::create(&opts.out, opts.force).map_err(InputError::from)?;
+    let dir = RunDir::create(Claim::new(&opts.out, opts.force).map_err(InputError::from)?, "sweep").map_err(InputError::from)?;
     // Baselines by key: their directory (relative to the sweep's) and summary, or why not.
     let mut baselines: HashMap<String, Result<Base, String>> = HashMap::new();
     let mut rows = Vec::new();

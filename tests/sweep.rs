@@ -33,7 +33,7 @@ fn variants_share_their_baseline_and_reproduce_the_plain_run() {
     entries.sort();
     assert_eq!(
         entries,
-        ["baselines", "runs", "sweep.csv", "sweep.json", "sweep_macro_error.png", "sweep_residual.png"],
+        ["baselines", "peribridge-run.json", "runs", "sweep.csv", "sweep.json", "sweep_macro_error.png", "sweep_residual.png"],
         "the timing repeats leave nothing behind"
     );
     for r in &done.rows {

@@ -1,13 +1,32 @@
 //! Run directories (DESIGN.md section 6): written under a temporary name beside the target and
 //! renamed when complete, so a failed or killed run leaves no half-written outputs.
+//!
+//! Beside a target `<parent>/<name>` live, all hidden:
+//! - `.<name>.lock`: the lock a run holds for its whole life (one run or resume per target);
+//! - `.<name>.partial-PID`: the directory a run that cannot be resumed writes;
+//! - `.<name>.partial`: the directory of a resumable (coupled) run, with its checkpoint;
+//! - `.<name>.old-PID`: the run being replaced, moved aside for the instant between moving
+//!   it out of the way and moving the new run in.
+//!
+//! A kill can leave any of these. Whoever next takes the target's lock finds them stale (their
+//! process is gone) and either finishes what was interrupted or removes them, and says which
+//! ([`Claim`]): a replacement cut short is completed (or the old run put back), stale partial
+//! directories are removed. A finished run is never deleted before its replacement is in place.
+//!
+//! Every run directory holds [`MARKER`], which says it is peribridge's: `--force` replaces no
+//! directory without it (or, for runs written before it existed, peribridge's `summary.json`).
 
 pub mod plot;
 pub mod report;
 
 use std::fmt::Write as _;
+use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use serde_json::json;
+
+use crate::error::InputError;
 
 /// Options every run mode takes from the command line.
 #[derive(Debug, Clone, Default)]
@@ -20,6 +39,282 @@ pub struct RunOptions {
     pub progress: bool,
 }
 
+/// The file in every run directory that says peribridge wrote it: its version, the mode, the
+/// process, the scene file when known, and whether the run is complete.
+pub const MARKER: &str = "peribridge-run.json";
+
+/// `<parent>` (`.` for a bare name) and `<name>` of a target.
+fn split(target: &Path) -> Result<(PathBuf, String)> {
+    let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+    let name = target.file_name().with_context(|| format!("run directory {} has no name", target.display()))?;
+    Ok((parent, name.to_string_lossy().into_owned()))
+}
+
+/// The partial directory of a resumable run: `<parent>/.<name>.partial`.
+pub fn partial_dir(target: &Path) -> Result<PathBuf> {
+    let (parent, name) = split(target)?;
+    Ok(parent.join(format!(".{name}.partial")))
+}
+
+/// The lock file of a target: `<parent>/.<name>.lock`.
+pub fn lock_path(target: &Path) -> Result<PathBuf> {
+    let (parent, name) = split(target)?;
+    Ok(parent.join(format!(".{name}.lock")))
+}
+
+/// Whether process `pid` is alive on this machine.
+fn alive(pid: u32) -> bool {
+    pid == std::process::id() || Path::new("/proc").join(pid.to_string()).exists()
+}
+
+/// Entries `<parent>/.<name>.<kind>-PID` whose process is no longer alive.
+fn stale(target: &Path, kind: &str) -> Result<Vec<(PathBuf, u32)>> {
+    let (parent, name) = split(target)?;
+    let prefix = format!(".{name}.{kind}-");
+    let mut found = Vec::new();
+    let Ok(entries) = std::fs::read_dir(&parent) else { return Ok(found) };
+    for entry in entries.flatten() {
+        let file = entry.file_name().to_string_lossy().into_owned();
+        let Some(pid) = file.strip_prefix(&prefix).and_then(|p| p.parse::<u32>().ok()) else { continue };
+        if !alive(pid) {
+            found.push((entry.path(), pid));
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
+/// Reads `dir`'s marker, if it has one that parses.
+fn marker(dir: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join(MARKER)).ok()?;
+    serde_json::from_str::<serde_json::Value>(&text).ok().filter(|v| v.get("peribridge").is_some())
+}
+
+/// Whether `dir` is recognisably a peribridge run: it has [`MARKER`], or (written before the
+/// marker existed) a `summary.json` whose `versions.peribridge` says peribridge wrote it.
+pub fn is_peribridge_run(dir: &Path) -> bool {
+    if marker(dir).is_some() {
+        return true;
+    }
+    let summary = std::fs::read_to_string(dir.join("summary.json")).ok();
+    summary.and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).is_some_and(|v| v["versions"]["peribridge"].is_string())
+}
+
+/// Whether the run in `dir` is complete (its marker says so): only the rename into place is
+/// left to do.
+pub fn is_complete(dir: &Path) -> bool {
+    marker(dir).is_some_and(|m| m["complete"] == true)
+}
+
+/// The scene file a run in `dir` was started from, if its marker recorded one.
+pub fn scene_file(dir: &Path) -> Option<PathBuf> {
+    marker(dir).and_then(|m| m["scene_file"].as_str().map(PathBuf::from))
+}
+
+/// Refuses a `target` that cannot become a run directory: anything that is not a directory,
+/// an existing directory without `force`, and with `force` a directory peribridge did not
+/// write. Nothing is changed.
+pub fn check_target(target: &Path, force: bool) -> Result<()> {
+    let refuse = |m: String| -> Result<()> { Err(InputError(m).into()) };
+    match (std::fs::symlink_metadata(target), std::fs::metadata(target)) {
+        (Err(_), _) => Ok(()),
+        (Ok(_), Err(e)) => refuse(format!("--out {}: a link to nothing ({e}): choose another --out", target.display())),
+        (Ok(_), Ok(m)) if !m.is_dir() => refuse(format!(
+            "--out {}: exists and is not a directory: choose another --out (--force replaces run directories only)",
+            target.display()
+        )),
+        _ if !force => {
+            refuse(format!("run directory {} exists: choose another with --out, or pass --force to replace it", target.display()))
+        }
+        _ if !is_peribridge_run(target) => refuse(format!(
+            "--force: {} is not a peribridge run directory (it has no {MARKER}, nor a summary.json peribridge wrote), so it is left alone: remove it yourself, or choose another --out",
+            target.display()
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// An exclusive lock on a target, held for a run's life (`flock` on `.<name>.lock`): a second
+/// run or resume of the same target is refused at once, naming the first's process. The lock
+/// file is removed when released; the lock itself ends with the process, however it ends.
+pub struct RunLock {
+    path: PathBuf,
+    file: Option<File>,
+    /// Directories created for the lock file, removed again if still empty.
+    created: Vec<PathBuf>,
+}
+
+impl RunLock {
+    pub fn acquire(target: &Path) -> Result<Self> {
+        use std::io::{Read, Seek, Write};
+        use std::os::unix::fs::MetadataExt;
+        let path = lock_path(target)?;
+        let (parent, _) = split(target)?;
+        let mut created = Vec::new();
+        let mut p = parent.as_path();
+        while !p.as_os_str().is_empty() && !p.exists() {
+            created.push(p.to_path_buf());
+            p = p.parent().unwrap_or(Path::new(""));
+        }
+        std::fs::create_dir_all(&parent).with_context(|| format!("creating {}", parent.display()))?;
+        let mut lock = RunLock { path: path.clone(), file: None, created };
+        loop {
+            let mut file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .with_context(|| format!("opening the lock file {}", path.display()))?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    let mut text = String::new();
+                    let _ = file.read_to_string(&mut text);
+                    let holder = match text.trim().parse::<u32>() {
+                        Ok(pid) => format!("peribridge process {pid}"),
+                        Err(_) => "another peribridge process".to_string(),
+                    };
+                    // Not ours: the holder removes the file.
+                    lock.created.clear();
+                    return Err(InputError(format!(
+                        "{} is in use by {holder} (lock {}): wait for it to end, or choose another --out",
+                        target.display(),
+                        path.display()
+                    ))
+                    .into());
+                }
+                Err(std::fs::TryLockError::Error(e)) => {
+                    return Err(e).with_context(|| format!("locking {}", path.display()));
+                }
+            }
+            // The holder before us may have removed the file between our open and our lock: the
+            // lock must be on the file the path names now.
+            let same =
+                std::fs::metadata(&path).ok().zip(file.metadata().ok()).is_some_and(|(a, b)| a.ino() == b.ino() && a.dev() == b.dev());
+            if !same {
+                continue;
+            }
+            file.set_len(0)?;
+            file.rewind()?;
+            write!(file, "{}", std::process::id())?;
+            lock.file = Some(file);
+            return Ok(lock);
+        }
+    }
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        if self.file.is_some() {
+            // Removed while still held, so that no one can lock the file being removed.
+            let _ = std::fs::remove_file(&self.path);
+            self.file = None;
+        }
+        for dir in &self.created {
+            if std::fs::remove_dir(dir).is_err() {
+                break;
+            }
+        }
+    }
+}
+
+/// A target claimed for a run: checked ([`check_target`]), locked ([`RunLock`]), and what kills
+/// left beside it dealt with. Take it before the expensive set-up, so that a second run of the
+/// same target is refused at once; create the [`RunDir`] from it when the input is accepted.
+pub struct Claim {
+    target: PathBuf,
+    force: bool,
+    lock: RunLock,
+}
+
+impl Claim {
+    pub fn new(target: &Path, force: bool) -> Result<Self> {
+        check_target(target, force)?;
+        let lock = RunLock::acquire(target)?;
+        recover(target)?;
+        // A replacement cut short may have put a run back in place.
+        check_target(target, force)?;
+        Ok(Claim { target: target.to_path_buf(), force, lock })
+    }
+
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+}
+
+/// Says on stderr what was done to a target's leftovers.
+fn note(message: String) {
+    eprintln!("peribridge: {message}");
+}
+
+/// Under the target's lock: finishes or undoes a replacement a kill interrupted (returns the
+/// directory it moved into place), and removes stale partial directories of runs that cannot
+/// be resumed.
+fn recover(target: &Path) -> Result<Option<PathBuf>> {
+    let mut moved = None;
+    let old = stale(target, "old")?;
+    let exists = std::fs::symlink_metadata(target).is_ok();
+    if !exists && !old.is_empty() {
+        // Killed between moving the previous run aside and moving the new one in.
+        let partial = partial_dir(target)?;
+        let candidates = std::iter::once(partial).chain(stale(target, "partial")?.into_iter().map(|(p, _)| p));
+        let new = candidates.into_iter().find(|p| is_complete(p));
+        let (from, what) = match new {
+            Some(p) => (p, "put the finished run that was replacing it in place"),
+            None => (old[old.len() - 1].0.clone(), "put back the run it held before (its replacement was not complete)"),
+        };
+        std::fs::rename(&from, target).with_context(|| format!("renaming {} to {}", from.display(), target.display()))?;
+        note(format!("{} was left empty by a replacement a kill interrupted: {what}, from {}", target.display(), from.display()));
+        moved = Some(from);
+    }
+    for (dir, pid) in stale(target, "old")? {
+        std::fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
+        note(format!(
+            "removed {}, the run {} held before process {pid} replaced it (killed before it removed it)",
+            dir.display(),
+            target.display()
+        ));
+    }
+    for (dir, pid) in stale(target, "partial")? {
+        std::fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
+        note(format!("removed {}, the partial directory of process {pid}, which is no longer running", dir.display()));
+    }
+    Ok(moved)
+}
+
+/// What a resumable run's partial directory holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PartialState {
+    Missing,
+    /// A finished run: only the rename into place is left.
+    Complete,
+    /// A checkpoint to resume from.
+    Checkpoint,
+    /// Neither: the run was killed before its first checkpoint.
+    Nothing,
+}
+
+pub fn partial_state(partial: &Path) -> PartialState {
+    if !partial.exists() {
+        PartialState::Missing
+    } else if is_complete(partial) {
+        PartialState::Complete
+    } else if partial.join("checkpoint.json").is_file() {
+        PartialState::Checkpoint
+    } else {
+        PartialState::Nothing
+    }
+}
+
+/// What [`RunDir::reopen`] found.
+pub enum Reopened {
+    /// A checkpointed run to continue.
+    Resume(RunDir),
+    /// The run had finished; it is now in place here.
+    Finished(PathBuf),
+}
+
 /// A run directory being written.
 pub struct RunDir {
     tmp: PathBuf,
@@ -28,60 +323,114 @@ pub struct RunDir {
     done: bool,
     /// Keep the partial directory if the run ends without `finish` (it holds a checkpoint).
     keep: bool,
-}
-
-/// The partial directory of a resumable run: `<parent>/.<name>.partial`.
-pub fn partial_dir(target: &Path) -> Result<PathBuf> {
-    let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = target.file_name().context("run directory has no name")?.to_string_lossy();
-    Ok(parent.join(format!(".{name}.partial")))
+    marker: serde_json::Value,
+    /// Held until the directory is in place (or abandoned).
+    _lock: RunLock,
 }
 
 impl RunDir {
-    /// Starts `target`; refuses an existing one unless `force`.
-    pub fn create(target: &Path, force: bool) -> Result<Self> {
-        if target.exists() && !force {
-            bail!("run directory {} exists: choose another with --out, or pass --force to replace it", target.display());
-        }
-        let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-        let name = target.file_name().context("run directory has no name")?.to_string_lossy();
+    /// Starts the claimed target of a run that cannot be resumed (`mode` names it in the
+    /// marker), in `.<name>.partial-PID`.
+    pub fn create(claim: Claim, mode: &str) -> Result<Self> {
+        let (parent, name) = split(&claim.target)?;
         let tmp = parent.join(format!(".{name}.partial-{}", std::process::id()));
         if tmp.exists() {
-            std::fs::remove_dir_all(&tmp)?;
+            std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
         }
         std::fs::create_dir(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        Ok(RunDir { tmp, target: target.to_path_buf(), force, done: false, keep: false })
+        Self::start(claim, tmp, mode)
     }
 
     /// Starts a run that can be checkpointed: its partial directory has a fixed name, so that
-    /// `peribridge run --resume` finds it after a kill. An existing one is refused unless `force`.
-    pub fn create_resumable(target: &Path, force: bool) -> Result<Self> {
-        if target.exists() && !force {
-            bail!("run directory {} exists: choose another with --out, or pass --force to replace it", target.display());
-        }
-        let tmp = partial_dir(target)?;
-        if tmp.exists() {
-            if !force {
-                bail!(
-                    "an interrupted run is waiting in {}: continue it with `peribridge run --resume {}`, or pass --force to start over",
-                    tmp.display(),
-                    target.display()
-                );
+    /// `peribridge run --resume` finds it after a kill. One that holds a checkpoint or a
+    /// finished run is refused unless `force`; one that holds neither (killed before its first
+    /// checkpoint) is removed, saying so.
+    pub fn create_resumable(claim: Claim, scene_file: Option<&Path>) -> Result<Self> {
+        let target = claim.target.clone();
+        let tmp = partial_dir(&target)?;
+        let state = partial_state(&tmp);
+        match state {
+            PartialState::Missing => {}
+            PartialState::Checkpoint if !claim.force => bail!(InputError(format!(
+                "an interrupted run is waiting in {}: continue it with `peribridge run --resume {}`, or pass --force to start over",
+                tmp.display(),
+                target.display()
+            ))),
+            PartialState::Complete if !claim.force => bail!(InputError(format!(
+                "a finished run is waiting in {} (it was killed before it was put in place): `peribridge run --resume {}` puts it in place, or pass --force to start over",
+                tmp.display(),
+                target.display()
+            ))),
+            _ => {
+                std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
+                if state == PartialState::Nothing {
+                    note(format!("removed {}: a run killed before its first checkpoint left it, with nothing to resume", tmp.display()));
+                }
             }
-            std::fs::remove_dir_all(&tmp)?;
         }
         std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        Ok(RunDir { tmp, target: target.to_path_buf(), force, done: false, keep: false })
+        let mut dir = Self::start(claim, tmp, "coupled")?;
+        if let Some(path) = scene_file {
+            dir.marker["scene_file"] = json!(path.display().to_string());
+            dir.write_marker()?;
+        }
+        Ok(dir)
     }
 
-    /// Reopens the partial directory of an interrupted run of `target`.
-    pub fn reopen(target: &Path) -> Result<Self> {
-        let tmp = partial_dir(target)?;
-        if !tmp.join("checkpoint.json").is_file() {
-            bail!("no interrupted run to resume: {} has no checkpoint.json", tmp.display());
+    fn start(claim: Claim, tmp: PathBuf, mode: &str) -> Result<Self> {
+        let marker = json!({ "peribridge": env!("CARGO_PKG_VERSION"), "mode": mode, "pid": std::process::id(), "complete": false });
+        let dir = RunDir { tmp, target: claim.target, force: claim.force, done: false, keep: false, marker, _lock: claim.lock };
+        dir.write_marker()?;
+        Ok(dir)
+    }
+
+    fn write_marker(&self) -> Result<()> {
+        write_atomic(&self.tmp.join(MARKER), &(serde_json::to_string_pretty(&self.marker)? + "\n"))
+    }
+
+    /// Reopens the partial directory of an interrupted run of `target` under its lock: a
+    /// checkpoint to resume, or a finished run, which is put in place. Anything else is refused
+    /// with what to do.
+    pub fn reopen(target: &Path) -> Result<Reopened> {
+        let partial = partial_dir(target)?;
+        let lock = RunLock::acquire(target)?;
+        if recover(target)?.is_some_and(|from| from == partial) {
+            return Ok(Reopened::Finished(target.to_path_buf()));
         }
-        Ok(RunDir { tmp, target: target.to_path_buf(), force: true, done: false, keep: true })
+        let exists = std::fs::symlink_metadata(target).is_ok();
+        match partial_state(&partial) {
+            PartialState::Missing if exists => Err(InputError(format!(
+                "no interrupted run to resume: {} does not exist, and {} is a finished run",
+                partial.display(),
+                target.display()
+            ))
+            .into()),
+            PartialState::Missing => {
+                Err(InputError(format!("no interrupted run to resume: neither {} nor {} exists", partial.display(), target.display()))
+                    .into())
+            }
+            PartialState::Nothing => {
+                let scene = scene_file(&partial).map_or("SCENE".to_string(), |p| p.display().to_string());
+                Err(InputError(format!(
+                    "nothing to resume: {} holds no checkpoint (the run was killed before its first one; `output.checkpoint_interval` sets how often a run takes one, and SIGINT/SIGTERM take one too): start over with `peribridge run {scene} --out {}`, which removes it",
+                    partial.display(),
+                    target.display()
+                ))
+                .into())
+            }
+            state => {
+                let marker = marker(&partial).unwrap_or_else(|| json!({ "peribridge": env!("CARGO_PKG_VERSION") }));
+                let dir = RunDir { tmp: partial, target: target.to_path_buf(), force: true, done: false, keep: true, marker, _lock: lock };
+                if state == PartialState::Complete {
+                    // Killed after the run was complete, before it was in place.
+                    remove_if_present(&dir.path("checkpoint.json"))?;
+                    let dir = dir.finish()?;
+                    note(format!("the run had finished before it was killed: put in place in {}", dir.display()));
+                    return Ok(Reopened::Finished(dir));
+                }
+                Ok(Reopened::Resume(dir))
+            }
+        }
     }
 
     /// From now on a failed or killed run leaves its partial directory (and checkpoint).
@@ -116,14 +465,48 @@ impl RunDir {
         std::fs::write(self.path(name), text + "\n").with_context(|| format!("writing {name}"))
     }
 
-    /// Renames the finished directory to its target and returns the target.
-    pub fn finish(mut self) -> Result<PathBuf> {
-        if self.target.exists() && self.force {
-            std::fs::remove_dir_all(&self.target).with_context(|| format!("replacing {}", self.target.display()))?;
+    /// Marks the run complete: from here on a kill leaves a finished run, which the next
+    /// `run --resume` (or, for the other modes, the next run of the target during a
+    /// replacement) puts in place.
+    pub fn mark_complete(&mut self) -> Result<()> {
+        if self.marker["complete"] != true {
+            self.marker["complete"] = json!(true);
+            self.write_marker()?;
         }
-        std::fs::rename(&self.tmp, &self.target).with_context(|| format!("renaming to {}", self.target.display()))?;
-        self.done = true;
-        Ok(self.target.clone())
+        Ok(())
+    }
+
+    /// Puts the finished directory in place and returns the target. A run it replaces is
+    /// moved aside first (`.<name>.old-PID`) and removed only once the new one is in place.
+    pub fn finish(mut self) -> Result<PathBuf> {
+        self.mark_complete()?;
+        let target = self.target.clone();
+        if std::fs::symlink_metadata(&target).is_ok() {
+            if !self.force || !is_peribridge_run(&target) {
+                self.keep = true;
+                bail!(
+                    "{} appeared while the run was going, and is not replaced: the finished run is kept in {}",
+                    target.display(),
+                    self.tmp.display()
+                );
+            }
+            let (parent, name) = split(&target)?;
+            let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+            std::fs::rename(&target, &old).with_context(|| format!("moving {} aside to {}", target.display(), old.display()))?;
+            if let Err(e) = std::fs::rename(&self.tmp, &target) {
+                let _ = std::fs::rename(&old, &target);
+                self.keep = true;
+                return Err(e).with_context(|| format!("renaming {} to {}", self.tmp.display(), target.display()));
+            }
+            self.done = true;
+            if let Err(e) = std::fs::remove_dir_all(&old) {
+                eprintln!("warning: could not remove {}, the run {} replaced: {e}", old.display(), target.display());
+            }
+        } else {
+            std::fs::rename(&self.tmp, &target).with_context(|| format!("renaming {} to {}", self.tmp.display(), target.display()))?;
+            self.done = true;
+        }
+        Ok(target)
     }
 }
 
@@ -135,15 +518,28 @@ impl Drop for RunDir {
     }
 }
 
+/// Removes `path` if it is there.
+pub fn remove_if_present(path: &Path) -> Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e).with_context(|| format!("removing {}", path.display())),
+        _ => Ok(()),
+    }
+}
+
 /// Replaces `path` by `text` through a temporary file and a rename, so a reader never sees a
-/// torn file.
+/// torn file. On failure (a full disk) the temporary file is removed again.
 pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
     // Unique per process and call: threads of one process may write the same file.
     static COUNT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let tmp = path.with_extension(format!("tmp-{}-{n}", std::process::id()));
-    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+    let written = std::fs::write(&tmp, text)
+        .with_context(|| format!("writing {}", tmp.display()))
+        .and_then(|()| std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display())));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// Reads a CSV written by [`RunDir::write_csv`]: its header and rows.

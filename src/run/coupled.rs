@@ -25,7 +25,7 @@ use crate::interrupt::Interrupted;
 use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::mmmd::Absorber;
-use crate::output::{report, RunDir, RunOptions};
+use crate::output::{report, Claim, Reopened, RunDir, RunOptions};
 use crate::peridynamics::grid::{macro_body, spacing};
 use crate::peridynamics::PdBody;
 use crate::scene::{FilterKind, Geometry, InterfaceKind, Region, Scene, TransitionIntegrator};
@@ -287,18 +287,29 @@ fn check_reference_forces(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize
 /// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`);
 /// `source` is the scene file it came from, recorded in its checkpoints.
 pub fn run(scene: &Scene, opts: &RunOptions, source: Option<SceneSource>) -> Result<Outcome> {
+    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
+    // Claimed first: a second run of the target is refused before this one's set-up.
+    let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
     let geometry = md::reference_geometry(scene)?;
     let (u0, v0) = initial_state(scene, &geometry);
     let c = Coupled::new(scene, geometry, &u0, &v0, opts.force)?;
-    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
-    let dir = RunDir::create_resumable(&target, opts.force).map_err(InputError::from)?;
+    let dir = RunDir::create_resumable(claim, source.as_ref().map(|s| s.path.as_path())).map_err(InputError::from)?;
     let opts = RunOptions { out: Some(target), ..opts.clone() };
     drive(scene, &opts, c, dir, None, source)
 }
 
-/// Continues the interrupted coupled run of `target` from its last checkpoint.
+/// Continues the interrupted coupled run of `target` from its last checkpoint (or puts a run
+/// killed after it had finished in place).
 pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
-    let dir = RunDir::reopen(target).map_err(InputError::from)?;
+    let dir = match RunDir::reopen(target).map_err(InputError::from)? {
+        Reopened::Resume(dir) => dir,
+        Reopened::Finished(dir) => {
+            let path = dir.join("summary.json");
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+            let summary = serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+            return Ok(Outcome { dir, summary });
+        }
+    };
     let path = dir.path(super::checkpoint::FILE);
     let ck = Checkpoint::read(&dir.path(""), target)?;
     match ck.source.as_ref().map(|s| (s, s.changed())) {
@@ -492,13 +503,6 @@ fn drive(
     let e0 = samples.first().map_or(1.0, EnergySample::total);
     let balance = samples.iter().zip(&removed).map(|(s, r)| ((s.total() + r - e0) / e0).abs()).fold(0.0, f64::max);
     let md_steps = total;
-    std::fs::remove_file(dir.path(super::checkpoint::FILE)).or_else(|e| {
-        if e.kind() == std::io::ErrorKind::NotFound {
-            Ok(())
-        } else {
-            Err(e)
-        }
-    })?;
     let mut metrics = json!({
         "residual_energy": diagnostics::residual_at(&samples, scene.time.duration),
         "energy_drift": diagnostics::energy_drift(&samples),
@@ -519,6 +523,10 @@ fn drive(
     metrics["residual_energy_at"] = residuals.into();
     let summary = report::summary("coupled", scene, &c.geometry, json!(c.lmp.build_info()), metrics);
     dir.write_json("summary.json", &summary)?;
+    // Complete from here: a kill leaves a finished run that `run --resume` puts in place. The
+    // checkpoint goes only then.
+    dir.mark_complete()?;
+    crate::output::remove_if_present(&dir.path(super::checkpoint::FILE))?;
     let dir = dir.finish()?;
     Ok(Outcome { dir, summary })
 }

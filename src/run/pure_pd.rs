@@ -12,7 +12,7 @@ use crate::error::InputError;
 use crate::initial::{chain_wave_speed, initial_state};
 use crate::lammps::Lammps;
 use crate::material::check::check_against_lammps;
-use crate::output::{report, RunDir, RunOptions};
+use crate::output::{report, Claim, RunDir, RunOptions};
 use crate::peridynamics::grid::macro_body;
 use crate::peridynamics::{guard, verlet_step};
 use crate::scene::Scene;
@@ -20,6 +20,8 @@ use crate::scene::Scene;
 /// Runs a pure-PD scene and writes its run directory (default `runs/<scene>-pd`).
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let wall = Instant::now();
+    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-pd", scene.name).into());
+    let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
     let geometry = scene.geometry();
     let dim = geometry.lattice.dim();
     // The PD material must be the potential LAMMPS would use: checked before anything is written.
@@ -28,9 +30,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let (u0, v0) = initial_state(scene, &geometry);
     let (mut body, _) = macro_body(scene, &geometry, &u0, &v0, &[]).map_err(InputError::from)?;
     let limit = check_stable_step(scene, &mut body, opts.force)?;
-    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-pd", scene.name).into());
     crate::interrupt::install();
-    let dir = RunDir::create(&target, opts.force).map_err(InputError::from)?;
+    let dir = RunDir::create(claim, "pure_pd").map_err(InputError::from)?;
 
     let dt = scene.time.macro_step;
     let total = (scene.time.duration / dt).round() as u64;
