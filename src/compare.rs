@@ -118,7 +118,7 @@ pub fn compare(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)>> {
 pub fn overlay(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBuf>> {
     use crate::output::plot::{line_plot, Axes, Series};
     if runs.is_empty() {
-        bail!("overlay: name at least one run directory");
+        bail!(crate::error::InputError("overlay: name at least one run directory".into()));
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let label = |dir: &Path| -> Result<String> {

@@ -7,7 +7,9 @@
 pub struct InputError(pub String);
 
 impl InputError {
+    /// `e` as bad input; an `anyhow::Error` keeps its whole chain of causes (`{:#}`), so that
+    /// "creating DIR" still says why the OS refused.
     pub fn from(e: impl std::fmt::Display) -> anyhow::Error {
-        InputError(e.to_string()).into()
+        InputError(format!("{e:#}")).into()
     }
 }

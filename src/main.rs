@@ -117,6 +117,8 @@ enum Command {
         /// Directory for the figures.
         #[arg(long)]
         out: PathBuf,
+        /// Run directories (at least one).
+        #[arg(required = true)]
         runs: Vec<PathBuf>,
     },
     /// The Cauchy–Born elastic constants of the scene's potential and lattice: from the fitted
@@ -202,7 +204,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Run { scene, resume, args } => {
             let opts = args.options();
             let outcome = match (scene, resume) {
-                (_, Some(target)) => peribridge::run::coupled::resume(&target, &opts)?,
+                (_, Some(target)) => {
+                    if let Some(out) = &args.out {
+                        return Err(InputError(format!(
+                            "--resume {} continues the run in place: it takes no --out (given {}); a resumed run cannot move",
+                            target.display(),
+                            out.display()
+                        ))
+                        .into());
+                    }
+                    peribridge::run::coupled::resume(&target, &opts)?
+                }
                 (Some(scene), None) => {
                     let s = load(&scene)?;
                     peribridge::run::run_from(&s, &opts, peribridge::run::checkpoint::SceneSource::of_file(&scene))?
