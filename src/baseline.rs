@@ -82,7 +82,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
         let u = displacements(&x, &geometry);
         diagnostics::guard_atoms(step, &geometry, &all_sites, &x, &v)?;
         let t = step as f64 * scene.time.md_step;
-        if step % every == 0 || step == total {
+        if step.is_multiple_of(every) || step == total {
             let ke = lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;
             let pe = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
             samples.push(EnergySample { t, regions: diagnostics::region_energies(&geometry, &ke, &pe, &pe_ref) });
@@ -90,7 +90,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
                 centroid.push((t, diagnostics::centroid_x(geometry.sites.iter().zip(&u).map(|(s, u)| (s.x[0], u[0])))));
             }
         }
-        if step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) {
+        if step.is_multiple_of(per_macro) && scene.output.profiles.contains(&(step / per_macro)) {
             profiles.push((step / per_macro, u));
         }
         let Some(&next) = stops.iter().find(|&&s| s > step) else { break };

@@ -177,7 +177,7 @@ impl MacroSide {
 
     /// Whether point `a` is integrated (every point but the ghost).
     pub fn free(&self, a: usize) -> bool {
-        self.ghost.as_ref().map_or(true, |g| g.point != a)
+        self.ghost.as_ref().is_none_or(|g| g.point != a)
     }
 
     fn slow_kick(&mut self, dt: f64) {
@@ -199,7 +199,7 @@ impl MacroSide {
             self.body.u[g.point] = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
         }
         let mut energy = 0.0;
-        let with_energy = step as u64 % self.energy_every == 0;
+        let with_energy = (step as u64).is_multiple_of(self.energy_every);
         for (j, b) in self.bonds.iter().enumerate() {
             let xp = self.body.x[b.point];
             let (xt, xt0) = (x_t[b.cell][b.atom], x_ref_t[b.cell][b.atom]);
@@ -221,7 +221,7 @@ impl MacroSide {
         if self.started {
             self.fast_kick(half);
         }
-        if step as u64 % self.per_macro == 0 {
+        if (step as u64).is_multiple_of(self.per_macro) {
             self.catch_up();
             if self.started {
                 self.body.compute_forces();

@@ -221,7 +221,7 @@ impl Checkpoint {
         if step >= total {
             return Err(format!("`step` {step} is not before the end of the run ({total} MD steps): a finished run takes no checkpoint"));
         }
-        if step % per_macro != 0 || (step != 0 && !stops.contains(&step)) {
+        if !step.is_multiple_of(per_macro) || (step != 0 && !stops.contains(&step)) {
             return Err(format!(
                 "`step` {step} is not one of the run's stops on a macro step (every {per_macro} MD steps), where checkpoints are taken"
             ));

@@ -80,7 +80,7 @@ impl Coupled {
         }
         let per_macro = scene.md_steps_per_macro();
         let every = scene.energy_every();
-        if every % per_macro != 0 {
+        if !every.is_multiple_of(per_macro) {
             return Err(input(
                 "output.energy_interval",
                 format!(

@@ -338,7 +338,7 @@ impl Scene {
             ));
         }
         for d in 0..dim {
-            if r.atomistic[d] % r.cell[d] != 0 {
+            if !r.atomistic[d].is_multiple_of(r.cell[d]) {
                 return Err(SceneError::new(
                     "regions.atomistic",
                     format!("{} atoms along axis {d} do not tile into cells of regions.cell = {}", r.atomistic[d], r.cell[d]),
