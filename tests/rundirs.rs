@@ -1,0 +1,459 @@
+//! Run directories and checkpoints against a hostile user and badly timed kills (the hardening
+//! issue, items 2, 3, 4, 8, 9 and 11): a tampered checkpoint is refused naming the file and what
+//! is wrong; every state a kill can leave has a way forward; `--force` replaces peribridge's runs
+//! only; one run per target at a time; no shared-memory segment, temporary file or stale partial
+//! directory left behind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+const BIN: &str = env!("CARGO_BIN_EXE_peribridge");
+
+/// configs/wave1d.toml lasting `duration` ps (at least 2.4), with profiles at macro steps 100 and 400
+/// and `output` lines added (e.g. a checkpoint interval), written to `dir/name`.
+fn scene(dir: &Path, name: &str, duration: f64, output: &str) -> PathBuf {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/wave1d.toml")).unwrap();
+    let edits = [
+        ("duration = 50.0", format!("duration = {duration:.1}")),
+        ("profiles = [2250, 5000]", "profiles = [100, 400]".to_string()),
+        ("residual_times = [30.0, 50.0]", "residual_times = [3.0]".to_string()),
+        ("\n[output]", format!("\n[output]\n{output}")),
+    ];
+    let mut text = text;
+    for (old, new) in edits {
+        assert!(text.contains(old), "wave1d.toml has no {old:?}");
+        text = text.replacen(old, &new, 1);
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// peribridge with `args`, run in `dir`.
+fn peribridge(dir: &Path, args: &[&str]) -> Output {
+    Command::new(BIN).current_dir(dir).args(args).output().unwrap()
+}
+
+fn spawn(dir: &Path, args: &[&str]) -> Child {
+    Command::new(BIN).current_dir(dir).args(args).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap()
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Asserts exit code `code` and that stderr holds every one of `words`.
+fn assert_exit(out: &Output, code: i32, words: &[&str], what: &str) {
+    let err = stderr(out);
+    assert_eq!(out.status.code(), Some(code), "{what}: expected exit {code}: {err}");
+    for w in words {
+        assert!(err.contains(w), "{what}: stderr must name {w:?}: {err}");
+    }
+}
+
+/// Waits until `ready` holds (at most 60 s).
+fn wait_for(what: &str, mut ready: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !ready() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "{what}: not after 60 s");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// The step of the checkpoint at `path`, once one is there.
+fn checkpoint_step(path: &Path) -> Option<u64> {
+    let text = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str::<Value>(&text).ok()?["step"].as_u64()
+}
+
+/// Entries of `dir` (names), sorted.
+fn entries(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    names.sort();
+    names
+}
+
+/// Starts a coupled run of `scene` into `dir/out`, kills it with SIGKILL after its checkpoint
+/// at MD step ≥ `step`, and returns the checkpoint's path.
+fn killed_after_checkpoint(dir: &Path, scene: &Path, out: &str, step: u64) -> PathBuf {
+    let mut child = spawn(dir, &["run", "--quiet", "--out", out, scene.to_str().unwrap()]);
+    let checkpoint = dir.join(format!(".{out}.partial/checkpoint.json"));
+    wait_for("a checkpoint", || checkpoint_step(&checkpoint).is_some_and(|s| s >= step));
+    child.kill().unwrap();
+    assert!(!child.wait().unwrap().success(), "the run finished before it was killed");
+    checkpoint
+}
+
+#[test]
+fn a_tampered_checkpoint_is_refused_with_exit_2_naming_the_file_and_what_is_wrong() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scene(tmp.path(), "scene.toml", 40.0, "checkpoint_interval = 1.0");
+    let checkpoint = killed_after_checkpoint(tmp.path(), &s, "r", 1000);
+    let pristine = std::fs::read_to_string(&checkpoint).unwrap();
+    let original: Value = serde_json::from_str(&pristine).unwrap();
+    let step = original["step"].as_u64().unwrap();
+    assert_eq!(original["version"], 3);
+
+    type Edit = Box<dyn Fn(&mut Value)>;
+    let set = |ptr: &'static str, v: Value| -> Edit { Box::new(move |c: &mut Value| *c.pointer_mut(ptr).unwrap() = v.clone()) };
+    let shorten = |ptr: &'static str| -> Edit {
+        Box::new(move |c: &mut Value| {
+            c.pointer_mut(ptr).unwrap().as_array_mut().unwrap().pop();
+        })
+    };
+    let cases: Vec<(&str, Edit, &str)> = vec![
+        // Used to panic in run/coupled.rs with exit 101.
+        ("md_step = -1", set("/scene/time/md_step", (-1.0).into()), "time.md_step"),
+        ("step = -1", set("/step", (-1).into()), "`step`"),
+        // Used to "complete" with exit 0.
+        ("step beyond the end", set("/step", 10_000_000.into()), "not before the end of the run (40000 MD steps)"),
+        ("step off a stop", set("/step", (step + 1).into()), "not one of the run's stops"),
+        ("samples emptied", set("/samples", Value::Array(vec![])), "`samples` has 0 entries"),
+        ("removed shortened", shorten("/removed"), "`removed` has"),
+        ("profiles emptied", set("/profiles", Value::Array(vec![])), "`profiles` are of macro steps []"),
+        // Used to give an index panic.
+        ("atom_x shortened", shorten("/atom_x"), "`atom_x` has"),
+        ("a cell's x_now shortened", shorten("/zone/x_now/3"), "`zone.x_now[3]` has 4 entries"),
+        ("a cell removed", shorten("/zone/cells"), "`zone.cells` has 39 entries"),
+        ("a cell's atoms shortened", shorten("/zone/cells/0/s"), "`zone.cells[0].s` has 4 entries"),
+        ("PD displacements shortened", shorten("/side/u"), "`side.u` has"),
+        ("an interface force on no atom", set("/zone/external", serde_json::json!([[99, 0, [0.0, 0.0, 0.0]]])), "`zone.external`"),
+        ("zone at another step", set("/zone/last_step", 5.into()), "`zone.last_step` is 5"),
+        // Consistent with itself, and used to finish with other figures: the digest.
+        ("duration changed", set("/scene/time/duration", 60.0.into()), "`digest` does not match"),
+        ("name changed", set("/scene/name", "other".into()), "`digest` does not match"),
+        ("an older version", set("/version", 2.into()), "is checkpoint version 2; this peribridge reads version 3"),
+        ("an unknown field", Box::new(|c: &mut Value| c["junk"] = 1.into()), "unknown field `junk`"),
+        ("digest removed", Box::new(|c: &mut Value| drop(c.as_object_mut().unwrap().remove("digest"))), "`digest` is missing"),
+    ];
+    for (what, edit, words) in &cases {
+        let mut c = original.clone();
+        edit(&mut c);
+        std::fs::write(&checkpoint, c.to_string()).unwrap();
+        let out = peribridge(tmp.path(), &["run", "--quiet", "--resume", "r"]);
+        assert_exit(&out, 2, &[".r.partial/checkpoint.json", words], what);
+        assert!(!stderr(&out).contains("panicked"), "{what}: {}", stderr(&out));
+        assert!(!tmp.path().join("r").exists(), "{what}: a refused checkpoint must not complete a run");
+        assert!(checkpoint.exists(), "{what}: the refused checkpoint is kept");
+    }
+    // Not JSON at all (a torn file by some other means).
+    std::fs::write(&checkpoint, &pristine[..pristine.len() / 2]).unwrap();
+    assert_exit(&peribridge(tmp.path(), &["run", "--resume", "r"]), 2, &["checkpoint.json", "not JSON"], "half a checkpoint");
+
+    // The checkpoint as written resumes, and the run completes.
+    std::fs::write(&checkpoint, &pristine).unwrap();
+    let out = peribridge(tmp.path(), &["run", "--quiet", "--resume", "r"]);
+    assert_exit(&out, 0, &[], "the untouched checkpoint");
+    assert!(tmp.path().join("r/summary.json").is_file() && !tmp.path().join(".r.partial").exists());
+}
+
+#[test]
+fn a_scene_file_edited_after_the_interruption_is_named_on_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scene(tmp.path(), "scene.toml", 40.0, "checkpoint_interval = 1.0");
+    let checkpoint = killed_after_checkpoint(tmp.path(), &s, "r", 1000);
+    let c: Value = serde_json::from_str(&std::fs::read_to_string(&checkpoint).unwrap()).unwrap();
+    assert_eq!(Path::new(c["source"]["path"].as_str().unwrap()), std::fs::canonicalize(&s).unwrap());
+
+    // Unedited: nothing said.
+    let saved = tmp.path().join("saved");
+    copy_dir(&tmp.path().join(".r.partial"), &saved);
+    let out = peribridge(tmp.path(), &["run", "--quiet", "--resume", "r"]);
+    assert_exit(&out, 0, &[], "unedited");
+    assert!(!stderr(&out).contains("changed"), "{}", stderr(&out));
+
+    // Edited: the file named, the stored scene used (the run is the one that was started).
+    std::fs::remove_dir_all(tmp.path().join("r")).unwrap();
+    copy_dir(&saved, &tmp.path().join(".r.partial"));
+    let text = std::fs::read_to_string(&s).unwrap().replace("amplitude = 0.01 ", "amplitude = 0.02 ");
+    std::fs::write(&s, text).unwrap();
+    let out = peribridge(tmp.path(), &["run", "--quiet", "--resume", "r"]);
+    assert_exit(
+        &out,
+        0,
+        &["warning:", &std::fs::canonicalize(&s).unwrap().display().to_string(), "has changed since this run started"],
+        "edited",
+    );
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("r/summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["scene"]["initial"]["amplitude"], 0.01, "the checkpoint's scene is the one run");
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    if to.exists() {
+        std::fs::remove_dir_all(to).unwrap();
+    }
+    std::fs::create_dir(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}
+
+/// Sets the marker of the run directory `dir` to `complete` and returns it.
+fn set_marker(dir: &Path, complete: bool) {
+    let path = dir.join("peribridge-run.json");
+    let mut m: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    m["complete"] = complete.into();
+    std::fs::write(&path, m.to_string()).unwrap();
+}
+
+/// A PID that no process has (above any `pid_max`).
+const DEAD: u32 = 4_194_999;
+
+#[test]
+fn every_state_a_kill_leaves_has_one_way_forward() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    scene(dir, "scene.toml", 3.0, "");
+    let long = scene(dir, "long.toml", 200.0, "");
+
+    // SIGKILL before the first checkpoint (there is none without an interval or a signal).
+    let mut child = spawn(dir, &["run", "--quiet", "--out", "r", "long.toml"]);
+    wait_for("the partial directory", || dir.join(".r.partial").exists());
+    std::thread::sleep(Duration::from_millis(300));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(dir.join(".r.partial").exists() && !dir.join(".r.partial/checkpoint.json").exists());
+    let out = peribridge(dir, &["run", "--resume", "r"]);
+    let start_over = format!("start over with `peribridge run {} --out r`", std::fs::canonicalize(&long).unwrap().display());
+    assert_exit(&out, 2, &["nothing to resume", "holds no checkpoint", &start_over], "resume without a checkpoint");
+    // ... and the run started again does not insist on --resume: it removes the partial directory.
+    let out = peribridge(dir, &["run", "--quiet", "--out", "r", "scene.toml"]);
+    assert_exit(&out, 0, &["removed ./.r.partial: a run killed before its first checkpoint"], "a new run over it");
+    assert!(dir.join("r/summary.json").is_file());
+    let finished = std::fs::read(dir.join("r/summary.json")).unwrap();
+
+    // Killed after the run was complete (checkpoint gone), before the rename: a finished run waits.
+    std::fs::rename(dir.join("r"), dir.join(".r.partial")).unwrap();
+    let out = peribridge(dir, &["run", "--quiet", "--out", "r", "scene.toml"]);
+    assert_exit(&out, 2, &["a finished run is waiting in ./.r.partial", "`peribridge run --resume r` puts it in place"], "run over it");
+    let out = peribridge(dir, &["run", "--quiet", "--resume", "r"]);
+    assert_exit(&out, 0, &["the run had finished before it was killed: put in place in r"], "resume of a finished run");
+    assert_eq!(std::fs::read(dir.join("r/summary.json")).unwrap(), finished, "the finished run itself is put in place");
+    assert!(!dir.join(".r.partial").exists());
+
+    // Killed during a --force replacement, between moving the old run aside and moving the new
+    // one in: the target is missing, both runs are there. The next resume finishes the job...
+    let old = dir.join(format!(".r.old-{DEAD}"));
+    std::fs::rename(dir.join("r"), &old).unwrap();
+    copy_dir(&old, &dir.join(".r.partial"));
+    std::fs::write(dir.join(".r.partial/new"), "").unwrap();
+    let out = peribridge(dir, &["run", "--quiet", "--resume", "r"]);
+    assert_exit(
+        &out,
+        0,
+        &["r was left empty by a replacement a kill interrupted: put the finished run that was replacing it in place"],
+        "resume",
+    );
+    assert!(dir.join("r/new").exists() && !old.exists() && !dir.join(".r.partial").exists(), "{:?}", entries(dir));
+    // ... and so does any run of the target; a replacement whose new run was not complete puts
+    // the old run back instead.
+    std::fs::rename(dir.join("r"), &old).unwrap();
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "r", "scene.toml"]);
+    assert_exit(&out, 2, &["put back the run it held before", "run directory r exists"], "baseline over a cut replacement");
+    assert!(dir.join("r/new").exists() && !old.exists());
+    // A non-resumable run's replacement cut short: its complete partial directory goes in.
+    std::fs::rename(dir.join("r"), &old).unwrap();
+    let partial = dir.join(format!(".r.partial-{DEAD}"));
+    copy_dir(&old, &partial);
+    std::fs::remove_file(partial.join("new")).unwrap();
+    set_marker(&partial, true);
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "r", "--force", "scene.toml"]);
+    assert_exit(&out, 0, &["put the finished run that was replacing it in place"], "baseline --force over a cut replacement");
+    assert!(!dir.join("r/new").exists() && !old.exists() && !partial.exists());
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("r/summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["mode"], "baseline");
+
+    // A --force run leaves only the new run: nothing aside, no partial, no lock.
+    let out = peribridge(dir, &["run", "--quiet", "--out", "r", "--force", "scene.toml"]);
+    assert_exit(&out, 0, &[], "run --force");
+    assert_eq!(entries(dir), ["long.toml", "r", "scene.toml"]);
+}
+
+#[test]
+fn force_replaces_only_peribridge_runs_and_out_never_names_a_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    scene(dir, "scene.toml", 3.0, "");
+    std::fs::create_dir(dir.join("thesis")).unwrap();
+    std::fs::write(dir.join("thesis/chapter1.tex"), "years of work").unwrap();
+    std::fs::write(dir.join("notes"), "a file").unwrap();
+    let pd = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/wave1d-pd.toml")).unwrap();
+    std::fs::write(dir.join("pd.toml"), pd).unwrap();
+    let cmds = [
+        &["run", "--quiet", "scene.toml"][..],
+        &["baseline", "--quiet", "scene.toml"],
+        &["run", "--quiet", "pd.toml"],
+        &["sweep", "--quiet", "scene.toml", "--vary", "filter.kind=none"],
+        &["rk", "scene.toml", "--kh", "0.9"],
+    ];
+    for cmd in cmds {
+        let what = cmd.join(" ");
+        let t0 = Instant::now();
+        let out = peribridge(dir, &[cmd, &["--force", "--out", "thesis"]].concat());
+        assert_exit(&out, 2, &["thesis is not a peribridge run directory", "left alone"], &what);
+        for force in [&[][..], &["--force"]] {
+            let out = peribridge(dir, &[cmd, &["--out", "notes"], force].concat());
+            assert_exit(&out, 2, &["--out notes: exists and is not a directory"], &what);
+        }
+        // Up front: before any LAMMPS set-up, let alone the run (which takes longer than this).
+        assert!(t0.elapsed() < Duration::from_secs(5), "{what}: refused late");
+        assert_eq!(std::fs::read_to_string(dir.join("thesis/chapter1.tex")).unwrap(), "years of work");
+        assert_eq!(std::fs::read_to_string(dir.join("notes")).unwrap(), "a file");
+        assert_eq!(entries(dir), ["notes", "pd.toml", "scene.toml", "thesis"], "{what}");
+    }
+    // A peribridge run is replaced, and so is one written before the marker (summary.json only).
+    assert_exit(&peribridge(dir, &["run", "--quiet", "--out", "r", "scene.toml"]), 0, &[], "run");
+    std::fs::remove_file(dir.join("r/peribridge-run.json")).unwrap();
+    assert_exit(&peribridge(dir, &["baseline", "--quiet", "--out", "r", "--force", "scene.toml"]), 0, &[], "baseline --force over a run");
+    assert!(dir.join("r/peribridge-run.json").is_file());
+}
+
+#[test]
+fn a_second_run_or_resume_of_one_target_is_refused_at_once_naming_the_first() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    scene(dir, "scene.toml", 3.0, "");
+    scene(dir, "long.toml", 400.0, "checkpoint_interval = 1.0");
+    let mut first = spawn(dir, &["run", "--quiet", "--out", "r", "long.toml"]);
+    wait_for("the first run's checkpoint", || checkpoint_step(&dir.join(".r.partial/checkpoint.json")).is_some());
+    let pid = format!("peribridge process {}", first.id());
+    for (args, what) in [
+        (&["run", "--quiet", "--out", "r", "long.toml"][..], "a second run"),
+        (&["run", "--quiet", "--out", "r", "--force", "long.toml"], "a second run with --force"),
+        (&["run", "--quiet", "--resume", "r"], "a resume"),
+        (&["baseline", "--quiet", "--out", "r", "--force", "long.toml"], "a baseline"),
+    ] {
+        let t0 = Instant::now();
+        let out = peribridge(dir, args);
+        assert_exit(&out, 2, &["r is in use by", &pid, ".r.lock"], what);
+        assert!(t0.elapsed() < Duration::from_secs(5), "{what}: not refused at once");
+    }
+    assert!(first.try_wait().unwrap().is_none(), "the first run goes on");
+    first.kill().unwrap();
+    first.wait().unwrap();
+    // The lock ends with its process, however it ends (its file stays, and is taken again).
+    assert!(dir.join(".r.lock").exists());
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "r", "scene.toml"]);
+    assert_exit(&out, 0, &[], "a run after the first was killed");
+    assert!(!dir.join(".r.lock").exists(), "the lock file goes with the lock");
+}
+
+/// Names in /dev/shm of MPICH's segments of process `pid`.
+fn mpich_segments(pid: u32) -> Vec<String> {
+    let prefix = format!("mpich_shm_{pid:x}_");
+    std::fs::read_dir("/dev/shm")
+        .map_or(vec![], |d| d.flatten().map(|e| e.file_name().to_string_lossy().into_owned()).filter(|n| n.starts_with(&prefix)).collect())
+}
+
+#[test]
+fn no_mpich_segment_outlives_a_process_not_even_a_killed_one() {
+    if !Path::new("/dev/shm").is_dir() {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    scene(dir, "scene.toml", 3.0, "");
+    scene(dir, "long.toml", 200.0, "checkpoint_interval = 1.0");
+    for args in [
+        &["check", "scene.toml"][..],
+        &["run", "--quiet", "--out", "r", "scene.toml"],
+        &["baseline", "--quiet", "--out", "b", "scene.toml"],
+    ] {
+        let child = spawn(dir, args);
+        let pid = child.id();
+        let out = child.wait_with_output().unwrap();
+        assert!(out.status.success(), "{args:?}: {}", stderr(&out));
+        assert_eq!(mpich_segments(pid), Vec::<String>::new(), "{args:?} left its segment");
+    }
+    // Killed with SIGKILL in the middle of its run: its segment's name was removed at the start.
+    let mut child = spawn(dir, &["run", "--quiet", "--out", "k", "long.toml"]);
+    wait_for("a checkpoint", || checkpoint_step(&dir.join(".k.partial/checkpoint.json")).is_some());
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_eq!(mpich_segments(child.id()), Vec::<String>::new(), "a killed run left its segment");
+}
+
+#[test]
+fn a_checkpoint_cut_short_by_a_full_disk_leaves_no_temporary_file_and_resumes() {
+    // A file size limit set on the running process once it has a checkpoint, 6 KiB above that
+    // checkpoint's size: the next ones, 13 KiB larger each (an energy sample every macro step),
+    // are refused as on a full disk. (A limit from the start would refuse MPI's own shared
+    // memory, which needs megabytes.) SIGXFSZ is ignored, so the write fails instead.
+    if Command::new("prlimit").arg("--version").output().is_err() {
+        eprintln!("no prlimit (util-linux): skipped");
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    scene(dir, "scene.toml", 40.0, "checkpoint_interval = 1.0\nenergy_interval = 0.006");
+    let text = std::fs::read_to_string(dir.join("scene.toml")).unwrap().replace("energy_interval = 0.03 ", "# ");
+    std::fs::write(dir.join("scene.toml"), text).unwrap();
+    let checkpoint = dir.join(".r.partial/checkpoint.json");
+    let child = Command::new("bash")
+        .current_dir(dir)
+        .args(["-c", "trap '' XFSZ; exec \"$0\" run --quiet --out r scene.toml", BIN])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for("a checkpoint", || checkpoint_step(&checkpoint).is_some());
+    let limit = std::fs::metadata(&checkpoint).unwrap().len() + 6 * 1024;
+    let set = Command::new("prlimit").arg(format!("--fsize={limit}")).arg(format!("--pid={}", child.id())).status().unwrap();
+    assert!(set.success());
+    let out = child.wait_with_output().unwrap();
+    let step = checkpoint_step(&checkpoint).expect("the last good checkpoint is kept");
+    let kept = format!("not written; the last good one (MD step {step}) is kept in ./.r.partial");
+    assert_exit(&out, 1, &["checkpoint at MD step", &kept, "File too large"], "full disk");
+    let left = entries(&dir.join(".r.partial"));
+    assert_eq!(left, ["checkpoint.json", "peribridge-run.json"], "the temporary file of the failed checkpoint must go");
+    // With room again, the run resumes from the last good checkpoint.
+    assert_exit(&peribridge(dir, &["run", "--quiet", "--resume", "r"]), 0, &[], "resume");
+    assert!(dir.join("r/summary.json").is_file());
+}
+
+#[test]
+fn a_killed_baselines_partial_directory_is_removed_by_the_next_run_of_its_target() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    scene(dir, "scene.toml", 3.0, "");
+    scene(dir, "long.toml", 400.0, "");
+    let mut child = spawn(dir, &["baseline", "--quiet", "--out", "b", "long.toml"]);
+    let partial = dir.join(format!(".b.partial-{}", child.id()));
+    wait_for("the baseline's partial directory", || partial.join("peribridge-run.json").exists());
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(partial.exists(), "SIGKILL leaves the partial directory");
+    // One of a process still alive (this test's) is not touched.
+    let alive = dir.join(format!(".b.partial-{}", std::process::id()));
+    std::fs::create_dir(&alive).unwrap();
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "b", "scene.toml"]);
+    let said = format!("removed ./.b.partial-{}, the partial directory of process {}, which is no longer running", child.id(), child.id());
+    assert_exit(&out, 0, &[&said], "the next baseline");
+    assert!(!partial.exists() && alive.exists());
+    // A killed sweep's partial directory too (its runs and baselines inside).
+    let sweep_partial = dir.join(format!(".s.partial-{DEAD}"));
+    std::fs::create_dir_all(sweep_partial.join("runs/01")).unwrap();
+    let out = peribridge(dir, &["sweep", "scene.toml", "--quiet", "--repeats", "1", "--vary", "filter.kind=none", "--out", "s"]);
+    assert_exit(&out, 0, &[&format!("removed ./.s.partial-{DEAD}")], "the next sweep");
+    assert!(!sweep_partial.exists());
+}
+
+#[test]
+fn small_refusals_exit_2_with_the_reason() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    scene(dir, "scene.toml", 3.0, "");
+    std::fs::write(dir.join("file"), "").unwrap();
+    // Directory creation: the OS's reason is kept.
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "file/sub", "scene.toml"]);
+    assert_exit(&out, 2, &["creating file", "(os error"], "--out under a file");
+    // --resume with --out: refused, not ignored.
+    let out = peribridge(dir, &["run", "--resume", "r", "--out", "y"]);
+    assert_exit(&out, 2, &["--resume r continues the run in place: it takes no --out (given y)"], "--resume with --out");
+    // overlay with no runs.
+    assert_exit(&peribridge(dir, &["overlay", "--out", "o"]), 2, &["<RUNS>"], "overlay without runs");
+    assert_eq!(entries(dir), ["file", "scene.toml"]);
+}
