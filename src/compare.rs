@@ -120,6 +120,9 @@ pub fn overlay(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::path:
     if runs.is_empty() {
         bail!(crate::error::InputError("overlay: name at least one run directory".into()));
     }
+    if out.exists() && !out.is_dir() {
+        bail!(crate::error::InputError(format!("--out {}: exists and is not a directory: choose another --out", out.display())));
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let label = |dir: &Path| -> Result<String> {
         let s = read_summary(dir)?;

@@ -453,7 +453,13 @@ fn small_refusals_exit_2_with_the_reason() {
     // --resume with --out: refused, not ignored.
     let out = peribridge(dir, &["run", "--resume", "r", "--out", "y"]);
     assert_exit(&out, 2, &["--resume r continues the run in place: it takes no --out (given y)"], "--resume with --out");
-    // overlay with no runs.
+    // overlay with no runs, or into a file.
     assert_exit(&peribridge(dir, &["overlay", "--out", "o"]), 2, &["<RUNS>"], "overlay without runs");
+    assert_exit(
+        &peribridge(dir, &["overlay", "--out", "file", "r"]),
+        2,
+        &["--out file: exists and is not a directory"],
+        "overlay --out file",
+    );
     assert_eq!(entries(dir), ["file", "scene.toml"]);
 }

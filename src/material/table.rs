@@ -538,7 +538,7 @@ pub fn cached(scene: &crate::scene::Scene) -> anyhow::Result<(FittedMaterial, bo
     let cutoff = scene.material.pair_style.split_whitespace().nth(1).and_then(|w| w.parse::<f64>().ok()).unwrap_or(8.0).max(4.0);
     let mut cell = LammpsCell::new(scene, cutoff)?;
     let fit = FittedMaterial::build(&mut cell, dim, range)?;
-    std::fs::create_dir_all("runs/.cache")?;
+    anyhow::Context::context(std::fs::create_dir_all("runs/.cache"), "creating runs/.cache")?;
     crate::output::write_atomic(&path, &serde_json::to_string(&fit)?)?;
     Ok((fit, false))
 }

@@ -400,9 +400,10 @@ impl RunDir {
         let exists = std::fs::symlink_metadata(target).is_ok();
         match partial_state(&partial) {
             PartialState::Missing if exists => Err(InputError(format!(
-                "no interrupted run to resume: {} does not exist, and {} is a finished run",
+                "no interrupted run to resume: {} does not exist, and {} is {}",
                 partial.display(),
-                target.display()
+                target.display(),
+                if is_peribridge_run(target) { "a finished run" } else { "not a peribridge run" }
             ))
             .into()),
             PartialState::Missing => {
