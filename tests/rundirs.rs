@@ -134,7 +134,8 @@ fn a_tampered_checkpoint_is_refused_with_exit_2_naming_the_file_and_what_is_wron
         edit(&mut c);
         std::fs::write(&checkpoint, c.to_string()).unwrap();
         let out = peribridge(tmp.path(), &["run", "--quiet", "--resume", "r"]);
-        assert_exit(&out, 2, &[".r.partial/checkpoint.json", words], what);
+        let again = format!("start over with `peribridge run {} --out r --force`", std::fs::canonicalize(&s).unwrap().display());
+        assert_exit(&out, 2, &[".r.partial/checkpoint.json", words, &again], what);
         assert!(!stderr(&out).contains("panicked"), "{what}: {}", stderr(&out));
         assert!(!tmp.path().join("r").exists(), "{what}: a refused checkpoint must not complete a run");
         assert!(checkpoint.exists(), "{what}: the refused checkpoint is kept");

@@ -64,6 +64,12 @@ fn read_capped(path: &Path) -> Option<Vec<u8>> {
     (text.len() as u64 <= CAP).then_some(text)
 }
 
+/// The way forward from a checkpoint that cannot be resumed.
+fn start_over(scene_file: Option<&Path>, target: &Path) -> String {
+    let scene = scene_file.map_or("SCENE".to_string(), |p| p.display().to_string());
+    format!("start over with `peribridge run {scene} --out {} --force`", target.display())
+}
+
 /// FNV-1a, 64 bit, in hex.
 pub fn fnv1a64(bytes: &[u8]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -144,16 +150,17 @@ impl Checkpoint {
     /// validated. Every failure is an [`InputError`] naming the file.
     pub fn read(dir: &Path, target: &Path) -> anyhow::Result<Self> {
         let path = dir.join(FILE);
-        let refuse = |what: String| -> anyhow::Error { InputError(format!("{}: {what}", path.display())).into() };
-        let start_over = format!("start over with `peribridge run SCENE --out {} --force`", target.display());
-        let text = std::fs::read_to_string(&path).map_err(|e| refuse(format!("cannot be read: {e}")))?;
-        let value: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| refuse(format!("is not a peribridge checkpoint (not JSON: {e}); {start_over}")))?;
+        let text = std::fs::read_to_string(&path).map_err(|e| InputError(format!("{}: cannot be read: {e}", path.display())))?;
+        let parsed = serde_json::from_str::<serde_json::Value>(&text);
+        let scene_file = parsed.as_ref().ok().and_then(|v| v["source"]["path"].as_str()).map(PathBuf::from);
+        let again = start_over(scene_file.as_deref(), target);
+        let refuse = |what: String| -> anyhow::Error { InputError(format!("{}: {what}; {again}", path.display())).into() };
+        let value = parsed.map_err(|e| refuse(format!("is not a peribridge checkpoint (not JSON: {e})")))?;
         let version = value.get("version").and_then(serde_json::Value::as_u64);
         if version != Some(CHECKPOINT_VERSION as u64) {
             let found = version.map_or("no version".to_string(), |v| format!("checkpoint version {v}"));
             return Err(refuse(format!(
-                "is {found}; this peribridge reads version {CHECKPOINT_VERSION} only: resume it with the peribridge that wrote it, or {start_over}"
+                "is {found}; this peribridge reads version {CHECKPOINT_VERSION} only (resume it with the peribridge that wrote it)"
             )));
         }
         // The scene inside is input like any scene file: validated as strictly, before any of it
@@ -196,16 +203,17 @@ impl Checkpoint {
 
     /// Checks the checkpoint against itself and against `expected`, the run its scene builds;
     /// `path` names it in the message.
-    pub fn check(&self, path: &Path, expected: &Expected) -> anyhow::Result<()> {
+    pub fn check(&self, path: &Path, target: &Path, expected: &Expected) -> anyhow::Result<()> {
+        let again = start_over(self.source.as_ref().map(|s| s.path.as_path()), target);
         self.mismatch(expected).map_err(|what| {
             InputError(format!(
-                "{}: {what}: the checkpoint does not belong to the run its scene builds, and cannot be resumed",
+                "{}: {what}: the checkpoint does not belong to the run its scene builds, and cannot be resumed; {again}",
                 path.display()
             ))
         })?;
         if self.sealed()?.1 != self.digest {
             return Err(InputError(format!(
-                "{}: its `digest` does not match its content: it was edited or damaged after it was written, and cannot be resumed",
+                "{}: its `digest` does not match its content: it was edited or damaged after it was written, and cannot be resumed; {again}",
                 path.display()
             ))
             .into());

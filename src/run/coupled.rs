@@ -340,7 +340,7 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
         let points = (0..side.u.len()).filter(|&a| c.side.borrow().free(a)).count();
         let profile_atoms = a_atoms + c.zone.borrow().atoms();
         let expected = Expected { zone: &zone, side: &side, atoms: c.lmp_sites.len(), profile_atoms, profile_points: points };
-        ck.check(&path, &expected)?;
+        ck.check(&path, target, &expected)?;
     }
     // LAMMPS's atoms as they were at step n: those LAMMPS integrates from LAMMPS, the zone's
     // own cells and the pads at the zone's x^n (LAMMPS had x^{n+1}; the first call of the
