@@ -14,7 +14,7 @@ use crate::initial::{chain_wave_speed, initial_state};
 use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::output::report;
-use crate::output::RunDir;
+use crate::output::{Claim, RunDir};
 use crate::scene::{Geometry, Scene};
 
 pub use crate::output::RunOptions as Options;
@@ -37,11 +37,13 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     crate::interrupt::install();
     let wall = Instant::now();
     md::check_md_step(scene, opts.force)?;
+    let target = opts.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-baseline", scene.name)));
+    // Claimed first: a second run of the target is refused before this one's set-up.
+    let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
     let geometry = md::reference_geometry(scene)?;
     let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
     let mut lmp = md::open_checked(scene, &sites, geometry.lattice.dim())?;
-    let target = opts.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-baseline", scene.name)));
-    let dir = RunDir::create(&target, opts.force).map_err(InputError::from)?;
+    let dir = RunDir::create(claim, "baseline").map_err(InputError::from)?;
     let dim = geometry.lattice.dim();
     let n = geometry.sites.len();
     let ids: Vec<Tag> = (1..=n as Tag).collect();
@@ -81,7 +83,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
         let u = displacements(&x, &geometry);
         diagnostics::guard_atoms(step, &geometry, &all_sites, &x, &v)?;
         let t = step as f64 * scene.time.md_step;
-        if step % every == 0 || step == total {
+        if step.is_multiple_of(every) || step == total {
             let ke = lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;
             let pe = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
             samples.push(EnergySample { t, regions: diagnostics::region_energies(&geometry, &ke, &pe, &pe_ref) });
@@ -89,7 +91,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
                 centroid.push((t, diagnostics::centroid_x(geometry.sites.iter().zip(&u).map(|(s, u)| (s.x[0], u[0])))));
             }
         }
-        if step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) {
+        if step.is_multiple_of(per_macro) && scene.output.profiles.contains(&(step / per_macro)) {
             profiles.push((step / per_macro, u));
         }
         let Some(&next) = stops.iter().find(|&&s| s > step) else { break };

@@ -118,7 +118,10 @@ pub fn compare(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)>> {
 pub fn overlay(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBuf>> {
     use crate::output::plot::{line_plot, Axes, Series};
     if runs.is_empty() {
-        bail!("overlay: name at least one run directory");
+        bail!(crate::error::InputError("overlay: name at least one run directory".into()));
+    }
+    if out.exists() && !out.is_dir() {
+        bail!(crate::error::InputError(format!("--out {}: exists and is not a directory: choose another --out", out.display())));
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let label = |dir: &Path| -> Result<String> {

@@ -16,7 +16,7 @@ use anyhow::{Context, Result};
 
 use crate::initial::chain_omega;
 use crate::md::{self, id_ranges};
-use crate::output::RunDir;
+use crate::output::{Claim, RunDir};
 use crate::scene::{Geometry, InitialCondition, Layout, Region, Scene};
 
 /// Thermo columns of the exported input, in order.
@@ -26,9 +26,10 @@ pub const THERMO_COLUMNS: [&str; 4] = ["step", "time", "c_e_total", "c_e_atomist
 /// only with `force`; returns the directory.
 pub fn export(scene: &Scene, target: Option<PathBuf>, force: bool) -> Result<PathBuf> {
     scene.check_runnable().map_err(crate::error::InputError::from)?;
-    let geometry = md::reference_geometry(scene)?;
     let target = target.unwrap_or_else(|| PathBuf::from(format!("lammps_inputs/{}", scene.name)));
-    let dir = RunDir::create(&target, force).map_err(crate::error::InputError::from)?;
+    let claim = Claim::new(&target, force).map_err(crate::error::InputError::from)?;
+    let geometry = md::reference_geometry(scene)?;
+    let dir = RunDir::create(claim, "export").map_err(crate::error::InputError::from)?;
     std::fs::write(dir.path("reference.data"), data_file(scene, &geometry)).context("writing reference.data")?;
     std::fs::write(dir.path("in.lammps"), input_script(scene, &geometry)).context("writing in.lammps")?;
     dir.finish()

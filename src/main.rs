@@ -129,6 +129,8 @@ enum Command {
         /// Directory for the figures.
         #[arg(long)]
         out: PathBuf,
+        /// Run directories (at least one).
+        #[arg(required = true)]
         runs: Vec<PathBuf>,
     },
     /// The Cauchy–Born elastic constants of the scene's potential and lattice: from the fitted
@@ -219,8 +221,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Run { scene, resume, args } => {
             let opts = args.options();
             let outcome = match (scene, resume) {
-                (_, Some(target)) => peribridge::run::coupled::resume(&target, &opts)?,
-                (Some(scene), None) => peribridge::run::run(&load(&scene)?, &opts)?,
+                (_, Some(target)) => {
+                    if let Some(out) = &args.out {
+                        return Err(InputError(format!(
+                            "--resume {} continues the run in place: it takes no --out (given {}); a resumed run cannot move",
+                            target.display(),
+                            out.display()
+                        ))
+                        .into());
+                    }
+                    peribridge::run::coupled::resume(&target, &opts)?
+                }
+                (Some(scene), None) => {
+                    let s = load(&scene)?;
+                    peribridge::run::run_from(&s, &opts, peribridge::run::checkpoint::SceneSource::of_file(&scene))?
+                }
                 (None, None) => unreachable!("clap requires a scene or --resume"),
             };
             let s: Scene = serde_json::from_value(outcome.summary["scene"].clone())?;
@@ -420,7 +435,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match run(cli) {
+    let result = run(cli);
+    // Every LAMMPS instance is closed by now: end MPI, which removes MPICH's shared-memory
+    // segment (left in /dev/shm by every process otherwise).
+    peribridge::lammps::finalize_mpi();
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("peribridge: error: {e:#}");

@@ -181,7 +181,7 @@ impl MacroSide {
 
     /// Whether point `a` is integrated (every point but the ghost).
     pub fn free(&self, a: usize) -> bool {
-        self.ghost.as_ref().map_or(true, |g| g.point != a)
+        self.ghost.as_ref().is_none_or(|g| g.point != a)
     }
 
     fn slow_kick(&mut self, dt: f64) {
@@ -202,7 +202,7 @@ impl MacroSide {
         if let Some(g) = &self.ghost {
             self.body.u[g.point] = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
         }
-        let with_energy = step as u64 % self.energy_every == 0;
+        let with_energy = (step as u64).is_multiple_of(self.energy_every);
         let energy = match &self.join {
             Some(join) => join.forces(&self.body, x_t, x_ref_t, f_t, &mut self.fast, with_energy),
             None => 0.0,
@@ -215,7 +215,7 @@ impl MacroSide {
         if self.started {
             self.fast_kick(half);
         }
-        if step as u64 % self.per_macro == 0 {
+        if (step as u64).is_multiple_of(self.per_macro) {
             self.catch_up();
             if self.started {
                 self.body.compute_forces();

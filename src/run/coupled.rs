@@ -12,7 +12,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use serde_json::json;
 
-use super::checkpoint::{Checkpoint, CHECKPOINT_VERSION};
+use super::checkpoint::{Checkpoint, Expected, SceneSource, CHECKPOINT_VERSION};
 use super::{check_stable_step, Outcome};
 use crate::coupling::interface::{Bonds, InterfaceBond, Join};
 use crate::coupling::macro_side::{Ghost, MacroSide, Pad};
@@ -25,7 +25,7 @@ use crate::interrupt::Interrupted;
 use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::mmmd::Absorber;
-use crate::output::{report, RunDir, RunOptions};
+use crate::output::{report, Claim, Reopened, RunDir, RunOptions};
 use crate::peridynamics::grid::{macro_body, spacing};
 use crate::peridynamics::PdBody;
 use crate::scene::{FilterKind, Geometry, InterfaceKind, Region, Scene, TransitionIntegrator};
@@ -81,7 +81,7 @@ impl Coupled {
         md::check_md_step(scene, force)?;
         let per_macro = scene.md_steps_per_macro();
         let every = scene.energy_every();
-        if every % per_macro != 0 {
+        if !every.is_multiple_of(per_macro) {
             return Err(input(
                 "output.energy_interval",
                 format!(
@@ -286,25 +286,64 @@ fn check_reference_forces(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize
     })
 }
 
-/// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`).
-pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
+/// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`);
+/// `source` is the scene file it came from, recorded in its checkpoints.
+pub fn run(scene: &Scene, opts: &RunOptions, source: Option<SceneSource>) -> Result<Outcome> {
+    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
+    // Claimed first: a second run of the target is refused before this one's set-up.
+    let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
     let geometry = md::reference_geometry(scene)?;
     let (u0, v0) = initial_state(scene, &geometry);
     let c = Coupled::new(scene, geometry, &u0, &v0, opts.force)?;
-    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
-    let dir = RunDir::create_resumable(&target, opts.force).map_err(InputError::from)?;
+    let dir = RunDir::create_resumable(claim, source.as_ref().map(|s| s.path.as_path())).map_err(InputError::from)?;
     let opts = RunOptions { out: Some(target), ..opts.clone() };
-    drive(scene, &opts, c, dir, None)
+    drive(scene, &opts, c, dir, None, source)
 }
 
-/// Continues the interrupted coupled run of `target` from its last checkpoint.
+/// Continues the interrupted coupled run of `target` from its last checkpoint (or puts a run
+/// killed after it had finished in place).
 pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
-    let dir = RunDir::reopen(target).map_err(InputError::from)?;
-    let ck = Checkpoint::read(&dir.path(""))?;
+    let dir = match RunDir::reopen(target).map_err(InputError::from)? {
+        Reopened::Resume(dir) => dir,
+        Reopened::Finished(dir) => {
+            let path = dir.join("summary.json");
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+            let summary = serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+            return Ok(Outcome { dir, summary });
+        }
+    };
+    let path = dir.path(super::checkpoint::FILE);
+    let ck = Checkpoint::read(&dir.path(""), target)?;
+    match ck.source.as_ref().map(|s| (s, s.changed())) {
+        Some((s, Some(true))) => eprintln!(
+            "warning: {} has changed since this run started; the run continues with the scene stored in {} (the edit does not apply): to run the edited scene, start over with `peribridge run {} --out {} --force`",
+            s.path.display(),
+            path.display(),
+            s.path.display(),
+            target.display()
+        ),
+        Some((s, None)) => {
+            eprintln!("note: {} is gone or unreadable; the run continues with the scene stored in {}", s.path.display(), path.display())
+        }
+        _ => {}
+    }
     let scene = ck.scene.clone();
-    let geometry = md::reference_geometry(&scene)?;
+    let stored = |e: anyhow::Error| match e.downcast_ref::<InputError>() {
+        Some(_) => InputError(format!("{}: the scene it holds: {e:#}", path.display())).into(),
+        None => e,
+    };
+    let geometry = md::reference_geometry(&scene).map_err(stored)?;
     let (u0, v0) = initial_state(&scene, &geometry);
-    let mut c = Coupled::new(&scene, geometry, &u0, &v0, ck.force)?;
+    let mut c = Coupled::new(&scene, geometry, &u0, &v0, ck.force).map_err(stored)?;
+    {
+        let (zone, side) = (c.zone.borrow().state(), c.side.borrow().state());
+        let sites = &c.geometry.sites;
+        let a_atoms = c.lmp_sites.iter().filter(|&&i| sites[i].region == Region::Atomistic).count();
+        let points = (0..side.u.len()).filter(|&a| c.side.borrow().free(a)).count();
+        let profile_atoms = a_atoms + c.zone.borrow().atoms();
+        let expected = Expected { zone: &zone, side: &side, atoms: c.lmp_sites.len(), profile_atoms, profile_points: points };
+        ck.check(&path, target, &expected)?;
+    }
     // LAMMPS's atoms as they were at step n: those LAMMPS integrates from LAMMPS, the zone's
     // own cells and the pads at the zone's x^n (LAMMPS had x^{n+1}; the first call of the
     // callback writes that again), so that the forces LAMMPS recomputes at the set-up are the
@@ -333,11 +372,19 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     c.zone.borrow_mut().restore(ck.zone.clone());
     c.side.borrow_mut().restore(ck.side.clone());
     let opts = RunOptions { out: Some(target.to_path_buf()), force: ck.force, ..opts.clone() };
-    drive(&scene, &opts, c, dir, Some(ck))
+    let source = ck.source.clone();
+    drive(&scene, &opts, c, dir, Some(ck), source)
 }
 
 /// The run loop of a fresh or resumed coupled run.
-fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resumed: Option<Checkpoint>) -> Result<Outcome> {
+fn drive(
+    scene: &Scene,
+    opts: &RunOptions,
+    mut c: Coupled,
+    mut dir: RunDir,
+    resumed: Option<Checkpoint>,
+    source: Option<SceneSource>,
+) -> Result<Outcome> {
     let wall = Instant::now();
     let per_macro = scene.md_steps_per_macro();
     let every = scene.energy_every();
@@ -390,6 +437,7 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
             let ck = Checkpoint {
                 version: CHECKPOINT_VERSION,
                 scene: scene.clone(),
+                source: source.clone(),
                 force: opts.force,
                 step,
                 atom_x: x,
@@ -400,8 +448,19 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
                 removed: removed.clone(),
                 profiles: profiles.clone(),
                 loop_seconds,
+                digest: String::new(),
             };
-            ck.write(&dir.path(""))?;
+            let checkpointed = dir.path(super::checkpoint::FILE).is_file();
+            ck.write(&dir.path("")).with_context(|| {
+                if checkpointed {
+                    format!(
+                        "checkpoint at MD step {step} not written; the last good one (MD step {last_checkpoint}) is kept in {}",
+                        dir.path("").display()
+                    )
+                } else {
+                    format!("checkpoint at MD step {step} not written; the run has no other")
+                }
+            })?;
             dir.keep_on_failure();
             last_checkpoint = step;
             if stop_now {
@@ -446,13 +505,6 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
     let e0 = samples.first().map_or(1.0, EnergySample::total);
     let balance = samples.iter().zip(&removed).map(|(s, r)| ((s.total() + r - e0) / e0).abs()).fold(0.0, f64::max);
     let md_steps = total;
-    std::fs::remove_file(dir.path(super::checkpoint::FILE)).or_else(|e| {
-        if e.kind() == std::io::ErrorKind::NotFound {
-            Ok(())
-        } else {
-            Err(e)
-        }
-    })?;
     let mut metrics = json!({
         "residual_energy": diagnostics::residual_at(&samples, scene.time.duration),
         "energy_drift": diagnostics::energy_drift(&samples),
@@ -473,6 +525,10 @@ fn drive(scene: &Scene, opts: &RunOptions, mut c: Coupled, mut dir: RunDir, resu
     metrics["residual_energy_at"] = residuals.into();
     let summary = report::summary("coupled", scene, &c.geometry, json!(c.lmp.build_info()), metrics);
     dir.write_json("summary.json", &summary)?;
+    // Complete from here: a kill leaves a finished run that `run --resume` puts in place. The
+    // checkpoint goes only then.
+    dir.mark_complete()?;
+    crate::output::remove_if_present(&dir.path(super::checkpoint::FILE))?;
     let dir = dir.finish()?;
     Ok(Outcome { dir, summary })
 }
