@@ -7,6 +7,7 @@
 
 pub mod interface;
 pub mod macro_side;
+pub mod seam;
 pub mod zone;
 
 use std::cell::RefCell;
