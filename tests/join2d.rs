@@ -699,3 +699,303 @@ fn correspondence_body_is_not_the_mesh() {
     assert!(q_body.abs() < 1e-9 * q_mesh, "correspondence M-point mode {q_body:e}");
     assert!(q_mesh > 0.0);
 }
+
+/// The seam needs only T's outer atom rows and M's first two rings (the module's inputs):
+/// built from those it is the same seam — the same triangles at the same places, the same
+/// weighted bonds, the same lumped areas — as built from all of A ∪ T and M.
+#[test]
+fn outer_rows_and_first_rings_give_the_same_seam() {
+    for offset in (0..9).map(|k| [k / 3, k % 3]) {
+        same_seam_from_outer_rows(offset);
+    }
+}
+
+fn same_seam_from_outer_rows(offset: [i64; 2]) {
+    let l = small_scene([13, 14], offset).build().unwrap();
+    let all_atoms: Vec<V3> = l.atoms.iter().map(|a| a.x).collect();
+    let near = |x: &V3, set: &[V3], d: f64| set.iter().any(|p| ((p[0] - x[0]).powi(2) + (p[1] - x[1]).powi(2)).sqrt() < d);
+    // M's first two rings: points within two spacings of a T cell centre.
+    let points: Vec<V3> = l.points.iter().filter(|p| near(p, &l.cells, 2.01 * H)).copied().collect();
+    // T's outer rows: atoms within 1.6 h of those points (the boundary atoms are 0.6–0.7 h from
+    // the first ring, so about three atom rows). T's outer cells alone would not do: at the
+    // staircase sides the outermost tiles of neighbouring bands touch at a corner only.
+    let atoms: Vec<V3> = all_atoms.iter().filter(|x| near(x, &points, 1.6 * H)).copied().collect();
+    let spec = |atoms: &[V3], points: &[V3]| {
+        Seam::build(&SeamSpec { atoms, points, a0: A0, spacing: H, potential: analytic(), mass: MASS, periodic: [0.0; 2] }).unwrap()
+    };
+    let (full, part) = (spec(&all_atoms, &l.points), spec(&atoms, &points));
+    assert!(atoms.len() < all_atoms.len() / 2 && points.len() < l.points.len());
+    // Compare by position (the two index sets differ).
+    let key = |x: V3| ((x[0] * 1e6).round() as i64, (x[1] * 1e6).round() as i64);
+    let summary = |s: &Seam, xa: &[V3], xp: &[V3]| {
+        let pos = |n: &Node| match *n {
+            Node::Atom(i) => key(xa[i]),
+            Node::Point(p) => key(xp[p]),
+        };
+        let mut tris: Vec<_> = s
+            .elements
+            .triangles
+            .iter()
+            .map(|t| {
+                let mut v: Vec<_> = t.nodes.iter().map(|&k| pos(&s.nodes[k])).collect();
+                v.sort_unstable();
+                (v, (t.area * 1e9).round() as i64)
+            })
+            .collect();
+        tris.sort_unstable();
+        let mut bonds: Vec<_> = s
+            .bonds
+            .iter()
+            .map(|b| {
+                let (p, q) = (key(xa[b.i]), key(xa[b.j]));
+                (p.min(q), p.max(q), (b.weight * 2.0) as i64)
+            })
+            .collect();
+        bonds.sort_unstable();
+        let mut areas: Vec<_> = s
+            .nodes
+            .iter()
+            .enumerate()
+            .map(|(k, n)| (pos(n), (s.own_area[k] * 1e9).round() as i64, (s.seam_area[k] * 1e9).round() as i64))
+            .collect();
+        areas.sort_unstable();
+        (tris, bonds, areas)
+    };
+    let (a, b) = (summary(&full, &all_atoms, &l.points), summary(&part, &atoms, &points));
+    assert_eq!(a.0, b.0, "seam triangles");
+    assert_eq!(a.1, b.1, "weighted bonds");
+    assert_eq!(a.2, b.2, "lumped areas");
+    eprintln!(
+        "offset {offset:?}: seam from {} of {} atoms and {} of {} points: the same {} triangles, {} bonds, {} nodes",
+        atoms.len(),
+        all_atoms.len(),
+        points.len(),
+        l.points.len(),
+        a.0.len(),
+        a.1.len(),
+        a.2.len()
+    );
+}
+
+/// A strip periodic along x: `rows` atom rows of `3 n_tiles` atoms (free bottom edge), a
+/// two-row gap, then `pd_rows` rows of the PD super-lattice (free top edge).
+fn strip(n_tiles: usize, rows: usize, pd_rows: usize) -> (Vec<V3>, Vec<V3>, f64) {
+    let nx = 3 * n_tiles;
+    let lx = nx as f64 * A0;
+    let xa =
+        (0..rows).flat_map(|j| (0..nx).map(move |m| [(m as f64 + 0.5 * (j % 2) as f64) * A0, j as f64 * 0.5 * SQRT3 * A0, 0.0])).collect();
+    let xp = (0..pd_rows)
+        .flat_map(|r| {
+            let j = rows + 1 + 3 * r;
+            (0..n_tiles).map(move |p| [((3 * p) as f64 + 0.5 * j as f64) * A0 % lx, j as f64 * 0.5 * SQRT3 * A0, 0.0])
+        })
+        .collect();
+    (xa, xp, lx)
+}
+
+/// The atoms' dynamical matrix D(k) (eV/Å²): φ''(a0) Σ_j 2(1 − cos k·a0 n_j) n_j ⊗ n_j, its
+/// longitudinal branch λ and polarisation (U·k > 0).
+fn atoms_longitudinal(k: [f64; 2]) -> (f64, [f64; 2]) {
+    let mut d = [[0.0; 2]; 2];
+    for th in [0.0, PI / 3.0, 2.0 * PI / 3.0] {
+        let n = [f64::cos(th), f64::sin(th)];
+        let c = 2.0 * k_bond() * (1.0 - (A0 * (k[0] * n[0] + k[1] * n[1])).cos());
+        for a in 0..2 {
+            for b in 0..2 {
+                d[a][b] += c * n[a] * n[b];
+            }
+        }
+    }
+    let (tr, det) = (d[0][0] + d[1][1], d[0][0] * d[1][1] - d[0][1] * d[1][0]);
+    let l = 0.5 * tr + (0.25 * tr * tr - det).max(0.0).sqrt();
+    let mut v = if d[0][1].abs() > 1e-12 * tr {
+        [d[0][1], l - d[0][0]]
+    } else if d[0][0] >= d[1][1] {
+        [1.0, 0.0]
+    } else {
+        [0.0, 1.0]
+    };
+    let nv = (v[0] * v[0] + v[1] * v[1]).sqrt();
+    v = [v[0] / nv, v[1] / nv];
+    if v[0] * k[0] + v[1] * k[1] < 0.0 {
+        v = [-v[0], -v[1]];
+    }
+    (l, v)
+}
+
+/// Energies of the atoms' side and M's side (eV): kinetic, bonds (at their weights), M's
+/// mesh, and each seam triangle's energy split a third to each of its nodes.
+fn region_energies(sys: &System, ua: &[V3], up: &[V3], va: &[V3], vp: &[V3]) -> (f64, f64) {
+    let ke = |m: &[f64], v: &[V3]| m.iter().zip(v).map(|(m, v)| 0.5 * m * (v[0] * v[0] + v[1] * v[1]) / FTM2V).sum::<f64>();
+    let mut e_a = ke(&sys.ma, va);
+    let mut e_p = ke(&sys.mp, vp) + sys.mesh.energy(&sys.material, up);
+    let mut scratch = vec![[0.0; 3]; ua.len()];
+    for &(i, j, r0) in &sys.pairs {
+        let du = [ua[j][0] - ua[i][0], ua[j][1] - ua[i][1]];
+        let len0 = (r0[0] * r0[0] + r0[1] * r0[1]).sqrt();
+        let len = ((r0[0] + du[0]).powi(2) + (r0[1] + du[1]).powi(2)).sqrt();
+        e_a += sys.pot.energy_delta(len0, len - len0);
+    }
+    e_a += sys.seam.subtract_forces(ua, &mut scratch);
+    let u: Vec<V3> = sys
+        .seam
+        .nodes
+        .iter()
+        .map(|n| match *n {
+            Node::Atom(i) => ua[i],
+            Node::Point(p) => up[p],
+        })
+        .collect();
+    for (t, tri) in sys.seam.elements.triangles.iter().enumerate() {
+        let e = tri.area * sys.material.energy(&sys.seam.elements.gradient(t, &u));
+        for &k in &tri.nodes {
+            if matches!(sys.seam.nodes[k], Node::Atom(_)) {
+                e_a += e / 3.0;
+            } else {
+                e_p += e / 3.0;
+            }
+        }
+    }
+    (e_a, e_p)
+}
+
+struct Packet {
+    kh: f64,
+    angle: f64,
+    reflected: f64,
+    transmitted: f64,
+    drift: f64,
+}
+
+/// A longitudinal plane packet in the atoms, incident on the seam at `theta` (degrees from the
+/// normal; the interface runs along the rows), kh as close to `kh` as the period allows.
+/// The initial state is a Gaussian superposition (width s in k_y) of the atoms' own forward
+/// longitudinal plane waves — exact eigenmodes of the linear lattice, so no part of it starts
+/// backwards. Run until the packet's rear (4 s behind) has crossed, before anything reflected
+/// by M's free top can come back; R = the atoms' energy then over E(0).
+fn packet(kh: f64, theta: f64, native_masses: bool) -> Packet {
+    let th = theta.to_radians();
+    // Period along x: a whole number of tiles with k_x = 2π/L_x (or any, at normal incidence).
+    let n_tiles = if th == 0.0 { 4 } else { (2.0 * PI / (kh * th.sin())).round() as usize };
+    let kx = if th == 0.0 { 0.0 } else { 2.0 * PI / (n_tiles as f64 * H) };
+    let k = if th == 0.0 { kh / H } else { kx / th.sin() };
+    let q0 = (k * k - kx * kx).sqrt();
+    let s = 0.7 * 2.0 * PI / k;
+    let c_l = (9.0 / 8.0 * k_bond() * A0 * A0 * FTM2V / MASS).sqrt();
+    let row = 0.5 * SQRT3 * A0;
+    let rows = ((8.0 * s) / row).ceil() as usize + 2;
+    let y0 = 4.0 * s;
+    let t_end = 1.1 * (rows as f64 * row - y0 + 4.0 * s) / (c_l * th.cos());
+    let pd_rows = (0.6 * c_l * t_end / (0.5 * SQRT3 * H)).ceil() as usize + 2;
+    let (xa, xp, lx) = strip(n_tiles, rows, pd_rows);
+    let mut sys = System::new(xa, xp, [lx, 0.0]);
+    if native_masses {
+        sys.ma = vec![MASS; sys.xa.len()];
+        sys.mp = vec![9.0 * MASS; sys.xp.len()];
+    }
+    // The packet: u = Σ_q w_q U_q cos(k_x x + q (y − y0)), v = Σ_q w_q ω_q U_q sin(…).
+    let amp = 1e-4;
+    let nq = 161;
+    let dq = 10.0 / s / (nq - 1) as f64;
+    let modes: Vec<(f64, f64, [f64; 2], f64)> = (0..nq)
+        .map(|n| {
+            let q = q0 - 5.0 / s + n as f64 * dq;
+            let (l, pol) = atoms_longitudinal([kx, q]);
+            let w = amp * (-0.5 * ((q - q0) * s).powi(2)).exp() * dq * s / (2.0 * PI).sqrt();
+            (q, w, pol, (l * FTM2V / MASS).sqrt())
+        })
+        .collect();
+    let mut ua = vec![[0.0; 3]; sys.xa.len()];
+    let mut va = vec![[0.0; 3]; sys.xa.len()];
+    for (x, (u, v)) in sys.xa.iter().zip(ua.iter_mut().zip(va.iter_mut())) {
+        for &(q, w, pol, om) in &modes {
+            let ph = kx * x[0] + q * (x[1] - y0);
+            let (c, sn) = (ph.cos(), ph.sin());
+            for d in 0..2 {
+                u[d] += w * pol[d] * c;
+                v[d] += w * pol[d] * om * sn;
+            }
+        }
+    }
+    let mut up = vec![[0.0; 3]; sys.xp.len()];
+    let mut vp = vec![[0.0; 3]; sys.xp.len()];
+    let (mut fa, mut fp) = (vec![[0.0; 3]; ua.len()], vec![[0.0; 3]; up.len()]);
+    let dt = 2e-3;
+    let mut pe = sys.forces(&ua, &up, &mut fa, &mut fp);
+    let e0 = pe + sys.kinetic(&va, &vp);
+    let mut drift = 0.0f64;
+    let steps = (t_end / dt).ceil() as usize;
+    for _ in 0..steps {
+        for (v, (f, m)) in va.iter_mut().zip(fa.iter().zip(&sys.ma)).chain(vp.iter_mut().zip(fp.iter().zip(&sys.mp))) {
+            for d in 0..2 {
+                v[d] += 0.5 * dt * FTM2V * f[d] / m;
+            }
+        }
+        for (u, v) in ua.iter_mut().zip(&va).chain(up.iter_mut().zip(&vp)) {
+            for d in 0..2 {
+                u[d] += dt * v[d];
+            }
+        }
+        pe = sys.forces(&ua, &up, &mut fa, &mut fp);
+        for (v, (f, m)) in va.iter_mut().zip(fa.iter().zip(&sys.ma)).chain(vp.iter_mut().zip(fp.iter().zip(&sys.mp))) {
+            for d in 0..2 {
+                v[d] += 0.5 * dt * FTM2V * f[d] / m;
+            }
+        }
+        drift = drift.max((pe + sys.kinetic(&va, &vp) - e0).abs() / e0);
+    }
+    let (e_a, e_p) = region_energies(&sys, &ua, &up, &va, &vp);
+    Packet { kh: k * H, angle: theta, reflected: e_a / e0, transmitted: e_p / e0, drift }
+}
+
+/// Reflection of plane packets crossing the join (the rows' interface) at normal incidence
+/// and at 30°. The atoms and M are both nearest-neighbour Cauchy–Born lattices (spacings a0
+/// and 3a0): at kh = 0.5 their longitudinal phase speeds differ by ~0.8 %, whose impedance
+/// step alone reflects ~2e-5, and the 1-D junction (docs/coupling.md) reflects 2.9e-4. The
+/// bound, 1 % at kh ≈ 0.5, is 30× that: generous, yet a join with ghost forces or wrong
+/// weights (R ~ (kh)² of its ghost stress, DESIGN.md) would exceed it. kh ≈ 0.9 is reported.
+/// Native masses (m, 9m) instead of lumped ones are reported for comparison.
+#[test]
+fn plane_packets_cross_the_join() {
+    let mut rows = Vec::new();
+    for (kh, angle) in [(0.5, 0.0), (0.5, 30.0), (0.9, 0.0), (0.9, 30.0)] {
+        let p = packet(kh, angle, false);
+        // Native masses at kh ≈ 0.9 only (the kh ≈ 0.5, 30° strip is the expensive run).
+        let native = if kh > 0.6 { format!("{:.2e}", packet(kh, angle, true).reflected) } else { "not run".into() };
+        eprintln!(
+            "packet kh = {:.4} at {:>4.1}°: reflected {:.2e}, transmitted {:.6}, energy drift {:.1e}; native masses (m, 9m): reflected {native}",
+            p.kh, p.angle, p.reflected, p.transmitted, p.drift
+        );
+        if kh < 0.6 {
+            assert!(p.reflected < 1e-2, "kh = {}, {}°: R = {}", p.kh, p.angle, p.reflected);
+        }
+        assert!((p.reflected + p.transmitted - 1.0).abs() < 1e-3, "energy balance {} + {}", p.reflected, p.transmitted);
+        rows.push(p);
+    }
+}
+
+/// The patch test on the periodic strip of the packet test (the zipper on loops that wrap):
+/// u = H X with H_xx = H_yx = 0 depends on y only, so it is periodic along x.
+#[test]
+fn patch_test_on_a_periodic_strip() {
+    let (xa, xp, lx) = strip(7, 30, 6);
+    let sys = System::new(xa, xp, [lx, 0.0]);
+    for (gxy, eyy) in [(1e-3, 0.0), (0.0, 1e-3), (-4e-3, 7e-3)] {
+        let mut h = ZERO;
+        h[0][1] = gxy;
+        h[1][1] = eyy;
+        let scale = k_bond() * A0 * frobenius(&h);
+        let (ai, asm, ps, pi) = patch_forces(&sys, &h);
+        // The strip's bottom row is a free surface of the atoms: leave it out.
+        let (ua, up) = (affine(&sys.xa, &h), affine(&sys.xp, &h));
+        let (mut fa, mut fp) = (vec![[0.0; 3]; ua.len()], vec![[0.0; 3]; up.len()]);
+        sys.forces(&ua, &up, &mut fa, &mut fp);
+        let inner = (0..ua.len()).filter(|&i| sys.xa[i][1] > 1.0).map(|i| norm(&fa[i])).fold(0.0, f64::max);
+        let m = inner.max(asm).max(ps).max(pi) / scale;
+        eprintln!(
+            "periodic strip, H_xy = {gxy:e}, H_yy = {eyy:e}: largest |f| / scale {m:.1e} (atoms off the free bottom row; with it {:.2})",
+            ai / scale
+        );
+        assert!(m <= 1e-10, "{m:e}");
+    }
+}

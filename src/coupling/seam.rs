@@ -307,8 +307,10 @@ pub struct WeightedBond {
 
 /// What a seam is built from.
 pub struct SeamSpec<'a> {
-    /// Reference positions of the atoms of T's outer rows (at least two atom rows deep; all
-    /// of A ∪ T works too).
+    /// Reference positions of the atoms of T's outer rows: every atom within about three
+    /// atom rows of the boundary (e.g. within 1.6 h of M's points; the atoms' boundary sits
+    /// 0.6–0.7 h from M's first ring). All of A ∪ T works too. T's outer *cells* alone do not
+    /// suffice where T's edge is a staircase of tiles (the sides of the paper's rectangle).
     pub atoms: &'a [V3],
     /// PD points of M's first rings (at least two rings; all of M works too).
     pub points: &'a [V3],
