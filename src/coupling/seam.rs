@@ -862,3 +862,57 @@ impl Rectangle {
         Ok(RectangleLayout { atoms, cells, cell_atoms, jag, points })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::Morse;
+
+    const A0: f64 = 2.878;
+
+    fn morse() -> AnalyticPotential {
+        AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 }
+    }
+
+    /// Section 1 of docs/join2d.md: a lattice triangle's A W(F) is half the energy of its three
+    /// bonds, for any displacement of its vertices (strains up to a few %), up and down.
+    #[test]
+    fn a_lattice_triangle_is_its_half_weight_bonds() {
+        let pot = Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
+        let cb = CauchyBorn::new(morse().build(), &Lattice::new(LatticeKind::Triangular, A0));
+        let s3 = 0.5 * SQRT3 * A0;
+        for x in [[[0.0, 0.0, 0.0], [A0, 0.0, 0.0], [0.5 * A0, s3, 0.0]], [[0.0, 0.0, 0.0], [0.5 * A0, s3, 0.0], [-0.5 * A0, s3, 0.0]]] {
+            for u in [[[0.01, -0.02, 0.0], [-0.03, 0.05, 0.0], [0.02, 0.04, 0.0]], [[0.1, 0.0, 0.0], [0.0, -0.08, 0.0], [-0.05, 0.03, 0.0]]]
+            {
+                let mut t = CbTriangles::default();
+                t.push([0, 1, 2], sub(x[1], x[0]), sub(x[2], x[0])).unwrap();
+                let e = t.energy(&cb, &u);
+                let half: f64 = (0..3)
+                    .map(|k| {
+                        let (i, j) = (k, (k + 1) % 3);
+                        let r = [x[j][0] + u[j][0] - x[i][0] - u[i][0], x[j][1] + u[j][1] - x[i][1] - u[i][1], 0.0];
+                        0.5 * (pot.energy(dot(r, r).sqrt()) - pot.energy(A0))
+                    })
+                    .sum();
+                assert!((e - half).abs() < 1e-13 * half.abs().max(1e-6), "{e:e} vs {half:e}");
+            }
+        }
+    }
+
+    #[test]
+    fn refuses_clockwise_triangles_and_longer_range_potentials() {
+        let mut t = CbTriangles::default();
+        assert!(matches!(t.push([0, 1, 2], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]), Err(SeamError::Inverted { .. })));
+        let x = [[0.0; 3]];
+        let spec = SeamSpec {
+            atoms: &x,
+            points: &x,
+            a0: A0,
+            spacing: 3.0 * A0,
+            potential: AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 2.0 * A0 },
+            mass: 26.98,
+            periodic: [0.0; 2],
+        };
+        assert!(matches!(Seam::build(&spec), Err(SeamError::NotNearestNeighbour { .. })));
+    }
+}
