@@ -346,14 +346,15 @@ fn papers_rectangle_layout_and_patch_test() {
     sizes.sort_unstable();
     sizes.dedup();
     let sys = System::new(l.atoms.iter().map(|a| a.x).collect(), l.points.clone(), [0.0; 2]);
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [0.0f64; 2]);
     for (k, n) in sys.seam.nodes.iter().enumerate() {
-        let m = sys.seam.lumped_mass(k) / if matches!(n, Node::Atom(_)) { MASS } else { 9.0 * MASS };
-        lo = lo.min(m);
-        hi = hi.max(m);
+        let (m, s) =
+            if matches!(n, Node::Atom(_)) { (sys.seam.lumped_mass(k) / MASS, 0) } else { (sys.seam.lumped_mass(k) / (9.0 * MASS), 1) };
+        lo[s] = lo[s].min(m);
+        hi[s] = hi[s].max(m);
     }
     eprintln!(
-        "paper's rectangle: A {n_a} atoms, T {n_t} atoms ({} of them the jag) in {} cells of {sizes:?} atoms, A ∪ T {} atoms; M {} points (of 160 × 160 = 25600 tiles, {} in T or cut by A); seam {} triangles on {} atoms and {} points, min angle {:.1}°, {} outer bonds at weight ½; lumped masses {lo:.3}–{hi:.3} of m (atoms) or 9m (points)",
+        "paper's rectangle: A {n_a} atoms, T {n_t} atoms ({} of them the jag) in {} cells of {sizes:?} atoms, A ∪ T {} atoms; M {} points (of 160 × 160 = 25600 tiles, {} in T or cut by A); seam {} triangles on {} atoms and {} points, min angle {:.1}°, {} outer bonds at weight ½; lumped masses of the seam's atoms {:.3}–{:.3} m, of its points {:.3}–{:.3} × 9m",
         l.jag,
         l.cells.len(),
         l.atoms.len(),
@@ -363,7 +364,11 @@ fn papers_rectangle_layout_and_patch_test() {
         sys.seam.nodes.iter().filter(|n| matches!(n, Node::Atom(_))).count(),
         sys.seam.nodes.iter().filter(|n| matches!(n, Node::Point(_))).count(),
         sys.seam.min_angle(),
-        sys.seam.bonds.len()
+        sys.seam.bonds.len(),
+        lo[0],
+        hi[0],
+        lo[1],
+        hi[1]
     );
     // Every tile of the domain is a point of M, a cell of T or cut by A (those hold A's 22500
     // atoms and the jag).
