@@ -61,8 +61,13 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     lmp.scatter_subset("x", 3, &ids, &x0)?;
     lmp.scatter_subset("v", 3, &ids, &v0.concat())?;
     lmp.command("fix integrate all nve")?;
+    // LAMMPS's own log, with its thermo output, in the run directory.
+    lmp.command(&format!("log {}", crate::output::lammps_file_arg(&dir.path("log.lammps"))?))?;
     if let Some(k) = scene.output.dump_every {
-        lmp.command(&format!("dump ovito all custom {k} {} id type x y z vx vy vz", dir.path("dump.lammpstrj").display()))?;
+        lmp.command(&format!(
+            "dump ovito all custom {k} {} id type x y z vx vy vz",
+            crate::output::lammps_file_arg(&dir.path("dump.lammpstrj"))?
+        ))?;
     }
     lmp.command("run 0 post no")?;
 
@@ -140,10 +145,14 @@ fn write_outputs(
     for (step, u) in profiles {
         let cells = diagnostics::coarse_grain(geometry, u);
         if dim == 1 {
-            dir.write_csv(&format!("profile_{step}.csv"), &["x", "u"], geometry.sites.iter().zip(u).map(|(s, u)| vec![s.x[0], u[0]]))?;
+            dir.write_csv(
+                &format!("profile_{step}.csv"),
+                &crate::output::PROFILE_HEADER,
+                geometry.sites.iter().zip(u).map(|(s, u)| vec![s.x[0], u[0]]),
+            )?;
             dir.write_csv(
                 &format!("profile_{step}_cells.csv"),
-                &["x", "u"],
+                &crate::output::PROFILE_HEADER,
                 geometry.cell_centres.iter().zip(&cells).map(|(c, u)| vec![c[0], u[0]]),
             )?;
         } else {

@@ -381,10 +381,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 r.samples,
                 r.stress_error
             );
+            // Voigt indices: 1 = xx, 2 = yy, 3 = zz, 4 = yz, 5 = xz, 6 = xy (C11, C12, C44 …).
             let names = match r.table.len() {
-                1 => vec!["11"],
-                3 => vec!["11", "22", "12"],
-                _ => vec!["11", "22", "33", "23", "13", "12"],
+                1 => vec!["1"],
+                3 => vec!["1", "2", "6"],
+                _ => vec!["1", "2", "3", "4", "5", "6"],
             };
             // Differences relative to the largest constant (the tests' bound); entries that
             // vanish by symmetry (below 1e-4 of it in the fit's noise) are left out.
@@ -396,7 +397,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     if rd[b].abs() > 1e-4 * scale || rt[b].abs() > 1e-4 * scale {
                         let in_gpa = if gpa.is_empty() { String::new() } else { format!("  [{:.2} GPa]", rd[b] * 160.217_66) };
                         println!(
-                            "  C[{}][{}]  {:>14.6e}  {:>14.6e}  ({:+.3} %){in_gpa}",
+                            "  C{}{}  {:>14.6e}  {:>14.6e}  ({:+.3} %){in_gpa}",
                             names[a],
                             names[b],
                             rt[b],

@@ -112,7 +112,14 @@ pub fn sweep(base: &Scene, khs: &[f64], filters: &[FilterKind], baseline: bool, 
     };
     dir.write_csv(
         "rk.csv",
-        &["kh", "filter(0 none,1 frozen,2 absorber)", "reflected", "transmitted", "absorbed", "reflected_md"],
+        &[
+            "kh",
+            "filter_0none_1frozen_2absorber",
+            "reflected_fraction",
+            "transmitted_fraction",
+            "absorbed_fraction",
+            "reflected_fraction_md",
+        ],
         points.iter().map(|p| vec![p.kh, code(p.filter), p.reflected, p.transmitted, p.absorbed, p.reflected_md.unwrap_or(f64::NAN)]),
     )?;
     dir.write_json("rk.json", &points)?;

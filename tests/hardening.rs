@@ -150,3 +150,24 @@ fn endless_or_oversized_scene_files_are_refused_at_once() {
         assert!(t0.elapsed().as_secs_f64() < 10.0, "{} took {:?}", path.display(), t0.elapsed());
     }
 }
+
+/// LAMMPS writes its log (and dumps) into the run directory, so the directory's path goes into
+/// LAMMPS commands: one with blanks is quoted and works, one with what LAMMPS would read as
+/// something else ($, #, &, a quote, a line break) is refused at once with exit 2.
+#[test]
+fn run_directory_paths_reach_lammps_as_one_file_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("scene.toml"), short_wave1d(0.6, &[])).unwrap();
+    for mode in ["baseline", "run"] {
+        let out = peribridge(tmp.path(), &[mode, "scene.toml", "--quiet", "--out", "with blanks/run"]);
+        assert!(out.status.success(), "{mode}: {}", String::from_utf8_lossy(&out.stderr));
+        let log = std::fs::read_to_string(tmp.path().join("with blanks/run/log.lammps")).unwrap();
+        assert!(log.contains("Step") && log.contains("PotEng"), "{mode}: log.lammps has no thermo output");
+        std::fs::remove_dir_all(tmp.path().join("with blanks")).unwrap();
+        for bad in ["a$b", "a#b", "a&b", "a\"b", "a'b", "a\nshell touch marker"] {
+            let out = peribridge(tmp.path(), &[mode, "scene.toml", "--quiet", "--out", bad]);
+            assert_refused(&out, "--out", &format!("{mode} --out {bad:?}"));
+            assert_nothing_written(tmp.path(), &[], &format!("{mode} --out {bad:?}"));
+        }
+    }
+}

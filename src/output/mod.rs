@@ -230,6 +230,8 @@ pub struct Claim {
 
 impl Claim {
     pub fn new(target: &Path, force: bool) -> Result<Self> {
+        // LAMMPS writes its log and dumps into the directory: refused now, not after set-up.
+        lammps_file_arg(&partial_dir(target)?.join("log.lammps"))?;
         check_target(target, force)?;
         let lock = RunLock::acquire(target)?;
         recover(target)?;
@@ -314,6 +316,24 @@ pub enum Reopened {
     /// The run had finished; it is now in place here.
     Finished(PathBuf),
 }
+
+/// A file path as one word of a LAMMPS command (`log`, `dump`): quoted if it holds blanks, and
+/// refused if it holds what LAMMPS would read as something else — a line break or other
+/// control character (the end of the command), `$` (a variable), `#` (a comment), `&` (a
+/// continuation) or a quote.
+pub fn lammps_file_arg(path: &Path) -> std::result::Result<String, InputError> {
+    let s = path.display().to_string();
+    match s.chars().find(|&c| c.is_control() || c == '\u{2028}' || c == '\u{2029}' || "$#&\"'".contains(c)) {
+        Some(c) => Err(InputError(format!(
+            "--out: {s:?} holds {c:?}, which LAMMPS would not read as part of a file name (its log and dumps are written there): choose a run directory without control characters, $, #, &, or quotes"
+        ))),
+        None if s.chars().any(char::is_whitespace) => Ok(format!("\"{s}\"")),
+        None => Ok(s),
+    }
+}
+
+/// The header of a 1-D profile CSV: reference position and displacement (Å, "_A" for Ångström).
+pub const PROFILE_HEADER: [&str; 2] = ["x_A", "u_A"];
 
 /// A run directory being written.
 pub struct RunDir {
@@ -455,9 +475,9 @@ impl RunDir {
         std::fs::write(self.path(name), s).with_context(|| format!("writing {name}"))
     }
 
-    /// Writes `field_*.csv`: reference coordinates and displacements of coarse points.
+    /// Writes `field_*.csv`: reference coordinates and displacements of coarse points (Å).
     pub fn write_field<'a>(&self, name: &str, dim: usize, points: impl Iterator<Item = (&'a [f64; 3], &'a [f64; 3])>) -> Result<()> {
-        let header: &[&str] = if dim == 2 { &["X", "Y", "ux", "uy"] } else { &["X", "Y", "Z", "ux", "uy", "uz"] };
+        let header: &[&str] = if dim == 2 { &["X_A", "Y_A", "ux_A", "uy_A"] } else { &["X_A", "Y_A", "Z_A", "ux_A", "uy_A", "uz_A"] };
         self.write_csv(name, header, points.map(|(x, u)| x[..dim].iter().chain(&u[..dim]).copied().collect()))
     }
 

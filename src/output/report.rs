@@ -13,7 +13,7 @@ use crate::scene::{Geometry, Region, Scene};
 pub fn write_energy(dir: &RunDir, title: &str, samples: &[EnergySample]) -> Result<()> {
     dir.write_csv(
         "energy.csv",
-        &["t_ps", "E_atomistic", "E_transition", "E_macro", "E_total"],
+        &["t_ps", "E_atomistic_eV", "E_transition_eV", "E_macro_eV", "E_total_eV"],
         samples.iter().map(|s| vec![s.t, s.regions[0], s.regions[1], s.regions[2], s.total()]),
     )?;
     let e0 = samples.first().map_or(1.0, EnergySample::total);

@@ -390,6 +390,9 @@ fn drive(
     let every = scene.energy_every();
     let checkpoint_every = scene.output.checkpoint_interval.map(|t| ((t / scene.time.md_step).round() as u64).max(1));
     crate::interrupt::install();
+    // LAMMPS's own log (A ∪ T's thermo output) in the run directory; a resumed run appends.
+    let append = if resumed.is_some() { " append" } else { "" };
+    c.lmp.command(&format!("log {}{append}", crate::output::lammps_file_arg(&dir.path("log.lammps"))?))?;
     c.lmp.command("run 0 post no")?;
 
     let total = scene.md_steps();
@@ -495,8 +498,8 @@ fn drive(
     let (p, p_scale) = c.momentum()?;
 
     for (step, atoms, points) in &profiles {
-        dir.write_csv(&format!("profile_{step}.csv"), &["x", "u"], atoms.iter().chain(points).map(|p| vec![p.0, p.1]))?;
-        dir.write_csv(&format!("profile_{step}_macro.csv"), &["x", "u"], points.iter().map(|p| vec![p.0, p.1]))?;
+        dir.write_csv(&format!("profile_{step}.csv"), &crate::output::PROFILE_HEADER, atoms.iter().chain(points).map(|p| vec![p.0, p.1]))?;
+        dir.write_csv(&format!("profile_{step}_macro.csv"), &crate::output::PROFILE_HEADER, points.iter().map(|p| vec![p.0, p.1]))?;
     }
     report::write_energy(&dir, &format!("{}: region energies (coupled, filter {:?})", scene.name, scene.filter.kind), &samples)?;
     let curves: Vec<(u64, Vec<(f64, f64)>)> = profiles.iter().map(|(s, a, p)| (*s, a.iter().chain(p).copied().collect())).collect();

@@ -73,7 +73,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
         if dim == 1 {
             // All points are macro points: the same file under both names of a coupled run's.
             for name in [format!("profile_{step}.csv"), format!("profile_{step}_macro.csv")] {
-                dir.write_csv(&name, &["x", "u"], body.x.iter().zip(u).map(|(x, u)| vec![x[0], u[0]]))?;
+                dir.write_csv(&name, &crate::output::PROFILE_HEADER, body.x.iter().zip(u).map(|(x, u)| vec![x[0], u[0]]))?;
             }
         } else {
             dir.write_field(&format!("field_{step}.csv"), dim, body.x.iter().zip(u))?;
