@@ -55,6 +55,13 @@ pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)
     if base_summary["mode"] != "baseline" {
         bail!("{} is a {} run, not a baseline (make one with `peribridge baseline SCENE`)", baseline.display(), base_summary["mode"]);
     }
+    same_physics(&summary, &base_summary).map_err(|what| {
+        crate::error::InputError(format!(
+            "{} is not a baseline of {}'s scene: {what}. A run and its baseline may differ in what the run models (the transition zone, filter, join, PD), not in the physics",
+            baseline.display(),
+            run.display()
+        ))
+    })?;
     let steps: Vec<u64> = summary["scene"]["output"]["profiles"]
         .as_array()
         .context("summary.json has no scene.output.profiles")?
@@ -77,6 +84,26 @@ pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)
         );
     }
     Ok(out)
+}
+
+/// The scene keys a run shares with its baseline: the lattice, the LAMMPS potential and mass
+/// (not the PD's Cauchy–Born source, a modelling choice), the initial condition, the MD step
+/// and the domain (its atoms in all). What differs is named.
+fn same_physics(run: &serde_json::Value, base: &serde_json::Value) -> Result<(), String> {
+    for key in ["lattice", "material.mass", "material.pair_style", "material.pair_coeff", "initial", "time.md_step"] {
+        let at = |s: &serde_json::Value| key.split('.').fold(s["scene"].clone(), |v, k| v[k].clone());
+        let (a, b) = (at(run), at(base));
+        if a != b {
+            return Err(format!("scene.{key} differs ({a} against {b})"));
+        }
+    }
+    let atoms = |s: &serde_json::Value| {
+        ["atomistic_atoms", "transition_atoms", "macro_atoms"].iter().map(|k| s["regions"][k].as_u64().unwrap_or(0)).sum::<u64>()
+    };
+    if atoms(run) != atoms(base) {
+        return Err(format!("the domains differ ({} against {} lattice sites)", atoms(run), atoms(base)));
+    }
+    Ok(())
 }
 
 /// e_M over the run's macro points (rows x, u), matched by x to the baseline's cell means

@@ -171,3 +171,30 @@ fn run_directory_paths_reach_lammps_as_one_file_name() {
         }
     }
 }
+
+/// `compare` compares like with like: a baseline of another potential or another pulse is
+/// refused (exit 2, naming what differs); one that differs only in what the run models
+/// (the filter) is accepted.
+#[test]
+fn compare_refuses_a_baseline_of_other_physics() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = short_wave1d(3.0, &[("profiles = []", "profiles = [500]")]);
+    std::fs::write(tmp.path().join("scene.toml"), &scene).unwrap();
+    assert!(peribridge(tmp.path(), &["run", "scene.toml", "--quiet", "--out", "run"]).status.success());
+    let variants = [
+        ("material.pair_coeff", scene.replace("* * 0.0965 2.71 2.878", "* * 0.193 2.71 2.878").replace("d = 0.0965", "d = 0.193")),
+        ("initial", scene.replace("amplitude = 0.01 ", "amplitude = 0.02 ")),
+        ("ok", scene.replace("kind = \"absorber\"", "kind = \"none\"")),
+    ];
+    for (what, text) in variants {
+        std::fs::write(tmp.path().join("other.toml"), text).unwrap();
+        let base = format!("base-{}", what.replace('.', "-"));
+        assert!(peribridge(tmp.path(), &["baseline", "other.toml", "--quiet", "--out", &base]).status.success(), "{what}");
+        let out = peribridge(tmp.path(), &["compare", "run", &base]);
+        if what == "ok" {
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        } else {
+            assert_refused(&out, &format!("scene.{what} differs"), &format!("compare against a baseline whose {what} differs"));
+        }
+    }
+}
