@@ -76,7 +76,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     let stops = scene.stops();
     let all_sites: Vec<usize> = (0..geometry.sites.len()).collect();
 
-    let bar = report::progress_bar(total, opts.progress, format!("{} baseline", scene.name), "MD steps");
+    let mut bar = report::progress_bar(total, opts.progress, format!("{} baseline", scene.name), "MD steps");
     let mut samples: Vec<EnergySample> = Vec::new();
     let mut centroid: Vec<(f64, f64)> = Vec::new();
     let mut profiles: Vec<(u64, Vec<[f64; 3]>)> = Vec::new();

@@ -64,10 +64,61 @@ pub fn machine() -> serde_json::Value {
     json!({ "host": host, "cores": std::thread::available_parallelism().map_or(1, |n| n.get()), "os": std::env::consts::OS })
 }
 
-/// A progress bar on the terminal (hidden when `show` is false).
-pub fn progress_bar(total: u64, show: bool, prefix: String, unit: &str) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
+/// Progress of a long run: a bar on a terminal; in a batch job (standard error not a terminal,
+/// e.g. a cluster job's output file) a line every [`BATCH_PERCENT`] % with the rate and the
+/// time left; nothing when `show` is false (`--quiet`).
+pub struct Progress {
+    bar: indicatif::ProgressBar,
+    batch: Option<Batch>,
+}
+
+/// Percent of the run between two progress lines in a batch job.
+pub const BATCH_PERCENT: u64 = 5;
+
+struct Batch {
+    label: String,
+    unit: String,
+    total: u64,
+    start: std::time::Instant,
+    /// Position at the first update (a resumed run's rate counts from there).
+    first: Option<u64>,
+    next_percent: u64,
+}
+
+impl Progress {
+    pub fn set_position(&mut self, pos: u64) {
+        self.bar.set_position(pos);
+        let Some(b) = self.batch.as_mut() else { return };
+        let first = *b.first.get_or_insert(pos);
+        let percent = (100 * pos) / b.total.max(1);
+        if percent < b.next_percent || pos == first {
+            return;
+        }
+        b.next_percent = (percent / BATCH_PERCENT + 1) * BATCH_PERCENT;
+        let seconds = b.start.elapsed().as_secs_f64();
+        let rate = (pos - first) as f64 / seconds.max(1e-9);
+        let left = b.total.saturating_sub(pos) as f64 / rate.max(1e-9);
+        eprintln!("{}: {percent:>3} % ({pos}/{} {}), {rate:.0} {}/s, {left:.0} s left", b.label, b.total, b.unit, b.unit);
+    }
+
+    pub fn finish_and_clear(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// The progress of a run of `total` steps (see [`Progress`]).
+pub fn progress_bar(total: u64, show: bool, prefix: String, unit: &str) -> Progress {
+    use std::io::IsTerminal;
+    if !show || !std::io::stderr().is_terminal() {
+        let batch = show.then(|| Batch {
+            label: prefix,
+            unit: unit.to_string(),
+            total,
+            start: std::time::Instant::now(),
+            first: None,
+            next_percent: 0,
+        });
+        return Progress { bar: indicatif::ProgressBar::hidden(), batch };
     }
     let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
@@ -76,5 +127,5 @@ pub fn progress_bar(total: u64, show: bool, prefix: String, unit: &str) -> indic
             .progress_chars("=> "),
     );
     bar.set_prefix(prefix);
-    bar
+    Progress { bar, batch: None }
 }

@@ -397,7 +397,7 @@ fn drive(
 
     let total = scene.md_steps();
     let stops = scene.stops();
-    let bar = report::progress_bar(total, opts.progress, format!("{} coupled", scene.name), "MD steps");
+    let mut bar = report::progress_bar(total, opts.progress, format!("{} coupled", scene.name), "MD steps");
     let (mut samples, mut removed, mut profiles, mut loop_seconds, mut step) = (Vec::new(), Vec::new(), Vec::new(), 0.0, 0u64);
     let mut sample_now = true;
     if let Some(ck) = resumed {

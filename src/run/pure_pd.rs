@@ -37,7 +37,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let total = (scene.time.duration / dt).round() as u64;
     let every = (scene.energy_every() / scene.md_steps_per_macro()).max(1);
     let bound = MAX_DISPLACEMENT * scene.lattice.a0;
-    let bar = report::progress_bar(total, opts.progress, format!("{} pure PD", scene.name), "macro steps");
+    let mut bar = report::progress_bar(total, opts.progress, format!("{} pure PD", scene.name), "macro steps");
     let (mut samples, mut centroid, mut profiles) = (Vec::new(), Vec::new(), Vec::new());
     let pd_clock = Instant::now();
     for step in 0..=total {
