@@ -435,6 +435,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    // A closed standard output or error (`peribridge … | head -1`) ends the program as it ends
+    // Unix tools, with SIGPIPE's exit code 141, instead of a panic's backtrace.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info.payload().downcast_ref::<String>().map(String::as_str).unwrap_or("");
+        if message.starts_with("failed printing to std") {
+            std::process::exit(141);
+        }
+        default_hook(info)
+    }));
     let cli = Cli::parse();
     let result = run(cli);
     // Every LAMMPS instance is closed by now: end MPI, which removes MPICH's shared-memory

@@ -102,5 +102,5 @@ fn a_diamond_scene_is_for_the_material_command_only() {
     }
     let out = std::process::Command::new(bin).args(["material", "configs/material-si-diamond.toml"]).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success() && text.contains("C[23][23]") && text.contains("GPa"), "{text}");
+    assert!(out.status.success() && text.contains("C44") && text.contains("GPa"), "{text}");
 }

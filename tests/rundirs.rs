@@ -219,7 +219,7 @@ fn every_state_a_kill_leaves_has_one_way_forward() {
     child.wait().unwrap();
     assert!(dir.join(".r.partial").exists() && !dir.join(".r.partial/checkpoint.json").exists());
     let out = peribridge(dir, &["run", "--resume", "r"]);
-    let start_over = format!("start over with `peribridge run {} --out r`", std::fs::canonicalize(&long).unwrap().display());
+    let start_over = format!("start over with `peribridge run {} --out r --force`", std::fs::canonicalize(&long).unwrap().display());
     assert_exit(&out, 2, &["nothing to resume", "holds no checkpoint", &start_over], "resume without a checkpoint");
     // ... and the run started again does not insist on --resume: it removes the partial directory.
     let out = peribridge(dir, &["run", "--quiet", "--out", "r", "scene.toml"]);
@@ -409,7 +409,7 @@ fn a_checkpoint_cut_short_by_a_full_disk_leaves_no_temporary_file_and_resumes() 
     let kept = format!("not written; the last good one (MD step {step}) is kept in ./.r.partial");
     assert_exit(&out, 1, &["checkpoint at MD step", &kept, "File too large"], "full disk");
     let left = entries(&dir.join(".r.partial"));
-    assert_eq!(left, ["checkpoint.json", "peribridge-run.json"], "the temporary file of the failed checkpoint must go");
+    assert_eq!(left, ["checkpoint.json", "log.lammps", "peribridge-run.json"], "the temporary file of the failed checkpoint must go");
     // With room again, the run resumes from the last good checkpoint.
     assert_exit(&peribridge(dir, &["run", "--quiet", "--resume", "r"]), 0, &[], "resume");
     assert!(dir.join("r/summary.json").is_file());
@@ -463,4 +463,44 @@ fn small_refusals_exit_2_with_the_reason() {
         "overlay --out file",
     );
     assert_eq!(entries(dir), ["file", "scene.toml"]);
+}
+
+/// The outside tester's second round: a resume must not replace a run made at its target after
+/// the interruption (it was started without --force), a marker edited to "complete" does not
+/// make a finished run of a checkpoint, a FIFO where a marker belongs does not hang, and
+/// `--out X/.` is refused before anything runs.
+#[test]
+fn resume_replaces_nothing_it_was_not_asked_to_and_trusts_no_edited_marker() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let long = scene(dir, "long.toml", 60.0, "checkpoint_interval = 0.5");
+    let short = scene(dir, "short.toml", 3.0, "");
+    killed_after_checkpoint(dir, &long, "r", 1000);
+    // A finished baseline at the target, made after the interruption.
+    assert_exit(&peribridge(dir, &["baseline", "--quiet", "--out", "r", short.to_str().unwrap()]), 0, &[], "baseline at the target");
+    let before = std::fs::read(dir.join("r/summary.json")).unwrap();
+    let out = peribridge(dir, &["run", "--quiet", "--resume", "r"]);
+    assert_exit(&out, 2, &["r exists, and this run was started without --force", "move it away"], "resume over a newer run");
+    assert_eq!(std::fs::read(dir.join("r/summary.json")).unwrap(), before, "the newer run is untouched");
+    assert!(dir.join(".r.partial/checkpoint.json").is_file(), "the checkpoint is kept");
+    std::fs::remove_dir_all(dir.join("r")).unwrap();
+
+    // The marker edited to "complete": there is no summary, so it is still a checkpoint to resume.
+    set_marker(&dir.join(".r.partial"), true);
+    let out = peribridge(dir, &["run", "--quiet", "--resume", "r"]);
+    assert_exit(&out, 0, &[], "resume with an edited marker");
+    assert!(dir.join("r/summary.json").is_file() && !dir.join(".r.partial").exists());
+
+    // A FIFO as a run directory's marker: refused at once, not read.
+    std::fs::create_dir(dir.join("f")).unwrap();
+    assert!(Command::new("mkfifo").arg(dir.join("f/peribridge-run.json")).status().unwrap().success());
+    let t0 = Instant::now();
+    let out = peribridge(dir, &["baseline", "--quiet", "--force", "--out", "f", short.to_str().unwrap()]);
+    assert_exit(&out, 2, &["not a peribridge run directory"], "--force over a FIFO marker");
+    assert!(t0.elapsed() < Duration::from_secs(10), "hung on the FIFO");
+
+    // `--out r/.`: refused up front, the finished run kept.
+    let out = peribridge(dir, &["baseline", "--quiet", "--force", "--out", "r/.", short.to_str().unwrap()]);
+    assert_exit(&out, 2, &["name the run directory itself"], "--out r/.");
+    assert!(dir.join("r/summary.json").is_file());
 }

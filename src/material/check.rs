@@ -62,7 +62,7 @@ pub fn check_against_lammps(scene: &Scene) -> Result<Option<Vec<CheckRow>>, Chec
         let analytic = cauchy_born_site_energy(pot.as_ref(), &candidates, &f);
         scale = scale.max(analytic.abs()).max(1e-300);
         // Written so that a NaN on either side is a mismatch, never an agreement.
-        let agrees = (lammps - analytic).abs() <= TOLERANCE * scale.max(lammps.abs());
+        let agrees = lammps.is_finite() && analytic.is_finite() && (lammps - analytic).abs() <= TOLERANCE * scale.max(lammps.abs());
         if !agrees {
             return Err(CheckError::Mismatch { f, lammps, analytic });
         }

@@ -86,8 +86,13 @@ fn stale(target: &Path, kind: &str) -> Result<Vec<(PathBuf, u32)>> {
 
 /// Reads `dir`'s marker, if it has one that parses.
 fn marker(dir: &Path) -> Option<serde_json::Value> {
-    let text = std::fs::read_to_string(dir.join(MARKER)).ok()?;
-    serde_json::from_str::<serde_json::Value>(&text).ok().filter(|v| v.get("peribridge").is_some())
+    small_json(&dir.join(MARKER)).filter(|v| v.get("peribridge").is_some())
+}
+
+/// A small JSON file (a marker, a summary) as a value, if it is a regular file that parses.
+fn small_json(path: &Path) -> Option<serde_json::Value> {
+    let bytes = crate::scene::read_regular(path, 16 << 20).ok()?;
+    serde_json::from_slice(&bytes).ok()
 }
 
 /// Whether `dir` is recognisably a peribridge run: it has [`MARKER`], or (written before the
@@ -96,14 +101,14 @@ pub fn is_peribridge_run(dir: &Path) -> bool {
     if marker(dir).is_some() {
         return true;
     }
-    let summary = std::fs::read_to_string(dir.join("summary.json")).ok();
-    summary.and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).is_some_and(|v| v["versions"]["peribridge"].is_string())
+    small_json(&dir.join("summary.json")).is_some_and(|v| v["versions"]["peribridge"].is_string())
 }
 
-/// Whether the run in `dir` is complete (its marker says so): only the rename into place is
-/// left to do.
+/// Whether the run in `dir` is complete: its marker says so and its `summary.json`, the last
+/// file a run writes, is there and parses (a marker edited by hand does not make a run).
+/// Only the rename into place is then left to do.
 pub fn is_complete(dir: &Path) -> bool {
-    marker(dir).is_some_and(|m| m["complete"] == true)
+    marker(dir).is_some_and(|m| m["complete"] == true) && small_json(&dir.join("summary.json")).is_some()
 }
 
 /// The scene file a run in `dir` was started from, if its marker recorded one.
@@ -230,6 +235,14 @@ pub struct Claim {
 
 impl Claim {
     pub fn new(target: &Path, force: bool) -> Result<Self> {
+        // Read from the text: `Path::components` drops a trailing `.`.
+        let text = target.to_string_lossy();
+        if matches!(text.trim_end_matches('/').rsplit('/').next(), Some("." | "..") | None) || text.trim_end_matches('/').is_empty() {
+            bail!(InputError(format!(
+                "--out {}: name the run directory itself (not `.`, `..` or a path ending in them)",
+                target.display()
+            )));
+        }
         // LAMMPS writes its log and dumps into the directory: refused now, not after set-up.
         lammps_file_arg(&partial_dir(target)?.join("log.lammps"))?;
         check_target(target, force)?;
@@ -433,7 +446,7 @@ impl RunDir {
             PartialState::Nothing => {
                 let scene = scene_file(&partial).map_or("SCENE".to_string(), |p| p.display().to_string());
                 Err(InputError(format!(
-                    "nothing to resume: {} holds no checkpoint (the run was killed before its first one; `output.checkpoint_interval` sets how often a run takes one, and SIGINT/SIGTERM take one too): start over with `peribridge run {scene} --out {}`, which removes it",
+                    "nothing to resume: {} holds no checkpoint (the run was killed before its first one; `output.checkpoint_interval` sets how often a run takes one, and SIGINT/SIGTERM take one too): start over with `peribridge run {scene} --out {} --force`, which removes it",
                     partial.display(),
                     target.display()
                 ))

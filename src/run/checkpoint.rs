@@ -51,17 +51,12 @@ impl SceneSource {
     }
 }
 
+/// The largest checkpoint read (bytes): wave2d's whole state is ~100 MB of JSON.
+const MAX_BYTES: u64 = 1 << 30;
+
 /// A scene file's bytes, if it is a regular file of at most 64 MiB.
 fn read_capped(path: &Path) -> Option<Vec<u8>> {
-    use std::io::Read;
-    const CAP: u64 = 64 << 20;
-    let file = std::fs::File::open(path).ok()?;
-    if !file.metadata().ok()?.is_file() {
-        return None;
-    }
-    let mut text = Vec::new();
-    file.take(CAP + 1).read_to_end(&mut text).ok()?;
-    (text.len() as u64 <= CAP).then_some(text)
+    crate::scene::read_regular(path, 64 << 20).ok()
 }
 
 /// The way forward from a checkpoint that cannot be resumed.
@@ -150,7 +145,9 @@ impl Checkpoint {
     /// validated. Every failure is an [`InputError`] naming the file.
     pub fn read(dir: &Path, target: &Path) -> anyhow::Result<Self> {
         let path = dir.join(FILE);
-        let text = std::fs::read_to_string(&path).map_err(|e| InputError(format!("{}: cannot be read: {e}", path.display())))?;
+        let cannot = |e: std::io::Error| InputError(format!("{}: cannot be read: {e}", path.display()));
+        let text = String::from_utf8(crate::scene::read_regular(&path, MAX_BYTES).map_err(cannot)?)
+            .map_err(|e| InputError(format!("{}: cannot be read: not UTF-8 ({e})", path.display())))?;
         let parsed = serde_json::from_str::<serde_json::Value>(&text);
         let scene_file = parsed.as_ref().ok().and_then(|v| v["source"]["path"].as_str()).map(PathBuf::from);
         let again = start_over(scene_file.as_deref(), target);

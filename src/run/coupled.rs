@@ -314,6 +314,16 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     };
     let path = dir.path(super::checkpoint::FILE);
     let ck = Checkpoint::read(&dir.path(""), target)?;
+    // A run started without --force replaces nothing: whatever is at the target now was put
+    // there after the interruption.
+    if std::fs::symlink_metadata(target).is_ok() && !ck.force {
+        return Err(InputError(format!(
+            "{} exists, and this run was started without --force, so it is not replaced: move it away, then `peribridge run --resume {}` again",
+            target.display(),
+            target.display()
+        ))
+        .into());
+    }
     match ck.source.as_ref().map(|s| (s, s.changed())) {
         Some((s, Some(true))) => eprintln!(
             "warning: {} has changed since this run started; the run continues with the scene stored in {} (the edit does not apply): to run the edited scene, start over with `peribridge run {} --out {} --force`",

@@ -21,6 +21,26 @@ use crate::peridynamics::Influence;
 /// they stop a run.
 pub const MAX_DISPLACEMENT: f64 = 0.5;
 
+/// The bytes of a regular file of at most `cap` bytes. The kind is checked before the file is
+/// opened (opening a FIFO waits for a writer, `/dev/zero` never ends) and again after.
+pub fn read_regular(path: &Path, cap: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::{Error, ErrorKind, Read};
+    let not_regular = || Error::new(ErrorKind::InvalidInput, "not a regular file");
+    if !std::fs::metadata(path)?.is_file() {
+        return Err(not_regular());
+    }
+    let file = std::fs::File::open(path)?;
+    if !file.metadata()?.is_file() {
+        return Err(not_regular());
+    }
+    let mut bytes = Vec::new();
+    file.take(cap + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > cap {
+        return Err(Error::new(ErrorKind::InvalidInput, format!("larger than {cap} bytes")));
+    }
+    Ok(bytes)
+}
+
 /// The largest scene file read (bytes).
 pub const MAX_SCENE_BYTES: u64 = 1 << 20;
 
@@ -345,18 +365,8 @@ impl Scene {
     /// A scene file must be a regular file of at most [`MAX_SCENE_BYTES`] (`/dev/zero` or a FIFO
     /// would otherwise be read without end).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        use std::io::Read;
         let cannot = |why: String| SceneError::new("(file)", format!("cannot read {}: {why}", path.display()));
-        let meta = std::fs::metadata(path).map_err(|e| cannot(e.to_string()))?;
-        if !meta.is_file() {
-            return Err(cannot("not a regular file (a scene is a TOML file)".into()));
-        }
-        let mut bytes = Vec::new();
-        let file = std::fs::File::open(path).map_err(|e| cannot(e.to_string()))?;
-        file.take(MAX_SCENE_BYTES + 1).read_to_end(&mut bytes).map_err(|e| cannot(e.to_string()))?;
-        if bytes.len() as u64 > MAX_SCENE_BYTES {
-            return Err(cannot(format!("larger than {MAX_SCENE_BYTES} bytes, more than any scene needs")));
-        }
+        let bytes = read_regular(path, MAX_SCENE_BYTES).map_err(|e| cannot(e.to_string()))?;
         let text = String::from_utf8(bytes).map_err(|e| cannot(format!("not UTF-8 text ({e})")))?;
         Self::parse(&text)
     }

@@ -24,6 +24,8 @@ impl std::fmt::Display for SceneError {
 impl std::error::Error for SceneError {}
 
 const TOML_FIELD: &str = "(toml)";
+/// Characters of toml's own message shown at most.
+const MAX_TOML_MESSAGE: usize = 600;
 
 impl SceneError {
     pub fn new(field: &str, message: impl Into<String>) -> Self {
@@ -32,7 +34,14 @@ impl SceneError {
 
     pub(super) fn from_toml(e: toml::de::Error) -> Self {
         // toml's own text names the key, the line and the accepted keys or type.
-        SceneError { field: TOML_FIELD.into(), message: e.to_string().trim_end().to_string() }
+        // Cut to a readable length: a 100 kB line would be echoed whole.
+        let text = e.to_string();
+        let text = text.trim_end();
+        let message = match text.char_indices().nth(MAX_TOML_MESSAGE) {
+            Some((i, _)) => format!("{}… (cut)", &text[..i]),
+            None => text.to_string(),
+        };
+        SceneError { field: TOML_FIELD.into(), message }
     }
 }
 
@@ -43,6 +52,15 @@ const MAX_SITES: f64 = 2e7;
 const MAX_SAMPLES: f64 = 1e7;
 /// Largest number of MD steps of a run (a week of the fastest scene here).
 const MAX_STEPS: f64 = 1e10;
+/// Largest analytic cutoff, in nearest-neighbour distances.
+const MAX_CUTOFF_A0: f64 = 10.0;
+/// Smallest pulse amplitude (Å): below it the pulse's energy, ~φ''·A² per atom, drowns in the
+/// round-off of LAMMPS's per-atom energies (1e-16 of ~0.1 eV).
+const MIN_AMPLITUDE: f64 = 1e-6;
+/// Largest horizon (PD spacings) and stabilisation coefficient G: beyond them the bond lists
+/// outgrow the machine, or the stable macro step falls below any MD step.
+const MAX_HORIZON: f64 = 10.0;
+const MAX_STABILIZATION: f64 = 100.0;
 /// Accepted atomic masses (g/mol).
 const MASS_RANGE: (f64, f64) = (1e-3, 1e6);
 /// Largest nearest-neighbour distance (Å).
@@ -181,16 +199,16 @@ impl Scene {
 
     fn validate_peridynamics(&self) -> Check {
         let p = &self.peridynamics;
-        if !(p.horizon.is_finite() && p.horizon >= 1.0) {
+        if !(p.horizon.is_finite() && (1.0..=MAX_HORIZON).contains(&p.horizon)) {
             return Err(SceneError::new(
                 "peridynamics.horizon",
-                format!("{} is not accepted: a horizon of at least 1 PD spacing (a number ≥ 1, in units of h = cell × a0)", p.horizon),
+                format!("{} is not accepted: a horizon from 1 to {MAX_HORIZON} PD spacings (in units of h = cell × a0)", num(p.horizon)),
             ));
         }
-        if !(p.stabilization.is_finite() && p.stabilization >= 0.0) {
+        if !(p.stabilization.is_finite() && (0.0..=MAX_STABILIZATION).contains(&p.stabilization)) {
             return Err(SceneError::new(
                 "peridynamics.stabilization",
-                format!("{} is not accepted: a finite number ≥ 0 (0 turns the stabilisation off)", p.stabilization),
+                format!("{} is not accepted: a number from 0 (no stabilisation) to {MAX_STABILIZATION}", num(p.stabilization)),
             ));
         }
         Ok(())
@@ -253,7 +271,26 @@ impl Scene {
                 vec![("epsilon", epsilon), ("sigma", sigma), ("cutoff", cutoff)]
             }
         };
-        params.into_iter().try_for_each(|(name, v)| positive(&format!("material.analytic.{name}"), v))
+        params.iter().try_for_each(|&(name, v)| positive(&format!("material.analytic.{name}"), v))?;
+        // The minimum (r0, or 2^(1/6) σ) lies inside the cutoff, and the cutoff within
+        // MAX_CUTOFF_A0 lattice spacings: beyond, the bond sums overflow or the form is no
+        // potential of this lattice.
+        let cutoff = params.last().expect("every form has a cutoff").1;
+        let max = MAX_CUTOFF_A0 * self.lattice.a0;
+        if cutoff > max {
+            return Err(SceneError::new(
+                "material.analytic.cutoff",
+                format!("{} Å is not accepted: at most {MAX_CUTOFF_A0} a0 = {max} Å", num(cutoff)),
+            ));
+        }
+        let (name, length) = params[params.len() - 2];
+        if length >= cutoff {
+            return Err(SceneError::new(
+                &format!("material.analytic.{name}"),
+                format!("{} Å is not inside the cutoff {} Å: the potential's minimum must be within its range", num(length), num(cutoff)),
+            ));
+        }
+        Ok(())
     }
 
     /// The analytic form's cutoff must be the one in the `pair_style` line: it decides the
@@ -276,11 +313,11 @@ impl Scene {
         match words.next().map(str::parse::<f64>) {
             Some(Ok(global)) if (global - cutoff).abs() > 1e-9 * global.abs().max(1.0) => Err(SceneError::new(
                 "material.analytic.cutoff",
-                format!("{cutoff} disagrees with the cutoff {global} of material.pair_style {:?}: the Cauchy–Born bond set must be the one LAMMPS uses", m.pair_style),
+                format!("{} disagrees with the cutoff {global} of material.pair_style {:?}: the Cauchy–Born bond set must be the one LAMMPS uses", num(cutoff), m.pair_style),
             )),
             Some(Ok(_)) if cutoff <= self.lattice.a0 => Err(SceneError::new(
                 "material.analytic.cutoff",
-                format!("{cutoff} Å is not beyond lattice.a0 = {} Å: the lattice would have no bonds", self.lattice.a0),
+                format!("{} Å is not beyond lattice.a0 = {} Å: the lattice would have no bonds", num(cutoff), self.lattice.a0),
             )),
             Some(Ok(_)) => Ok(()),
             _ => Err(SceneError::new("material.pair_style", format!("{:?} has no global cutoff after the style name", m.pair_style))),
@@ -460,10 +497,10 @@ impl Scene {
     /// otherwise stop the run at its first sample, or LAMMPS before it.
     fn validate_amplitude(&self, field: &str, amplitude: f64, peak: f64) -> Check {
         let bound = super::MAX_DISPLACEMENT * self.lattice.a0;
-        if !amplitude.is_finite() || amplitude == 0.0 {
+        if !amplitude.is_finite() || amplitude.abs() < MIN_AMPLITUDE {
             return Err(SceneError::new(
                 field,
-                format!("{} is not accepted: a finite, non-zero displacement (Å); a pulse of amplitude 0 carries no energy, and ε_res and the other figures are relative to E(0)", num(amplitude)),
+                format!("{} is not accepted: a finite displacement of at least {MIN_AMPLITUDE:e} Å in size; a smaller pulse's energy drowns in the round-off of LAMMPS's per-atom energies (amplitude 0 carries none), and ε_res and the other figures are relative to E(0)", num(amplitude)),
             ));
         }
         if amplitude.abs() * peak > bound {
