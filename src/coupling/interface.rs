@@ -5,7 +5,9 @@
 //! the Cauchy–Born stress, so with the PD end point's energy at half weight (the other half of
 //! its cell is the bond's) the interface has no ghost force; and being an energy, it conserves.
 
-use crate::peridynamics::{Material, PdBody};
+use super::body::MacroBody;
+use super::seam::{Node, Seam};
+use crate::peridynamics::Material;
 use crate::tensor::{dot, V3, ZERO};
 
 /// A T ↔ M join whose forces act every MD step (the fast force of r-RESPA,
@@ -23,7 +25,7 @@ pub trait Join {
     /// (eV/Å).
     fn forces(
         &self,
-        body: &PdBody,
+        body: &dyn MacroBody,
         x_t: &[Vec<V3>],
         x_ref_t: &[Vec<V3>],
         f_t: &mut [Vec<V3>],
@@ -52,7 +54,7 @@ impl Join for Bonds {
 
     fn forces(
         &self,
-        body: &PdBody,
+        body: &dyn MacroBody,
         x_t: &[Vec<V3>],
         x_ref_t: &[Vec<V3>],
         f_t: &mut [Vec<V3>],
@@ -61,9 +63,9 @@ impl Join for Bonds {
     ) -> f64 {
         let mut energy = 0.0;
         for (b, fp) in self.bonds.iter().zip(f_points) {
-            let xp = body.x[b.point];
+            let xp = body.x()[b.point];
             let (xt, xt0) = (x_t[b.cell][b.atom], x_ref_t[b.cell][b.atom]);
-            let up = body.u[b.point];
+            let up = body.u()[b.point];
             let big_r = [xp[0] - xt0[0], xp[1] - xt0[1], xp[2] - xt0[2]];
             let du = [up[0] - (xt[0] - xt0[0]), up[1] - (xt[1] - xt0[1]), up[2] - (xt[2] - xt0[2])];
             let (e, f) = b.evaluate(body.material(), big_r, du, with_energy);
@@ -104,5 +106,78 @@ impl InterfaceBond {
         let energy = if with_energy { self.d * material.energy(&h) } else { 0.0 };
         let tension = material.stress_xx(h[0][0]);
         (energy, r.map(|c| tension * c / len))
+    }
+}
+
+/// The 2-D seam ([`Seam`], `docs/join2d.md`) as a [`Join`]: its atoms are T's atoms by
+/// (cell, atom), its points M's body points. LAMMPS counts every bond of T fully; the join
+/// subtracts (1 − w_b) φ of the outer bonds and adds the seam triangles' forces.
+pub struct SeamJoin {
+    pub seam: Seam,
+    /// (cell, atom) of each atom the seam uses (its nodes and bond ends), and its seam index.
+    atoms: Vec<(usize, usize, usize)>,
+    /// M's points that are seam nodes (body indices).
+    points: Vec<usize>,
+    /// Scratch of the seam's arrays (atoms over the whole array it was built on; points over
+    /// M's body): only the seam's entries are read or written.
+    scratch: std::cell::RefCell<(Vec<V3>, Vec<V3>, Vec<V3>)>,
+}
+
+impl SeamJoin {
+    /// `seam` built on `n_atoms` atoms, of which `cell_atom[i]` is atom i's (cell, atom) in T
+    /// (None for A's), and on M's body points (`n_points`). Errors if a seam atom is not T's.
+    pub fn new(seam: Seam, cell_atom: &[Option<(usize, usize)>], n_points: usize) -> Result<Self, usize> {
+        let mut used: Vec<usize> = seam.nodes.iter().filter_map(|n| if let Node::Atom(i) = n { Some(*i) } else { None }).collect();
+        used.extend(seam.bonds.iter().flat_map(|b| [b.i, b.j]));
+        used.sort_unstable();
+        used.dedup();
+        let atoms = used.iter().map(|&i| cell_atom[i].map(|(c, k)| (c, k, i)).ok_or(i)).collect::<Result<Vec<_>, _>>()?;
+        let points = seam.nodes.iter().filter_map(|n| if let Node::Point(p) = n { Some(*p) } else { None }).collect();
+        let scratch = (vec![[0.0; 3]; cell_atom.len()], vec![[0.0; 3]; cell_atom.len()], vec![[0.0; 3]; n_points]);
+        Ok(SeamJoin { seam, atoms, points, scratch: std::cell::RefCell::new(scratch) })
+    }
+
+    /// T's cells that hold seam atoms (the zone's `joined` cells).
+    pub fn cells(&self) -> Vec<usize> {
+        let mut c: Vec<usize> = self.atoms.iter().map(|a| a.0).collect();
+        c.sort_unstable();
+        c.dedup();
+        c
+    }
+}
+
+impl Join for SeamJoin {
+    fn points(&self) -> &[usize] {
+        &self.points
+    }
+
+    fn forces(
+        &self,
+        body: &dyn MacroBody,
+        x_t: &[Vec<V3>],
+        x_ref_t: &[Vec<V3>],
+        f_t: &mut [Vec<V3>],
+        f_points: &mut [V3],
+        _with_energy: bool,
+    ) -> f64 {
+        let mut s = self.scratch.borrow_mut();
+        let (ua, fa, fp) = &mut *s;
+        for &(c, k, i) in &self.atoms {
+            ua[i] = std::array::from_fn(|q| x_t[c][k][q] - x_ref_t[c][k][q]);
+            fa[i] = [0.0; 3];
+        }
+        for &p in &self.points {
+            fp[p] = [0.0; 3];
+        }
+        let e = self.seam.energy_forces(ua, body.u(), fa, fp);
+        for &(c, k, i) in &self.atoms {
+            for q in 0..3 {
+                f_t[c][k][q] += fa[i][q];
+            }
+        }
+        for (f, &p) in f_points.iter_mut().zip(&self.points) {
+            *f = fp[p];
+        }
+        e
     }
 }

@@ -1,4 +1,5 @@
-//! The macro region M in the coupled step: the PD body, the interface bonds to T, and the
+//! The macro region M in the coupled step: M's body ([`MacroBody`]: the PD body, or the 2-D
+//! Cauchy–Born mesh), the fast-force join to T (the 1-D bond, the 2-D seam), and the
 //! multiple time stepping between them — r-RESPA: the PD forces are the slow force (one
 //! evaluation per macro step Δt_m, half kicks at its ends), the interface bonds the fast one
 //! (every MD step Δt_a, on their PD points), and every point drifts each MD step. The scheme is
@@ -12,10 +13,10 @@
 //! so it comes as an impulse k f at macro steps. *Displacement*: the ghost's force is dropped,
 //! and virtual atoms beyond T follow the PD field ([`Pad`]).
 
+use super::body::MacroBody;
 use super::interface::Join;
 use crate::diagnostics::MAX_DISPLACEMENT;
 use crate::lammps::CallbackResult;
-use crate::peridynamics::{guard, PdBody};
 use crate::tensor::V3;
 use crate::units::FTM2V;
 
@@ -70,7 +71,8 @@ impl Ghost {
 
 /// The PD side of the coupled step.
 pub struct MacroSide {
-    pub body: PdBody,
+    /// The PD body (1-D) or the Cauchy–Born mesh (2-D).
+    pub body: Box<dyn MacroBody>,
     /// The fast-force join (the interface bond), if the scene has one rather than a ghost.
     pub join: Option<Box<dyn Join>>,
     pub ghost: Option<Ghost>,
@@ -101,13 +103,13 @@ pub struct MacroSide {
 impl MacroSide {
     /// The macro side of `body` joined to T by `join`, or by `ghost` (whose point the body
     /// must already weigh at ½).
-    pub fn new(mut body: PdBody, join: Option<Box<dyn Join>>, ghost: Option<Ghost>, a0: f64, dt: f64, per_macro: u64) -> Self {
+    pub fn new(mut body: Box<dyn MacroBody>, join: Option<Box<dyn Join>>, ghost: Option<Ghost>, a0: f64, dt: f64, per_macro: u64) -> Self {
         let join_points: Vec<usize> = join.as_ref().map_or(Vec::new(), |j| j.points().to_vec());
         let n = join_points.len();
         if let Some(g) = &ghost {
-            body.v[g.point] = [0.0; 3];
+            body.state_mut().1[g.point] = [0.0; 3];
         }
-        let (u, v) = (body.u.clone(), body.v.clone());
+        let (u, v) = (body.u().to_vec(), body.v().to_vec());
         let mut eager = join_points;
         if let Some(g) = &ghost {
             eager.extend(g.pads.iter().flat_map(|p| [p.a, p.b]).filter(|&a| a != g.point));
@@ -137,9 +139,9 @@ impl MacroSide {
 
     pub fn state(&self) -> MacroState {
         MacroState {
-            u: self.body.u.clone(),
-            v: self.body.v.clone(),
-            force: self.body.force.clone(),
+            u: self.body.u().to_vec(),
+            v: self.body.v().to_vec(),
+            force: self.body.force().to_vec(),
             fast: self.fast.clone(),
             started: self.started,
             u_now: self.u_now.clone(),
@@ -150,7 +152,8 @@ impl MacroSide {
     }
 
     pub fn restore(&mut self, s: MacroState) {
-        (self.body.u, self.body.v, self.body.force, self.fast, self.started) = (s.u, s.v, s.force, s.fast, s.started);
+        let (u, v, force) = self.body.state_mut();
+        (*u, *v, *force, self.fast, self.started) = (s.u, s.v, s.force, s.fast, s.started);
         (self.u_now, self.v_now, self.interface_energy) = (s.u_now, s.v_now, s.interface_energy);
         self.lag = s.lag;
     }
@@ -160,7 +163,7 @@ impl MacroSide {
     /// step does not pay for the diagnostic, as LAMMPS's own per-atom energies are computed
     /// only when gathered).
     pub fn energy(&self) -> f64 {
-        self.body.potential_energy_at(&self.u_now) + crate::peridynamics::body::kinetic_energy(&self.body.mass, &self.v_now)
+        self.body.potential_energy_at(&self.u_now) + crate::peridynamics::body::kinetic_energy(self.body.mass(), &self.v_now)
     }
 
     /// The join's force on PD point `a` at the last step (eV/Å; zero off the join).
@@ -172,9 +175,10 @@ impl MacroSide {
     fn fast_kick(&mut self, dt: f64) {
         let Some(join) = &self.join else { return };
         for (&a, f) in join.points().iter().zip(&self.fast) {
-            let c = dt * FTM2V / self.body.mass[a];
+            let c = dt * FTM2V / self.body.mass()[a];
+            let v = &mut self.body.state_mut().1[a];
             for k in 0..3 {
-                self.body.v[a][k] += c * f[k];
+                v[k] += c * f[k];
             }
         }
     }
@@ -190,8 +194,9 @@ impl MacroSide {
                 continue;
             }
             let acc = self.body.acceleration(a);
+            let v = &mut self.body.state_mut().1[a];
             for k in 0..3 {
-                self.body.v[a][k] += dt * acc[k];
+                v[k] += dt * acc[k];
             }
         }
     }
@@ -200,11 +205,11 @@ impl MacroSide {
     /// interface forces to the atoms' forces `f` and advances the body to x^{n+1}.
     pub fn step(&mut self, step: i64, x_t: &[Vec<V3>], f_t: &mut [Vec<V3>], x_ref_t: &[Vec<V3>]) -> CallbackResult {
         if let Some(g) = &self.ghost {
-            self.body.u[g.point] = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
+            self.body.state_mut().0[g.point] = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
         }
         let with_energy = (step as u64).is_multiple_of(self.energy_every);
         let energy = match &self.join {
-            Some(join) => join.forces(&self.body, x_t, x_ref_t, f_t, &mut self.fast, with_energy),
+            Some(join) => join.forces(self.body.as_ref(), x_t, x_ref_t, f_t, &mut self.fast, with_energy),
             None => 0.0,
         };
         if with_energy {
@@ -220,14 +225,16 @@ impl MacroSide {
             if self.started {
                 self.body.compute_forces();
                 self.slow_kick(0.5 * dt_m);
-                guard(&self.body, step as u64, self.bound)?;
+                self.body.guard(step as u64, self.bound)?;
             }
-            self.u_now.clone_from(&self.body.u);
-            self.v_now.clone_from(&self.body.v);
+            self.u_now.clear();
+            self.u_now.extend_from_slice(self.body.u());
+            self.v_now.clear();
+            self.v_now.extend_from_slice(self.body.v());
             self.slow_kick(0.5 * dt_m);
             if let Some(g) = self.ghost.as_ref().filter(|g| g.traction) {
                 // The traction on r_α as the slow force's impulse: k f, k = Δt_m / Δt_a.
-                let f = self.body.force[g.point];
+                let f = self.body.force()[g.point];
                 for (fa, w) in f_t[g.cell].iter_mut().zip(&g.weights) {
                     for k in 0..3 {
                         fa[k] += self.per_macro as f64 * w * f[k];
@@ -237,9 +244,10 @@ impl MacroSide {
         }
         self.started = true;
         self.fast_kick(half);
+        let (u, v, _) = self.body.state_mut();
         for &a in &self.eager {
             for k in 0..3 {
-                self.body.u[a][k] += self.dt * self.body.v[a][k];
+                u[a][k] += self.dt * v[a][k];
             }
         }
         self.lag += 1;
@@ -249,9 +257,10 @@ impl MacroSide {
     /// The drift the lazy points owe: `lag` MD steps at their constant velocity.
     fn catch_up(&mut self) {
         let t = self.lag as f64 * self.dt;
+        let (u, v, _) = self.body.state_mut();
         for &a in &self.lazy {
             for k in 0..3 {
-                self.body.u[a][k] += t * self.body.v[a][k];
+                u[a][k] += t * v[a][k];
             }
         }
         self.lag = 0;
@@ -263,7 +272,7 @@ impl MacroSide {
     pub fn pad_positions(&self, x_t: &[Vec<V3>], x_ref_t: &[Vec<V3>], out: &mut [V3]) {
         let Some(g) = &self.ghost else { return };
         let ug = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
-        let u = |a: usize| if a == g.point { ug } else { self.body.u[a] };
+        let u = |a: usize| if a == g.point { ug } else { self.body.u()[a] };
         for (p, x) in g.pads.iter().zip(out) {
             let (ua, ub) = (u(p.a), u(p.b));
             *x = std::array::from_fn(|k| p.x_ref[k] + (1.0 - p.w) * ua[k] + p.w * ub[k]);

@@ -5,6 +5,7 @@
 //! then only reads the cells the T ↔ M join touches and adds the join's force to their atoms'
 //! LAMMPS forces in the callback, before `fix nve`'s second half kick.
 
+pub mod body;
 pub mod interface;
 pub mod macro_side;
 pub mod seam;

@@ -38,16 +38,27 @@ pub fn potential(scene: &Scene) -> Vec<String> {
 /// Opens LAMMPS with the scene's sites (reference positions) as atoms 1..=N in an open box
 /// (shrink-wrapped on the lattice axes), the potential and the time step.
 pub fn open_scene(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> Result<Lammps> {
+    open_scene_typed(scene, sites, dim, &vec![1; sites.len()], &[scene.material.mass])
+}
+
+/// [`open_scene`] with atom types `types` (1-based) whose masses are `masses[type − 1]`
+/// (type 1 keeps `material.mass`): the 2-D seam's atoms carry their lumped masses, so that
+/// `fix nve` and `ke/atom` use them. The potential's `pair_coeff` lines must cover every type
+/// (`* *`).
+pub fn open_scene_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: &[i32], masses: &[f64]) -> Result<Lammps> {
     let mut lmp = Lammps::open_quiet()?;
     let (lo, hi) = scene_box(scene, sites, dim);
     lmp.commands(header(dim).iter().map(String::as_str))?;
     lmp.command(&format!("region domain block {} {} {} {} {} {} units box", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))?;
-    lmp.command("create_box 1 domain")?;
+    lmp.command(&format!("create_box {} domain", masses.len().max(1)))?;
     lmp.commands(potential(scene).iter().map(String::as_str))?;
+    for (t, m) in masses.iter().enumerate().skip(1) {
+        lmp.command(&format!("mass {} {m:.17e}", t + 1))?;
+    }
     lmp.command(&format!("timestep {}", scene.time.md_step))?;
     lmp.command("neigh_modify every 1 delay 0 check yes")?;
     let ids: Vec<Tag> = (1..=sites.len() as Tag).collect();
-    lmp.create_atoms(&ids, &vec![1; sites.len()], sites, None)?;
+    lmp.create_atoms(&ids, types, sites, None)?;
     lmp.command(&format!("compute {PE_COMPUTE} all pe/atom"))?;
     lmp.command(&format!("compute {KE_COMPUTE} all ke/atom"))?;
     Ok(lmp)
@@ -75,6 +86,11 @@ pub fn scene_box(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> ([f64; 3], [f
 /// output exists: the potential against LAMMPS, and LAMMPS's acceptance of the set-up (in a
 /// child `lmp` when this LAMMPS has no exceptions). Failures are [`InputError`]s.
 pub fn open_checked(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> anyhow::Result<Lammps> {
+    open_checked_typed(scene, sites, dim, &vec![1; sites.len()], &[scene.material.mass])
+}
+
+/// [`open_checked`] with atom types and per-type masses ([`open_scene_typed`]).
+pub fn open_checked_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: &[i32], masses: &[f64]) -> anyhow::Result<Lammps> {
     let probe = Lammps::open_quiet()?;
     if !probe.build_info().has_exceptions || std::env::var_os("PERIBRIDGE_VALIDATE_IN_CHILD").is_some() {
         let lmp = env!("PERIBRIDGE_LAMMPS_LMP");
@@ -91,7 +107,7 @@ pub fn open_checked(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> anyhow::Re
     }
     drop(probe);
     check_against_lammps(scene).map_err(InputError::from)?;
-    open_scene(scene, sites, dim).map_err(InputError::from)
+    open_scene_typed(scene, sites, dim, types, masses).map_err(InputError::from)
 }
 
 /// Refuses a `time.md_step` above the lattice's stable limit 2/ω_max ([`stability`]) unless

@@ -58,12 +58,17 @@ pub fn guard(body: &PdBody, step: u64, bound: f64) -> Result<(), BlowUp> {
             bound,
         });
     }
-    for a in 0..body.len() {
-        for (what, vals) in [("u", body.u[a]), ("v", body.v[a])] {
+    guard_state(&body.x, &body.u, &body.v, step, bound)
+}
+
+/// The state part of the guard: every u and v finite and |u| ≤ `bound` (points at `x`).
+pub fn guard_state(x: &[V3], u: &[V3], v: &[V3], step: u64, bound: f64) -> Result<(), BlowUp> {
+    for a in 0..x.len() {
+        for (what, vals) in [("u", u[a]), ("v", v[a])] {
             for val in vals {
                 let bad = !val.is_finite() || (what == "u" && val.abs() > bound);
                 if bad {
-                    return Err(BlowUp { step, point: a, x: body.x[a], what, value: val, bound });
+                    return Err(BlowUp { step, point: a, x: x[a], what, value: val, bound });
                 }
             }
         }

@@ -14,8 +14,10 @@ use serde_json::json;
 
 use super::checkpoint::{Checkpoint, Expected, SceneSource, CHECKPOINT_VERSION};
 use super::{check_stable_step, Outcome};
-use crate::coupling::interface::{Bonds, InterfaceBond, Join};
+use crate::coupling::body::{MacroBody, MeshBody};
+use crate::coupling::interface::{Bonds, InterfaceBond, Join, SeamJoin};
 use crate::coupling::macro_side::{Ghost, MacroSide, Pad};
+use crate::coupling::seam::{macro_mesh, Node, Seam, SeamError, SeamSpec};
 use crate::coupling::zone::CellInit;
 use crate::coupling::{self, TransitionZone};
 use crate::diagnostics::{self, EnergySample};
@@ -27,8 +29,9 @@ use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::mmmd::Absorber;
 use crate::output::{report, Claim, Reopened, RunDir, RunOptions};
 use crate::peridynamics::grid::{macro_body, spacing};
+use crate::peridynamics::CauchyBorn;
 use crate::peridynamics::PdBody;
-use crate::scene::{FilterKind, Geometry, InterfaceKind, Region, Scene, TransitionIntegrator};
+use crate::scene::{CauchyBornSource, FilterKind, Geometry, InterfaceKind, Layout, Region, Scene, TransitionIntegrator};
 use crate::tensor::V3;
 
 fn input(field: &str, message: String) -> anyhow::Error {
@@ -48,10 +51,177 @@ pub struct Coupled {
     pub pe_ref: Vec<f64>,
     /// Reference positions of T's atoms, by cell.
     pub zone_ref: Vec<Vec<V3>>,
-    /// The PD body's stable step 2/ω_max.
+    /// M's stable step 2/ω_max.
     pub stable_step: f64,
-    /// Atomic mass (g/mol).
-    pub mass: f64,
+    /// Mass of each LAMMPS atom (g/mol): `material.mass`, or a seam atom's lumped mass.
+    pub atom_mass: Vec<f64>,
+    /// The scene's cell of each of M's body points (the ghost's included).
+    pub body_cells: Vec<usize>,
+    /// The scene's site of each of T's atoms, by cell.
+    pub zone_sites: Vec<Vec<usize>>,
+}
+
+/// Refuses what the coupled run does not build: 3-D; in 2-D anything but the rectangle, the
+/// seam, no filter, single-rate T and the analytic nearest-neighbour pair potential on every
+/// atom type; the seam in 1-D.
+fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
+    let join = scene.interface();
+    if dim == 1 {
+        if join == InterfaceKind::Seam {
+            return Err(input(
+                "coupling.interface",
+                "\"seam\" is the 2-D join; the chain takes \"bond\", \"traction\" or \"displacement\"".into(),
+            ));
+        }
+        return Ok(());
+    }
+    if dim != 2 {
+        return Err(input(
+            "lattice.kind",
+            format!("{:?}: coupled runs are built for the chain and the triangular lattice so far; `peribridge baseline` runs this scene as pure MD", scene.lattice.kind),
+        ));
+    }
+    if scene.layout() != Layout::Rectangle {
+        return Err(input(
+            "regions.layout",
+            format!("{:?}: 2-D coupled runs are built for the paper's rectangle (layout = \"rectangle\")", scene.layout()),
+        ));
+    }
+    if join != InterfaceKind::Seam {
+        return Err(input(
+            "coupling.interface",
+            format!(
+                "\"{}\" is a 1-D join (one bond or ghost point at the chain's end); 2-D couples through the seam (\"seam\", the default)",
+                join.name()
+            ),
+        ));
+    }
+    if scene.filter.kind != FilterKind::None {
+        return Err(input(
+            "filter.kind",
+            format!("{:?}: the 2-D absorber is not built yet, nor the frozen filter in 2-D; use filter.kind = \"none\"", scene.filter.kind),
+        ));
+    }
+    if let Some(t) = &scene.time.transition {
+        let single = [t.r, t.phi, t.s].iter().all(|&dt| (dt / scene.time.md_step).round() as i64 == 1);
+        if !single || t.integrator == TransitionIntegrator::Gear {
+            return Err(input(
+                "time.transition",
+                "multi-rate (or Gear) transition cells are not built in 2-D yet: give r = phi = s = time.md_step with the impulse integrator".into(),
+            ));
+        }
+    }
+    if scene.material.analytic.is_none() || scene.cauchy_born_source() != CauchyBornSource::Analytic {
+        return Err(input(
+            "material.analytic",
+            "the 2-D seam and M's mesh need the pair potential in analytic form (and material.cauchy_born = \"analytic\")".into(),
+        ));
+    }
+    if let Some(c) = scene.resolved_pair_coeff().iter().find(|c| !c.trim_start().starts_with("* *")) {
+        return Err(input(
+            "material.pair_coeff",
+            format!("\"{c}\": a 2-D coupled run gives the seam's atoms types of their own (their lumped masses), so the coefficients must cover every type (\"* * …\")"),
+        ));
+    }
+    Ok(())
+}
+
+/// The 2-D join and M, built from the reference geometry before LAMMPS (the seam's lumped
+/// masses type LAMMPS's atoms).
+struct SeamPlan {
+    join: SeamJoin,
+    /// M's body points' cells, positions and masses, and its mesh.
+    cells: Vec<usize>,
+    body: MeshBody,
+    /// Mass of each LAMMPS atom.
+    atom_mass: Vec<f64>,
+}
+
+impl SeamPlan {
+    /// `cell_atom[k]`: (T cell, atom) of LAMMPS atom k (None in A).
+    fn new(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize], cell_atom: &[Option<(usize, usize)>]) -> Result<Self> {
+        let analytic = scene.material.analytic.expect("checked by check_scope");
+        let h = spacing(scene);
+        let cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Macro).collect();
+        let points: Vec<V3> = cells.iter().map(|&c| geometry.cell_centres[c]).collect();
+        let atoms: Vec<V3> = lmp_sites.iter().map(|&i| geometry.sites[i].x).collect();
+        let layout = |e: SeamError| match e {
+            SeamError::NotNearestNeighbour { .. } => input("material.pair_style", format!("{e}")),
+            e => input("regions", format!("the seam between T and M cannot be built: {e}")),
+        };
+        let spec = SeamSpec {
+            atoms: &atoms,
+            points: &points,
+            a0: scene.lattice.a0,
+            spacing: h,
+            potential: analytic,
+            mass: scene.material.mass,
+            periodic: [0.0; 2],
+        };
+        let seam = Seam::build(&spec).map_err(layout)?;
+        let mesh = macro_mesh(&points, h, [0.0; 2]).map_err(layout)?;
+        let mut point_mass: Vec<f64> = mesh.lumped_areas(points.len()).iter().map(|a| seam.density * a).collect();
+        let mut atom_mass = vec![scene.material.mass; atoms.len()];
+        for (k, n) in seam.nodes.iter().enumerate() {
+            match *n {
+                Node::Atom(i) => atom_mass[i] = seam.lumped_mass(k),
+                Node::Point(p) => point_mass[p] = seam.lumped_mass(k),
+            }
+        }
+        let material = CauchyBorn::new(analytic.build(), &geometry.lattice);
+        let body = MeshBody::new(points, mesh, material, point_mass);
+        let join = SeamJoin::new(seam, cell_atom, cells.len()).map_err(|k| {
+            input(
+                "regions.transition_cells",
+                format!("the seam reaches A's atom at {:?} Å: T must be at least two atom rows wider than the seam", atoms[k]),
+            )
+        })?;
+        Ok(SeamPlan { join, cells, body, atom_mass })
+    }
+}
+
+/// The rectangle's cells cut by A's edge hold a few T atoms (the jag), too few for a supercell:
+/// each goes to the nearest whole cell of T (cells of 9–17 atoms, as `docs/join2d.md` section 8),
+/// and the emptied cells are dropped. Outputs average over the scene's own cells, not these.
+fn merge_jag(geometry: &Geometry, zone_sites: &mut Vec<Vec<usize>>) {
+    let full = geometry.cell_size.iter().product::<usize>();
+    let centre = |c: &[usize]| -> V3 { std::array::from_fn(|d| c.iter().map(|&i| geometry.sites[i].x[d]).sum::<f64>() / c.len() as f64) };
+    let whole: Vec<(usize, V3)> =
+        (0..zone_sites.len()).filter(|&c| zone_sites[c].len() >= full).map(|c| (c, centre(&zone_sites[c]))).collect();
+    for c in 0..zone_sites.len() {
+        if zone_sites[c].len() >= full || whole.is_empty() {
+            continue;
+        }
+        for i in std::mem::take(&mut zone_sites[c]) {
+            let x = geometry.sites[i].x;
+            let d2 = |y: &V3| (0..3).map(|d| (x[d] - y[d]).powi(2)).sum::<f64>();
+            let (to, _) = whole.iter().min_by(|a, b| d2(&a.1).total_cmp(&d2(&b.1))).expect("T has a whole cell");
+            zone_sites[*to].push(i);
+        }
+    }
+    zone_sites.retain(|c| !c.is_empty());
+    for c in zone_sites.iter_mut() {
+        c.sort_unstable();
+    }
+}
+
+/// LAMMPS atom types for per-atom masses `mass`: type 1 for `m`, one more per distinct other
+/// mass (equal to 1e-12 relative); the masses are snapped to their type's.
+fn mass_types(mass: &mut [f64], m: f64) -> (Vec<i32>, Vec<f64>) {
+    let mut masses = vec![m];
+    let mut types = Vec::with_capacity(mass.len());
+    for x in mass.iter_mut() {
+        let t = match masses.iter().position(|&y| (y - *x).abs() <= 1e-12 * m) {
+            Some(t) => t,
+            None => {
+                masses.push(*x);
+                masses.len() - 1
+            }
+        };
+        *x = masses[t];
+        types.push(t as i32 + 1);
+    }
+    (types, masses)
 }
 
 impl Coupled {
@@ -60,15 +230,7 @@ impl Coupled {
     /// `force` accepts a macro step above the PD's stable limit.
     pub fn new(scene: &Scene, geometry: Geometry, u0: &[V3], v0: &[V3], force: bool) -> Result<Self> {
         let dim = geometry.lattice.dim();
-        if dim != 1 {
-            return Err(input(
-                "lattice.kind",
-                format!(
-                    "{:?}: coupled runs are built for the chain so far; `peribridge baseline` runs this scene as pure MD",
-                    scene.lattice.kind
-                ),
-            ));
-        }
+        check_scope(scene, dim)?;
         if scene.peridynamics.horizon != 1.0 {
             return Err(input(
                 "peridynamics.horizon",
@@ -94,7 +256,7 @@ impl Coupled {
 
         // LAMMPS holds A ∪ T and the displacement join's virtual atoms (M's first sites); its ids
         // follow the sites' order.
-        let join = scene.coupling.interface;
+        let join = scene.interface();
         let n_pads = match join {
             InterfaceKind::Displacement => scene.coupling.pad_atoms.unwrap_or(geometry.cell_size[0]),
             _ => 0,
@@ -107,26 +269,79 @@ impl Coupled {
             lmp_index[i] = k;
         }
         let x_ref: Vec<V3> = lmp_sites.iter().map(|&i| geometry.sites[i].x).collect();
-        let mut lmp = md::open_checked(scene, &x_ref, dim)?;
+        let t_cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Transition).collect();
+        // T's atoms by cell (cells in order, atoms in site order).
+        let mut zone_sites: Vec<Vec<usize>> = vec![Vec::new(); t_cells.len()];
+        let mut cell_atom: Vec<Option<(usize, usize)>> = vec![None; lmp_sites.len()];
+        {
+            let mut t_index = vec![usize::MAX; geometry.cell_centres.len()];
+            for (k, &c) in t_cells.iter().enumerate() {
+                t_index[c] = k;
+            }
+            for &i in &lmp_sites {
+                let c = t_index[geometry.sites[i].cell];
+                if geometry.sites[i].region == Region::Transition && c != usize::MAX {
+                    zone_sites[c].push(i);
+                }
+            }
+            if dim == 2 {
+                merge_jag(&geometry, &mut zone_sites);
+            }
+            for (c, sites) in zone_sites.iter().enumerate() {
+                for (a, &i) in sites.iter().enumerate() {
+                    cell_atom[lmp_index[i]] = Some((c, a));
+                }
+            }
+        }
+        let mut plan = if join == InterfaceKind::Seam { Some(SeamPlan::new(scene, &geometry, &lmp_sites, &cell_atom)?) } else { None };
+        let mut atom_mass = plan.as_ref().map_or_else(|| vec![scene.material.mass; lmp_sites.len()], |p| p.atom_mass.clone());
+        let (types, masses) = mass_types(&mut atom_mass, scene.material.mass);
+        let mut lmp = md::open_checked_typed(scene, &x_ref, dim, &types, &masses)?;
         lmp.command(&format!("thermo {every}"))?;
         lmp.command("thermo_style custom step pe ke etotal")?;
         lmp.command("run 0 post no")?;
         let pe_ref = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
-        let t_cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Transition).collect();
         let ghost_cell = *t_cells.last().expect("T has cells");
-        let ghosts = if join == InterfaceKind::Bond { vec![] } else { vec![ghost_cell] };
-        let (mut body, body_cells) = macro_body(scene, &geometry, u0, v0, &ghosts).map_err(InputError::from)?;
-        let stable_step = check_stable_step(scene, &mut body, force)?;
+        let ghosts = if matches!(join, InterfaceKind::Bond | InterfaceKind::Seam) { vec![] } else { vec![ghost_cell] };
+        // M: the PD body (1-D) or the mesh (2-D), with the cell means of the initial state.
+        let (mut pd, mut mesh, body_cells) = match plan.as_mut() {
+            None => {
+                let (b, cells) = macro_body(scene, &geometry, u0, v0, &ghosts).map_err(InputError::from)?;
+                (Some(b), None, cells)
+            }
+            Some(p) => {
+                let (uc, vc) = (diagnostics::coarse_grain(&geometry, u0), diagnostics::coarse_grain(&geometry, v0));
+                let mut m = std::mem::replace(
+                    &mut p.body,
+                    MeshBody::new(
+                        Vec::new(),
+                        Default::default(),
+                        CauchyBorn::new(scene.material.analytic.expect("checked").build(), &geometry.lattice),
+                        Vec::new(),
+                    ),
+                );
+                for (a, &c) in p.cells.iter().enumerate() {
+                    (m.u[a], m.v[a]) = (uc[c], vc[c]);
+                }
+                m.compute_forces();
+                (None, Some(m), p.cells.clone())
+            }
+        };
+        let body: &mut dyn MacroBody = match (pd.as_mut(), mesh.as_mut()) {
+            (Some(b), _) => b,
+            (None, Some(m)) => m,
+            (None, None) => unreachable!("M is the PD body or the mesh"),
+        };
+        let stable_step = check_stable_step(scene, body, force)?;
         check_reference_forces(scene, &geometry, &lmp_sites, &lmp.gather("f", 3)?, body.material().modulus_xx(), n_pads)?;
 
-        // T: its cells in order of x, atoms in order of x.
+        // T: its cells in order, atoms in site order (the chain: both in order of x).
         let mut init: Vec<CellInit> = Vec::new();
-        for &c in &t_cells {
-            let sites: Vec<usize> = (0..geometry.sites.len()).filter(|&i| geometry.sites[i].cell == c).collect();
+        for sites in &zone_sites {
             init.push((
                 sites.iter().map(|&i| lmp_index[i] as Tag + 1).collect(),
                 sites.iter().map(|&i| geometry.sites[i].x).collect(),
-                vec![scene.material.mass; sites.len()],
+                sites.iter().map(|&i| atom_mass[lmp_index[i]]).collect(),
                 sites.iter().map(|&i| [0, 1, 2].map(|k| geometry.sites[i].x[k] + u0[i][k])).collect(),
                 sites.iter().map(|&i| v0[i]).collect(),
             ));
@@ -158,30 +373,44 @@ impl Coupled {
         }
 
         // The join. The bond: T's last atom to M's first point, that point's energy at half
-        // weight. The paper's joins: the ghost (T's last cell centre) at half weight.
+        // weight. The paper's joins: the ghost (T's last cell centre) at half weight. The seam:
+        // T's cells that hold its atoms are read every step.
         let (tc, ta) = (nt - 1, zone_ref[nt - 1].len() - 1);
         let mut bonds: Option<Box<dyn Join>> = None;
         let mut ghost = None;
-        if join == InterfaceKind::Bond {
+        let mut joined = vec![tc];
+        if let Some(p) = plan {
+            joined = p.join.cells();
+            bonds = Some(Box::new(p.join));
+        } else if join == InterfaceKind::Bond {
+            let body = pd.as_mut().expect("1-D: the PD body");
             let p0 = (0..body.len()).min_by(|&a, &b| body.x[a][0].total_cmp(&body.x[b][0])).expect("M has points");
             bonds =
                 Some(Box::new(Bonds::new(vec![InterfaceBond { cell: tc, atom: ta, point: p0, d: body.x[p0][0] - zone_ref[tc][ta][0] }])));
             body.set_energy_weight(p0, 0.5);
         } else {
+            let body = pd.as_mut().expect("1-D: the PD body");
             let point = body_cells.iter().position(|&c| c == ghost_cell).expect("the ghost is a body point");
             body.set_energy_weight(point, 0.5);
             let weights = zone.cells[tc].mass.iter().map(|m| m / zone.cells[tc].total_mass).collect();
-            let pads = pad_sites.iter().map(|&i| pad_between(&body, geometry.sites[i].x)).collect::<Result<_>>()?;
+            let pads = pad_sites.iter().map(|&i| pad_between(body, geometry.sites[i].x)).collect::<Result<_>>()?;
             ghost = Some(Ghost { point, cell: tc, weights, traction: join == InterfaceKind::Traction, pads });
         }
-        body.compute_forces();
+        let body: Box<dyn MacroBody> = match (pd, mesh) {
+            (Some(mut b), _) => {
+                b.compute_forces();
+                Box::new(b)
+            }
+            (None, Some(m)) => Box::new(m),
+            (None, None) => unreachable!("M is the PD body or the mesh"),
+        };
         let mut side = MacroSide::new(body, bonds, ghost, scene.lattice.a0, scene.time.md_step, per_macro);
         side.energy_every = every;
         let side = Rc::new(RefCell::new(side));
         let hook = Rc::clone(&side);
         let refs = zone_ref.clone();
         zone.extra_force = Some(Box::new(move |step, x, f| hook.borrow_mut().step(step, x, f, &refs)));
-        zone.joined = vec![tc];
+        zone.joined = joined;
         if n_pads > 0 {
             zone.pads = pad_sites.iter().map(|&i| lmp_index[i] as Tag + 1).collect();
             zone.pad_x = pad_sites.iter().map(|&i| std::array::from_fn(|k| geometry.sites[i].x[k] + u0[i][k])).collect();
@@ -198,7 +427,7 @@ impl Coupled {
         let a_ids: Vec<Tag> =
             lmp_sites.iter().filter(|&&i| geometry.sites[i].region == Region::Atomistic).map(|&i| lmp_index[i] as Tag + 1).collect();
         let zone = coupling::attach(&mut lmp, zone, &a_ids)?;
-        Ok(Coupled { lmp, zone, side, geometry, lmp_sites, pe_ref, zone_ref, stable_step, mass: scene.material.mass })
+        Ok(Coupled { lmp, zone, side, geometry, lmp_sites, pe_ref, zone_ref, stable_step, atom_mass, body_cells, zone_sites })
     }
 
     /// Region energies (A, T, M; eV above the perfect lattice) at the current step, which must
@@ -219,23 +448,54 @@ impl Coupled {
         Ok(e)
     }
 
-    /// Total momentum of atoms and PD points (g/mol·Å/ps, x component) and Σ m |v|, at a macro
-    /// step.
-    pub fn momentum(&mut self) -> Result<(f64, f64)> {
+    /// Total momentum of atoms and M's points (g/mol·Å/ps, every component of the lattice's
+    /// dimension) and Σ m |v|, at a macro step.
+    pub fn momentum(&mut self) -> Result<(V3, f64)> {
         let v = self.lmp.gather("v", 3)?;
-        let mass = self.mass;
-        let (mut p, mut scale) = (0.0, 0.0);
-        for k in 0..self.lmp_sites.len() {
+        let dim = self.geometry.lattice.dim();
+        let (mut p, mut scale) = ([0.0; 3], 0.0);
+        let mut add = |m: f64, v: &[f64]| {
+            for k in 0..dim {
+                p[k] += m * v[k];
+            }
+            scale += m * v[..dim].iter().map(|c| c * c).sum::<f64>().sqrt();
+        };
+        for (k, m) in self.atom_mass.iter().enumerate() {
             // Virtual atoms are at rest: they add nothing.
-            p += mass * v[3 * k];
-            scale += mass * v[3 * k].abs();
+            add(*m, &v[3 * k..3 * k + 3]);
         }
         let s = self.side.borrow();
-        for (m, v) in s.body.mass.iter().zip(&s.v_now) {
-            p += m * v[0];
-            scale += m * v[0].abs();
+        for (m, v) in s.body.mass().iter().zip(&s.v_now) {
+            add(*m, v);
         }
         Ok((p, scale))
+    }
+
+    /// The 2-D field at macro step `step` (`field_<step>.csv`, every cell centre in the
+    /// baseline's order: A's and T's cells the mean displacement of their atoms, M's its
+    /// point's; and `field_<step>_macro.csv`, M's points alone), from LAMMPS's positions `x`.
+    fn write_fields(&self, dir: &RunDir, step: u64, x: &[f64]) -> Result<()> {
+        let g = &self.geometry;
+        let mut u = vec![[0.0; 3]; g.sites.len()];
+        for (k, &i) in self.lmp_sites.iter().enumerate() {
+            if g.sites[i].region == Region::Atomistic {
+                u[i] = std::array::from_fn(|d| x[3 * k + d] - g.sites[i].x[d]);
+            }
+        }
+        let z = self.zone.borrow();
+        for (cell, sites) in self.zone_sites.iter().enumerate() {
+            for ((xa, r), &i) in z.positions(cell, x).iter().zip(&self.zone_ref[cell]).zip(sites) {
+                u[i] = std::array::from_fn(|d| xa[d] - r[d]);
+            }
+        }
+        let mut cells = diagnostics::coarse_grain(g, &u);
+        let s = self.side.borrow();
+        for (a, &c) in self.body_cells.iter().enumerate() {
+            cells[c] = s.u_now[a];
+        }
+        let dim = g.lattice.dim();
+        dir.write_field(&format!("field_{step}.csv"), dim, g.cell_centres.iter().zip(&cells))?;
+        dir.write_field(&format!("field_{step}_macro.csv"), dim, self.body_cells.iter().map(|&c| (&g.cell_centres[c], &cells[c])))
     }
 }
 
@@ -260,17 +520,19 @@ fn pad_between(body: &PdBody, x: V3) -> Result<Pad> {
 /// round-off (1e-16 eV/Å for Morse), or a relaxed reference's residual.
 fn check_reference_forces(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize], f: &[f64], modulus: f64, pads: usize) -> Result<()> {
     let tol = (1e-9 * modulus).max(if scene.lattice.relax { 10.0 * md::RELAX_FTOL } else { 0.0 });
+    let dim = geometry.lattice.dim();
     let worst = (0..lmp_sites.len())
         .filter(|&k| geometry.sites[lmp_sites[k]].region == Region::Transition)
-        .map(|k| (k, f[3 * k]))
-        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
-    let Some((k, fx)) = worst.filter(|w| w.1.abs() > tol) else { return Ok(()) };
-    let what = format!(
-        "LAMMPS puts {fx:.3e} eV/Å on T's atom {} (x = {:.2} Å) in the reference lattice",
-        k + 1,
-        geometry.sites[lmp_sites[k]].x[0]
-    );
-    Err(match scene.coupling.interface {
+        .map(|k| (k, f[3 * k..3 * k + dim].iter().map(|c| c * c).sum::<f64>().sqrt()))
+        .max_by(|a, b| a.1.total_cmp(&b.1));
+    let Some((k, norm)) = worst.filter(|w| w.1 > tol) else { return Ok(()) };
+    let (fk, xk) = (&f[3 * k..3 * k + dim], &geometry.sites[lmp_sites[k]].x[..dim]);
+    let what = if dim == 1 {
+        format!("LAMMPS puts {:.3e} eV/Å on T's atom {} (x = {:.2} Å) in the reference lattice", fk[0], k + 1, xk[0])
+    } else {
+        format!("LAMMPS puts |f| = {norm:.3e} eV/Å (f = {fk:.3?}) on T's atom {} (x = {xk:.2?} Å) in the reference lattice", k + 1)
+    };
+    Err(match scene.interface() {
         InterfaceKind::Displacement => input(
             "coupling.pad_atoms",
             format!("{pads}: {what}, so the virtual atoms do not cover the potential's reach: add more (two cutoffs' worth for EAM)"),
@@ -413,7 +675,10 @@ fn drive(
             samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: c.energies()? });
             removed.push(c.zone.borrow().absorber.as_ref().map_or(0.0, |a| a.removed));
         }
-        if sample_now && step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) {
+        let dim = c.geometry.lattice.dim();
+        if sample_now && step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) && dim != 1 {
+            c.write_fields(&dir, step / per_macro, &x)?;
+        } else if sample_now && step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) {
             let z = c.zone.borrow();
             let sites = &c.geometry.sites;
             let mut atoms: Vec<(f64, f64)> = c
@@ -427,7 +692,7 @@ fn drive(
                 atoms.extend(z.positions(cell, &x).iter().zip(&c.zone_ref[cell]).map(|(x, r)| (r[0], x[0] - r[0])));
             }
             let s = c.side.borrow();
-            let points: Vec<(f64, f64)> = (0..s.body.len()).filter(|&a| s.free(a)).map(|a| (s.body.x[a][0], s.u_now[a][0])).collect();
+            let points: Vec<(f64, f64)> = (0..s.body.len()).filter(|&a| s.free(a)).map(|a| (s.body.x()[a][0], s.u_now[a][0])).collect();
             profiles.push((step / per_macro, atoms, points));
         }
         sample_now = true;
@@ -500,7 +765,14 @@ fn drive(
     }
     report::write_energy(&dir, &format!("{}: region energies (coupled, filter {:?})", scene.name, scene.filter.kind), &samples)?;
     let curves: Vec<(u64, Vec<(f64, f64)>)> = profiles.iter().map(|(s, a, p)| (*s, a.iter().chain(p).copied().collect())).collect();
-    report::plot_profiles(&dir, &format!("{}: displacement (coupled, filter {:?})", scene.name, scene.filter.kind), &c.geometry, &curves)?;
+    if c.geometry.lattice.dim() == 1 {
+        report::plot_profiles(
+            &dir,
+            &format!("{}: displacement (coupled, filter {:?})", scene.name, scene.filter.kind),
+            &c.geometry,
+            &curves,
+        )?;
+    }
 
     let e0 = samples.first().map_or(1.0, EnergySample::total);
     let balance = samples.iter().zip(&removed).map(|(s, r)| ((s.total() + r - e0) / e0).abs()).fold(0.0, f64::max);
@@ -513,7 +785,7 @@ fn drive(
         "final_energy_fractions": samples.last().map(|s| s.regions.map(|e| e / e0)),
         "initial_energy_ev": e0,
         "stable_macro_step": c.stable_step,
-        "momentum_relative": if p_scale > 0.0 { p.abs() / p_scale } else { 0.0 },
+        "momentum_relative": if p_scale > 0.0 { p.iter().map(|c| c * c).sum::<f64>().sqrt() / p_scale } else { 0.0 },
         "wall_seconds": wall.elapsed().as_secs_f64(),
         "md_steps": md_steps,
         "seconds_per_md_step": loop_seconds / md_steps.max(1) as f64,

@@ -7,9 +7,9 @@ pub mod pure_pd;
 
 use anyhow::Result;
 
+use crate::coupling::body::MacroBody;
 use crate::error::InputError;
 use crate::output::RunOptions;
-use crate::peridynamics::{stable_step, PdBody};
 use crate::scene::Scene;
 
 /// What a finished run reports.
@@ -34,13 +34,13 @@ pub fn run_from(scene: &Scene, opts: &RunOptions, source: Option<checkpoint::Sce
     coupled::run(scene, opts, source)
 }
 
-/// Refuses a macro step above the PD body's stable limit 2/ω_max unless `force`; returns the
-/// limit.
-pub fn check_stable_step(scene: &Scene, body: &mut PdBody, force: bool) -> Result<f64> {
-    let limit = stable_step(body);
+/// Refuses a macro step above M's stable limit 2/ω_max unless `force`; returns the limit
+/// (the PD body: power iteration; the 2-D mesh: a Gershgorin bound).
+pub fn check_stable_step(scene: &Scene, body: &mut dyn MacroBody, force: bool) -> Result<f64> {
+    let (limit, what, how) = body.stable_step();
     if scene.time.macro_step > limit && !force {
         return Err(InputError(format!(
-            "scene: `time.macro_step`: {} ps is above the PD body's stable limit 2/ω_max = {limit:.6} ps (largest eigenvalue of the linearised operator); lower it, or pass --force to run anyway",
+            "scene: `time.macro_step`: {} ps is above the {what}'s stable limit 2/ω_max = {limit:.6} ps ({how}); lower it, or pass --force to run anyway",
             scene.time.macro_step
         ))
         .into());

@@ -57,8 +57,12 @@ pub struct Scene {
 #[serde(rename_all = "snake_case")]
 pub enum InterfaceKind {
     /// One bond from T's last atom to M's first point with the Cauchy–Born energy of the gap:
-    /// no ghost force and energy-conserving, for nearest-neighbour pair potentials.
+    /// no ghost force and energy-conserving, for nearest-neighbour pair potentials (1-D only).
     Bond,
+    /// The 2-D seam of Cauchy–Born triangles between T's outer atoms and M's first rings
+    /// (`docs/join2d.md`): no ghost force under any uniform strain, corners included, and
+    /// energy-conserving, for nearest-neighbour pair potentials (2-D only; the 2-D default).
+    Seam,
     /// The paper's traction-force match (Sec. 2.4, option 1): T's last cell centre is a ghost
     /// PD point, and its PD force acts on the cell's centre of mass r_α (Eq. 14).
     /// Energy-conserving, but a loaded cell face contracts: it has ghost forces.
@@ -70,11 +74,12 @@ pub enum InterfaceKind {
     Displacement,
 }
 
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CouplingSpec {
-    #[serde(default = "default_interface")]
-    pub interface: InterfaceKind,
+    /// The join (default: `bond` for the chain, `seam` in 2-D; see [`Scene::interface`]).
+    #[serde(default)]
+    pub interface: Option<InterfaceKind>,
     /// Virtual atoms beyond T (displacement interface only; default: one PD cell's atoms).
     /// They must cover the potential's reach of T's last atom: 1 for nearest-neighbour pairs,
     /// two cutoffs for EAM (the density of a neighbour's neighbours).
@@ -88,17 +93,8 @@ impl InterfaceKind {
             InterfaceKind::Bond => "bond",
             InterfaceKind::Traction => "traction",
             InterfaceKind::Displacement => "displacement",
+            InterfaceKind::Seam => "seam",
         }
-    }
-}
-
-fn default_interface() -> InterfaceKind {
-    InterfaceKind::Bond
-}
-
-impl Default for CouplingSpec {
-    fn default() -> Self {
-        CouplingSpec { interface: default_interface(), pad_atoms: None }
     }
 }
 
@@ -380,6 +376,12 @@ impl Scene {
             LatticeKind::Chain => Layout::OneSided,
             _ => Layout::Centered,
         })
+    }
+
+    /// The T ↔ M join: `coupling.interface`, or the default of the lattice's dimension (the
+    /// bond for the chain, the seam otherwise).
+    pub fn interface(&self) -> InterfaceKind {
+        self.coupling.interface.unwrap_or(if self.lattice.kind == LatticeKind::Chain { InterfaceKind::Bond } else { InterfaceKind::Seam })
     }
 
     /// MD steps per macro step Δt_m (validated to be an integer).

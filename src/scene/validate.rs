@@ -137,12 +137,12 @@ impl Scene {
 
     fn validate_coupling(&self) -> Check {
         let Some(pads) = self.coupling.pad_atoms else { return Ok(()) };
-        if self.coupling.interface != InterfaceKind::Displacement {
+        if self.interface() != InterfaceKind::Displacement {
             return Err(SceneError::new(
                 "coupling.pad_atoms",
                 format!(
                     "is for coupling.interface = \"displacement\" only (this scene has \"{}\"): the other joins have no virtual atoms",
-                    self.coupling.interface.name()
+                    self.interface().name()
                 ),
             ));
         }
