@@ -1,6 +1,7 @@
 //! `peribridge compare RUN BASELINE`: the macro error e_M = ‖u_M − ū_MD‖₂ / ‖ū_MD‖₂ of a run
 //! against its pure-MD baseline at every common output step (DESIGN.md section 4), ū_MD being
-//! the baseline's displacement averaged over the atoms of each PD cell. The result goes into
+//! the baseline's displacement averaged over the atoms of each PD cell (2-D: both components,
+//! over M's points of `field_<step>_macro.csv` against the baseline's `field_<step>.csv`). The result goes into
 //! the run's `summary.json` (`metrics.macro_error`, keyed by macro step). Where the baseline's
 //! M is still at rest (the wave has not reached it) e_M is a ratio of round-off and is recorded
 //! as undefined (null), with the reason printed.
@@ -63,6 +64,11 @@ pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)
         .collect();
     let mut out = Vec::new();
     for step in steps {
+        let (mine, theirs) = (run.join(format!("field_{step}_macro.csv")), baseline.join(format!("field_{step}.csv")));
+        if mine.exists() && theirs.exists() {
+            out.push((step, field_error(&read_csv(&mine)?.1, &read_csv(&theirs)?.1).with_context(|| format!("macro step {step}"))?));
+            continue;
+        }
         let (mine, theirs) = (run.join(format!("profile_{step}_macro.csv")), baseline.join(format!("profile_{step}_cells.csv")));
         if !mine.exists() || !theirs.exists() {
             continue;
@@ -71,7 +77,7 @@ pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)
     }
     if out.is_empty() {
         bail!(
-            "{} and {} have no 1-D profile step in common (profile_<step>_macro.csv / profile_<step>_cells.csv)",
+            "{} and {} have no output step in common (1-D: profile_<step>_macro.csv / profile_<step>_cells.csv; 2-D: field_<step>_macro.csv / field_<step>.csv)",
             run.display(),
             baseline.display()
         );
@@ -92,6 +98,24 @@ fn macro_error(mine: &[Vec<f64>], cells: &[Vec<f64>]) -> Result<MacroError> {
         in_m = in_m.max(c[1].abs());
     }
     let peak = cells.iter().fold(0.0f64, |m, c| m.max(c[1].abs()));
+    Ok(if in_m < AT_REST * peak { MacroError::AtRest { in_m, peak } } else { MacroError::Defined((num / den).sqrt()) })
+}
+
+/// e_M in 2-D: the run's M points (rows X, Y, ux, uy) matched by position to the baseline's
+/// cell means (the same columns, every cell), both components.
+fn field_error(mine: &[Vec<f64>], cells: &[Vec<f64>]) -> Result<MacroError> {
+    let key = |r: &[f64]| ((r[0] * 1e4).round() as i64, (r[1] * 1e4).round() as i64);
+    let by_pos: std::collections::HashMap<(i64, i64), &Vec<f64>> = cells.iter().map(|c| (key(c), c)).collect();
+    let (mut num, mut den, mut in_m) = (0.0, 0.0, 0.0f64);
+    for row in mine {
+        let Some(c) = by_pos.get(&key(row)) else {
+            bail!("macro point at ({}, {}) Å has no baseline cell: were the two runs made from the same scene geometry?", row[0], row[1])
+        };
+        num += (row[2] - c[2]).powi(2) + (row[3] - c[3]).powi(2);
+        den += c[2] * c[2] + c[3] * c[3];
+        in_m = in_m.max(c[2].hypot(c[3]));
+    }
+    let peak = cells.iter().fold(0.0f64, |m, c| m.max(c[2].hypot(c[3])));
     Ok(if in_m < AT_REST * peak { MacroError::AtRest { in_m, peak } } else { MacroError::Defined((num / den).sqrt()) })
 }
 

@@ -145,7 +145,7 @@ fn patch_test(text: &str, skip: usize, eps: f64) -> (Vec<(&'static str, usize, f
     let side = c.side.borrow();
     let n = side.body.len();
     for a in (0..n - 2).filter(|&a| side.free(a)) {
-        check("PD point", a, side.body.force[a][0] + side.interface_force(a)[0]);
+        check("PD point", a, side.body.force()[a][0] + side.interface_force(a)[0]);
     }
     let mut strain = [[0.0; 3]; 3];
     strain[0][0] = eps;
