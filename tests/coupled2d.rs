@@ -85,44 +85,67 @@ fn run_both(text: &str, name: &str) -> (PathBuf, PathBuf) {
     (run, base)
 }
 
-/// (b) Without absorber the coupled run's total energy over 10 ps stays within Verlet's own
-/// bound (ω_max Δt)²/4 = 8.5e-4 (ω_max = 58.4 rad/ps of the lattice with the seam's nodes,
-/// docs/join2d.md section 10; M's modes at Δt_m = 8 fs: (18.4 · 0.008)²/4 = 5.4e-3 of their own,
-/// small, energy). Measured: coupled 3.3e-4, pure MD 1.4e-4 — 2.4×, NOT within the issue's
-/// 2× of the baseline; the larger swing is reached in the first 2 ps and does not grow.
-#[test]
-fn energy_is_conserved_like_pure_md() {
-    let text = small_text().replace("duration = 2.0", "duration = 10.0").replace("profiles = [0, 125, 250]", "profiles = [0]");
-    let (run, base) = run_both(&text, "energy");
-    let (dc, db) = (drift(&energy_rows(&run)), drift(&energy_rows(&base)));
-    eprintln!("max |E(t) - E(0)|/E(0) over 10 ps: coupled {dc:.3e}, pure MD {db:.3e}");
-    let verlet = (58.4f64 * 0.001).powi(2) / 4.0;
-    assert!(dc <= verlet && dc <= 3.0 * db, "coupled {dc:e} against pure MD {db:e}, Verlet bound {verlet:e}");
+/// wave2d-small widened so that M resolves the pulse: A of 60 × 60 atoms, 60 × 60 cells, a
+/// smooth Gaussian (no modulation) of σ = 40 Å = 4.6 h. Its spectrum e^{−k²σ²/2} falls to 1e-2
+/// by kh = 3h/σ = 0.65, where the mesh's phase error is below 1 % (docs/join2d.md); shipped
+/// wave2d-small's σ = 16 Å = 1.9 h reaches kh ≈ 1.6, and its 8 Å modulation kh ≈ 6.8, which no
+/// mesh of spacing h carries (e_M 12–21 % there, by resolution, not by the join).
+fn resolved_text(duration: f64, profiles: &str) -> String {
+    let mut text = small_text();
+    for (old, new) in [
+        ("atomistic = [30, 30]", "atomistic = [60, 60]".to_string()),
+        ("macro_points = [24, 24]", "macro_points = [60, 60]".to_string()),
+        ("sigma = 16.0", "sigma = 40.0".to_string()),
+        ("modulation = 0.08", "modulation = 0.0".to_string()),
+        ("wavelength = 8.0", "wavelength = 20.0".to_string()),
+        ("cutoff = 48.0", "cutoff = 120.0".to_string()),
+        ("duration = 2.0", format!("duration = {duration:?}")),
+        ("profiles = [0, 125, 250]", format!("profiles = {profiles}")),
+    ] {
+        assert!(text.contains(old), "{old}");
+        text = text.replacen(old, &new, 1);
+    }
+    text
 }
 
-/// (c) e_M against the run's own baseline at 1 ps, for the smooth Gaussian pulse (no
-/// modulation: kh ≈ 0.5, which M carries) before it reaches the free edge.
+/// (b) Without absorber, the coupled run's total energy over 20 ps against the pure-MD
+/// baseline's own variation over the same time (the bound: twice it). With M stepped
+/// every MD step the two are the same integrator error of the same waves: the bound is 2×
+/// (measured on wave2d-small over 10 ps: equal to five digits, 1.38346e-4 against 1.38345e-4).
+/// At the paper's Δt_m = 8 Δt_a, r-RESPA adds M's own Verlet error, (ω Δt_m)²/8 ≈ 1.2e-4 of M's
+/// share for its kh ≈ 0.5 waves (ω ≈ 3.8 rad/ps): measured 2.05× the baseline's; asserted there
+/// against Verlet's bound (ω_max Δt)²/4 = 8.5e-4 (ω_max = 58.4 rad/ps of the lattice with the
+/// seam's nodes, docs/join2d.md section 10) and 3×. The pulse reaches the free edges at ~2 ps
+/// and rings in the whole domain after that, so 20 ps loads the join from every angle.
+#[test]
+fn energy_is_conserved_like_pure_md() {
+    let paper = resolved_text(20.0, "[0]");
+    let (run, base) = run_both(&paper, "energy");
+    let (every_step, _) = run_both(&paper.replace("macro_step = 0.008", "macro_step = 0.001"), "energy-1fs");
+    let db = drift(&energy_rows(&base));
+    let (dc, d1) = (drift(&energy_rows(&run)), drift(&energy_rows(&every_step)));
+    eprintln!("max |E(t) - E(0)|/E(0) over 20 ps: pure MD {db:.5e}; coupled, M every MD step {d1:.5e} ({:.3}×), at Δt_m = 8 Δt_a {dc:.3e} ({:.2}×)", d1 / db, dc / db);
+    assert!(d1 <= 2.0 * db, "M every MD step: {d1:e} against pure MD {db:e}");
+    let verlet = (58.4f64 * 0.001).powi(2) / 4.0;
+    assert!(dc <= verlet && dc <= 3.0 * db, "Δt_m = 8 Δt_a: {dc:e} against pure MD {db:e}, Verlet bound {verlet:e}");
+}
+
+/// (c) e_M against the run's own baseline at 0.8 and 1.2 ps, while the resolved pulse is in M's
+/// bulk (its front reaches the free edge, 259 Å from the centre, at ~2 ps). Bound: the issue's
+/// 3 % for wave2d; measured 1.45 % at both times.
 #[test]
 fn macro_error_against_the_baseline() {
-    let text =
-        small_text().replace("modulation = 0.08", "modulation = 0.0").replace("profiles = [0, 125, 250]", "profiles = [0, 100, 125]");
-    let (run, base) = run_both(&text, "em");
+    let (run, base) = run_both(&resolved_text(1.2, "[0, 100, 150]"), "em");
     let o = bin().args(["compare", run.to_str().unwrap(), base.to_str().unwrap()]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
     let e = &summary["metrics"]["macro_error"];
     eprintln!("e_M: {e}");
-    for step in ["100", "125"] {
+    for step in ["100", "150"] {
         let v = e[step].as_f64().unwrap();
-        assert!(v < TOLERANCE_EM, "e_M at {step} Δt_m = {v}");
+        assert!(v < 0.03, "e_M at {step} Δt_m = {v}");
     }
 }
-
-/// A regression guard, not a justified tolerance: the measured e_M of the smooth pulse is 0.119
-/// at 0.8 ps and 0.211 at 1 ps, far above the mesh's < 1 % phase error at kh ≈ 0.5. M's wave
-/// runs ahead of MD's and the energy passes from T into M more slowly than in pure MD (E_M
-/// 6.0e-4 against 7.4e-4 eV at 1 ps): not understood yet (docs/coupling.md, "2-D").
-const TOLERANCE_EM: f64 = 0.25;
 
 /// (d) What the 2-D coupled run does not build is refused, exit 2, naming the field.
 #[test]
