@@ -163,6 +163,59 @@ pub fn compare(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)>> {
     Ok(errors)
 }
 
+/// The paper's Fig. 12 for 2-D runs: at each common field step, |u| of every run on the coarse
+/// points side by side, and (for two runs) |u₁ − u₂|, on one colour scale, with A's and A ∪ T's
+/// rectangles drawn over; `field_<step>.png`.
+fn field_overlays(out: &Path, runs: &[std::path::PathBuf], steps: &[u64], summary: &serde_json::Value) -> Result<Vec<std::path::PathBuf>> {
+    use crate::output::plot::{field_maps, FieldMap};
+    let scene: crate::scene::Scene = serde_json::from_value(summary["scene"].clone()).context("the run's summary holds no scene")?;
+    let g = scene.geometry();
+    let dt = scene.time.macro_step;
+    let frame = |region: crate::scene::Region| -> [f64; 4] {
+        let xs = g
+            .sites
+            .iter()
+            .filter(|s| s.region == region || (region == crate::scene::Region::Transition && s.region == crate::scene::Region::Atomistic));
+        xs.fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, s| {
+            [b[0].min(s.x[0]), b[1].min(s.x[1]), b[2].max(s.x[0]), b[3].max(s.x[1])]
+        })
+    };
+    let frames = [frame(crate::scene::Region::Atomistic), frame(crate::scene::Region::Transition)];
+    let cell = crate::peridynamics::grid::spacing(&scene);
+    let mut written = Vec::new();
+    for &step in steps {
+        let mut fields = Vec::new();
+        for dir in runs {
+            let path = dir.join(format!("field_{step}.csv"));
+            if path.exists() {
+                let s = read_summary(dir)?;
+                fields.push((
+                    format!("{} ({})", s["scene"]["name"].as_str().unwrap_or("?"), s["mode"].as_str().unwrap_or("?")),
+                    read_csv(&path)?.1,
+                ));
+            }
+        }
+        let mut maps: Vec<FieldMap> = fields
+            .iter()
+            .map(|(label, rows)| FieldMap {
+                title: format!("|u|, {label}"),
+                points: rows.iter().map(|r| (r[0], r[1], r[2].hypot(r[3]))).collect(),
+                own_scale: false,
+            })
+            .collect();
+        if let [(_, a), (_, b)] = &fields[..] {
+            if a.len() == b.len() {
+                let diff = a.iter().zip(b).map(|(p, q)| (p[0], p[1], (p[2] - q[2]).hypot(p[3] - q[3]))).collect();
+                maps.push(FieldMap { title: "|u₁ − u₂|".into(), points: diff, own_scale: true });
+            }
+        }
+        let file = out.join(format!("field_{step}.png"));
+        field_maps(&file, &format!("displacement at {:.2} ps ({step} Δt_m; Fig. 12)", step as f64 * dt), &maps, cell, &frames)?;
+        written.push(file);
+    }
+    Ok(written)
+}
+
 /// `peribridge overlay OUT RUN…`: the paper's Figs. 7–9 across runs of one scene —
 /// `profiles_<step>.png` (u(x) of every run at each common profile step; for a baseline its
 /// per-atom profile) and `residual.png` (log10 E_A/E(0) against t, the energy left in A).
@@ -183,7 +236,11 @@ pub fn overlay(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::path:
     let steps: Vec<u64> =
         summary["scene"]["output"]["profiles"].as_array().map(|a| a.iter().filter_map(|v| v.as_u64()).collect()).unwrap_or_default();
     let mut written = Vec::new();
-    for step in steps {
+    let two_d = runs.iter().all(|d| d.join(format!("field_{}.csv", steps.first().copied().unwrap_or(0))).exists());
+    if two_d {
+        written.extend(field_overlays(out, runs, &steps, &summary)?);
+    }
+    for step in steps.iter().copied().filter(|_| !two_d) {
         let mut series = Vec::new();
         for dir in runs {
             let path = dir.join(format!("profile_{step}.csv"));

@@ -130,20 +130,24 @@ fn energy_is_conserved_like_pure_md() {
     assert!(dc <= verlet && dc <= 3.0 * db, "Δt_m = 8 Δt_a: {dc:e} against pure MD {db:e}, Verlet bound {verlet:e}");
 }
 
-/// (c) e_M against the run's own baseline at 0.8 and 1.2 ps, while the resolved pulse is in M's
-/// bulk (its front reaches the free edge, 259 Å from the centre, at ~2 ps). Bound: the issue's
-/// 3 % for wave2d; measured 1.45 % at both times.
+/// (c) e_M against the run's own baseline. At 0.8 and 1.2 ps the pulse's ring (radius ≈ c t =
+/// 50–80 Å) is still inside A ∪ T (±90 Å) and M holds its leading tail: e_M 1.45 % (bound 3 %,
+/// the for wave2d). At 2.4 ps the ring has crossed the seam into M (radius ≈ 153 Å):
+/// e_M is 16.4 %, with M's peak 4 Å behind MD's along the rows (0°) and level with it at 90°,
+/// and 3–6 % too high. That is the join's dynamic error, NOT the 3 %: asserted only
+/// as a guard against it getting worse (bound 0.2) until it is understood (docs/coupling.md,
+/// "2-D").
 #[test]
 fn macro_error_against_the_baseline() {
-    let (run, base) = run_both(&resolved_text(1.2, "[0, 100, 150]"), "em");
+    let (run, base) = run_both(&resolved_text(2.4, "[0, 100, 150, 300]"), "em");
     let o = bin().args(["compare", run.to_str().unwrap(), base.to_str().unwrap()]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
     let e = &summary["metrics"]["macro_error"];
     eprintln!("e_M: {e}");
-    for step in ["100", "150"] {
+    for (step, bound) in [("100", 0.03), ("150", 0.03), ("300", 0.2)] {
         let v = e[step].as_f64().unwrap();
-        assert!(v < 0.03, "e_M at {step} Δt_m = {v}");
+        assert!(v < bound, "e_M at {step} Δt_m = {v} (bound {bound})");
     }
 }
 

@@ -163,7 +163,7 @@ impl MacroBody for MeshBody {
     }
     fn compute_forces(&mut self) {
         self.force.iter_mut().for_each(|f| *f = [0.0; 3]);
-        self.mesh.energy_forces(&self.material, &self.u, &mut self.force);
+        self.mesh.forces(&self.material, &self.u, &mut self.force);
     }
     fn potential_energy_at(&self, u: &[V3]) -> f64 {
         self.mesh.energy(&self.material, u)

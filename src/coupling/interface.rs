@@ -158,7 +158,7 @@ impl Join for SeamJoin {
         x_ref_t: &[Vec<V3>],
         f_t: &mut [Vec<V3>],
         f_points: &mut [V3],
-        _with_energy: bool,
+        with_energy: bool,
     ) -> f64 {
         let mut s = self.scratch.borrow_mut();
         let (ua, fa, fp) = &mut *s;
@@ -169,7 +169,7 @@ impl Join for SeamJoin {
         for &p in &self.points {
             fp[p] = [0.0; 3];
         }
-        let e = self.seam.energy_forces(ua, body.u(), fa, fp);
+        let e = self.seam.forces(ua, body.u(), fa, fp, with_energy);
         for &(c, k, i) in &self.atoms {
             for q in 0..3 {
                 f_t[c][k][q] += fa[i][q];

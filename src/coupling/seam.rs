@@ -247,11 +247,22 @@ impl CbTriangles {
 
     /// Adds f_a = −Σ_e A_e P(F_e) ∇N_a to `force` and returns the energy.
     pub fn energy_forces(&self, material: &dyn Material, u: &[V3], force: &mut [V3]) -> f64 {
+        self.accumulate(material, u, force, true)
+    }
+
+    /// The forces alone (the energy costs as much again, and the step needs it only at samples).
+    pub fn forces(&self, material: &dyn Material, u: &[V3], force: &mut [V3]) {
+        self.accumulate(material, u, force, false);
+    }
+
+    fn accumulate(&self, material: &dyn Material, u: &[V3], force: &mut [V3], with_energy: bool) -> f64 {
         let mut e = 0.0;
         for t in 0..self.len() {
             let h = self.gradient(t, u);
             let tri = &self.triangles[t];
-            e += tri.area * material.energy(&h);
+            if with_energy {
+                e += tri.area * material.energy(&h);
+            }
             let p = material.stress(&h);
             for (a, g) in tri.nodes.iter().zip(&tri.grad) {
                 for i in 0..2 {
@@ -601,9 +612,13 @@ impl Seam {
     /// Energy of the seam triangles, Σ A_e (W(F_e) − W(I)), and their forces added to
     /// `f_atoms` (on top of LAMMPS's) and `f_points` (on top of M's).
     pub fn element_forces(&self, u_atoms: &[V3], u_points: &[V3], f_atoms: &mut [V3], f_points: &mut [V3]) -> f64 {
+        self.element_part(u_atoms, u_points, f_atoms, f_points, true)
+    }
+
+    fn element_part(&self, u_atoms: &[V3], u_points: &[V3], f_atoms: &mut [V3], f_points: &mut [V3], with_energy: bool) -> f64 {
         let u = self.gather(u_atoms, u_points);
         let mut f = vec![[0.0; 3]; u.len()];
-        let e = self.elements.energy_forces(&self.material, &u, &mut f);
+        let e = self.elements.accumulate(&self.material, &u, &mut f, with_energy);
         for (n, fk) in self.nodes.iter().zip(&f) {
             let dst = match *n {
                 Node::Atom(i) => &mut f_atoms[i],
@@ -620,6 +635,10 @@ impl Seam {
     /// energy −Σ (1 − w_b)(φ(r_b) − φ(|R_b|)), and its forces added to `f_atoms`
     /// (f_i = −(1 − w) φ'(r) r̂, r̂ from i to j).
     pub fn subtract_forces(&self, u_atoms: &[V3], f_atoms: &mut [V3]) -> f64 {
+        self.subtract_part(u_atoms, f_atoms, true)
+    }
+
+    fn subtract_part(&self, u_atoms: &[V3], f_atoms: &mut [V3], with_energy: bool) -> f64 {
         let mut e = 0.0;
         for b in &self.bonds {
             let c = 1.0 - b.weight;
@@ -627,7 +646,9 @@ impl Seam {
             let r = [b.r0[0] + du[0], b.r0[1] + du[1], 0.0];
             let (len, len0) = (dot(r, r).sqrt(), dot(b.r0, b.r0).sqrt());
             let dr = (2.0 * dot(b.r0, du) + dot(du, du)) / (len + len0);
-            e -= c * self.potential.energy_delta(len0, dr);
+            if with_energy {
+                e -= c * self.potential.energy_delta(len0, dr);
+            }
             let t = c * self.potential.d1(len) / len;
             for k in 0..2 {
                 f_atoms[b.i][k] -= t * r[k];
@@ -639,7 +660,12 @@ impl Seam {
 
     /// Both: the join's whole energy and forces on top of LAMMPS's (atoms) and M's (points).
     pub fn energy_forces(&self, u_atoms: &[V3], u_points: &[V3], f_atoms: &mut [V3], f_points: &mut [V3]) -> f64 {
-        self.element_forces(u_atoms, u_points, f_atoms, f_points) + self.subtract_forces(u_atoms, f_atoms)
+        self.forces(u_atoms, u_points, f_atoms, f_points, true)
+    }
+
+    /// The join's forces, and its energy only `with_energy` (else 0): the step's path.
+    pub fn forces(&self, u_atoms: &[V3], u_points: &[V3], f_atoms: &mut [V3], f_points: &mut [V3], with_energy: bool) -> f64 {
+        self.element_part(u_atoms, u_points, f_atoms, f_points, with_energy) + self.subtract_part(u_atoms, f_atoms, with_energy)
     }
 
     /// The join's energy alone (a diagnostic; also what the forces are the derivative of).

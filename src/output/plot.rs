@@ -148,6 +148,94 @@ pub fn scatter_plot(path: &Path, axes: &Axes, points: &[(String, (f64, f64))]) -
     Ok(())
 }
 
+/// One colour map of a 2-D field: a title and (X, Y, value) at each coarse point.
+pub struct FieldMap {
+    pub title: String,
+    pub points: Vec<(f64, f64, f64)>,
+    /// Coloured on a scale of its own (0 to its own largest value, named in its title) rather
+    /// than the maps' common one: for a difference, which would be dark on the fields' scale.
+    pub own_scale: bool,
+}
+
+/// A perceptually ordered colour scale (dark blue → green → yellow) at t ∈ [0, 1].
+fn colour_scale(t: f64) -> RGBColor {
+    const STOPS: [(f64, [f64; 3]); 5] = [
+        (0.0, [68.0, 1.0, 84.0]),
+        (0.25, [59.0, 82.0, 139.0]),
+        (0.5, [33.0, 145.0, 140.0]),
+        (0.75, [94.0, 201.0, 98.0]),
+        (1.0, [253.0, 231.0, 37.0]),
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let k = STOPS.iter().position(|s| s.0 >= t).unwrap_or(STOPS.len() - 1).max(1);
+    let ((t0, c0), (t1, c1)) = (STOPS[k - 1], STOPS[k]);
+    let w = (t - t0) / (t1 - t0);
+    let c: [u8; 3] = std::array::from_fn(|i| (c0[i] + w * (c1[i] - c0[i])).round() as u8);
+    RGBColor(c[0], c[1], c[2])
+}
+
+/// Draws `maps` side by side into a PNG at `path`, each point a square of side `cell` (Å),
+/// coloured on one scale from 0 to the largest value of the maps (so they compare at a glance;
+/// a map with `own_scale` on its own),
+/// with `frames` (rectangles x0, y0, x1, y1: the region boundaries) drawn over each.
+pub fn field_maps(path: &Path, title: &str, maps: &[FieldMap], cell: f64, frames: &[[f64; 4]]) -> Result<()> {
+    register_font();
+    let err = |e: &dyn std::fmt::Display| anyhow!("plot {}: {e}", path.display());
+    let panel = 520u32;
+    let root = BitMapBackend::new(path, (panel * maps.len() as u32, panel + 90)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let (head, body) = root.split_vertically(40);
+    head.draw(&Text::new(title.to_string(), (10, 10), ("sans-serif", 20))).map_err(|e| err(&e))?;
+    let (body, legend) = body.split_vertically(panel);
+    let largest = |m: &FieldMap| m.points.iter().map(|p| p.2).filter(|v| v.is_finite()).fold(0.0f64, f64::max).max(1e-300);
+    let top = maps.iter().filter(|m| !m.own_scale).map(largest).fold(1e-300, f64::max);
+    // One span for both axes, so that the square panels keep the domain's proportions.
+    let (x0, x1) = range(maps.iter().flat_map(|m| m.points.iter().map(|p| p.0)));
+    let (y0, y1) = range(maps.iter().flat_map(|m| m.points.iter().map(|p| p.1)));
+    let span = 0.5 * (x1 - x0).max(y1 - y0);
+    let (xm, ym) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let ((x0, x1), (y0, y1)) = ((xm - span, xm + span), (ym - span, ym + span));
+    for (area, map) in body.split_evenly((1, maps.len())).iter().zip(maps) {
+        let scale = if map.own_scale { largest(map) } else { top };
+        let caption = if map.own_scale { format!("{} (own scale: 0 to {scale:.2e} Å)", map.title) } else { map.title.clone() };
+        let mut chart = ChartBuilder::on(area)
+            .caption(caption, ("sans-serif", 17))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(45)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("X (Å)")
+            .y_desc("Y (Å)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| err(&e))?;
+        let half = 0.5 * cell;
+        chart
+            .draw_series(map.points.iter().map(|&(x, y, v)| {
+                plotters::element::Rectangle::new([(x - half, y - half), (x + half, y + half)], colour_scale(v / scale).filled())
+            }))
+            .map_err(|e| err(&e))?;
+        for f in frames {
+            let corners = [(f[0], f[1]), (f[2], f[1]), (f[2], f[3]), (f[0], f[3]), (f[0], f[1])];
+            chart.draw_series([PathElement::new(corners, WHITE.stroke_width(1))]).map_err(|e| err(&e))?;
+        }
+    }
+    // The colour scale.
+    let width = (panel * maps.len() as u32).saturating_sub(200) as i32;
+    for i in 0..width {
+        let c = colour_scale(i as f64 / width as f64);
+        legend.draw(&plotters::element::Rectangle::new([(100 + i, 10), (101 + i, 30)], c.filled())).map_err(|e| err(&e))?;
+    }
+    legend.draw(&Text::new("0".to_string(), (90, 32), ("sans-serif", 14))).map_err(|e| err(&e))?;
+    legend.draw(&Text::new(format!("{top:.3e} Å"), (100 + width - 40, 32), ("sans-serif", 14))).map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::tick;
