@@ -5,6 +5,10 @@
 //! found by a cell search of their own (as LAMMPS's neighbour list does), not through the
 //! module's lattice index. M is the Cauchy–Born triangle mesh of the PD super-lattice.
 //!
+//! The layouts are the product's: `scene::Geometry` of the rectangle layout, from the text of
+//! configs/wave2d-small.toml with its `regions` resized (A ∪ T its atomistic and transition
+//! sites, M the centres of its macro cells), as a coupled run builds them.
+//!
 //! Everything is compared with physics: zero force under uniform strain, finite differences
 //! of the total energy, Verlet's energy error bound, the analytic dispersion of the
 //! linearised lattice.
@@ -12,10 +16,11 @@
 use std::collections::HashMap;
 use std::f64::consts::PI;
 
-use peribridge::coupling::seam::{macro_mesh, CbTriangles, Node, Rectangle, Seam, SeamSpec, Zone};
+use peribridge::coupling::seam::{macro_mesh, CbTriangles, Node, Seam, SeamSpec};
 use peribridge::lattice::{Lattice, LatticeKind};
 use peribridge::material::{AnalyticPotential, Morse, PairPotential};
 use peribridge::peridynamics::{CauchyBorn, Influence, PdBody, PdOptions};
+use peribridge::scene::{Geometry, Region, Scene};
 use peribridge::tensor::{M3, V3, ZERO};
 use peribridge::units::FTM2V;
 
@@ -145,9 +150,8 @@ impl System {
         System { xa, xp, pairs, seam, mesh, material: cb(), pot: morse(), ma, mp, free, seam_atom, seam_point, subtract: true }
     }
 
-    fn from_layout(r: &Rectangle) -> System {
-        let l = r.build().unwrap();
-        System::new(l.atoms.iter().map(|a| a.x).collect(), l.points, [0.0; 2])
+    fn from_layout(l: &Layout) -> System {
+        System::new(l.atoms.clone(), l.points.clone(), [0.0; 2])
     }
 
     /// Total energy above the perfect lattice, and the forces (overwritten).
@@ -217,10 +221,83 @@ impl System {
     }
 }
 
-fn small_scene(size: [usize; 2], offset: [i64; 2]) -> Rectangle {
-    // T 2 cells, M at least 3 rings: 36 atoms of margin per side hold the jag (≤ 1 tile),
-    // T (2 tiles) and 3 rings, with a tile to spare.
-    Rectangle { a0: A0, domain: [size[0] + 36, size[1] + 36], atomistic: size, origin: None, cell: 3, transition_cells: 2, offset }
+/// A rectangle layout as a coupled run builds it: configs/wave2d-small.toml with
+/// `regions.atomistic`, `regions.macro_points` and `regions.transition_cells` replaced,
+/// parsed and validated as a scene, and partitioned by `scene::Geometry`.
+struct Layout {
+    geometry: Geometry,
+    /// A ∪ T: reference positions, regions and cells (indices into `geometry.cell_centres`).
+    atoms: Vec<V3>,
+    region: Vec<Region>,
+    cell: Vec<usize>,
+    /// M's points: the centres of the macro cells.
+    points: Vec<V3>,
+    /// Centres of the cells holding atoms of T (the whole cells of T and those cut by A).
+    t_cells: Vec<V3>,
+}
+
+fn scene_text(atomistic: [usize; 2], macro_points: [usize; 2], transition_cells: usize) -> String {
+    let mut replaced = 0;
+    let text: Vec<String> = include_str!("../configs/wave2d-small.toml")
+        .lines()
+        .map(|line| {
+            let new = match line.split('=').next().unwrap_or("").trim() {
+                "atomistic" => format!("atomistic = [{}, {}]", atomistic[0], atomistic[1]),
+                "macro_points" => format!("macro_points = [{}, {}]", macro_points[0], macro_points[1]),
+                "transition_cells" => format!("transition_cells = {transition_cells}"),
+                _ => return line.to_string(),
+            };
+            replaced += 1;
+            new
+        })
+        .collect();
+    assert_eq!(replaced, 3, "configs/wave2d-small.toml: regions.atomistic, macro_points, transition_cells once each");
+    text.join("\n")
+}
+
+fn layout(atomistic: [usize; 2], macro_points: [usize; 2], transition_cells: usize) -> Layout {
+    let scene = Scene::parse(&scene_text(atomistic, macro_points, transition_cells)).unwrap();
+    let geometry = scene.geometry();
+    let (mut atoms, mut region, mut cell) = (Vec::new(), Vec::new(), Vec::new());
+    for s in geometry.sites.iter().filter(|s| s.region != Region::Macro) {
+        atoms.push(s.x);
+        region.push(s.region);
+        cell.push(s.cell);
+    }
+    let of = |r: Region| -> Vec<V3> {
+        geometry.cell_centres.iter().zip(&geometry.cell_regions).filter(|(_, &cr)| cr == r).map(|(x, _)| *x).collect()
+    };
+    let (points, t_cells) = (of(Region::Macro), of(Region::Transition));
+    Layout { geometry, atoms, region, cell, points, t_cells }
+}
+
+/// A small layout: A of `size` atoms × rows (multiples of 3, as a scene's cells of 3 × 3 need),
+/// T 2 cells, and `rings` cells of M above and below A ∪ T (3 beside it). The scene centres A,
+/// and validation puts its corners on cell corners (A's rows start at a band of cells, its
+/// atoms at a multiple of 3 along the row), so A's offset against the rhombus cells is not
+/// free: what a size and `rings` vary is the parity of the bands of cells at A's bottom
+/// (2 + rings) and top (2 + rings + size[1]/3 − 1) edges — successive bands are h/2 apart
+/// along x, so these set how the rhombi cross A's and A ∪ T's vertical edges (where the jag
+/// and the staircase are) — and the numbers of cells per band and of bands.
+fn small_scene(size: [usize; 2], rings: usize) -> Layout {
+    layout(size, [size[0] / 3 + 2 * (2 + 3), size[1] / 3 + 2 * (2 + rings)], 2)
+}
+
+/// The small layouts the patch test and the seam-from-outer-rows test run on: A of 12, 15 or
+/// 18 atoms along each axis and 3 or 4 rings of M below it (both band parities at A's bottom,
+/// and through size[1]/3 both at its top): 18 distinct layouts (distinct shapes of A ∪ T and
+/// M: 9, 10 or 11 cells per band, 8, 9 or 10 bands, bottom band even or odd), as many as the
+/// 2 sizes × 9 super-lattice offsets of the layout builder these tests had before.
+fn small_layouts() -> Vec<([usize; 2], usize)> {
+    let mut out = Vec::new();
+    for nx in [12, 15, 18] {
+        for ny in [12, 15, 18] {
+            for rings in [3, 4] {
+                out.push(([nx, ny], rings));
+            }
+        }
+    }
+    out
 }
 
 fn affine(x: &[V3], h: &M3) -> Vec<V3> {
@@ -293,26 +370,24 @@ fn frobenius(h: &M3) -> f64 {
 /// lattice is zero here); at |H| = 1e-3 it is 4.1e-3 eV/Å. The PD points' element forces are
 /// up to ~10× that (|P| h), the bond list's ~6 terms per atom cancel at round-off ~1e-16 of
 /// their size, so 1e-10 of the scale leaves four digits of margin. Every atom, seam node and
-/// PD point is checked, corners included, except M's own free outer edge, whose points carry
+/// PD point is checked, corners and the steps of A ∪ T's sides included, on the 18 layouts of
+/// [`small_layouts`], except M's own free outer edge, whose points carry
 /// the traction P n that a uniform F needs on a free surface (not part of the join).
 #[test]
-fn patch_test_every_offset_edges_and_corners() {
+fn patch_test_every_layout_edges_and_corners() {
     let mut worst: f64 = 0.0;
-    for size in [[12usize, 12usize], [13, 14]] {
-        for oi in 0..3 {
-            for oj in 0..3 {
-                let sys = System::from_layout(&small_scene(size, [oi, oj]));
-                for (name, h) in strains() {
-                    let scale = k_bond() * A0 * frobenius(&h);
-                    let (ai, asm, ps, pi) = patch_forces(&sys, &h);
-                    let m = ai.max(asm).max(ps).max(pi) / scale;
-                    worst = worst.max(m);
-                    assert!(m <= 1e-10, "A {size:?}, offset ({oi}, {oj}), {name}: largest force / scale = {m:e} (atoms {ai:e}, seam atoms {asm:e}, seam points {ps:e}, points {pi:e})");
-                }
-            }
+    let layouts = small_layouts();
+    for &(size, rings) in &layouts {
+        let sys = System::from_layout(&small_scene(size, rings));
+        for (name, h) in strains() {
+            let scale = k_bond() * A0 * frobenius(&h);
+            let (ai, asm, ps, pi) = patch_forces(&sys, &h);
+            let m = ai.max(asm).max(ps).max(pi) / scale;
+            worst = worst.max(m);
+            assert!(m <= 1e-10, "A {size:?}, {rings} rings of M, {name}: largest force / scale = {m:e} (atoms {ai:e}, seam atoms {asm:e}, seam points {ps:e}, points {pi:e})");
         }
     }
-    eprintln!("patch test, 2 sizes × 9 super-lattice offsets × 5 strains: largest |f| / (φ''(a0) a0 |H|) = {worst:.2e}");
+    eprintln!("patch test, {} layouts (A 12–18 × 12–18, both band parities at A's bottom) × 5 strains: largest |f| / (φ''(a0) a0 |H|) = {worst:.2e}", layouts.len());
 }
 
 /// The same test with LAMMPS's full weight left on the outer bonds (no subtraction): the
@@ -320,7 +395,7 @@ fn patch_test_every_offset_edges_and_corners() {
 /// can see a wrong weight.
 #[test]
 fn full_weight_outer_bonds_leave_ghost_forces() {
-    let mut sys = System::from_layout(&small_scene([12, 12], [0, 1]));
+    let mut sys = System::from_layout(&small_scene([12, 12], 3));
     sys.subtract = false;
     for (name, h) in strains() {
         let scale = k_bond() * A0 * frobenius(&h);
@@ -330,22 +405,46 @@ fn full_weight_outer_bonds_leave_ghost_forces() {
     }
 }
 
-/// The paper's rectangle itself (480 × 480 atoms, A 150 × 150, 9-atom cells, T 5 cells): the
-/// layout's counts and the patch test over its 33 thousand atoms and 22 thousand points, as
-/// the force added by the strain to the unstrained configuration's round-off floor.
+/// The paper's rectangle itself (configs/wave2d.toml's regions: 480 × 480 atoms, A 150 × 150,
+/// 9-atom cells, T 5 cells, 160 × 160 cells): the layout's counts and the patch test over its
+/// 33 thousand atoms and 22 thousand points, as the force added by the strain to the unstrained
+/// configuration's round-off floor.
 #[test]
 fn papers_rectangle_layout_and_patch_test() {
-    let r = Rectangle::paper(A0);
-    let l = r.build().unwrap();
-    let n_a = l.atoms.iter().filter(|a| a.zone == Zone::Atomistic).count();
+    let l = layout([150, 150], [160, 160], 5);
+    let g = &l.geometry;
+    let n_a = l.region.iter().filter(|&&r| r == Region::Atomistic).count();
     let n_t = l.atoms.len() - n_a;
     assert_eq!(n_a, 150 * 150);
-    // A is the exact rectangle of columns and rows 165..315.
-    assert!(l.atoms.iter().filter(|a| a.zone == Zone::Atomistic).all(|a| (165..315).contains(&a.column) && (165..315).contains(&a.row)));
-    let mut sizes: Vec<usize> = l.cell_atoms.clone();
+    // A is the exact rectangle of columns and rows 165..315 (row j at y = j (√3/2) a0, column m
+    // at x = (m + (j mod 2)/2) a0).
+    for (x, _) in l.atoms.iter().zip(&l.region).filter(|(_, &r)| r == Region::Atomistic) {
+        let j = (x[1] / (0.5 * SQRT3 * A0)).round() as i64;
+        let m = (x[0] / A0 - 0.5 * j.rem_euclid(2) as f64).round() as i64;
+        assert!((165..315).contains(&m) && (165..315).contains(&j), "A atom at column {m}, row {j}");
+    }
+    // The cells cut by A's edge: their atoms outside A are the jag, which a coupled run adds to
+    // the nearest whole cell of T (src/run/coupled.rs); the cell sizes that gives.
+    let full = g.cell_size.iter().product::<usize>();
+    let mut has_a = vec![false; g.cell_centres.len()];
+    for (&c, &r) in l.cell.iter().zip(&l.region) {
+        has_a[c] |= r == Region::Atomistic;
+    }
+    let whole: Vec<usize> = (0..g.cell_centres.len()).filter(|&c| g.cell_regions[c] == Region::Transition && !has_a[c]).collect();
+    let mut cell_atoms = vec![full; whole.len()];
+    let mut jag = 0;
+    for (k, (&c, &r)) in l.cell.iter().zip(&l.region).enumerate() {
+        if r == Region::Transition && has_a[c] {
+            let d2 = |w: &usize| (0..2).map(|d| (g.cell_centres[*w][d] - l.atoms[k][d]).powi(2)).sum::<f64>();
+            let nearest = (0..whole.len()).min_by(|&a, &b| d2(&whole[a]).total_cmp(&d2(&whole[b]))).unwrap();
+            cell_atoms[nearest] += 1;
+            jag += 1;
+        }
+    }
+    let mut sizes = cell_atoms.clone();
     sizes.sort_unstable();
     sizes.dedup();
-    let sys = System::new(l.atoms.iter().map(|a| a.x).collect(), l.points.clone(), [0.0; 2]);
+    let sys = System::new(l.atoms.clone(), l.points.clone(), [0.0; 2]);
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [0.0f64; 2]);
     for (k, n) in sys.seam.nodes.iter().enumerate() {
         let (m, s) =
@@ -354,9 +453,8 @@ fn papers_rectangle_layout_and_patch_test() {
         hi[s] = hi[s].max(m);
     }
     eprintln!(
-        "paper's rectangle: A {n_a} atoms, T {n_t} atoms ({} of them the jag) in {} cells of {sizes:?} atoms, A ∪ T {} atoms; M {} points (of 160 × 160 = 25600 tiles, {} in T or cut by A); seam {} triangles on {} atoms and {} points, min angle {:.1}°, {} outer bonds at weight ½; lumped masses of the seam's atoms {:.3}–{:.3} m, of its points {:.3}–{:.3} × 9m",
-        l.jag,
-        l.cells.len(),
+        "paper's rectangle: A {n_a} atoms, T {n_t} atoms ({jag} of them the jag) in {} cells of {sizes:?} atoms, A ∪ T {} atoms; M {} points (of 160 × 160 = 25600 tiles, {} in T or cut by A); seam {} triangles on {} atoms and {} points, min angle {:.1}°, {} outer bonds at weight ½; lumped masses of the seam's atoms {:.3}–{:.3} m, of its points {:.3}–{:.3} × 9m",
+        whole.len(),
         l.atoms.len(),
         l.points.len(),
         25600 - l.points.len(),
@@ -372,8 +470,8 @@ fn papers_rectangle_layout_and_patch_test() {
     );
     // Every tile of the domain is a point of M, a cell of T or cut by A (those hold A's 22500
     // atoms and the jag).
-    assert_eq!((n_a + l.jag) % 9, 0, "the cut tiles are whole tiles");
-    assert_eq!(l.points.len() + l.cells.len() + (n_a + l.jag) / 9, 25600);
+    assert_eq!((n_a + jag) % 9, 0, "the cut tiles are whole tiles");
+    assert_eq!(l.points.len() + whole.len() + (n_a + jag) / 9, 25600);
     // The reference configuration's own forces: its coordinates reach 1400 Å, so reference
     // bond vectors X_j − X_i carry ~1e-13 Å of round-off and the unstrained lattice ~1e-13
     // eV/Å of force (as in LAMMPS). Uniform strain must add nothing to them.
@@ -407,7 +505,7 @@ fn papers_rectangle_layout_and_patch_test() {
 /// Tolerance 1e-8 eV/Å, against forces of ~3e-2 eV/Å. Also Σ f = 0 (translation invariance).
 #[test]
 fn forces_are_minus_the_energy_gradient() {
-    let sys = System::from_layout(&small_scene([12, 12], [1, 2]));
+    let sys = System::from_layout(&small_scene([12, 12], 4));
     let mut rng = Rng(0x1234_5678);
     let ua: Vec<V3> = sys.xa.iter().map(|_| [0.02 * rng.next(), 0.02 * rng.next(), 0.0]).collect();
     let up: Vec<V3> = sys.xp.iter().map(|_| [0.02 * rng.next(), 0.02 * rng.next(), 0.0]).collect();
@@ -462,7 +560,7 @@ fn forces_are_minus_the_energy_gradient() {
 /// checked by halving Δt (it must fall ≈ 4×).
 #[test]
 fn verlet_conserves_the_energy_of_the_joined_system() {
-    let sys = System::from_layout(&small_scene([12, 12], [0, 1]));
+    let sys = System::from_layout(&small_scene([12, 12], 3));
     let w = sys.omega_max();
     let run = |dt: f64, steps: usize| {
         let mut rng = Rng(99);
@@ -710,17 +808,17 @@ fn correspondence_body_is_not_the_mesh() {
 /// weighted bonds, the same lumped areas — as built from all of A ∪ T and M.
 #[test]
 fn outer_rows_and_first_rings_give_the_same_seam() {
-    for offset in (0..9).map(|k| [k / 3, k % 3]) {
-        same_seam_from_outer_rows(offset);
+    for (size, rings) in small_layouts() {
+        same_seam_from_outer_rows(size, rings);
     }
 }
 
-fn same_seam_from_outer_rows(offset: [i64; 2]) {
-    let l = small_scene([13, 14], offset).build().unwrap();
-    let all_atoms: Vec<V3> = l.atoms.iter().map(|a| a.x).collect();
+fn same_seam_from_outer_rows(size: [usize; 2], rings: usize) {
+    let l = small_scene(size, rings);
+    let all_atoms: Vec<V3> = l.atoms.clone();
     let near = |x: &V3, set: &[V3], d: f64| set.iter().any(|p| ((p[0] - x[0]).powi(2) + (p[1] - x[1]).powi(2)).sqrt() < d);
     // M's first two rings: points within two spacings of a T cell centre.
-    let points: Vec<V3> = l.points.iter().filter(|p| near(p, &l.cells, 2.01 * H)).copied().collect();
+    let points: Vec<V3> = l.points.iter().filter(|p| near(p, &l.t_cells, 2.01 * H)).copied().collect();
     // T's outer rows: atoms within 1.6 h of those points (the boundary atoms are 0.6–0.7 h from
     // the first ring, so about three atom rows). T's outer cells alone would not do: at the
     // staircase sides the outermost tiles of neighbouring bands touch at a corner only.
@@ -729,7 +827,9 @@ fn same_seam_from_outer_rows(offset: [i64; 2]) {
         Seam::build(&SeamSpec { atoms, points, a0: A0, spacing: H, potential: analytic(), mass: MASS, periodic: [0.0; 2] }).unwrap()
     };
     let (full, part) = (spec(&all_atoms, &l.points), spec(&atoms, &points));
-    assert!(atoms.len() < all_atoms.len() / 2 && points.len() < l.points.len());
+    // The parts are a real subset: the outer rows are 44–52 % of A ∪ T here (52 % at the
+    // smallest A, 12 × 12, where the guard was "below half" for the 13 × 14 of before).
+    assert!(atoms.len() * 100 < all_atoms.len() * 55 && points.len() < l.points.len());
     // Compare by position (the two index sets differ).
     let key = |x: V3| ((x[0] * 1e6).round() as i64, (x[1] * 1e6).round() as i64);
     let summary = |s: &Seam, xa: &[V3], xp: &[V3]| {
@@ -771,7 +871,7 @@ fn same_seam_from_outer_rows(offset: [i64; 2]) {
     assert_eq!(a.1, b.1, "weighted bonds");
     assert_eq!(a.2, b.2, "lumped areas");
     eprintln!(
-        "offset {offset:?}: seam from {} of {} atoms and {} of {} points: the same {} triangles, {} bonds, {} nodes",
+        "A {size:?}, {rings} rings of M: seam from {} of {} atoms and {} of {} points: the same {} triangles, {} bonds, {} nodes",
         atoms.len(),
         all_atoms.len(),
         points.len(),

@@ -23,8 +23,10 @@
 //!   computed in Rust from the same analytic potential ([`Seam::subtract_forces`]);
 //! - lumped areas and masses of the seam's nodes ([`Seam::own_area`], [`Seam::seam_area`],
 //!   [`Seam::lumped_mass`]);
-//! - the M mesh of a PD point set ([`macro_mesh`]) and the paper's rectangle layout
-//!   ([`Rectangle`]).
+//! - the M mesh of a PD point set ([`macro_mesh`]).
+//!
+//! The layout (which atoms are A ∪ T, which PD points are M) is the scene's
+//! (`scene::Geometry`); the seam takes any such sets.
 //!
 //! Vectors are `[f64; 3]` with z unused (dimension 2); periodic axes (x, y) are optional.
 
@@ -37,7 +39,7 @@ use crate::tensor::{dot, M3, V3, ZERO};
 
 const SQRT3: f64 = 1.732_050_807_568_877_2;
 
-/// Why a seam, mesh or layout cannot be built.
+/// Why a seam or mesh cannot be built.
 #[derive(Debug, thiserror::Error)]
 pub enum SeamError {
     #[error("site {index} at {x:?} is not on the triangular lattice of spacing {spacing} Å through the first site")]
@@ -60,8 +62,6 @@ pub enum SeamError {
     NotConforming { a: V3, b: V3, count: usize },
     #[error("the pair potential reaches {cutoff} Å = {ratio:.3} a0: the seam is exact for nearest neighbours only (a0 < cutoff < √3 a0)")]
     NotNearestNeighbour { cutoff: f64, ratio: f64 },
-    #[error("layout: {0}")]
-    Layout(String),
 }
 
 /// Nearest image of `d` on the periodic axes (`periodic[k]` = 0: free).
@@ -662,204 +662,6 @@ impl Seam {
             }
         }
         min
-    }
-}
-
-/// Which region an atom of a [`Rectangle`] layout is in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Zone {
-    Atomistic,
-    Transition,
-}
-
-/// One atom of a layout.
-#[derive(Debug, Clone)]
-pub struct LayoutAtom {
-    /// Reference position (Å).
-    pub x: V3,
-    /// Column m and row j: x = (m + (j mod 2)/2) a0, y = j (√3/2) a0.
-    pub column: usize,
-    pub row: usize,
-    pub zone: Zone,
-    /// Index of its transition cell (None in A).
-    pub cell: Option<usize>,
-}
-
-/// The paper's rectangle (Sec. 3.2, Fig. 11) on the triangular lattice with rows along x:
-/// a domain of `domain[0]` atoms per row and `domain[1]` rows; A the exact rectangle of
-/// `atomistic[0]` atoms × `atomistic[1]` rows from column/row `origin` (None: centred); cells of
-/// `cell` × `cell` atoms (odd) around the super-lattice points i ≡ offset[0], j ≡ offset[1]
-/// (mod `cell`) of the lattice coordinates (i, j), X = i a₁ + j a₂.
-///
-/// The tiles (cells) that hold atoms of A but are not wholly inside it are cut by A's edge:
-/// their other atoms (the jag) belong to T, each in the cell of the nearest whole T tile. T is
-/// then `transition_cells` whole tiles thick in every band of tiles (a row of tiles) beyond
-/// the cut ones, and the bands above and below A's reach as far as the bands of A of the same
-/// parity (super-lattice rows alternate by h/2). M is every other tile whose centre site is in
-/// the domain.
-#[derive(Debug, Clone)]
-pub struct Rectangle {
-    pub a0: f64,
-    pub domain: [usize; 2],
-    pub atomistic: [usize; 2],
-    pub origin: Option<[usize; 2]>,
-    pub cell: usize,
-    pub transition_cells: usize,
-    pub offset: [i64; 2],
-}
-
-/// The atoms (A ∪ T), cells and PD points of a [`Rectangle`].
-#[derive(Debug, Clone)]
-pub struct RectangleLayout {
-    pub atoms: Vec<LayoutAtom>,
-    /// Reference centre of each transition cell (the centre site of its tile) and its atom count.
-    pub cells: Vec<V3>,
-    pub cell_atoms: Vec<usize>,
-    /// Atoms of T from tiles cut by A's edge.
-    pub jag: usize,
-    /// M's points (tile centres), Å.
-    pub points: Vec<V3>,
-}
-
-impl Rectangle {
-    /// The paper's layout: 480 × 480 atoms, A the centre's 150 × 150, cells of 9 atoms, T 5 cells.
-    pub fn paper(a0: f64) -> Self {
-        Rectangle { a0, domain: [480, 480], atomistic: [150, 150], origin: None, cell: 3, transition_cells: 5, offset: [0, 1] }
-    }
-
-    fn position(&self, i: i64, j: i64) -> V3 {
-        [(i as f64 + 0.5 * j as f64) * self.a0, 0.5 * SQRT3 * j as f64 * self.a0, 0.0]
-    }
-
-    pub fn build(&self) -> Result<RectangleLayout, SeamError> {
-        let c = self.cell as i64;
-        if c < 1 || c % 2 == 0 {
-            return Err(SeamError::Layout(format!("cell = {}: must be odd (a tile is centred on a super-lattice site)", self.cell)));
-        }
-        let half = (c - 1) / 2;
-        let [nx, ny] = self.domain.map(|v| v as i64);
-        let [ax, ay] = self.atomistic.map(|v| v as i64);
-        let [mx, my] = match self.origin {
-            Some(o) => o.map(|v| v as i64),
-            None => [(nx - ax) / 2, (ny - ay) / 2],
-        };
-        if mx < 0 || my < 0 || mx + ax > nx || my + ay > ny || ax < 1 || ay < 1 {
-            return Err(SeamError::Layout("A does not fit in the domain".into()));
-        }
-        // Lattice coordinate i of column m in row j, and back.
-        let lat_i = |m: i64, j: i64| m - j.div_euclid(2);
-        let column = |i: i64, j: i64| i + j.div_euclid(2);
-        let tile = |i: i64, j: i64| ((i - self.offset[0] + half).div_euclid(c), (j - self.offset[1] + half).div_euclid(c));
-        let centre = |(p, q): (i64, i64)| (self.offset[0] + c * p, self.offset[1] + c * q);
-        let in_domain = |i: i64, j: i64| (0..ny).contains(&j) && (0..nx).contains(&column(i, j));
-        let in_a = |i: i64, j: i64| (my..my + ay).contains(&j) && (mx..mx + ax).contains(&column(i, j));
-        let tile_atoms = |t: (i64, i64)| {
-            let (ic, jc) = centre(t);
-            (-half..=half).flat_map(move |b| (-half..=half).map(move |a| (ic + a, jc + b)))
-        };
-
-        // Tiles holding atoms of A, by band q: the range of p.
-        let mut bands: std::collections::BTreeMap<i64, (i64, i64)> = std::collections::BTreeMap::new();
-        let mut a_tiles = HashSet::new();
-        for j in my..my + ay {
-            for m in mx..mx + ax {
-                let t = tile(lat_i(m, j), j);
-                a_tiles.insert(t);
-                let e = bands.entry(t.1).or_insert((t.0, t.0));
-                e.0 = e.0.min(t.0);
-                e.1 = e.1.max(t.0);
-            }
-        }
-        // Centre x (in units of a0/2, an integer) of tile (p, q).
-        let cx2 = |t: (i64, i64)| {
-            let (ic, jc) = centre(t);
-            2 * ic + jc
-        };
-        let n_t = self.transition_cells as i64;
-        let mut range = [(i64::MAX, i64::MIN); 2];
-        for (&q, &(lo, hi)) in &bands {
-            let r = &mut range[q.rem_euclid(2) as usize];
-            r.0 = r.0.min(cx2((lo - n_t, q)));
-            r.1 = r.1.max(cx2((hi + n_t, q)));
-        }
-        if range.iter().any(|r| r.0 > r.1) {
-            return Err(SeamError::Layout("A must span tiles of both band parities (at least two bands of tiles)".into()));
-        }
-        let (q_lo, q_hi) = (*bands.keys().next().unwrap() - n_t, *bands.keys().last().unwrap() + n_t);
-        // Tile p of band q whose centre x (a0/2 units) is `x2`.
-        let p_of = |x2: i64, q: i64| (x2 - 2 * self.offset[0] - (self.offset[1] + c * q)).div_euclid(2 * c);
-        let mut ring = HashSet::new();
-        let mut t_tiles = Vec::new();
-        for q in q_lo..=q_hi {
-            let r = range[q.rem_euclid(2) as usize];
-            for p in p_of(r.0, q)..=p_of(r.1, q) {
-                ring.insert((p, q));
-                if !a_tiles.contains(&(p, q)) {
-                    t_tiles.push((p, q));
-                }
-            }
-        }
-        let mut atoms = Vec::new();
-        let mut cells = Vec::new();
-        let mut cell_atoms = Vec::new();
-        let mut push = |i: i64, j: i64, zone: Zone, cell: Option<usize>| {
-            if !in_domain(i, j) {
-                return Err(SeamError::Layout(format!("the transition zone leaves the domain at row {j}")));
-            }
-            atoms.push(LayoutAtom { x: self.position(i, j), column: column(i, j) as usize, row: j as usize, zone, cell });
-            Ok(())
-        };
-        for j in my..my + ay {
-            for m in mx..mx + ax {
-                push(lat_i(m, j), j, Zone::Atomistic, None)?;
-            }
-        }
-        for (k, &t) in t_tiles.iter().enumerate() {
-            let (ic, jc) = centre(t);
-            cells.push(self.position(ic, jc));
-            cell_atoms.push((c * c) as usize);
-            for (i, j) in tile_atoms(t) {
-                push(i, j, Zone::Transition, Some(k))?;
-            }
-        }
-        // The jag: atoms of cut tiles outside A, in the nearest whole T cell.
-        let mut a_sorted: Vec<_> = a_tiles.iter().copied().collect();
-        a_sorted.sort_unstable();
-        let mut jag = 0;
-        for t in a_sorted {
-            for (i, j) in tile_atoms(t) {
-                if in_a(i, j) {
-                    continue;
-                }
-                let x = self.position(i, j);
-                let k = (0..cells.len())
-                    .min_by(|&a, &b| {
-                        let (da, db) = (sub(cells[a], x), sub(cells[b], x));
-                        dot(da, da).total_cmp(&dot(db, db))
-                    })
-                    .ok_or_else(|| SeamError::Layout("no transition cells".into()))?;
-                push(i, j, Zone::Transition, Some(k))?;
-                cell_atoms[k] += 1;
-                jag += 1;
-            }
-        }
-        // M: every other tile whose centre site lies in the domain.
-        let mut points = Vec::new();
-        let q_range = (-half - self.offset[1]).div_euclid(c) - 1..=(ny + half - self.offset[1]).div_euclid(c) + 1;
-        for q in q_range {
-            let jc = self.offset[1] + c * q;
-            if !(0..ny).contains(&jc) {
-                continue;
-            }
-            let i_lo = lat_i(0, jc);
-            for p in (i_lo - self.offset[0]).div_euclid(c) - 1..=(lat_i(nx, jc) - self.offset[0]).div_euclid(c) + 1 {
-                let (ic, _) = centre((p, q));
-                if in_domain(ic, jc) && !ring.contains(&(p, q)) {
-                    points.push(self.position(ic, jc));
-                }
-            }
-        }
-        Ok(RectangleLayout { atoms, cells, cell_atoms, jag, points })
     }
 }
 
