@@ -181,7 +181,7 @@ impl SeamPlan {
 }
 
 /// The rectangle's cells cut by A's edge hold a few T atoms (the jag), too few for a supercell:
-/// each goes to the nearest whole cell of T (cells of 9–17 atoms, as `docs/join2d.md` section 8),
+/// each goes to the nearest whole cell of T (cells of 9–22 atoms on wave2d, `docs/join2d.md` section 8),
 /// and the emptied cells are dropped. Outputs average over the scene's own cells, not these.
 fn merge_jag(geometry: &Geometry, zone_sites: &mut Vec<Vec<usize>>) {
     let full = geometry.cell_size.iter().product::<usize>();
