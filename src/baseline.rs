@@ -10,7 +10,7 @@ use serde_json::json;
 
 use crate::diagnostics::{self, EnergySample};
 use crate::error::InputError;
-use crate::initial::{chain_wave_speed, initial_state};
+use crate::initial::{chain_wave_speed, checked_initial_state};
 use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::output::report;
@@ -56,7 +56,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     let pe_ref = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
     warn_unrelaxed(scene, &lmp.gather("f", 3)?);
 
-    let (u0, v0) = initial_state(scene, &geometry);
+    let (u0, v0) = checked_initial_state(scene, &geometry)?;
     let x0: Vec<f64> = geometry.sites.iter().zip(&u0).flat_map(|(s, u)| [0, 1, 2].map(|d| s.x[d] + u[d])).collect();
     lmp.scatter_subset("x", 3, &ids, &x0)?;
     lmp.scatter_subset("v", 3, &ids, &v0.concat())?;

@@ -28,7 +28,12 @@ pub fn export(scene: &Scene, target: Option<PathBuf>, force: bool) -> Result<Pat
     scene.check_runnable().map_err(crate::error::InputError::from)?;
     let target = target.unwrap_or_else(|| PathBuf::from(format!("lammps_inputs/{}", scene.name)));
     let claim = Claim::new(&target, force).map_err(crate::error::InputError::from)?;
+    // The checks a baseline makes before it starts: the MD step's stability, the analytic form
+    // against LAMMPS, a pulse that moves something.
+    md::check_md_step(scene, force)?;
+    crate::material::check::check_against_lammps(scene).map_err(crate::error::InputError::from)?;
     let geometry = md::reference_geometry(scene)?;
+    crate::initial::checked_initial_state(scene, &geometry)?;
     let dir = RunDir::create(claim, "export").map_err(crate::error::InputError::from)?;
     std::fs::write(dir.path("reference.data"), data_file(scene, &geometry)).context("writing reference.data")?;
     std::fs::write(dir.path("in.lammps"), input_script(scene, &geometry)).context("writing in.lammps")?;
@@ -119,7 +124,8 @@ fn input_script(scene: &Scene, g: &Geometry) -> String {
     ];
     lines.extend(md::header(dim));
     lines.push("read_data reference.data".into());
-    lines.extend(md::potential(scene));
+    lines.push("# The potential as the scene gives it; LAMMPS looks for potential files here and in $LAMMPS_POTENTIALS.".into());
+    lines.extend(md::potential_verbatim(scene));
     lines.push(format!("timestep {:?}", scene.time.md_step));
     lines.push("neigh_modify every 1 delay 0 check yes".into());
     if a_ids.is_empty() {

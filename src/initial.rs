@@ -29,6 +29,19 @@ pub fn chain_wave_speed(pot: &dyn PairPotential, a0: f64, mass: f64) -> f64 {
     a0 * (s * FTM2V / mass).sqrt()
 }
 
+/// [`initial_state`], refused when it moves no site at all (a pulse centred outside the
+/// domain, or a cutoff below the nearest site's distance): every figure of a run is relative to
+/// E(0), which would be 0.
+pub fn checked_initial_state(scene: &Scene, geometry: &Geometry) -> Result<(Vec<[f64; 3]>, Vec<[f64; 3]>), crate::error::InputError> {
+    let (u, v) = initial_state(scene, geometry);
+    if u.iter().chain(&v).all(|x| x.iter().all(|&c| c == 0.0)) {
+        return Err(crate::error::InputError(
+            "scene: `initial`: the initial condition displaces no site of the domain (its centre, width or cutoff puts it outside): a run of it carries no energy, and every figure is relative to E(0)".into(),
+        ));
+    }
+    Ok((u, v))
+}
+
 /// Displacement and velocity of every site of `geometry` at t = 0.
 pub fn initial_state(scene: &Scene, geometry: &Geometry) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
     let n = geometry.sites.len();

@@ -83,7 +83,7 @@ fn wave2d_small_baseline_energy_error_falls_as_dt_squared() {
         let outcome = run(&s, &Options { out: Some(out.clone()), force: false, progress: false }).unwrap();
         drifts.push(metric(&outcome.summary, "energy_drift"));
         let (header, rows) = peribridge::output::read_csv(&out.join("field_250.csv")).unwrap();
-        assert_eq!(header, ["X", "Y", "ux", "uy"]);
+        assert_eq!(header, ["X_A", "Y_A", "ux_A", "uy_A"]);
         assert_eq!(rows.len(), 24 * 24);
     }
     // Velocity Verlet: the energy error is (ωΔt)²/8 at the pulse's top band (H = 8 Å puts the

@@ -177,3 +177,39 @@ fn refuses_what_2d_does_not_build() {
         assert!(err.contains(&format!("`{field}`")) && err.contains(why), "{field}: {err}");
     }
 }
+
+/// A 2-D run killed after a checkpoint resumes (its fields are files in the partial directory,
+/// not checkpoint entries: the outside tester found every 2-D scene with a profile before its
+/// checkpoint stranded) and ends with the uninterrupted run's figures.
+#[test]
+fn a_killed_2d_run_resumes_to_the_same_figures() {
+    let text = small_text()
+        .replace("duration = 2.0", "duration = 20.0")
+        .replace("profiles = [0, 125, 250]", "profiles = [0, 250, 2500]")
+        .replace("\n[output]", "\n[output]\ncheckpoint_interval = 0.5");
+    let scene = tmp("resume.toml");
+    std::fs::write(&scene, text).unwrap();
+    let (full, killed) = (tmp("resume-full"), tmp("resume-killed"));
+    assert!(bin().args(["run", "--quiet", scene.to_str().unwrap(), "--out", full.to_str().unwrap()]).status().unwrap().success());
+    let mut child = bin().args(["run", "--quiet", scene.to_str().unwrap(), "--out", killed.to_str().unwrap()]).spawn().unwrap();
+    let partial = killed.parent().unwrap().join(format!(".{}.partial", killed.file_name().unwrap().to_str().unwrap()));
+    let t0 = std::time::Instant::now();
+    while !partial.join("checkpoint.json").is_file() || !partial.join("field_250.csv").is_file() {
+        assert!(t0.elapsed().as_secs() < 60, "no checkpoint after 60 s");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    assert!(!child.wait().unwrap().success(), "the run finished before it was killed");
+    let out = bin().args(["run", "--quiet", "--resume", killed.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "resume: {}", String::from_utf8_lossy(&out.stderr));
+    let metrics = |d: &Path| -> serde_json::Value {
+        serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()["metrics"].clone()
+    };
+    let (a, b) = (metrics(&full), metrics(&killed));
+    for key in ["residual_energy", "energy_drift", "initial_energy_ev"] {
+        let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
+        // LAMMPS re-sums six neighbours' forces after the restart: round-off, not more.
+        assert!((x - y).abs() <= 1e-9 * x.abs().max(y.abs()), "{key}: {x} against {y}");
+    }
+    assert!(killed.join("field_2500.csv").is_file() && killed.join("field_0.csv").is_file());
+}

@@ -25,7 +25,14 @@ fn round_trip(config: &str, times: &[f64]) {
     let exported = tmp.path().join("input");
     let ok = Command::new(BIN).args(["export", config, "--out"]).arg(&exported).status().unwrap();
     assert!(ok.success());
-    let out = Command::new(LMP).args(["-in", "in.lammps"]).current_dir(&exported).output().unwrap();
+    // The exported input names potential files as the scene does; LAMMPS finds the wheel's
+    // through LAMMPS_POTENTIALS, as a user's LAMMPS would.
+    let out = Command::new(LMP)
+        .args(["-in", "in.lammps"])
+        .current_dir(&exported)
+        .env("LAMMPS_POTENTIALS", env!("PERIBRIDGE_LAMMPS_POTENTIALS"))
+        .output()
+        .unwrap();
     assert!(out.status.success(), "lmp failed: {}", String::from_utf8_lossy(&out.stdout));
     let rows = peribridge::export::read_log(&exported.join("log.lammps")).unwrap();
 

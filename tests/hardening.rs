@@ -198,3 +198,17 @@ fn compare_refuses_a_baseline_of_other_physics() {
         }
     }
 }
+
+/// A pulse that moves no site (centred far outside the domain) is refused by every mode before
+/// anything is written: every figure is relative to E(0) (the outside tester's third round).
+#[test]
+fn an_initial_condition_that_moves_nothing_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text =
+        std::fs::read_to_string("configs/wave2d-small.toml").unwrap().replace("cutoff = 48.0", "cutoff = 48.0\ncenter = [5000.0, 5000.0]");
+    std::fs::write(tmp.path().join("scene.toml"), text).unwrap();
+    for args in [&["baseline", "scene.toml", "--quiet"][..], &["run", "scene.toml", "--quiet"], &["export", "scene.toml", "--out", "x"]] {
+        assert_refused(&peribridge(tmp.path(), args), "displaces no site", args[0]);
+        assert_nothing_written(tmp.path(), &[], args[0]);
+    }
+}

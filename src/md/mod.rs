@@ -28,10 +28,22 @@ pub fn header(dim: usize) -> Vec<String> {
     ]
 }
 
-/// The potential lines of the scene, verbatim, after `create_box`.
+/// The potential lines of the scene, verbatim, after `create_box`; a potential file found
+/// among the linked LAMMPS's potentials is named by its full path.
 pub fn potential(scene: &Scene) -> Vec<String> {
+    potential_lines(scene, &scene.resolved_pair_coeff())
+}
+
+/// The same with the `pair_coeff` lines exactly as the scene gives them (for an input that must
+/// run on another machine: LAMMPS finds the files there in its working directory or
+/// `$LAMMPS_POTENTIALS`).
+pub fn potential_verbatim(scene: &Scene) -> Vec<String> {
+    potential_lines(scene, &scene.material.pair_coeff)
+}
+
+fn potential_lines(scene: &Scene, pair_coeff: &[String]) -> Vec<String> {
     let mut v = vec![format!("mass * {}", scene.material.mass), format!("pair_style {}", scene.material.pair_style)];
-    v.extend(scene.resolved_pair_coeff().iter().map(|c| format!("pair_coeff {c}")));
+    v.extend(pair_coeff.iter().map(|c| format!("pair_coeff {c}")));
     v
 }
 

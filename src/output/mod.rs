@@ -577,13 +577,28 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
 }
 
 /// Reads a CSV written by [`RunDir::write_csv`]: its header and rows.
+/// Every row must have the header's number of finite numbers: a file cut short or edited is an
+/// [`InputError`] naming it and the line.
 pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let bad = |what: String| -> anyhow::Error { InputError(format!("{}: {what}", path.display())).into() };
+    let bytes = crate::scene::read_regular(path, 1 << 30).map_err(|e| bad(format!("cannot be read: {e}")))?;
+    let text = String::from_utf8(bytes).map_err(|_| bad("is not UTF-8 text".into()))?;
     let mut lines = text.lines();
-    let header = lines.next().context("empty CSV")?.split(',').map(str::to_string).collect();
+    let header: Vec<String> = lines.next().ok_or_else(|| bad("is empty".into()))?.split(',').map(str::to_string).collect();
     let rows = lines
-        .filter(|l| !l.is_empty())
-        .map(|l| l.split(',').map(|c| c.trim().parse::<f64>().with_context(|| format!("{}: bad number {c:?}", path.display()))).collect())
+        .enumerate()
+        .filter(|(_, l)| !l.is_empty())
+        .map(|(k, l)| {
+            let row: Vec<f64> = l
+                .split(',')
+                .map(|c| c.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+                .collect::<Option<_>>()
+                .ok_or_else(|| bad(format!("line {}: not {} finite numbers: {l:?}", k + 2, header.len())))?;
+            if row.len() != header.len() {
+                return Err(bad(format!("line {}: {} numbers where the header has {}", k + 2, row.len(), header.len())));
+            }
+            Ok(row)
+        })
         .collect::<Result<_>>()?;
     Ok((header, rows))
 }

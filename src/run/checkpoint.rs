@@ -202,7 +202,7 @@ impl Checkpoint {
     /// `path` names it in the message.
     pub fn check(&self, path: &Path, target: &Path, expected: &Expected) -> anyhow::Result<()> {
         let again = start_over(self.source.as_ref().map(|s| s.path.as_path()), target);
-        self.mismatch(expected).map_err(|what| {
+        self.mismatch(expected, path.parent().unwrap_or(Path::new("."))).map_err(|what| {
             InputError(format!(
                 "{}: {what}: the checkpoint does not belong to the run its scene builds, and cannot be resumed; {again}",
                 path.display()
@@ -218,7 +218,8 @@ impl Checkpoint {
         Ok(())
     }
 
-    fn mismatch(&self, e: &Expected) -> Result<(), String> {
+    /// What does not match; `dir` is the partial directory (2-D runs keep their fields there).
+    fn mismatch(&self, e: &Expected, dir: &Path) -> Result<(), String> {
         let s = &self.scene;
         let (total, every, per_macro) = (s.md_steps(), s.energy_every(), s.md_steps_per_macro());
         let step = self.step;
@@ -245,8 +246,21 @@ impl Checkpoint {
             .map(|&t| t / per_macro)
             .collect();
         let have: Vec<u64> = self.profiles.iter().map(|p| p.0).collect();
-        if have != profiles {
-            return Err(format!("`profiles` are of macro steps {have:?} where the run has taken {profiles:?} by step {step}"));
+        if crate::lattice::Lattice::new(s.lattice.kind, 1.0).dim() == 1 {
+            if have != profiles {
+                return Err(format!("`profiles` are of macro steps {have:?} where the run has taken {profiles:?} by step {step}"));
+            }
+        } else {
+            // 2-D and 3-D runs write their fields into the partial directory as they go.
+            if !have.is_empty() {
+                return Err(format!(
+                    "`profiles` holds macro steps {have:?}, but a {}-D run keeps its fields as files",
+                    s.geometry().lattice.dim()
+                ));
+            }
+            if let Some(p) = profiles.iter().find(|p| !dir.join(format!("field_{p}.csv")).is_file()) {
+                return Err(format!("field_{p}.csv, taken before step {step}, is missing from {}", dir.display()));
+            }
         }
         for (k, (_, atoms, points)) in self.profiles.iter().enumerate() {
             if atoms.len() != e.profile_atoms || points.len() != e.profile_points {

@@ -231,6 +231,12 @@ impl Coupled {
     pub fn new(scene: &Scene, geometry: Geometry, u0: &[V3], v0: &[V3], force: bool) -> Result<Self> {
         let dim = geometry.lattice.dim();
         check_scope(scene, dim)?;
+        if let Some(c) = scene.regions.cell.iter().find(|&&c| c < 2) {
+            return Err(input(
+                "regions.cell",
+                format!("{c} is not accepted in a coupled scene: a supercell needs at least 2 atoms along each axis (its deformation φ is fitted to them); the baseline and pure PD take any cell"),
+            ));
+        }
         if scene.peridynamics.horizon != 1.0 {
             return Err(input(
                 "peridynamics.horizon",
@@ -555,7 +561,7 @@ pub fn run(scene: &Scene, opts: &RunOptions, source: Option<SceneSource>) -> Res
     // Claimed first: a second run of the target is refused before this one's set-up.
     let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
     let geometry = md::reference_geometry(scene)?;
-    let (u0, v0) = initial_state(scene, &geometry);
+    let (u0, v0) = crate::initial::checked_initial_state(scene, &geometry)?;
     let c = Coupled::new(scene, geometry, &u0, &v0, opts.force)?;
     let dir = RunDir::create_resumable(claim, source.as_ref().map(|s| s.path.as_path())).map_err(InputError::from)?;
     let opts = RunOptions { out: Some(target), ..opts.clone() };

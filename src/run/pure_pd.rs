@@ -9,7 +9,7 @@ use serde_json::json;
 use super::{check_stable_step, Outcome};
 use crate::diagnostics::{self, EnergySample, MAX_DISPLACEMENT};
 use crate::error::InputError;
-use crate::initial::{chain_wave_speed, initial_state};
+use crate::initial::{chain_wave_speed, checked_initial_state};
 use crate::lammps::Lammps;
 use crate::material::check::check_against_lammps;
 use crate::output::{report, Claim, RunDir, RunOptions};
@@ -27,7 +27,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     // The PD material must be the potential LAMMPS would use: checked before anything is written.
     check_against_lammps(scene).map_err(InputError::from)?;
     let lammps_info = Lammps::open_quiet()?.build_info();
-    let (u0, v0) = initial_state(scene, &geometry);
+    let (u0, v0) = checked_initial_state(scene, &geometry)?;
     let (mut body, _) = macro_body(scene, &geometry, &u0, &v0, &[]).map_err(InputError::from)?;
     let limit = check_stable_step(scene, &mut body, opts.force)?;
     crate::interrupt::install();
