@@ -32,7 +32,7 @@ pub fn chain_wave_speed(pot: &dyn PairPotential, a0: f64, mass: f64) -> f64 {
 /// [`initial_state`], refused when it moves no site at all (a pulse centred outside the
 /// domain, or a cutoff below the nearest site's distance): every figure of a run is relative to
 /// E(0), which would be 0.
-pub fn checked_initial_state(scene: &Scene, geometry: &Geometry) -> Result<(Vec<[f64; 3]>, Vec<[f64; 3]>), crate::error::InputError> {
+pub fn checked_initial_state(scene: &Scene, geometry: &Geometry) -> Result<State, crate::error::InputError> {
     let (u, v) = initial_state(scene, geometry);
     if u.iter().chain(&v).all(|x| x.iter().all(|&c| c == 0.0)) {
         return Err(crate::error::InputError(
@@ -42,8 +42,11 @@ pub fn checked_initial_state(scene: &Scene, geometry: &Geometry) -> Result<(Vec<
     Ok((u, v))
 }
 
+/// Displacements and velocities of a scene's sites.
+pub type State = (Vec<[f64; 3]>, Vec<[f64; 3]>);
+
 /// Displacement and velocity of every site of `geometry` at t = 0.
-pub fn initial_state(scene: &Scene, geometry: &Geometry) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+pub fn initial_state(scene: &Scene, geometry: &Geometry) -> State {
     let n = geometry.sites.len();
     let mut u = vec![[0.0; 3]; n];
     let mut v = vec![[0.0; 3]; n];
