@@ -52,9 +52,19 @@ impl std::fmt::Display for MacroError {
 /// e_M at each macro step that both runs wrote.
 pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)>> {
     let summary = read_summary(run)?;
+    if summary["mode"] == "baseline" {
+        bail!(crate::error::InputError(format!(
+            "{} is a baseline itself: compare a coupled or pure-PD run with its baseline",
+            run.display()
+        )));
+    }
     let base_summary = read_summary(baseline)?;
     if base_summary["mode"] != "baseline" {
-        bail!("{} is a {} run, not a baseline (make one with `peribridge baseline SCENE`)", baseline.display(), base_summary["mode"]);
+        bail!(crate::error::InputError(format!(
+            "{} is a {} run, not a baseline (make one with `peribridge baseline SCENE`)",
+            baseline.display(),
+            base_summary["mode"]
+        )));
     }
     same_physics(&summary, &base_summary).map_err(|what| {
         crate::error::InputError(format!(
@@ -146,10 +156,14 @@ fn field_error(mine: &[Vec<f64>], cells: &[Vec<f64>]) -> Result<MacroError> {
     Ok(if in_m < AT_REST * peak { MacroError::AtRest { in_m, peak } } else { MacroError::Defined((num / den).sqrt()) })
 }
 
+/// A run directory's summary; a directory without a readable one is bad input (exit 2).
 fn read_summary(dir: &Path) -> Result<serde_json::Value> {
     let path = dir.join("summary.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+    let bad = |why: String| -> anyhow::Error {
+        crate::error::InputError(format!("{}: {why} (name a run directory peribridge wrote)", path.display())).into()
+    };
+    let bytes = crate::scene::read_regular(&path, 1 << 26).map_err(|e| bad(format!("cannot be read: {e}")))?;
+    serde_json::from_slice(&bytes).map_err(|e| bad(format!("is not a run summary: {e}")))
 }
 
 /// Computes e_M and records it in the run's summary (rewritten atomically).
@@ -233,6 +247,21 @@ pub fn overlay(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::path:
         Ok(format!("{} ({})", s["scene"]["name"].as_str().unwrap_or("?"), s["mode"].as_str().unwrap_or("?")))
     };
     let summary = read_summary(&runs[0])?;
+    // One figure per step across runs of one lattice: a chain's profiles and a 2-D field do
+    // not share axes.
+    let kind = |s: &serde_json::Value| s["scene"]["lattice"]["kind"].clone();
+    for dir in &runs[1..] {
+        let other = read_summary(dir)?;
+        if kind(&other) != kind(&summary) {
+            bail!(crate::error::InputError(format!(
+                "overlay: {} is a {} scene and {} a {} one: overlay runs of one lattice",
+                runs[0].display(),
+                kind(&summary),
+                dir.display(),
+                kind(&other)
+            )));
+        }
+    }
     let steps: Vec<u64> =
         summary["scene"]["output"]["profiles"].as_array().map(|a| a.iter().filter_map(|v| v.as_u64()).collect()).unwrap_or_default();
     let mut written = Vec::new();

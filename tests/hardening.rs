@@ -193,6 +193,9 @@ fn compare_refuses_a_baseline_of_other_physics() {
         let out = peribridge(tmp.path(), &["compare", "run", &base]);
         if what == "ok" {
             assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            // A baseline against itself, a missing directory: bad input too.
+            assert_refused(&peribridge(tmp.path(), &["compare", &base, &base]), "is a baseline itself", "baseline against itself");
+            assert_refused(&peribridge(tmp.path(), &["compare", "run", "missing"]), "missing/summary.json", "missing baseline");
         } else {
             assert_refused(&out, &format!("scene.{what} differs"), &format!("compare against a baseline whose {what} differs"));
         }
