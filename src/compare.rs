@@ -52,18 +52,18 @@ impl std::fmt::Display for MacroError {
 /// e_M at each macro step that both runs wrote.
 pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)>> {
     let summary = read_summary(run)?;
-    if summary["mode"] == "baseline" {
-        bail!(crate::error::InputError(format!(
-            "{} is a baseline itself: compare a coupled or pure-PD run with its baseline",
-            run.display()
-        )));
-    }
     let base_summary = read_summary(baseline)?;
     if base_summary["mode"] != "baseline" {
         bail!(crate::error::InputError(format!(
             "{} is a {} run, not a baseline (make one with `peribridge baseline SCENE`)",
             baseline.display(),
             base_summary["mode"]
+        )));
+    }
+    if summary["mode"] == "baseline" {
+        bail!(crate::error::InputError(format!(
+            "{} is a baseline itself: compare a coupled or pure-PD run with its baseline",
+            run.display()
         )));
     }
     same_physics(&summary, &base_summary).map_err(|what| {
