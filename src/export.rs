@@ -17,7 +17,7 @@ use anyhow::{Context, Result};
 use crate::initial::chain_omega;
 use crate::md::{self, id_ranges};
 use crate::output::{Claim, RunDir};
-use crate::scene::{Geometry, InitialCondition, Layout, Region, Scene};
+use crate::scene::{Geometry, InitialCondition, Region, Scene};
 
 /// Thermo columns of the exported input, in order.
 pub const THERMO_COLUMNS: [&str; 4] = ["step", "time", "c_e_total", "c_e_atomistic"];
@@ -66,11 +66,7 @@ fn initial_condition(scene: &Scene, g: &Geometry) -> Vec<String> {
     let dim = g.lattice.dim();
     match &scene.initial {
         InitialCondition::GaussianPulse { amplitude, sigma, modulation, wavelength, cutoff, center } => {
-            let c = match center {
-                Some(c) => [0, 1, 2].map(|d| c.get(d).copied().unwrap_or(0.0)),
-                None if scene.layout() == Layout::OneSided => [0.0; 3],
-                None => g.atomistic_centre(),
-            };
+            let c = crate::initial::pulse_centre(scene, g, center.as_deref());
             // Products, not ^: in LAMMPS's formulas unary minus binds tighter than ^.
             let r = if dim == 1 {
                 format!("abs({X}-({:?}))", c[0])

@@ -42,6 +42,16 @@ pub fn checked_initial_state(scene: &Scene, geometry: &Geometry) -> Result<State
     Ok((u, v))
 }
 
+/// The centre of a Gaussian pulse: `center` if the scene gives one, else the free left end of
+/// a one-sided chain or the centre of A.
+pub fn pulse_centre(scene: &Scene, geometry: &Geometry, center: Option<&[f64]>) -> [f64; 3] {
+    match center {
+        Some(c) => [0, 1, 2].map(|d| c.get(d).copied().unwrap_or(0.0)),
+        None if scene.layout() == Layout::OneSided => [0.0; 3],
+        None => geometry.atomistic_centre(),
+    }
+}
+
 /// Displacements and velocities of a scene's sites.
 pub type State = (Vec<[f64; 3]>, Vec<[f64; 3]>);
 
@@ -52,11 +62,7 @@ pub fn initial_state(scene: &Scene, geometry: &Geometry) -> State {
     let mut v = vec![[0.0; 3]; n];
     match &scene.initial {
         InitialCondition::GaussianPulse { amplitude, sigma, modulation, wavelength, cutoff, center } => {
-            let c = match center {
-                Some(c) => [0, 1, 2].map(|d| c.get(d).copied().unwrap_or(0.0)),
-                None if scene.layout() == Layout::OneSided => [0.0; 3],
-                None => geometry.atomistic_centre(),
-            };
+            let c = pulse_centre(scene, geometry, center.as_deref());
             for (s, ui) in geometry.sites.iter().zip(&mut u) {
                 let rel = [0, 1, 2].map(|d| s.x[d] - c[d]);
                 let r = norm(rel);
