@@ -14,7 +14,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use crate::initial::chain_omega;
 use crate::md::{self, id_ranges};
 use crate::output::{Claim, RunDir};
 use crate::scene::{Geometry, InitialCondition, Region, Scene};
@@ -90,11 +89,7 @@ fn initial_condition(scene: &Scene, g: &Geometry) -> Vec<String> {
             v
         }
         InitialCondition::Wavepacket { amplitude, width, center, wavenumber } => {
-            let pot = scene.material.analytic.expect("validated: a wavepacket has an analytic potential").build();
-            let (a0, m, k) = (scene.lattice.a0, scene.material.mass, *wavenumber);
-            let omega = chain_omega(pot.as_ref(), a0, m, k);
-            let dk = 1e-6 * k;
-            let vg = (chain_omega(pot.as_ref(), a0, m, k + dk) - chain_omega(pot.as_ref(), a0, m, k - dk)) / (2.0 * dk);
+            let (k, (omega, vg)) = (*wavenumber, crate::initial::packet_frequency(scene, *wavenumber));
             vec![
                 format!("variable xi atom {X}-({center:?})"),
                 format!("variable env atom {amplitude:?}*exp(-(v_xi*v_xi)/(2*{width:?}*{width:?}))"),

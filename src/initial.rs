@@ -52,6 +52,16 @@ pub fn pulse_centre(scene: &Scene, geometry: &Geometry, center: Option<&[f64]>) 
     }
 }
 
+/// ω(k) and the group velocity dω/dk (central difference) of the scene's chain at wavenumber
+/// `k`: a wavepacket's carrier and speed (the scene is validated to have an analytic potential).
+pub fn packet_frequency(scene: &Scene, k: f64) -> (f64, f64) {
+    let pot = scene.material.analytic.expect("validated: a wavepacket has an analytic potential").build();
+    let (a0, m) = (scene.lattice.a0, scene.material.mass);
+    let dk = 1e-6 * k;
+    let vg = (chain_omega(pot.as_ref(), a0, m, k + dk) - chain_omega(pot.as_ref(), a0, m, k - dk)) / (2.0 * dk);
+    (chain_omega(pot.as_ref(), a0, m, k), vg)
+}
+
 /// Displacements and velocities of a scene's sites.
 pub type State = (Vec<[f64; 3]>, Vec<[f64; 3]>);
 
@@ -75,11 +85,7 @@ pub fn initial_state(scene: &Scene, geometry: &Geometry) -> State {
             }
         }
         InitialCondition::Wavepacket { amplitude, width, center, wavenumber } => {
-            let pot = scene.material.analytic.expect("validated: wavepacket has an analytic potential").build();
-            let (a0, m, k) = (scene.lattice.a0, scene.material.mass, *wavenumber);
-            let omega = chain_omega(pot.as_ref(), a0, m, k);
-            let dk = 1e-6 * k;
-            let vg = (chain_omega(pot.as_ref(), a0, m, k + dk) - chain_omega(pot.as_ref(), a0, m, k - dk)) / (2.0 * dk);
+            let (k, (omega, vg)) = (*wavenumber, packet_frequency(scene, *wavenumber));
             // u(x, t) = A e(x − x₀ − v_g t) cos(k(x − x₀) − ω t): its time derivative at t = 0.
             for ((s, ui), vi) in geometry.sites.iter().zip(&mut u).zip(&mut v) {
                 let xi = s.x[0] - center;
