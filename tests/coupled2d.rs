@@ -119,7 +119,7 @@ fn resolved_text(duration: f64, profiles: &str) -> String {
 /// and rings in the whole domain after that, so 20 ps loads the join from every angle.
 #[test]
 fn energy_is_conserved_like_pure_md() {
-    let paper = resolved_text(20.0, "[0]");
+    let paper = resolved_text(20.0, "[0]").replace("kind = \"absorber\"", "kind = \"none\"");
     let (run, base) = run_both(&paper, "energy");
     let (every_step, _) = run_both(&paper.replace("macro_step = 0.008", "macro_step = 0.001"), "energy-1fs");
     let db = drift(&energy_rows(&base));
@@ -156,7 +156,7 @@ fn macro_error_against_the_baseline() {
 fn refuses_what_2d_does_not_build() {
     let t = small_text();
     let cases = [
-        (t.replace("kind = \"none\"", "kind = \"absorber\""), "filter.kind", "2-D absorber is not built yet"),
+        (t.replace("kind = \"absorber\"", "kind = \"frozen\""), "filter.kind", "frozen filter is built in 1-D only"),
         (t.replace("[filter]", "[coupling]\ninterface = \"bond\"\n\n[filter]"), "coupling.interface", "1-D join"),
         (
             t.replace("transition = { r = 0.001, phi = 0.001, s = 0.001 }", "transition = { r = 0.001, phi = 0.004, s = 0.001 }"),
@@ -166,8 +166,10 @@ fn refuses_what_2d_does_not_build() {
     ];
     let wave1d = std::fs::read_to_string("configs/wave1d.toml").unwrap();
     let seam1d = wave1d.replace("[peridynamics]", "[coupling]\ninterface = \"seam\"\n\n[peridynamics]");
-    assert_ne!(seam1d, wave1d);
-    for (k, (text, field, why)) in cases.iter().chain([&(seam1d, "coupling.interface", "2-D join")]).enumerate() {
+    let mass1d = wave1d.replace("[peridynamics]", "[coupling]\nmass_matrix = \"corrected\"\n\n[peridynamics]");
+    assert!(seam1d != wave1d && mass1d != wave1d);
+    let one_d = [(seam1d, "coupling.interface", "2-D join"), (mass1d, "coupling.mass_matrix", "2-D mesh")];
+    for (k, (text, field, why)) in cases.iter().chain(one_d.iter()).enumerate() {
         let scene = tmp(&format!("bad{k}.toml"));
         std::fs::write(&scene, text).unwrap();
         let out = tmp(&format!("bad{k}-run"));
@@ -176,6 +178,38 @@ fn refuses_what_2d_does_not_build() {
         assert_eq!(o.status.code(), Some(2), "{field}: {err}");
         assert!(err.contains(&format!("`{field}`")) && err.contains(why), "{field}: {err}");
     }
+}
+
+/// The E_A/E0 of a run at `t` ps.
+fn residual_at(dir: &Path, t: &str) -> f64 {
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    summary["metrics"]["residual_energy_at"][t].as_f64().unwrap()
+}
+
+/// (e) The absorber takes out what M cannot carry, and only that. Eq. (33)'s radial field
+/// u(r) r̂ has u(0) = A: a point source whose core holds 46 % of the initial energy within 5 Å
+/// of the centre (the lattice sum, docs/coupling.md), radiated at the lattice's own scale,
+/// above M's top frequency (ω_max/3). Without the absorber the seam reflects it and it stays in
+/// A ∪ T: on this scene (the resolved one with M 90 cells wide, so that the free edges'
+/// echo is still outside A at 4 ps) E_A(4 ps)/E0 is 0.23 against pure MD's 0.048. With the
+/// absorber on T's 2 cells the excess is 5e-3 (wave2d: 2e-3 at 10 ps). Bounds: 1e-2 with it
+/// (the wave2d target is 5e-3; this scene's T is 2 cells, wave2d's 5) and at least
+/// 0.1 without (the test sees the absorber do the work).
+#[test]
+fn the_absorber_takes_what_m_cannot_carry() {
+    let text = resolved_text(4.0, "[0]").replace("macro_points = [60, 60]", "macro_points = [90, 90]") + "residual_times = [4.0]\n";
+    let none = text.replace("kind = \"absorber\"", "kind = \"none\"");
+    assert_ne!(none, text);
+    let (run, base) = run_both(&text, "absorber");
+    let scene = tmp("absorber-none.toml");
+    std::fs::write(&scene, &none).unwrap();
+    let free = tmp("absorber-none-run");
+    assert!(bin().args(["run", "--quiet", scene.to_str().unwrap(), "--out", free.to_str().unwrap()]).status().unwrap().success());
+    let md = residual_at(&base, "4");
+    let (with, without) = (residual_at(&run, "4") - md, residual_at(&free, "4") - md);
+    eprintln!("E_A(4 ps)/E0: pure MD {md:.4}; excess with the absorber {with:.3e}, without {without:.3e}");
+    assert!(with.abs() <= 1e-2, "with the absorber: excess {with}");
+    assert!(without >= 0.1, "without the absorber: excess {without} (the scene no longer tests the absorber)");
 }
 
 /// A 2-D run killed after a checkpoint resumes (its fields are files in the partial directory,

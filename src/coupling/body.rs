@@ -25,10 +25,20 @@ pub trait MacroBody {
     /// Displacements, velocities and forces, writable (the integrator, checkpoints).
     fn state_mut(&mut self) -> (&mut Vec<V3>, &mut Vec<V3>, &mut Vec<V3>);
     fn compute_forces(&mut self);
-    /// Acceleration of point `a` from the last forces (Å/ps²).
+    /// Acceleration of point `a` from the last forces (Å/ps²), with the lumped mass.
     fn acceleration(&self, a: usize) -> V3 {
         let (f, c) = (self.force()[a], FTM2V / self.mass()[a]);
         [f[0] * c, f[1] * c, f[2] * c]
+    }
+    /// Accelerations of every point from the last forces (Å/ps²): the inverse mass matrix on
+    /// the forces (lumped unless the body says otherwise).
+    fn accelerations(&self, out: &mut Vec<V3>) {
+        out.clear();
+        out.extend((0..self.len()).map(|a| self.acceleration(a)));
+    }
+    /// Kinetic energy of velocities `v` under the body's mass matrix (eV).
+    fn kinetic_energy_at(&self, v: &[V3]) -> f64 {
+        crate::peridynamics::body::kinetic_energy(self.mass(), v)
     }
     /// Potential energy above the undeformed body at displacements `u` (eV).
     fn potential_energy_at(&self, u: &[V3]) -> f64;
@@ -85,7 +95,8 @@ impl MacroBody for PdBody {
 
 /// M as linear Cauchy–Born triangles on the super-lattice's points (`docs/join2d.md`):
 /// E = Σ_e A_e W(F_e), f_a = −Σ_e A_e P(F_e) ∇N_a (Eq. 22), lumped masses ρ Σ_e A_e / 3
-/// (the seam's share included for M's first ring).
+/// (the seam's share included for M's first ring), and optionally the dispersion-corrected
+/// inverse mass of [`MassCorrection`].
 pub struct MeshBody {
     pub x: Vec<V3>,
     pub u: Vec<V3>,
@@ -94,13 +105,116 @@ pub struct MeshBody {
     pub force: Vec<V3>,
     pub mesh: CbTriangles,
     material: CauchyBorn,
+    correction: Option<MassCorrection>,
+}
+
+/// The inverse mass matrix M̃⁻¹ = M_L⁻¹ − α M_L⁻¹ C M_L⁻¹ (`docs/join2d.md` section 12):
+/// C = Σ_e (M_C^e − M_L^e), the consistent minus the lumped mass of each linear triangle,
+/// (C w)_a = Σ_b W_ab (w_b − w_a) with W_ab = ρ Σ_{e ∋ ab} A_e / 12 over the triangles
+/// with no node in `fixed` (M's first ring, whose join forces then still act through the
+/// lumped mass alone). For a plane wave C M_L⁻¹ = −(1/12) Σ_j 2(1 − cos k·R_j), so
+/// ω² = ω_L² (1 + α (kh)²/8 + …): α = (11/18)(1 − 1/n²) for cells of n × n atoms puts
+/// back the lattice's own (k a0)² term of the longitudinal wave along the rows, which the
+/// super-lattice, n times coarser, overstates n² times.
+pub struct MassCorrection {
+    pub alpha: f64,
+    /// Edges (a, b, α W_ab).
+    edges: Vec<(usize, usize, f64)>,
+}
+
+impl MassCorrection {
+    /// α for cells of `n` × `n` atoms on the triangular lattice.
+    pub fn alpha(n: usize) -> f64 {
+        11.0 / 18.0 * (1.0 - 1.0 / (n * n) as f64)
+    }
+
+    pub fn new(mesh: &CbTriangles, density: f64, fixed: &[bool], alpha: f64) -> Self {
+        let mut w = std::collections::BTreeMap::new();
+        for t in mesh.triangles.iter().filter(|t| t.nodes.iter().all(|&a| !fixed[a])) {
+            for (p, q) in [(0, 1), (1, 2), (0, 2)] {
+                let (a, b) = (t.nodes[p].min(t.nodes[q]), t.nodes[p].max(t.nodes[q]));
+                *w.entry((a, b)).or_insert(0.0) += alpha * density * t.area / 12.0;
+            }
+        }
+        MassCorrection { alpha, edges: w.into_iter().map(|((a, b), w)| (a, b, w)).collect() }
+    }
+
+    /// out += −α C w (eV ps²/Å² × the unit of w).
+    fn add_minus_c(&self, w: &[V3], out: &mut [V3]) {
+        for &(a, b, wab) in &self.edges {
+            for k in 0..2 {
+                let d = wab * (w[b][k] - w[a][k]);
+                out[a][k] -= d;
+                out[b][k] += d;
+            }
+        }
+    }
+
+    /// M̃⁻¹ applied to `f` with lumped masses `mass` (the unit conversion `scale` included).
+    fn inverse_mass(&self, mass: &[f64], f: &[V3], scale: f64, out: &mut Vec<V3>) {
+        out.clear();
+        out.extend(f.iter().zip(mass).map(|(f, m)| [f[0] * scale / m, f[1] * scale / m, 0.0]));
+        let mut g = vec![[0.0; 3]; f.len()];
+        self.add_minus_c(out, &mut g);
+        for ((o, g), m) in out.iter_mut().zip(&g).zip(mass) {
+            // −α M_L⁻¹ C M_L⁻¹ f: g holds −α C (M_L⁻¹ f).
+            o[0] -= -g[0] / m;
+            o[1] -= -g[1] / m;
+        }
+    }
+
+    /// ½ vᵀ M̃ v, with p = M̃ v from conjugate gradients on M̃⁻¹ p = v (M̃⁻¹ is symmetric and
+    /// its spectrum lies within [1, 1 + α] of the lumped one's: a handful of iterations).
+    fn kinetic_energy(&self, mass: &[f64], v: &[V3]) -> f64 {
+        let n = v.len();
+        let apply = |p: &[V3], out: &mut Vec<V3>| self.inverse_mass(mass, p, 1.0, out);
+        let dot = |a: &[V3], b: &[V3]| a.iter().zip(b).map(|(a, b)| a[0] * b[0] + a[1] * b[1]).sum::<f64>();
+        let mut p: Vec<V3> = v.iter().zip(mass).map(|(v, m)| [v[0] * m, v[1] * m, 0.0]).collect();
+        let mut ap = Vec::new();
+        apply(&p, &mut ap);
+        let mut r: Vec<V3> = v.iter().zip(&ap).map(|(v, a)| [v[0] - a[0], v[1] - a[1], 0.0]).collect();
+        let mut d = r.clone();
+        let (mut rr, target) = (dot(&r, &r), 1e-24 * dot(v, v));
+        for _ in 0..100 {
+            if rr <= target {
+                break;
+            }
+            apply(&d, &mut ap);
+            let step = rr / dot(&d, &ap);
+            for i in 0..n {
+                for k in 0..2 {
+                    p[i][k] += step * d[i][k];
+                    r[i][k] -= step * ap[i][k];
+                }
+            }
+            let next = dot(&r, &r);
+            for i in 0..n {
+                for k in 0..2 {
+                    d[i][k] = r[i][k] + next / rr * d[i][k];
+                }
+            }
+            rr = next;
+        }
+        crate::units::kinetic_energy(1.0, dot(&p, v))
+    }
 }
 
 impl MeshBody {
     /// The mesh `mesh` over the points `x` (at rest, undeformed) with masses `mass`.
     pub fn new(x: Vec<V3>, mesh: CbTriangles, material: CauchyBorn, mass: Vec<f64>) -> Self {
         let n = x.len();
-        MeshBody { x, u: vec![[0.0; 3]; n], v: vec![[0.0; 3]; n], mass, force: vec![[0.0; 3]; n], mesh, material }
+        MeshBody { x, u: vec![[0.0; 3]; n], v: vec![[0.0; 3]; n], mass, force: vec![[0.0; 3]; n], mesh, material, correction: None }
+    }
+
+    /// The same body with the dispersion-corrected inverse mass.
+    pub fn with_correction(mut self, c: MassCorrection) -> Self {
+        self.correction = Some(c);
+        self
+    }
+
+    /// α of the body's mass correction (0: lumped).
+    pub fn alpha(&self) -> f64 {
+        self.correction.as_ref().map_or(0.0, |c| c.alpha)
     }
 
     /// A bound on ω_max² (rad²/ps²) by Gershgorin's theorem on M⁻¹K: the largest row sum of
@@ -135,7 +249,9 @@ impl MeshBody {
                 }
             }
         }
-        row.iter().zip(&self.mass).map(|(r, m)| r[0].max(r[1]) * FTM2V / m).fold(0.0, f64::max)
+        // The corrected inverse mass raises each mode's ω² by at most 1 + α (the spectrum of
+        // −M_L⁻¹ C lies within [0, 1] by Gershgorin's theorem: its rows sum to at most 12/12).
+        (1.0 + self.alpha()) * row.iter().zip(&self.mass).map(|(r, m)| r[0].max(r[1]) * FTM2V / m).fold(0.0, f64::max)
     }
 }
 
@@ -168,6 +284,21 @@ impl MacroBody for MeshBody {
     fn potential_energy_at(&self, u: &[V3]) -> f64 {
         self.mesh.energy(&self.material, u)
     }
+    fn accelerations(&self, out: &mut Vec<V3>) {
+        match &self.correction {
+            Some(c) => c.inverse_mass(&self.mass, &self.force, FTM2V, out),
+            None => {
+                out.clear();
+                out.extend((0..self.len()).map(|a| self.acceleration(a)));
+            }
+        }
+    }
+    fn kinetic_energy_at(&self, v: &[V3]) -> f64 {
+        match &self.correction {
+            Some(c) => c.kinetic_energy(&self.mass, v),
+            None => crate::peridynamics::body::kinetic_energy(&self.mass, v),
+        }
+    }
     fn material(&self) -> &dyn Material {
         &self.material
     }
@@ -176,5 +307,85 @@ impl MacroBody for MeshBody {
     }
     fn stable_step(&mut self) -> (f64, &'static str, &'static str) {
         (2.0 / self.omega2_bound().sqrt(), "M mesh", "Gershgorin bound on the lumped-mass stiffness, below the true limit")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::coupling::seam::macro_mesh;
+    use crate::lattice::{Lattice, LatticeKind};
+    use crate::material::AnalyticPotential;
+
+    const A0: f64 = 2.878;
+
+    /// ω² of the longitudinal wave along a row of the nearest-neighbour triangular lattice of
+    /// spacing `a`, springs `k` (eV/Å²) and masses `m` (g/mol), at wavenumber `q` (1/Å):
+    /// (k/m) Σ_j cos²θ_j · 2(1 − cos(q a cos θ_j)), θ_j = 0°, 60°, 120° (the x–y coupling of
+    /// the ±60° bonds cancels for q along x).
+    fn row_l_omega2(k: f64, m: f64, a: f64, q: f64) -> f64 {
+        [0.0f64, 60.0, 120.0].iter().map(|t| t.to_radians().cos()).map(|c| c * c * 2.0 * (1.0 - (q * a * c).cos())).sum::<f64>() * k * FTM2V
+            / m
+    }
+
+    /// The mesh's longitudinal ω² along a row, measured: a plane wave of 1e-6 Å on a periodic
+    /// super-lattice of 24 × 24 points (h = 3 a0), ω² = −Σ a·u / Σ u·u.
+    fn mesh_omega2(modes: usize, corrected: bool) -> (f64, f64) {
+        let h = 3.0 * A0;
+        let (nx, ny) = (24usize, 24usize);
+        let (lx, ly) = (nx as f64 * h, ny as f64 * h * 3f64.sqrt() / 2.0);
+        let points: Vec<V3> = (0..ny)
+            .flat_map(|j| (0..nx).map(move |i| [h * (i as f64 + 0.5 * (j % 2) as f64), h * 3f64.sqrt() / 2.0 * j as f64, 0.0]))
+            .collect();
+        let mesh = macro_mesh(&points, h, [lx, ly]).unwrap();
+        let lattice = Lattice::new(LatticeKind::Triangular, A0);
+        let density = 26.98 / lattice.site_volume();
+        let mass: Vec<f64> = mesh.lumped_areas(points.len()).iter().map(|a| density * a).collect();
+        let pot = AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
+        let q = 2.0 * std::f64::consts::PI * modes as f64 / lx;
+        let alpha = MassCorrection::alpha(3);
+        let correction = corrected.then(|| MassCorrection::new(&mesh, density, &vec![false; points.len()], alpha));
+        let mut body = MeshBody::new(points.clone(), mesh, CauchyBorn::new(pot.build(), &lattice), mass);
+        if let Some(c) = correction {
+            body = body.with_correction(c);
+        }
+        body.u = points.iter().map(|p| [1e-6 * (q * p[0]).cos(), 0.0, 0.0]).collect();
+        body.compute_forces();
+        let mut acc = Vec::new();
+        body.accelerations(&mut acc);
+        let num: f64 = acc.iter().zip(&body.u).map(|(a, u)| a[0] * u[0] + a[1] * u[1]).sum();
+        let den: f64 = body.u.iter().map(|u| u[0] * u[0]).sum();
+        (-num / den, q)
+    }
+
+    /// The lumped mesh is the lattice of spacing h = 3 a0 with springs φ''(a0) and masses 9m
+    /// (docs/join2d.md section 12): its ω² matches that formula to 1e-6. The corrected inverse
+    /// mass multiplies it by 1 + (α/12) Σ_j 2(1 − cos(q h cos θ_j)) (the same, to 1e-6), and
+    /// so follows the atoms' own lattice (spacing a0, mass m) to O((qh)⁴) where the lumped mesh
+    /// errs at O((qh)²): at qh = 0.52 the corrected ω errs by 2.6e-4 against the lumped 9.3e-3
+    /// (asserted: below a twentieth), and doubling qh multiplies the corrected error by 15.1
+    /// (asserted: 10 to 22, fourth order being 16) and the lumped one by 4.0.
+    #[test]
+    fn corrected_mass_follows_the_lattice_dispersion() {
+        let k = 2.0 * 0.0965 * 2.71 * 2.71;
+        let (m, h) = (26.98, 3.0 * A0);
+        let mut errors = Vec::new();
+        for modes in [2usize, 4] {
+            let (lumped, q) = mesh_omega2(modes, false);
+            let (corrected, _) = mesh_omega2(modes, true);
+            let coarse = row_l_omega2(k, 9.0 * m, h, q);
+            assert!((lumped / coarse - 1.0).abs() < 1e-6, "lumped {lumped} vs the coarse lattice's {coarse}");
+            let c: f64 = [0.0f64, 60.0, 120.0].iter().map(|t| 2.0 * (1.0 - (q * h * t.to_radians().cos()).cos())).sum();
+            let expected = coarse * (1.0 + MassCorrection::alpha(3) / 12.0 * c);
+            assert!((corrected / expected - 1.0).abs() < 1e-6, "corrected {corrected} vs {expected}");
+            let md = row_l_omega2(k, m, A0, q);
+            let (el, ec) = ((lumped / md).sqrt() - 1.0, (corrected / md).sqrt() - 1.0);
+            eprintln!("qh = {:.3}: ω/ω_MD − 1 = {el:.3e} lumped, {ec:.3e} corrected", q * h);
+            errors.push((el, ec));
+        }
+        let [(l1, c1), (_, c2)] = errors[..] else { unreachable!() };
+        assert!(c1.abs() < l1.abs() / 20.0, "qh = 0.52: corrected {c1:e} against lumped {l1:e}");
+        let order = c2 / c1;
+        assert!((10.0..22.0).contains(&order), "doubling qh multiplied the corrected error by {order}");
     }
 }

@@ -98,6 +98,8 @@ pub struct MacroSide {
     eager: Vec<usize>,
     lazy: Vec<usize>,
     lag: u64,
+    /// Scratch: the slow accelerations.
+    acc: Vec<V3>,
 }
 
 impl MacroSide {
@@ -134,6 +136,7 @@ impl MacroSide {
             eager,
             lazy,
             lag: 0,
+            acc: Vec::new(),
         }
     }
 
@@ -163,7 +166,7 @@ impl MacroSide {
     /// step does not pay for the diagnostic, as LAMMPS's own per-atom energies are computed
     /// only when gathered).
     pub fn energy(&self) -> f64 {
-        self.body.potential_energy_at(&self.u_now) + crate::peridynamics::body::kinetic_energy(self.body.mass(), &self.v_now)
+        self.body.potential_energy_at(&self.u_now) + self.body.kinetic_energy_at(&self.v_now)
     }
 
     /// The join's force on PD point `a` at the last step (eV/Å; zero off the join).
@@ -189,16 +192,18 @@ impl MacroSide {
     }
 
     fn slow_kick(&mut self, dt: f64) {
-        for a in 0..self.body.len() {
+        let mut acc = std::mem::take(&mut self.acc);
+        self.body.accelerations(&mut acc);
+        for (a, acc) in acc.iter().enumerate() {
             if !self.free(a) {
                 continue;
             }
-            let acc = self.body.acceleration(a);
             let v = &mut self.body.state_mut().1[a];
             for k in 0..3 {
                 v[k] += dt * acc[k];
             }
         }
+        self.acc = acc;
     }
 
     /// One MD step `step` of M, given the transition atoms' positions x^n (by cell): adds the

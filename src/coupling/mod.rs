@@ -9,6 +9,7 @@ pub mod body;
 pub mod interface;
 pub mod macro_side;
 pub mod seam;
+pub mod stadium;
 pub mod zone;
 
 use std::cell::RefCell;

@@ -21,7 +21,7 @@
 use crate::lammps::{CallbackResult, ExternalStep, Tag};
 use crate::mmmd::cell::Accelerations;
 use crate::mmmd::gear::CellGear;
-use crate::mmmd::{Absorber, Supercell};
+use crate::mmmd::{Damper, Supercell};
 use crate::tensor::V3;
 use crate::units::FTM2V;
 
@@ -35,8 +35,11 @@ const PROJECT_EVERY: i64 = 8;
 /// between applications (ω ≤ 13 rad/ps for kh ≤ 3), well short of the aliasing at π. Every 4,
 /// 8 and 16 steps gave the same R(k) to two digits (R(0.9) = 3.70e-3, 5.2e-4 of a kh = 0.9
 /// packet taken, 96.5 % at kh = 2.0; docs/coupling.md), each halving the absorber's cost
-/// (0.36 µs per MD step at 8).
-const ABSORB_EVERY: i64 = 16;
+/// (0.36 µs per MD step at 8). In 2-D the zone-edge waves turn by ω k Δt ≈ 1.9 rad at 32
+/// (ω ≤ 58 rad/ps), still short of π: 16 and 32 gave wave2d the same E_A(10 ps) to 1.4e-3 of
+/// itself and e_M to 3 digits, and 32 halves the fit's cost (docs/coupling.md).
+pub const ABSORB_EVERY: i64 = 16;
+pub const ABSORB_EVERY_2D: i64 = 32;
 
 /// The supercells of T, their atoms' LAMMPS ids, and the step state.
 pub struct TransitionZone {
@@ -72,7 +75,12 @@ pub struct TransitionZone {
     /// Cells frozen as the paper's filter (Eq. 26), with their reference S⁰.
     frozen: Vec<Option<Vec<V3>>>,
     /// The stadium absorber over the zone's atoms (cells in order, atoms in order).
-    pub absorber: Option<Absorber>,
+    pub absorber: Option<Box<dyn Damper>>,
+    /// MD steps between applications of the absorber.
+    pub absorb_every: i64,
+    /// The velocities of the absorber's extra data points (2-D: M's points near T), read when
+    /// it is applied.
+    pub absorber_points: Option<Box<PointVelocities>>,
     /// Extra forces on the zone's atoms (eV/Å) added to LAMMPS's before each step's update: the
     /// T ↔ M interface. Called with the cells and their current atom positions x^n.
     pub extra_force: Option<Box<ExtraForce>>,
@@ -96,8 +104,9 @@ pub struct TransitionZone {
     /// The join's forces on LAMMPS-integrated atoms at this step (cell, atom, eV/Å), added
     /// again when a run's set-up recomputes LAMMPS's forces.
     external: Vec<(usize, usize, V3)>,
-    /// Scratch of the absorber's velocities.
-    absorb_v: Vec<f64>,
+    /// Scratch of the absorber's velocities (atoms, and its data points).
+    absorb_v: Vec<V3>,
+    absorb_points: Vec<V3>,
     /// The cells sorted by [`plan`](Self::plan).
     by_lammps: Vec<bool>,
     own: Vec<usize>,
@@ -111,6 +120,9 @@ enum Cells {
     All,
     Read,
 }
+
+/// Writes the velocities of an absorber's extra data points into the vector.
+pub type PointVelocities = dyn FnMut(&mut Vec<V3>);
 
 /// Writes the virtual atoms' positions (the slice) from T's new atom positions (by cell).
 pub type PlacePads = dyn FnMut(&[Vec<V3>], &mut [V3]);
@@ -177,6 +189,8 @@ impl TransitionZone {
             atomwise: true,
             acc: (0..n_cells).map(|_| Accelerations { r: [0.0; 3], phi: crate::tensor::ZERO, s: Vec::new() }).collect(),
             absorber: None,
+            absorb_every: ABSORB_EVERY,
+            absorber_points: None,
             extra_force: None,
             pads: Vec::new(),
             pad_local: Vec::new(),
@@ -189,6 +203,7 @@ impl TransitionZone {
             joined: Vec::new(),
             external: Vec::new(),
             absorb_v: Vec::new(),
+            absorb_points: Vec::new(),
             by_lammps: Vec::new(),
             own: Vec::new(),
             joined_lammps: Vec::new(),
@@ -213,7 +228,7 @@ impl TransitionZone {
             acc: self.acc.clone(),
             last_step: self.last_step,
             seconds: self.seconds,
-            absorbed: self.absorber.as_ref().map_or(0.0, |a| a.removed),
+            absorbed: self.absorber.as_ref().map_or(0.0, |a| a.removed()),
             pad_x: self.pad_x.clone(),
             pad_x_now: self.pad_x_now.clone(),
             gears: self.gears.clone(),
@@ -226,7 +241,7 @@ impl TransitionZone {
         (self.cells, self.x_now, self.v_now, self.x_next) = (s.cells, s.x_now, s.v_now, s.x_next);
         (self.f_now, self.acc, self.last_step, self.seconds) = (s.f_now, s.acc, s.last_step, s.seconds);
         if let Some(a) = self.absorber.as_mut() {
-            a.removed = s.absorbed;
+            a.set_removed(s.absorbed);
         }
         (self.pad_x, self.pad_x_now) = (s.pad_x, s.pad_x_now);
         if !s.gears.is_empty() {
@@ -358,7 +373,7 @@ impl TransitionZone {
         }
         let first = self.last_step.is_none();
         self.last_step = Some(s.timestep);
-        let absorbing = self.absorber.is_some() && s.timestep % ABSORB_EVERY == 0;
+        let absorbing = self.absorber.is_some() && s.timestep % self.absorb_every == 0;
         self.map_locals(s.ids, if first || absorbing { Cells::All } else { Cells::Read })?;
         for j in 0..self.read.len() {
             let c = self.read[j];
@@ -466,29 +481,33 @@ impl TransitionZone {
         }
     }
 
-    /// The absorber every `ABSORB_EVERY` steps, on the zone's v^n and on LAMMPS's v^{n−½} of
+    /// The absorber every `absorb_every` steps, on the zone's v^n and on LAMMPS's v^{n−½} of
     /// the cells it integrates (a damping between the two half kicks of LAMMPS's step).
     fn absorb(&mut self, n: i64, s: &mut ExternalStep<'_>) {
-        if self.absorber.is_none() || n % ABSORB_EVERY != 0 {
+        if self.absorber.is_none() || n % self.absorb_every != 0 {
             return;
         }
         self.absorb_v.clear();
         for c in 0..self.cells.len() {
             for (k, &i) in self.local[c].iter().enumerate() {
-                self.absorb_v.push(if self.by_lammps[c] { s.v[i][0] } else { self.v_now[c][k][0] });
+                self.absorb_v.push(if self.by_lammps[c] { s.v[i] } else { self.v_now[c][k] });
             }
         }
-        if let Some(absorber) = self.absorber.as_mut() {
-            absorber.apply(&mut self.absorb_v, ABSORB_EVERY as f64 * self.dt);
+        self.absorb_points.clear();
+        if let Some(read) = self.absorber_points.as_mut() {
+            read(&mut self.absorb_points);
         }
-        let mut vx = self.absorb_v.iter();
+        if let Some(absorber) = self.absorber.as_mut() {
+            absorber.apply(&mut self.absorb_v, &self.absorb_points, self.absorb_every as f64 * self.dt);
+        }
+        let mut vs = self.absorb_v.iter();
         for c in 0..self.cells.len() {
             for (k, &i) in self.local[c].iter().enumerate() {
-                let v = *vx.next().expect("one velocity per atom");
+                let v = *vs.next().expect("one velocity per atom");
                 if self.by_lammps[c] {
-                    s.v[i][0] = v;
+                    s.v[i] = v;
                 } else {
-                    self.v_now[c][k][0] = v;
+                    self.v_now[c][k] = v;
                 }
             }
             if !self.by_lammps[c] {

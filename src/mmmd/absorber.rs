@@ -11,6 +11,14 @@
 //! quadratically from 0 to γ over the absorbing cells, tapered off again over the last knots
 //! before the interface, and is applied exactly, v ← v̄ + (v − v̄) e^{−γ Δt}, so short waves are
 //! taken out over many cells without a reflecting step. Measured R(k): docs/coupling.md.
+//!
+//! In 2-D ([`Absorber2`]) the fit is a tensor product of the same quintic B-splines, fitted
+//! to both velocity components, mass-weighted, over T's atoms *and* M's points near T (M's
+//! points carry the smooth field by construction, so the fit is two-sided at the T | M
+//! interface and needs no taper there); the damping rate ramps in the distance to M, which
+//! makes the corners, where two sides' ramps meet, follow from the distance itself.
+
+use crate::tensor::V3;
 
 /// Knots between the end of the damping and the T | M interface.
 const TAPER_GAP: f64 = 2.0;
@@ -25,28 +33,80 @@ fn bspline(s: f64) -> f64 {
     (p(3.0 - a) - 6.0 * p(2.0 - a) + 15.0 * p(1.0 - a)) / 120.0
 }
 
-/// A least-squares fit onto one knot grid: the basis at each atom and the Cholesky factor of
-/// the normal matrix, built once from the reference positions. The normal matrix has bandwidth
-/// SPAN − 1 (overlapping B-splines), and so has its factor, stored by rows as the SPAN entries
-/// L[i][i − SPAN + 1 ..= i] with the diagonal's inverse apart (the per-step path divides
-/// nothing).
+/// The Cholesky factor L (L Lᵀ = A) of a symmetric positive definite matrix whose row i has
+/// no entries left of column `first[i]` (its profile, or skyline: the factor fills within
+/// it), rows stored as L[i][first[i] ..= i], the diagonal's inverse apart (the per-step path
+/// divides nothing).
+struct Band {
+    first: Vec<usize>,
+    rows: Vec<Vec<f64>>,
+    inv_diag: Vec<f64>,
+}
+
+impl Band {
+    /// Factors the matrix whose entries `a(i, j)` in the profile (first[i] ≤ j ≤ i) are
+    /// given, plus a ridge of 1e-9 of the largest diagonal entry, which keeps basis functions
+    /// with little data solvable (their coefficients then stay near zero).
+    fn factor(first: Vec<usize>, a: impl Fn(usize, usize) -> f64) -> Self {
+        let n = first.len();
+        let ridge = 1e-9 * (0..n).map(|i| a(i, i)).fold(0.0, f64::max);
+        let mut rows: Vec<Vec<f64>> = Vec::with_capacity(n);
+        for i in 0..n {
+            let fi = first[i];
+            let mut row = vec![0.0; i - fi + 1];
+            for j in fi..=i {
+                let k0 = fi.max(first[j]);
+                let rj = if j == i { &row[..] } else { &rows[j][..] };
+                let s: f64 = (k0..j).map(|k| row[k - fi] * rj[k - first[j]]).sum();
+                let aij = a(i, j) + if i == j { ridge } else { 0.0 };
+                row[j - fi] = if i == j { (aij - s).sqrt() } else { (aij - s) / rows[j][j - first[j]] };
+            }
+            rows.push(row);
+        }
+        let inv_diag = rows.iter().map(|r| 1.0 / r[r.len() - 1]).collect();
+        Band { first, rows, inv_diag }
+    }
+
+    /// Solves A c = c in place: L y = c, then Lᵀ c = y, within the profile.
+    fn solve(&self, c: &mut [f64]) {
+        for i in 0..c.len() {
+            let (row, fi) = (&self.rows[i], self.first[i]);
+            let mut s = c[i];
+            for j in fi..i {
+                s -= row[j - fi] * c[j];
+            }
+            c[i] = s * self.inv_diag[i];
+        }
+        for i in (0..c.len()).rev() {
+            c[i] *= self.inv_diag[i];
+            let ci = c[i];
+            let (row, fi) = (&self.rows[i], self.first[i]);
+            for j in fi..i {
+                c[j] -= row[j - fi] * ci;
+            }
+        }
+    }
+}
+
+/// The SPAN basis functions at knot coordinate `t` (positions over the knot spacing from
+/// the grid's origin) on a grid of `nb` functions: the first one's index and the values.
+fn basis_at(t: f64, nb: usize) -> (usize, [f64; SPAN]) {
+    let j0 = (t.floor() as i64 - 2).clamp(0, (nb - SPAN) as i64) as usize;
+    (j0, std::array::from_fn(|k| bspline(t - (j0 + k) as f64)))
+}
+
+/// A least-squares fit onto one knot grid: the basis at each atom and the band factor of the
+/// normal matrix (bandwidth SPAN − 1: overlapping B-splines), built once from the reference
+/// positions.
 struct Grid {
     /// Per atom: index of its first basis function and the six values.
     basis: Vec<(usize, [f64; SPAN])>,
-    band: Vec<[f64; SPAN]>,
-    inv_diag: Vec<f64>,
+    band: Band,
 }
 
 impl Grid {
     fn new(x: &[f64], origin: f64, spacing: f64, nb: usize) -> Self {
-        let basis: Vec<(usize, [f64; SPAN])> = x
-            .iter()
-            .map(|&xi| {
-                let t = (xi - origin) / spacing;
-                let j0 = (t.floor() as i64 - 2).clamp(0, (nb - SPAN) as i64) as usize;
-                (j0, std::array::from_fn(|k| bspline(t - (j0 + k) as f64)))
-            })
-            .collect();
+        let basis: Vec<(usize, [f64; SPAN])> = x.iter().map(|&xi| basis_at((xi - origin) / spacing, nb)).collect();
         let mut a = vec![vec![0.0; nb]; nb];
         for (j0, b) in &basis {
             for p in 0..SPAN {
@@ -55,29 +115,13 @@ impl Grid {
                 }
             }
         }
-        // A ridge of 1e-9 of the diagonal keeps end functions with little support solvable.
-        let ridge = 1e-9 * (0..nb).map(|i| a[i][i]).fold(0.0, f64::max);
-        for (i, row) in a.iter_mut().enumerate() {
-            row[i] += ridge;
-        }
-        // Dense Cholesky (nb is a few dozen), then its band.
-        let mut l = vec![vec![0.0; nb]; nb];
-        for i in 0..nb {
-            for j in 0..=i {
-                let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
-                l[i][j] = if i == j { (a[i][i] - s).sqrt() } else { (a[i][j] - s) / l[j][j] };
-            }
-        }
-        let band = (0..nb).map(|i| std::array::from_fn(|k| (i + k + 1).checked_sub(SPAN).map_or(0.0, |j| l[i][j]))).collect();
-        let inv_diag = (0..nb).map(|i| 1.0 / l[i][i]).collect();
-        Grid { basis, band, inv_diag }
+        Grid { basis, band: Band::factor((0..nb).map(|i| i.saturating_sub(SPAN - 1)).collect(), |i, j| a[i][j]) }
     }
 
     /// The fit's coefficients of `v` into `c`.
     fn solve(&self, v: &[f64], c: &mut Vec<f64>) {
-        let nb = self.band.len();
         c.clear();
-        c.resize(nb, 0.0);
+        c.resize(self.band.rows.len(), 0.0);
         // Bᵀ v, summed in registers over the runs of atoms that share their first basis
         // function (through memory, each atom waited for the previous one's stores).
         let (mut first, mut acc) = (usize::MAX, [0.0; SPAN]);
@@ -96,23 +140,7 @@ impl Grid {
             }
         }
         flush(c, first, &acc);
-        // L y = c, then Lᵀ c = y, within the band.
-        for i in 0..nb {
-            let row = &self.band[i];
-            let mut s = c[i];
-            for k in (SPAN - 1).saturating_sub(i)..SPAN - 1 {
-                s -= row[k] * c[i + k + 1 - SPAN];
-            }
-            c[i] = s * self.inv_diag[i];
-        }
-        for i in (0..nb).rev() {
-            c[i] *= self.inv_diag[i];
-            let ci = c[i];
-            let row = &self.band[i];
-            for k in (SPAN - 1).saturating_sub(i)..SPAN - 1 {
-                c[i + k + 1 - SPAN] -= row[k] * ci;
-            }
-        }
+        self.band.solve(c);
     }
 
     /// The fitted field at atom `i` from the coefficients `c`.
@@ -132,9 +160,19 @@ impl Grid {
     }
 }
 
-/// The stadium damper over the atoms of the transition zone (1-D).
-pub struct Absorber {
-    grids: [Grid; 2],
+/// What the zone needs of an absorber: velocities in, damped velocities out.
+pub trait Damper {
+    /// Damps the atoms' velocities `v` over `dt`, given the velocities `points` of the extra
+    /// data points the absorber was built with (none in 1-D).
+    fn apply(&mut self, v: &mut [V3], points: &[V3], dt: f64);
+    /// Energy taken out so far (eV), and its setter (checkpoints).
+    fn removed(&self) -> f64;
+    fn set_removed(&mut self, e: f64);
+}
+
+/// The damping rule of both absorbers, v ← v̄ + (v − v̄) e^{−γ Δt} atom by atom, and the
+/// energy it takes.
+struct Damping {
     /// Damping rate of each atom (ps⁻¹): 0 outside the absorbing cells.
     gamma: Vec<f64>,
     /// e^{−γ Δt} of each atom for the Δt of the last call.
@@ -142,9 +180,45 @@ pub struct Absorber {
     decay_dt: f64,
     mass: Vec<f64>,
     /// Energy taken out so far (eV).
-    pub removed: f64,
-    /// Scratch: the two grids' coefficients.
+    removed: f64,
+}
+
+impl Damping {
+    fn new(gamma: Vec<f64>, mass: &[f64]) -> Self {
+        Damping { gamma, decay: Vec::new(), decay_dt: 0.0, mass: mass.to_vec(), removed: 0.0 }
+    }
+
+    fn prepare(&mut self, dt: f64) {
+        if self.decay.is_empty() || self.decay_dt != dt {
+            self.decay = self.gamma.iter().map(|g| (-g * dt).exp()).collect();
+            self.decay_dt = dt;
+        }
+    }
+
+    /// Damps `v` (one component, by atom) towards the smooth field `smooth(i)` and returns
+    /// Σ m (v_before² − v_after²).
+    fn damp(&self, v: &mut [f64], smooth: impl Fn(usize) -> f64) -> f64 {
+        let mut removed = 0.0;
+        for i in 0..v.len() {
+            if self.gamma[i] == 0.0 {
+                continue;
+            }
+            let smooth = smooth(i);
+            let before = v[i];
+            v[i] = smooth + (before - smooth) * self.decay[i];
+            removed += self.mass[i] * (before * before - v[i] * v[i]);
+        }
+        removed
+    }
+}
+
+/// The stadium damper over the atoms of the transition zone (1-D).
+pub struct Absorber {
+    grids: [Grid; 2],
+    damping: Damping,
+    /// Scratch: the two grids' coefficients, and one velocity component.
     coefficients: [Vec<f64>; 2],
+    scratch: Vec<f64>,
 }
 
 impl Absorber {
@@ -170,36 +244,193 @@ impl Absorber {
             .collect();
         Absorber {
             grids: [grid(0.0), grid(0.5 * knot_spacing)],
-            gamma,
-            decay: Vec::new(),
-            decay_dt: 0.0,
-            mass: mass.to_vec(),
-            removed: 0.0,
+            damping: Damping::new(gamma, mass),
             coefficients: [Vec::new(), Vec::new()],
+            scratch: Vec::new(),
         }
     }
 
     /// Damps the velocities `v` (one component, by atom) over `dt`.
-    pub fn apply(&mut self, v: &mut [f64], dt: f64) {
-        if self.decay.is_empty() || self.decay_dt != dt {
-            self.decay = self.gamma.iter().map(|g| (-g * dt).exp()).collect();
-            self.decay_dt = dt;
-        }
+    pub fn apply_line(&mut self, v: &mut [f64], dt: f64) {
+        self.damping.prepare(dt);
         let [ca, cb] = &mut self.coefficients;
         self.grids[0].solve(v, ca);
         self.grids[1].solve(v, cb);
+        let (g, ca, cb) = (&self.grids, &*ca, &*cb);
         // Σ m (v_before² − v_after²), turned into energy once.
-        let mut removed = 0.0;
-        for i in 0..v.len() {
-            if self.gamma[i] == 0.0 {
-                continue;
-            }
-            let smooth = 0.5 * (self.grids[0].at(i, ca) + self.grids[1].at(i, cb));
-            let before = v[i];
-            v[i] = smooth + (before - smooth) * self.decay[i];
-            removed += self.mass[i] * (before * before - v[i] * v[i]);
+        let removed = self.damping.damp(v, |i| 0.5 * (g[0].at(i, ca) + g[1].at(i, cb)));
+        self.damping.removed += crate::units::kinetic_energy(1.0, removed);
+    }
+}
+
+impl Damper for Absorber {
+    /// The chain's velocities are along x: component 0.
+    fn apply(&mut self, v: &mut [V3], _points: &[V3], dt: f64) {
+        let mut line = std::mem::take(&mut self.scratch);
+        line.clear();
+        line.extend(v.iter().map(|v| v[0]));
+        self.apply_line(&mut line, dt);
+        v.iter_mut().zip(&line).for_each(|(v, l)| v[0] = *l);
+        self.scratch = line;
+    }
+    fn removed(&self) -> f64 {
+        self.damping.removed
+    }
+    fn set_removed(&mut self, e: f64) {
+        self.damping.removed = e;
+    }
+}
+
+/// A mass-weighted least-squares fit onto one tensor-product knot grid of `nx × ny`
+/// functions, of which only those with data in their support are kept (T is a frame: most of
+/// the grid over A has none), numbered row by row; each data point's 36 functions (their
+/// indices and values) and the band factor of the normal matrix BᵀWB.
+struct Grid2 {
+    basis: Vec<([usize; SPAN * SPAN], [f64; SPAN * SPAN])>,
+    weight: Vec<f64>,
+    band: Band,
+}
+
+impl Grid2 {
+    fn new(x: &[V3], weight: &[f64], origin: [f64; 2], spacing: f64, n: [usize; 2]) -> Self {
+        let full: Vec<([usize; SPAN * SPAN], [f64; SPAN * SPAN])> = x
+            .iter()
+            .map(|p| {
+                let (jx, bx) = basis_at((p[0] - origin[0]) / spacing, n[0]);
+                let (jy, by) = basis_at((p[1] - origin[1]) / spacing, n[1]);
+                (std::array::from_fn(|k| (jy + k / SPAN) * n[0] + jx + k % SPAN), std::array::from_fn(|k| bx[k % SPAN] * by[k / SPAN]))
+            })
+            .collect();
+        // Keep the functions with data in their support, in grid order. (Dropping those that
+        // see little data, below 5 % of the best-seen one's Σ w B², kept the fit from following
+        // short waves along the data's edges but cost long ones 1 % of themselves there.)
+        let mut seen = vec![0.0; n[0] * n[1]];
+        for ((i, b), w) in full.iter().zip(weight) {
+            i.iter().zip(b).for_each(|(&i, b)| seen[i] += w * b * b);
         }
-        self.removed += crate::units::kinetic_energy(1.0, removed);
+        let mut index = vec![usize::MAX; n[0] * n[1]];
+        let mut kept = 0;
+        for (i, s) in seen.iter().enumerate() {
+            if *s > 0.0 {
+                index[i] = kept;
+                kept += 1;
+            }
+        }
+        // A dropped function's value goes nowhere: its column index is `kept` (a slot that
+        // is never solved for and always zero) and its weight zero.
+        let basis: Vec<_> = full
+            .into_iter()
+            .map(|(i, mut b)| {
+                for k in 0..SPAN * SPAN {
+                    if index[i[k]] == usize::MAX {
+                        b[k] = 0.0;
+                    }
+                }
+                (i.map(|i| index[i].min(kept)), b)
+            })
+            .collect();
+        // Each function's row of the normal matrix starts at the lowest function it shares a
+        // data point with.
+        let mut first: Vec<usize> = (0..kept).collect();
+        for (idx, _) in &basis {
+            let lo = *idx.iter().min().expect("36 functions");
+            idx.iter().filter(|&&i| i < kept).for_each(|&i| first[i] = first[i].min(lo));
+        }
+        let mut a: Vec<Vec<f64>> = (0..kept).map(|i| vec![0.0; i - first[i] + 1]).collect();
+        for ((idx, b), w) in basis.iter().zip(weight) {
+            for p in (0..SPAN * SPAN).filter(|&p| idx[p] < kept) {
+                let wb = w * b[p];
+                for q in 0..SPAN * SPAN {
+                    if idx[q] <= idx[p] {
+                        a[idx[p]][idx[q] - first[idx[p]]] += wb * b[q];
+                    }
+                }
+            }
+        }
+        let band = Band::factor(first.clone(), |i, j| a[i][j - first[i]]);
+        Grid2 { basis, weight: weight.to_vec(), band }
+    }
+
+    /// The coefficients of the fit to the data `v` (one component, by data point) into `c`.
+    fn solve(&self, v: impl Iterator<Item = f64>, c: &mut Vec<f64>) {
+        let kept = self.band.rows.len();
+        c.clear();
+        c.resize(kept + 1, 0.0);
+        for (((idx, b), w), vi) in self.basis.iter().zip(&self.weight).zip(v) {
+            let wv = w * vi;
+            for p in 0..SPAN * SPAN {
+                c[idx[p]] += b[p] * wv;
+            }
+        }
+        c[kept] = 0.0;
+        self.band.solve(&mut c[..kept]);
+    }
+
+    /// The fitted field at data point `i`.
+    #[inline]
+    fn at(&self, i: usize, c: &[f64]) -> f64 {
+        let (idx, b) = &self.basis[i];
+        (0..SPAN * SPAN).map(|p| b[p] * c[idx[p]]).sum()
+    }
+}
+
+/// The 2-D stadium damper: both velocity components of T's atoms, fitted together with the
+/// velocities of M's points near T (data only, never damped), on two grids offset by half a
+/// knot along both axes (averaged).
+pub struct Absorber2 {
+    grids: [Grid2; 2],
+    damping: Damping,
+    atoms: usize,
+    coefficients: [Vec<f64>; 2],
+    scratch: Vec<f64>,
+}
+
+impl Absorber2 {
+    /// Atoms at reference positions `x` with masses `mass` and damping rates `gamma` (ps⁻¹),
+    /// and the data points `points` with masses `point_mass`; knots `knot_spacing` apart.
+    pub fn new(x: &[V3], mass: &[f64], gamma: Vec<f64>, points: &[V3], point_mass: &[f64], knot_spacing: f64) -> Self {
+        let all: Vec<V3> = x.iter().chain(points).copied().collect();
+        let weight: Vec<f64> = mass.iter().chain(point_mass).copied().collect();
+        let (lo, hi) = all.iter().fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), p| {
+            ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+        });
+        let n = [0, 1].map(|d| ((hi[d] - lo[d]) / knot_spacing).ceil() as usize + SPAN + 1);
+        let grid = |shift: f64| Grid2::new(&all, &weight, [0, 1].map(|d| lo[d] - 2.0 * knot_spacing - shift), knot_spacing, n);
+        Absorber2 {
+            grids: [grid(0.0), grid(0.5 * knot_spacing)],
+            damping: Damping::new(gamma, mass),
+            atoms: x.len(),
+            coefficients: [Vec::new(), Vec::new()],
+            scratch: Vec::new(),
+        }
+    }
+}
+
+impl Damper for Absorber2 {
+    fn apply(&mut self, v: &mut [V3], points: &[V3], dt: f64) {
+        assert_eq!(v.len(), self.atoms, "one velocity per atom");
+        self.damping.prepare(dt);
+        let mut removed = 0.0;
+        let mut line = std::mem::take(&mut self.scratch);
+        for d in 0..2 {
+            let data = || v.iter().chain(points).map(move |v| v[d]);
+            let [ca, cb] = &mut self.coefficients;
+            self.grids[0].solve(data(), ca);
+            self.grids[1].solve(data(), cb);
+            line.clear();
+            line.extend(v.iter().map(|v| v[d]));
+            let (g, ca, cb) = (&self.grids, &*ca, &*cb);
+            removed += self.damping.damp(&mut line, |i| 0.5 * (g[0].at(i, ca) + g[1].at(i, cb)));
+            v.iter_mut().zip(&line).for_each(|(v, l)| v[d] = *l);
+        }
+        self.scratch = line;
+        self.damping.removed += crate::units::kinetic_energy(1.0, removed);
+    }
+    fn removed(&self) -> f64 {
+        self.damping.removed
+    }
+    fn set_removed(&mut self, e: f64) {
+        self.damping.removed = e;
     }
 }
 
@@ -219,9 +450,97 @@ mod tests {
         let fitted = 0.5 * (abs.grids[0].fit(&smooth)[100] + abs.grids[1].fit(&smooth)[100]);
         assert!((fitted - smooth[100]).abs() < 1e-3, "{fitted} vs {}", smooth[100]);
         let mut zig: Vec<f64> = (0..200).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
-        abs.apply(&mut zig, 1.0);
+        abs.apply_line(&mut zig, 1.0);
         // Three quarters along the ramp γ ≈ 5.6 ps⁻¹: after 1 ps the zig-zag is gone there.
         assert!(zig[150].abs() < 1e-2, "{}", zig[150]);
-        assert!(abs.removed > 0.0);
+        assert!(abs.removed() > 0.0);
+    }
+
+    /// The profile Cholesky against the matrix it factors: a symmetric positive definite
+    /// matrix with rows of varying first columns (an arrow-and-band pattern), A c = b solved
+    /// to round-off.
+    #[test]
+    fn profile_cholesky_solves_its_matrix() {
+        let n: usize = 40;
+        let first: Vec<usize> = (0..n).map(|i| if i % 7 == 3 { 0 } else { i.saturating_sub(1 + i % 4) }).collect();
+        let a = |i: usize, j: usize| -> f64 {
+            let (i, j) = (i.max(j), i.min(j));
+            if j < first[i] {
+                0.0
+            } else if i == j {
+                10.0 + i as f64 * 0.1
+            } else {
+                ((i * 31 + j * 17) % 11) as f64 / 11.0 - 0.5
+            }
+        };
+        let band = Band::factor(first.clone(), a);
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+        let mut c = b.clone();
+        band.solve(&mut c);
+        // The ridge (1e-9 of the largest diagonal) perturbs A by that much: the residual is
+        // the ridge's, 1e-8 of |b| here.
+        for (i, bi) in b.iter().enumerate() {
+            let ac: f64 = (0..n).map(|j| a(i, j) * c[j]).sum();
+            assert!((ac - bi).abs() < 1e-7, "row {i}: {ac} vs {bi}");
+        }
+    }
+
+    /// The 2-D fit on a frame of triangular-lattice atoms 25 Å thick (a0 = 2.878 Å, h = 3 a0,
+    /// knots 1.75 h) with M's points outside it, the damping ramped as in T (0 at the frame's
+    /// inner edge, γ = 10 ps⁻¹ at its outer one, quadratically): over 1 ps a plane wave of
+    /// kh = 0.5 in both components changes by less than 1e-4 of itself, and the lattice's
+    /// zig-zag between rows (λ = √3 a0, beyond any knot grid) keeps less than 2 % of its
+    /// energy in the outer half.
+    #[test]
+    fn plane_fit_passes_long_waves_and_damps_short_ones() {
+        let (a0, h) = (2.878, 3.0 * 2.878);
+        let (row, half, thick) = (a0 * 3f64.sqrt() / 2.0, 60.0, 25.0);
+        let mut x = Vec::new();
+        for j in -40i64..=40 {
+            for i in -40i64..=40 {
+                let p = [a0 * (i as f64 + 0.5 * j.rem_euclid(2) as f64), row * j as f64, 0.0];
+                let r = p[0].abs().max(p[1].abs());
+                if (half - thick..=half).contains(&r) {
+                    x.push(p);
+                }
+            }
+        }
+        let mut points = Vec::new();
+        for j in -14i64..=14 {
+            for i in -14i64..=14 {
+                let p = [h * (i as f64 + 0.5 * j.rem_euclid(2) as f64), h * 3f64.sqrt() / 2.0 * j as f64, 0.0];
+                let r = p[0].abs().max(p[1].abs());
+                if r > half + 3.0 && r < half + 50.0 {
+                    points.push(p);
+                }
+            }
+        }
+        let depth = |p: &V3| (half - p[0].abs().max(p[1].abs())) / thick;
+        let gamma: Vec<f64> = x.iter().map(|p| 10.0 * (1.0 - depth(p)).powi(2)).collect();
+        let m = vec![26.98; x.len()];
+        let pm = vec![9.0 * 26.98; points.len()];
+        let mut abs = Absorber2::new(&x, &m, gamma, &points, &pm, 1.75 * h);
+        let k = [0.5 / h * 0.6, 0.5 / h * 0.8];
+        let wave = |p: &V3| -> V3 {
+            let s = (k[0] * p[0] + k[1] * p[1]).sin();
+            [s, -0.5 * s, 0.0]
+        };
+        let (mut v, pv): (Vec<V3>, Vec<V3>) = (x.iter().map(wave).collect(), points.iter().map(wave).collect());
+        let before = v.clone();
+        abs.apply(&mut v, &pv, 1.0);
+        let change = v.iter().zip(&before).map(|(a, b)| (a[0] - b[0]).abs().max((a[1] - b[1]).abs())).fold(0.0, f64::max);
+        assert!(change < 1e-4, "a kh = 0.5 wave changed by {change} (amplitude 1)");
+        let zig = |p: &V3| -> V3 {
+            let s = if ((p[1] / row).round() as i64).rem_euclid(2) == 0 { 1.0 } else { -1.0 };
+            [s, s, 0.0]
+        };
+        let mut v: Vec<V3> = x.iter().map(zig).collect();
+        abs.apply(&mut v, &vec![[0.0; 3]; points.len()], 1.0);
+        // Its energy in the outer half (the fit follows it a little along the outermost two
+        // rows, to 0.25 of it, where M's points end the data).
+        let outer = x.iter().zip(&v).filter(|(p, _)| depth(p) < 0.5);
+        let (left, all) = outer.fold((0.0, 0.0), |(l, a), (_, v)| (l + v[0] * v[0] + v[1] * v[1], a + 2.0));
+        assert!(left < 0.02 * all, "zig-zag energy left in the outer half: {:.3e} of it", left / all);
+        assert!(abs.removed() > 0.0);
     }
 }

@@ -18,5 +18,5 @@ pub mod absorber;
 pub mod cell;
 pub mod gear;
 
-pub use absorber::Absorber;
+pub use absorber::{Absorber, Absorber2, Damper};
 pub use cell::Supercell;

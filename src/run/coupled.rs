@@ -14,7 +14,7 @@ use serde_json::json;
 
 use super::checkpoint::{Checkpoint, Expected, SceneSource, CHECKPOINT_VERSION};
 use super::{check_stable_step, Outcome};
-use crate::coupling::body::{MacroBody, MeshBody};
+use crate::coupling::body::{MacroBody, MassCorrection, MeshBody};
 use crate::coupling::interface::{Bonds, InterfaceBond, Join, SeamJoin};
 use crate::coupling::macro_side::{Ghost, MacroSide, Pad};
 use crate::coupling::seam::{macro_mesh, Node, Seam, SeamError, SeamSpec};
@@ -31,7 +31,7 @@ use crate::output::{report, Claim, Reopened, RunDir, RunOptions};
 use crate::peridynamics::grid::{macro_body, spacing};
 use crate::peridynamics::CauchyBorn;
 use crate::peridynamics::PdBody;
-use crate::scene::{CauchyBornSource, FilterKind, Geometry, InterfaceKind, Layout, Region, Scene, TransitionIntegrator};
+use crate::scene::{CauchyBornSource, FilterKind, Geometry, InterfaceKind, Layout, MassMatrix, Region, Scene, TransitionIntegrator};
 use crate::tensor::V3;
 
 fn input(field: &str, message: String) -> anyhow::Error {
@@ -96,10 +96,10 @@ fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
             ),
         ));
     }
-    if scene.filter.kind != FilterKind::None {
+    if scene.filter.kind == FilterKind::Frozen {
         return Err(input(
             "filter.kind",
-            format!("{:?}: the 2-D absorber is not built yet, nor the frozen filter in 2-D; use filter.kind = \"none\"", scene.filter.kind),
+            "\"frozen\": the paper's frozen filter is built in 1-D only (it releases no energy there either, DESIGN.md); use \"absorber\" or \"none\"".into(),
         ));
     }
     if let Some(t) = &scene.time.transition {
@@ -169,7 +169,19 @@ impl SeamPlan {
             }
         }
         let material = CauchyBorn::new(analytic.build(), &geometry.lattice);
-        let body = MeshBody::new(points, mesh, material, point_mass);
+        let correction = (scene.mass_matrix() == MassMatrix::Corrected).then(|| {
+            let mut fixed = vec![false; points.len()];
+            seam.nodes.iter().for_each(|n| {
+                if let Node::Point(p) = *n {
+                    fixed[p] = true
+                }
+            });
+            MassCorrection::new(&mesh, seam.density, &fixed, MassCorrection::alpha(scene.regions.cell[0]))
+        });
+        let mut body = MeshBody::new(points, mesh, material, point_mass);
+        if let Some(c) = correction {
+            body = body.with_correction(c);
+        }
         let join = SeamJoin::new(seam, cell_atom, cells.len()).map_err(|k| {
             input(
                 "regions.transition_cells",
@@ -367,13 +379,13 @@ impl Coupled {
                     zone.freeze(c, zone.cells[c].s.clone());
                 }
             }
-            FilterKind::Absorber if filter_cells > 0 => {
+            FilterKind::Absorber if filter_cells > 0 && dim == 1 => {
                 let xs: Vec<f64> = zone_ref.iter().flatten().map(|x| x[0]).collect();
                 let masses = vec![scene.material.mass; xs.len()];
                 let start = zone_ref[nt - filter_cells][0][0];
                 let end = *xs.last().expect("T has atoms");
                 zone.absorber =
-                    Some(Absorber::new(&xs, &masses, start, end, scene.filter.gamma, scene.filter.knot_spacing * spacing(scene)));
+                    Some(Box::new(Absorber::new(&xs, &masses, start, end, scene.filter.gamma, scene.filter.knot_spacing * spacing(scene))));
             }
             FilterKind::Absorber => {}
         }
@@ -417,6 +429,31 @@ impl Coupled {
         let refs = zone_ref.clone();
         zone.extra_force = Some(Box::new(move |step, x, f| hook.borrow_mut().step(step, x, f, &refs)));
         zone.joined = joined;
+        if dim == 2 && scene.filter.kind == FilterKind::Absorber && filter_cells > 0 {
+            let h = spacing(scene);
+            let x: Vec<V3> = zone_ref.iter().flatten().copied().collect();
+            let mass: Vec<f64> = zone.cells.iter().flat_map(|c| c.mass.iter().copied()).collect();
+            let (absorber, read) = {
+                let s = side.borrow();
+                let band = filter_cells as f64 * h;
+                coupling::stadium::plane_absorber(
+                    &x,
+                    &mass,
+                    s.body.x(),
+                    s.body.mass(),
+                    band,
+                    scene.filter.gamma,
+                    scene.filter.knot_spacing * h,
+                )
+            };
+            zone.absorber = Some(Box::new(absorber));
+            zone.absorb_every = coupling::zone::ABSORB_EVERY_2D;
+            let hook = Rc::clone(&side);
+            zone.absorber_points = Some(Box::new(move |out| {
+                let s = hook.borrow();
+                out.extend(read.iter().map(|&a| s.body.v()[a]));
+            }));
+        }
         if n_pads > 0 {
             zone.pads = pad_sites.iter().map(|&i| lmp_index[i] as Tag + 1).collect();
             zone.pad_x = pad_sites.iter().map(|&i| std::array::from_fn(|k| geometry.sites[i].x[k] + u0[i][k])).collect();
@@ -692,7 +729,7 @@ fn drive(
         diagnostics::guard_atoms(step, &c.geometry, &c.lmp_sites, &x, &v)?;
         if sample_now && (step % every == 0 || step == total) {
             samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: c.energies()? });
-            removed.push(c.zone.borrow().absorber.as_ref().map_or(0.0, |a| a.removed));
+            removed.push(c.zone.borrow().absorber.as_ref().map_or(0.0, |a| a.removed()));
         }
         let dim = c.geometry.lattice.dim();
         if sample_now && step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) && dim != 1 {

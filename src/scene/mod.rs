@@ -104,6 +104,20 @@ pub struct CouplingSpec {
     /// They must cover the potential's reach of T's last atom: 1 for nearest-neighbour pairs,
     /// two cutoffs for EAM (the density of a neighbour's neighbours).
     pub pad_atoms: Option<usize>,
+    /// M's mass matrix in 2-D (default `corrected`; 1-D takes `lumped` only).
+    #[serde(default)]
+    pub mass_matrix: Option<MassMatrix>,
+}
+
+/// M's mass matrix in 2-D (`docs/join2d.md` section 12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MassMatrix {
+    /// Lumped masses ρ Σ A_e / 3: the super-lattice's own dispersion, n² times the lattice's.
+    Lumped,
+    /// The lumped inverse with the consistent mass's correction at weight α, which puts the
+    /// lattice's leading dispersion back.
+    Corrected,
 }
 
 impl InterfaceKind {
@@ -390,6 +404,14 @@ impl Scene {
 
     /// The T ↔ M join: `coupling.interface`, or the default of the lattice's dimension (the
     /// bond for the chain, the seam otherwise).
+    pub fn mass_matrix(&self) -> MassMatrix {
+        self.coupling.mass_matrix.unwrap_or(if self.lattice.kind == LatticeKind::Chain {
+            MassMatrix::Lumped
+        } else {
+            MassMatrix::Corrected
+        })
+    }
+
     pub fn interface(&self) -> InterfaceKind {
         self.coupling.interface.unwrap_or(if self.lattice.kind == LatticeKind::Chain { InterfaceKind::Bond } else { InterfaceKind::Seam })
     }

@@ -154,6 +154,12 @@ impl Scene {
     }
 
     fn validate_coupling(&self) -> Check {
+        if self.coupling.mass_matrix == Some(super::MassMatrix::Corrected) && self.lattice.kind == LatticeKind::Chain {
+            return Err(SceneError::new(
+                "coupling.mass_matrix",
+                "\"corrected\" is M's 2-D mesh's (the chain's PD body corrects its dispersion with peridynamics.stabilization instead); use \"lumped\" or leave it out",
+            ));
+        }
         let Some(pads) = self.coupling.pad_atoms else { return Ok(()) };
         if self.interface() != InterfaceKind::Displacement {
             return Err(SceneError::new(

@@ -1,0 +1,51 @@
+//! The 2-D absorber's layout ([`crate::mmmd::Absorber2`]): which atoms it damps and how
+//! strongly, and which of M's points it reads. The damping rate ramps quadratically in the
+//! distance d of an atom to M's nearest point, from 0 at `filter_cells` PD spacings inside
+//! T's outermost atoms to γ at them, so a corner, where two sides' ramps meet, takes the
+//! ramp of its distance to the nearer side, without an overlap rule. M's points within
+//! `READ_KNOTS` knots of T's bounding box are data of the fit (never damped): the smooth
+//! field they carry closes the fit on M's side of the interface, which the 1-D absorber has to
+//! taper off instead.
+
+use crate::mmmd::Absorber2;
+use crate::tensor::V3;
+
+/// Knots beyond T's bounding box within which M's points are read (the quintic B-spline's
+/// support is six knots, so three reach every function that touches T).
+const READ_KNOTS: f64 = 3.0;
+
+/// The absorber over T's atoms `x` (masses `mass`) and M's points `points` (masses
+/// `point_mass`), absorbing over the outer `band` Å of T with rate `gamma` (ps⁻¹), knots
+/// `knot_spacing` Å apart; with the indices of the points it reads.
+pub fn plane_absorber(
+    x: &[V3],
+    mass: &[f64],
+    points: &[V3],
+    point_mass: &[f64],
+    band: f64,
+    gamma: f64,
+    knot_spacing: f64,
+) -> (Absorber2, Vec<usize>) {
+    let (lo, hi) = x.iter().fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), p| {
+        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+    });
+    let reach = READ_KNOTS * knot_spacing;
+    let read: Vec<usize> =
+        (0..points.len()).filter(|&a| (0..2).all(|d| points[a][d] >= lo[d] - reach && points[a][d] <= hi[d] + reach)).collect();
+    // Distance of each atom to M's nearest point; T's outermost atoms sit at the smallest.
+    let near: Vec<usize> =
+        read.iter().copied().filter(|&a| (0..2).all(|d| points[a][d] >= lo[d] - band && points[a][d] <= hi[d] + band)).collect();
+    let dist: Vec<f64> =
+        x.iter().map(|p| near.iter().map(|&a| (p[0] - points[a][0]).hypot(p[1] - points[a][1])).fold(f64::INFINITY, f64::min)).collect();
+    let d0 = dist.iter().copied().fold(f64::INFINITY, f64::min);
+    let rates = dist
+        .iter()
+        .map(|&d| {
+            let s = ((d0 + band - d) / band).clamp(0.0, 1.0);
+            gamma * s * s
+        })
+        .collect();
+    let px: Vec<V3> = read.iter().map(|&a| points[a]).collect();
+    let pm: Vec<f64> = read.iter().map(|&a| point_mass[a]).collect();
+    (Absorber2::new(x, mass, rates, &px, &pm, knot_spacing), read)
+}
