@@ -318,11 +318,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             match (tolerances.is_empty(), done.cheapest) {
                 (true, _) => {}
                 (false, Some(i)) => println!(
-                    "cheapest within {}: variant {} ({}), {:.3} × pure MD",
+                    "cheapest within {}: variant {} ({}), {:.3} × pure MD; its scene: {}",
                     tolerance.join(", "),
                     i + 1,
                     done.rows[i].label,
-                    done.rows[i].relative_cost.unwrap_or(f64::NAN)
+                    done.rows[i].relative_cost.unwrap_or(f64::NAN),
+                    done.dir.join("cheapest.toml").display()
                 ),
                 (false, None) => println!("no variant is within {}", tolerance.join(", ")),
             }

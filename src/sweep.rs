@@ -7,11 +7,13 @@
 //! macro error at each profile step. A variant that LAMMPS or the scene checks refuse, or that
 //! blows up, is a row with its diagnosis (that is where a method stops being stable), not the
 //! end of the sweep. With `--tolerance`, the cheapest variant within every bound is named:
-//! what "model no more than a scene needs" means in numbers.
+//! what "model no more than a scene needs" means in numbers, and written as a ready scene file,
+//! `cheapest.toml` (`peribridge run SWEEP/cheapest.toml` runs it).
 //!
 //! Writes `sweep.csv`, `sweep.json`, `sweep_macro_error.png` and `sweep_residual.png` (error
-//! against relative cost), and every run directory under `runs/` and `baselines/`, all in one
-//! directory renamed into place when the sweep is complete.
+//! against relative cost), `cheapest.toml` when a variant meets the tolerances, and every run
+//! directory under `runs/` and `baselines/`, all in one directory renamed into place when the
+//! sweep is complete.
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -342,7 +344,37 @@ pub fn run(variants: &[Variant], tolerances: &[Tolerance], opts: &Options) -> Re
             .map(|(i, _)| i)
     };
     write_outputs(&dir, &rows, tolerances, cheapest)?;
+    if let Some(i) = cheapest {
+        dir.write_text("cheapest.toml", &cheapest_scene(&variants[i], i, &rows[i], tolerances)?)?;
+    }
     Ok(Outcome { dir: dir.finish()?, rows, cheapest })
+}
+
+/// The scene file of the cheapest variant within the tolerances: the variant's scene as the
+/// sweep ran it (its `name` with `-cheapest` appended, so that its default run directory is
+/// not the base scene's), after a comment that says where it came from and what it meets.
+fn cheapest_scene(v: &Variant, i: usize, row: &Row, tolerances: &[Tolerance]) -> Result<String> {
+    let mut scene = v.scene.clone();
+    scene.name = format!("{}-cheapest", scene.name);
+    let bounds: Vec<String> = tolerances
+        .iter()
+        .map(|t| match t {
+            Tolerance::MacroError(b) => format!("e_m={b}"),
+            Tolerance::ResidualExcess(b) => format!("eps_res={b}"),
+        })
+        .collect();
+    let cost = row.relative_cost.map_or("?".into(), |c| format!("{c:.3}"));
+    let text = toml::to_string(&scene).map_err(InputError::from)?;
+    // The file must be what `run` accepts: checked here, not by the user's first run.
+    Scene::parse(&text).and_then(|s| s.check_runnable()).map_err(|e| InputError(format!("cheapest.toml: {e}")))?;
+    Ok(format!(
+        "# The cheapest variant of a `peribridge sweep` within {}: variant {} ({}), {cost} × pure MD.\n\
+         # Run it with `peribridge run cheapest.toml`; its errors are in sweep.csv, row {}.\n{text}",
+        bounds.join(", "),
+        i + 1,
+        v.label,
+        i + 1
+    ))
 }
 
 /// A variant's pure-MD baseline: its directory relative to the sweep's, its summary, and its

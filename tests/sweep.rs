@@ -33,7 +33,16 @@ fn variants_share_their_baseline_and_reproduce_the_plain_run() {
     entries.sort();
     assert_eq!(
         entries,
-        ["baselines", "peribridge-run.json", "runs", "sweep.csv", "sweep.json", "sweep_macro_error.png", "sweep_residual.png"],
+        [
+            "baselines",
+            "cheapest.toml",
+            "peribridge-run.json",
+            "runs",
+            "sweep.csv",
+            "sweep.json",
+            "sweep_macro_error.png",
+            "sweep_residual.png"
+        ],
         "the timing repeats leave nothing behind"
     );
     for r in &done.rows {
@@ -58,6 +67,23 @@ fn variants_share_their_baseline_and_reproduce_the_plain_run() {
     assert!(done.rows.iter().all(|r| r.meets(&tolerances)));
     let least = (0..2).min_by(|&a, &b| done.rows[a].relative_cost.partial_cmp(&done.rows[b].relative_cost).unwrap());
     assert_eq!(done.cheapest, least);
+    // The cheapest variant as a ready scene: the variant the sweep ran (its name aside), and
+    // `run` of it gives that row's e_M to the last bit.
+    let cheapest = peribridge::scene::Scene::load(&done.dir.join("cheapest.toml")).unwrap();
+    let chosen = &variants[least.unwrap()].scene;
+    assert_eq!(cheapest.name, format!("{}-cheapest", chosen.name));
+    let mut renamed = cheapest.clone();
+    renamed.name = chosen.name.clone();
+    assert_eq!(toml::to_string(&renamed).unwrap(), toml::to_string(chosen).unwrap());
+    let again = peribridge::run::run(&cheapest, &opts("cheapest")).unwrap();
+    let errors = peribridge::compare::compare(&again.dir, &base.dir).unwrap();
+    for (step, e) in errors {
+        assert_eq!(
+            done.rows[least.unwrap()].macro_error.iter().find(|m| m.0 == step).unwrap().1,
+            e.value(),
+            "cheapest.toml: e_M at {step}"
+        );
+    }
     // No variant leaves less than 1e-3 at 50 ps.
     assert!(!done.rows.iter().any(|r| r.meets(&[Tolerance::ResidualExcess(1e-3)])));
 

@@ -494,6 +494,10 @@ impl RunDir {
         self.write_csv(name, header, points.map(|(x, u)| x[..dim].iter().chain(&u[..dim]).copied().collect()))
     }
 
+    pub fn write_text(&self, name: &str, text: &str) -> Result<()> {
+        std::fs::write(self.path(name), text).with_context(|| format!("writing {name}"))
+    }
+
     pub fn write_json(&self, name: &str, value: &impl serde::Serialize) -> Result<()> {
         let text = serde_json::to_string_pretty(value)?;
         std::fs::write(self.path(name), text + "\n").with_context(|| format!("writing {name}"))
