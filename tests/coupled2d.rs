@@ -4,6 +4,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use peribridge::coupling::{self, TransitionZone};
+use peribridge::initial::initial_state;
+use peribridge::lammps::Tag;
 use peribridge::run::coupled::Coupled;
 use peribridge::scene::{Region, Scene};
 
@@ -246,4 +249,125 @@ fn a_killed_2d_run_resumes_to_the_same_figures() {
         assert!((x - y).abs() <= 1e-9 * x.abs().max(y.abs()), "{key}: {x} against {y}");
     }
     assert!(killed.join("field_2500.csv").is_file() && killed.join("field_0.csv").is_file());
+}
+
+/// Displacements of every atom of wave2d-small's whole domain (pure MD in LAMMPS) at each of
+/// `stops` (MD steps), with the 3 × 3-atom cells whose centres lie 20–45 Å from the pulse's
+/// centre moved by peribridge as MMMD supercells (`block`), integrated in their own variables
+/// (`atomwise` false) or atom by atom, at `steps` MD steps per step of r, φ and S.
+fn block_run(block: bool, atomwise: bool, steps: [i64; 3], dt: f64, stops: &[u64]) -> Vec<Vec<[f64; 3]>> {
+    let text = small_text()
+        .replace("md_step = 0.001", &format!("md_step = {dt:?}"))
+        .replace("transition = { r = 0.001, phi = 0.001, s = 0.001 }", &format!("transition = {{ r = {dt:?}, phi = {dt:?}, s = {dt:?} }}"));
+    let s = Scene::parse(&text).unwrap();
+    let g = s.geometry();
+    let sites: Vec<[f64; 3]> = g.sites.iter().map(|s| s.x).collect();
+    let mut lmp = peribridge::md::open_scene(&s, &sites, 2).unwrap();
+    let (u0, v0) = initial_state(&s, &g);
+    let n = sites.len();
+    let ids: Vec<Tag> = (1..=n as Tag).collect();
+    let x0: Vec<[f64; 3]> = sites.iter().zip(&u0).map(|(x, u)| [x[0] + u[0], x[1] + u[1], 0.0]).collect();
+    lmp.scatter_subset("x", 3, &ids, &x0.concat()).unwrap();
+    lmp.scatter_subset("v", 3, &ids, &v0.concat()).unwrap();
+    let centre = {
+        let a: Vec<&[f64; 3]> = g.sites.iter().filter(|s| s.region == Region::Atomistic).map(|s| &s.x).collect();
+        [0, 1].map(|d| a.iter().map(|x| x[d]).sum::<f64>() / a.len() as f64)
+    };
+    let in_block = |c: usize| {
+        let x = g.cell_centres[c];
+        let r = (x[0] - centre[0]).hypot(x[1] - centre[1]);
+        (20.0..45.0).contains(&r)
+    };
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); g.cell_centres.len()];
+    for (i, site) in g.sites.iter().enumerate() {
+        members[site.cell].push(i);
+    }
+    let cells: Vec<Vec<usize>> = (0..members.len()).filter(|&c| block && in_block(c)).map(|c| members[c].clone()).collect();
+    let zone = if cells.is_empty() {
+        lmp.command("fix integrate all nve").unwrap();
+        None
+    } else {
+        assert!(cells.iter().all(|c| c.len() == 9) && cells.len() > 20, "{} cells", cells.len());
+        let init = cells
+            .iter()
+            .map(|idx| {
+                (
+                    idx.iter().map(|&i| i as Tag + 1).collect(),
+                    idx.iter().map(|&i| sites[i]).collect(),
+                    vec![s.material.mass; idx.len()],
+                    idx.iter().map(|&i| x0[i]).collect(),
+                    idx.iter().map(|&i| v0[i]).collect(),
+                )
+            })
+            .collect();
+        let mut zone = TransitionZone::new(2, init, s.time.md_step);
+        zone.atomwise = atomwise;
+        zone.steps = steps;
+        let inside: std::collections::HashSet<usize> = cells.iter().flatten().copied().collect();
+        let a: Vec<Tag> = (0..n).filter(|i| !inside.contains(i)).map(|i| i as Tag + 1).collect();
+        Some(coupling::attach(&mut lmp, zone, &a).unwrap())
+    };
+    lmp.command("run 0 post no").unwrap();
+    let (mut out, mut step) = (Vec::new(), 0);
+    for &stop in stops {
+        lmp.command(&format!("run {} pre no post no", stop - step)).unwrap();
+        step = stop;
+        let x = lmp.gather("x", 3).unwrap();
+        let mut u: Vec<[f64; 3]> = (0..n).map(|i| [x[3 * i] - sites[i][0], x[3 * i + 1] - sites[i][1], 0.0]).collect();
+        if let Some(z) = &zone {
+            let z = z.borrow();
+            for (c, idx) in cells.iter().enumerate() {
+                for (k, xa) in z.positions(c, &x).iter().enumerate() {
+                    u[idx[k]] = [xa[0] - sites[idx[k]][0], xa[1] - sites[idx[k]][1], 0.0];
+                }
+            }
+        }
+        out.push(u);
+    }
+    out
+}
+
+/// (f) A free 2-D block of MMMD supercells (the 9-atom cells 20–45 Å from the centre, which
+/// wave2d-small's pulse crosses in the first 0.5 ps) inside LAMMPS against pure MD of the same
+/// atoms, largest |u − u_MD| over the largest |u| at 0.25, 0.5 and 1 ps:
+/// - atom by atom through LAMMPS (what a coupled run does with free single-rate cells): 0, MD
+///   itself;
+/// - in the cells' own variables r, φ, S with one step for all (the 2-D gauge Σ m Ṡ ⊗ S = 0 in
+///   use): 1.0e-6, 2.3e-6, 2.7e-6, halved by halving Δt. First order, not Verlet's second: the
+///   kicks take the velocity-dependent terms (φ Σ m Ṡ ⊗ Ṡ, φ̇ Ṡ) at v^{n−½} (`coupling::zone`,
+///   `finish_cells`); in 1-D, where those terms are smaller, the same test gives 7e-9. Bound
+///   1e-5, and the ratio 1.8–2.2;
+/// - φ and S every 4 MD steps (impulse multiple time stepping): 6.5e-4, 1.5e-3, 6.5e-3 — not
+///   MD, and not the 1e-6 (the 2-D coupled run refuses multi-rate T for now); bound
+///   1e-2 as a guard.
+#[test]
+fn a_free_2d_mmmd_block_moves_as_the_atoms_would() {
+    let worst = |atomwise: bool, steps: [i64; 3], dt: f64| -> Vec<f64> {
+        let stops: Vec<u64> = [0.25, 0.5, 1.0].iter().map(|t| (t / dt).round() as u64).collect();
+        let md = block_run(false, true, [1; 3], dt, &stops);
+        let mmmd = block_run(true, atomwise, steps, dt, &stops);
+        md.iter()
+            .zip(&mmmd)
+            .map(|(a, b)| {
+                let umax = a.iter().fold(0.0f64, |m, u| m.max(u[0].hypot(u[1])));
+                a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x[0] - y[0]).hypot(x[1] - y[1]))) / umax
+            })
+            .collect()
+    };
+    let show = |what: &str, e: &[f64]| {
+        eprintln!("{what}: max |u − u_MD| / max |u| at 0.25, 0.5, 1 ps = {:?}", e.iter().map(|v| format!("{v:.3e}")).collect::<Vec<_>>())
+    };
+    let lammps = worst(true, [1; 3], 0.001);
+    show("atom by atom", &lammps);
+    assert!(lammps.iter().all(|&e| e == 0.0), "atom by atom through LAMMPS is MD itself");
+    let (own, half) = (worst(false, [1; 3], 0.001), worst(false, [1; 3], 0.0005));
+    show("own variables, 1 fs", &own);
+    show("own variables, 0.5 fs", &half);
+    for (e, h) in own.iter().zip(&half) {
+        assert!(*e < 1e-5, "own variables: {e:e}");
+        assert!((1.8..2.2).contains(&(e / h)), "halving Δt divided the difference by {} (first order: 2)", e / h);
+    }
+    let multi = worst(false, [1, 4, 4], 0.001);
+    show("φ and S every 4 MD steps", &multi);
+    assert!(multi.iter().all(|&e| e < 1e-2), "multi-rate: {multi:?}");
 }
