@@ -162,6 +162,16 @@ fn refuses_what_2d_does_not_build() {
         (t.replace("kind = \"absorber\"", "kind = \"frozen\""), "filter.kind", "frozen filter is built in 1-D only"),
         (t.replace("[filter]", "[coupling]\ninterface = \"bond\"\n\n[filter]"), "coupling.interface", "1-D join"),
         (
+            t.replace("[filter]", "[peridynamics]\nstabilization = 1.3333\n\n[filter]"),
+            "peridynamics.stabilization",
+            "Cauchy–Born triangle mesh",
+        ),
+        (
+            t.replace("[filter]", "[peridynamics]\ninfluence = \"gaussian\"\n\n[filter]"),
+            "peridynamics.influence",
+            "Cauchy–Born triangle mesh",
+        ),
+        (
             t.replace("transition = { r = 0.001, phi = 0.001, s = 0.001 }", "transition = { r = 0.001, phi = 0.004, s = 0.001 }"),
             "time.transition",
             "multi-rate",

@@ -96,6 +96,14 @@ fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
             ),
         ));
     }
+    let pd = &scene.peridynamics;
+    if pd.stabilization != 1.0 || pd.influence != crate::peridynamics::Influence::Constant {
+        let field = if pd.stabilization != 1.0 { "peridynamics.stabilization" } else { "peridynamics.influence" };
+        return Err(input(
+            field,
+            "2-D M is the Cauchy–Born triangle mesh (docs/join2d.md section 6), the local δ = h limit, with no influence function or stabilisation to set: leave the [peridynamics] table out (its dispersion is corrected by coupling.mass_matrix)".into(),
+        ));
+    }
     if scene.filter.kind == FilterKind::Frozen {
         return Err(input(
             "filter.kind",
