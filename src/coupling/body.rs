@@ -120,6 +120,8 @@ pub struct MassCorrection {
     pub alpha: f64,
     /// Edges (a, b, α W_ab).
     edges: Vec<(usize, usize, f64)>,
+    /// 1 / m_a of the lumped masses.
+    inv_mass: Vec<f64>,
 }
 
 impl MassCorrection {
@@ -128,7 +130,9 @@ impl MassCorrection {
         11.0 / 18.0 * (1.0 - 1.0 / (n * n) as f64)
     }
 
-    pub fn new(mesh: &CbTriangles, density: f64, fixed: &[bool], alpha: f64) -> Self {
+    /// The correction on `mesh` of density `density` and lumped masses `mass`, on the
+    /// triangles with no node in `fixed`.
+    pub fn new(mesh: &CbTriangles, density: f64, mass: &[f64], fixed: &[bool], alpha: f64) -> Self {
         let mut w = std::collections::BTreeMap::new();
         for t in mesh.triangles.iter().filter(|t| t.nodes.iter().all(|&a| !fixed[a])) {
             for (p, q) in [(0, 1), (1, 2), (0, 2)] {
@@ -136,30 +140,22 @@ impl MassCorrection {
                 *w.entry((a, b)).or_insert(0.0) += alpha * density * t.area / 12.0;
             }
         }
-        MassCorrection { alpha, edges: w.into_iter().map(|((a, b), w)| (a, b, w)).collect() }
+        let edges = w.into_iter().map(|((a, b), w)| (a, b, w)).collect();
+        MassCorrection { alpha, edges, inv_mass: mass.iter().map(|m| 1.0 / m).collect() }
     }
 
-    /// out += −α C w (eV ps²/Å² × the unit of w).
-    fn add_minus_c(&self, w: &[V3], out: &mut [V3]) {
+    /// M̃⁻¹ f × `scale` into `out`: M_L⁻¹ f, then along each edge −M_L⁻¹ α W_ab (w_b − w_a)
+    /// at both ends, w = M_L⁻¹ f (one pass, no scratch).
+    fn inverse_mass(&self, f: &[V3], scale: f64, out: &mut Vec<V3>) {
+        let m = &self.inv_mass;
+        out.clear();
+        out.extend(f.iter().zip(m).map(|(f, m)| [f[0] * scale * m, f[1] * scale * m, 0.0]));
         for &(a, b, wab) in &self.edges {
             for k in 0..2 {
-                let d = wab * (w[b][k] - w[a][k]);
-                out[a][k] -= d;
-                out[b][k] += d;
+                let d = wab * scale * (f[b][k] * m[b] - f[a][k] * m[a]);
+                out[a][k] -= d * m[a];
+                out[b][k] += d * m[b];
             }
-        }
-    }
-
-    /// M̃⁻¹ applied to `f` with lumped masses `mass` (the unit conversion `scale` included).
-    fn inverse_mass(&self, mass: &[f64], f: &[V3], scale: f64, out: &mut Vec<V3>) {
-        out.clear();
-        out.extend(f.iter().zip(mass).map(|(f, m)| [f[0] * scale / m, f[1] * scale / m, 0.0]));
-        let mut g = vec![[0.0; 3]; f.len()];
-        self.add_minus_c(out, &mut g);
-        for ((o, g), m) in out.iter_mut().zip(&g).zip(mass) {
-            // −α M_L⁻¹ C M_L⁻¹ f: g holds −α C (M_L⁻¹ f).
-            o[0] -= -g[0] / m;
-            o[1] -= -g[1] / m;
         }
     }
 
@@ -167,7 +163,7 @@ impl MassCorrection {
     /// its spectrum lies within [1, 1 + α] of the lumped one's: a handful of iterations).
     fn kinetic_energy(&self, mass: &[f64], v: &[V3]) -> f64 {
         let n = v.len();
-        let apply = |p: &[V3], out: &mut Vec<V3>| self.inverse_mass(mass, p, 1.0, out);
+        let apply = |p: &[V3], out: &mut Vec<V3>| self.inverse_mass(p, 1.0, out);
         let dot = |a: &[V3], b: &[V3]| a.iter().zip(b).map(|(a, b)| a[0] * b[0] + a[1] * b[1]).sum::<f64>();
         let mut p: Vec<V3> = v.iter().zip(mass).map(|(v, m)| [v[0] * m, v[1] * m, 0.0]).collect();
         let mut ap = Vec::new();
@@ -286,7 +282,7 @@ impl MacroBody for MeshBody {
     }
     fn accelerations(&self, out: &mut Vec<V3>) {
         match &self.correction {
-            Some(c) => c.inverse_mass(&self.mass, &self.force, FTM2V, out),
+            Some(c) => c.inverse_mass(&self.force, FTM2V, out),
             None => {
                 out.clear();
                 out.extend((0..self.len()).map(|a| self.acceleration(a)));
@@ -344,7 +340,7 @@ mod tests {
         let pot = AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
         let q = 2.0 * std::f64::consts::PI * modes as f64 / lx;
         let alpha = MassCorrection::alpha(3);
-        let correction = corrected.then(|| MassCorrection::new(&mesh, density, &vec![false; points.len()], alpha));
+        let correction = corrected.then(|| MassCorrection::new(&mesh, density, &mass, &vec![false; points.len()], alpha));
         let mut body = MeshBody::new(points.clone(), mesh, CauchyBorn::new(pot.build(), &lattice), mass);
         if let Some(c) = correction {
             body = body.with_correction(c);

@@ -184,7 +184,7 @@ impl SeamPlan {
                     fixed[p] = true
                 }
             });
-            MassCorrection::new(&mesh, seam.density, &fixed, MassCorrection::alpha(scene.regions.cell[0]))
+            MassCorrection::new(&mesh, seam.density, &point_mass, &fixed, MassCorrection::alpha(scene.regions.cell[0]))
         });
         let mut body = MeshBody::new(points, mesh, material, point_mass);
         if let Some(c) = correction {
