@@ -381,3 +381,68 @@ fn a_free_2d_mmmd_block_moves_as_the_atoms_would() {
     show("φ and S every 4 MD steps", &multi);
     assert!(multi.iter().all(|&e| e < 1e-2), "multi-rate: {multi:?}");
 }
+
+/// (g) `output.dump_every` in a coupled run: one LAMMPS text dump per frame of A ∪ T's atoms
+/// (id, type, region 1 = A / 2 = T, x, v) and of M's points (x, u, mass), read back with the
+/// format's parser: every frame has every atom once, the step-0 atoms sit at their initial
+/// positions (reference + Eq. 33's displacement, to the 11 digits written), A's region count is the scene's
+/// 30 × 30, and M's displacements at a profile step are those of `field_<step>_macro.csv`. A
+/// `dump_every` that is not a whole number of macro steps is refused, naming the field.
+#[test]
+fn a_coupled_run_dumps_atoms_and_points_for_ovito() {
+    use peribridge::output::dump::read;
+    let text = small_text()
+        .replace("duration = 2.0", "duration = 0.4")
+        .replace("profiles = [0, 125, 250]", "profiles = [0, 25, 50]")
+        .replace("\n[output]", "\n[output]\ndump_every = 80");
+    let scene = tmp("dump.toml");
+    std::fs::write(&scene, &text).unwrap();
+    let out = tmp("dump-run");
+    let o = bin().args(["run", "--quiet", scene.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = Scene::parse(&text).unwrap();
+    let g = s.geometry();
+    let (u0, _) = peribridge::initial::initial_state(&s, &g);
+    let lammps_atoms = g.sites.iter().filter(|x| x.region != Region::Macro).count();
+    let m_points = g.cell_regions.iter().filter(|&&r| r == Region::Macro).count();
+    for step in (0..=400).step_by(80) {
+        let (t, cols, rows) = read(&out.join(format!("dump_atoms.{step}.lammpstrj"))).unwrap();
+        assert_eq!((t, cols.join(" ").as_str()), (step, "id type region x y z vx vy vz"));
+        assert_eq!(rows.len(), lammps_atoms, "step {step}: atoms");
+        let mut ids: Vec<i64> = rows.iter().map(|r| r[0] as i64).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), lammps_atoms, "step {step}: every atom once");
+        assert_eq!(rows.iter().filter(|r| r[2] == 1.0).count(), 900, "A's atoms");
+        let (t, cols, points) = read(&out.join(format!("dump_macro.{step}.lammpstrj"))).unwrap();
+        assert_eq!((t, cols.join(" ").as_str(), points.len()), (step, "id type x y z ux uy uz mass", m_points));
+    }
+    // Step 0: the atoms where the initial state put them. LAMMPS's ids follow the scene's
+    // sites of A ∪ T in order.
+    let (_, _, rows) = read(&out.join("dump_atoms.0.lammpstrj")).unwrap();
+    let sites: Vec<usize> = (0..g.sites.len()).filter(|&i| g.sites[i].region != Region::Macro).collect();
+    let worst = rows
+        .iter()
+        .map(|r| {
+            let i = sites[r[0] as usize - 1];
+            (0..2).map(|d| (r[3 + d] - g.sites[i].x[d] - u0[i][d]).abs()).fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max);
+    // Written to 11 significant digits: 1e-10 of coordinates up to 1,400 Å.
+    assert!(worst < 2e-7, "step 0: atoms {worst} Å from their initial positions");
+    // M at macro step 50 (MD step 400): the dump's u against the field file's.
+    let (_, _, points) = read(&out.join("dump_macro.400.lammpstrj")).unwrap();
+    let field = std::fs::read_to_string(out.join("field_50_macro.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = field.lines().skip(1).map(|l| l.split(',').map(|v| v.trim().parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), points.len());
+    for (p, f) in points.iter().zip(&rows) {
+        assert!((p[5] - f[2]).abs() < 1e-12 && (p[6] - f[3]).abs() < 1e-12, "u {:?} against the field's {:?}", &p[5..7], &f[2..4]);
+        assert!((p[2] - p[5] - f[0]).abs() < 2e-7 && (p[3] - p[6] - f[1]).abs() < 2e-7, "X + u against the field's X");
+    }
+    let bad = tmp("dump-bad.toml");
+    std::fs::write(&bad, text.replace("dump_every = 80", "dump_every = 5")).unwrap();
+    let o = bin().args(["run", bad.to_str().unwrap(), "--out", tmp("dump-bad-run").to_str().unwrap()]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("`output.dump_every`") && err.contains("multiple of the 8 MD steps"), "{err}");
+}

@@ -16,6 +16,7 @@
 //! Every run directory holds [`MARKER`], which says it is peribridge's: `--force` replaces no
 //! directory without it (or, for runs written before it existed, peribridge's `summary.json`).
 
+pub mod dump;
 pub mod plot;
 pub mod report;
 

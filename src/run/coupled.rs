@@ -257,6 +257,15 @@ impl Coupled {
                 format!("{c} is not accepted in a coupled scene: a supercell needs at least 2 atoms along each axis (its deformation φ is fitted to them); the baseline and pure PD take any cell"),
             ));
         }
+        if let Some(k) = scene.output.dump_every.filter(|k| k % scene.md_steps_per_macro() != 0) {
+            return Err(input(
+                "output.dump_every",
+                format!(
+                    "{k} is not a multiple of the {} MD steps of a macro step: a coupled run's dump holds M's points too, which are at a macro step only",
+                    scene.md_steps_per_macro()
+                ),
+            ));
+        }
         if scene.peridynamics.horizon != 1.0 {
             return Err(input(
                 "peridynamics.horizon",
@@ -525,6 +534,60 @@ impl Coupled {
     /// The 2-D field at macro step `step` (`field_<step>.csv`, every cell centre in the
     /// baseline's order: A's and T's cells the mean displacement of their atoms, M's its
     /// point's; and `field_<step>_macro.csv`, M's points alone), from LAMMPS's positions `x`.
+    /// The frame of MD step `step` as LAMMPS dumps (`output::dump`): A ∪ T's atoms at x^n with
+    /// LAMMPS's id and type (a seam atom's type is that of its lumped mass), region 1 (A) or 2
+    /// (T), positions and velocities `v`; and M's points with their positions X + u,
+    /// displacements and masses at the last macro step (`step` is one).
+    fn write_dump(&self, scene: &Scene, dir: &RunDir, step: u64, x: &[f64], v: &[f64]) -> Result<()> {
+        use crate::output::dump::{bounds, Frame};
+        let g = &self.geometry;
+        let dim = g.lattice.dim();
+        let mut pos: Vec<V3> = (0..self.lmp_sites.len()).map(|k| [x[3 * k], x[3 * k + 1], x[3 * k + 2]]).collect();
+        let z = self.zone.borrow();
+        for (cell, idx) in z.tags.iter().enumerate() {
+            for (xa, &tag) in z.positions(cell, x).iter().zip(idx) {
+                pos[tag as usize - 1] = *xa;
+            }
+        }
+        let (types, _) = mass_types(&mut self.atom_mass.clone(), scene.material.mass);
+        let boundary = std::array::from_fn(|d| if d < dim { "ss" } else { "pp" });
+        let atoms: Vec<Vec<f64>> = self
+            .lmp_sites
+            .iter()
+            .enumerate()
+            .filter(|(_, &i)| g.sites[i].region != Region::Macro)
+            .map(|(k, &i)| {
+                let region = if g.sites[i].region == Region::Atomistic { 1.0 } else { 2.0 };
+                [(k + 1) as f64, types[k] as f64, region].into_iter().chain(pos[k]).chain([v[3 * k], v[3 * k + 1], v[3 * k + 2]]).collect()
+            })
+            .collect();
+        let frame = Frame {
+            timestep: step,
+            bounds: bounds(pos.iter().copied(), dim),
+            boundary,
+            columns: vec!["id", "type", "region", "x", "y", "z", "vx", "vy", "vz"],
+            integers: 3,
+            rows: atoms,
+        };
+        dir.write_text(&format!("dump_atoms.{step}.lammpstrj"), &frame.text())?;
+        let s = self.side.borrow();
+        let body = &s.body;
+        let moved: Vec<V3> = (0..body.len()).map(|a| std::array::from_fn(|d| body.x()[a][d] + s.u_now[a][d])).collect();
+        let points: Vec<Vec<f64>> = (0..body.len())
+            .filter(|&a| s.free(a))
+            .map(|a| [(a + 1) as f64, 1.0].into_iter().chain(moved[a]).chain(s.u_now[a]).chain([body.mass()[a]]).collect())
+            .collect();
+        let frame = Frame {
+            timestep: step,
+            bounds: bounds(moved.iter().copied(), dim),
+            boundary,
+            columns: vec!["id", "type", "x", "y", "z", "ux", "uy", "uz", "mass"],
+            integers: 2,
+            rows: points,
+        };
+        dir.write_text(&format!("dump_macro.{step}.lammpstrj"), &frame.text())
+    }
+
     fn write_fields(&self, dir: &RunDir, step: u64, x: &[f64]) -> Result<()> {
         let g = &self.geometry;
         let mut u = vec![[0.0; 3]; g.sites.len()];
@@ -719,7 +782,12 @@ fn drive(
     c.lmp.command("run 0 post no")?;
 
     let total = scene.md_steps();
-    let stops = scene.stops();
+    let mut stops = scene.stops();
+    if let Some(k) = scene.output.dump_every {
+        stops.extend((1..=total / k).map(|j| j * k));
+        stops.sort_unstable();
+        stops.dedup();
+    }
     let mut bar = report::progress_bar(total, opts.progress, format!("{} coupled", scene.name), "MD steps");
     let (mut samples, mut removed, mut profiles, mut loop_seconds, mut step) = (Vec::new(), Vec::new(), Vec::new(), 0.0, 0u64);
     let mut sample_now = true;
@@ -738,6 +806,9 @@ fn drive(
         if sample_now && (step % every == 0 || step == total) {
             samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: c.energies()? });
             removed.push(c.zone.borrow().absorber.as_ref().map_or(0.0, |a| a.removed()));
+        }
+        if sample_now && scene.output.dump_every.is_some_and(|k| step % k == 0) {
+            c.write_dump(scene, &dir, step, &x, &v)?;
         }
         let dim = c.geometry.lattice.dim();
         if sample_now && step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) && dim != 1 {
