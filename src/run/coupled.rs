@@ -561,15 +561,11 @@ impl Coupled {
                 [(k + 1) as f64, types[k] as f64, region].into_iter().chain(pos[k]).chain([v[3 * k], v[3 * k + 1], v[3 * k + 2]]).collect()
             })
             .collect();
-        let frame = Frame {
-            timestep: step,
-            bounds: bounds(pos.iter().copied(), dim),
-            boundary,
-            columns: vec!["id", "type", "region", "x", "y", "z", "vx", "vy", "vz"],
-            integers: 3,
-            rows: atoms,
+        let write = |name: &str, at: &[V3], columns: Vec<&'static str>, integers: usize, rows: Vec<Vec<f64>>| {
+            let frame = Frame { timestep: step, bounds: bounds(at.iter().copied(), dim), boundary, columns, integers, rows };
+            dir.write_text(&format!("{name}.{step}.lammpstrj"), &frame.text())
         };
-        dir.write_text(&format!("dump_atoms.{step}.lammpstrj"), &frame.text())?;
+        write("dump_atoms", &pos, vec!["id", "type", "region", "x", "y", "z", "vx", "vy", "vz"], 3, atoms)?;
         let s = self.side.borrow();
         let body = &s.body;
         let moved: Vec<V3> = (0..body.len()).map(|a| std::array::from_fn(|d| body.x()[a][d] + s.u_now[a][d])).collect();
@@ -577,15 +573,7 @@ impl Coupled {
             .filter(|&a| s.free(a))
             .map(|a| [(a + 1) as f64, 1.0].into_iter().chain(moved[a]).chain(s.u_now[a]).chain([body.mass()[a]]).collect())
             .collect();
-        let frame = Frame {
-            timestep: step,
-            bounds: bounds(moved.iter().copied(), dim),
-            boundary,
-            columns: vec!["id", "type", "x", "y", "z", "ux", "uy", "uz", "mass"],
-            integers: 2,
-            rows: points,
-        };
-        dir.write_text(&format!("dump_macro.{step}.lammpstrj"), &frame.text())
+        write("dump_macro", &moved, vec!["id", "type", "x", "y", "z", "ux", "uy", "uz", "mass"], 2, points)
     }
 
     fn write_fields(&self, dir: &RunDir, step: u64, x: &[f64]) -> Result<()> {
