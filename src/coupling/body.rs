@@ -2,6 +2,7 @@
 //! ([`PdBody`]) or, in 2-D, the Cauchy–Born triangle mesh of the super-lattice with lumped
 //! masses ([`MeshBody`], `docs/join2d.md` sections 2, 5 and 6).
 
+use super::network::EdgeNetwork;
 use super::seam::CbTriangles;
 use crate::peridynamics::integrate::{guard_state, BlowUp};
 use crate::peridynamics::{guard, stable_step, CauchyBorn, Material, PdBody};
@@ -106,6 +107,8 @@ pub struct MeshBody {
     pub mesh: CbTriangles,
     material: CauchyBorn,
     correction: Option<MassCorrection>,
+    /// The mesh as bonds, where that is exact (`coupling::network`).
+    network: Option<EdgeNetwork>,
 }
 
 /// The inverse mass matrix M̃⁻¹ = M_L⁻¹ − α M_L⁻¹ C M_L⁻¹ (`docs/join2d.md` section 12):
@@ -165,7 +168,15 @@ impl MassCorrection {
         let n = v.len();
         let apply = |p: &[V3], out: &mut Vec<V3>| self.inverse_mass(p, 1.0, out);
         let dot = |a: &[V3], b: &[V3]| a.iter().zip(b).map(|(a, b)| a[0] * b[0] + a[1] * b[1]).sum::<f64>();
+        // Start from the mixed mass's p = (M_L + αC) v, which M̃ equals to O((αĉ)²).
         let mut p: Vec<V3> = v.iter().zip(mass).map(|(v, m)| [v[0] * m, v[1] * m, 0.0]).collect();
+        for &(a, b, wab) in &self.edges {
+            for k in 0..2 {
+                let d = wab * (v[b][k] - v[a][k]);
+                p[a][k] += d;
+                p[b][k] -= d;
+            }
+        }
         let mut ap = Vec::new();
         apply(&p, &mut ap);
         let mut r: Vec<V3> = v.iter().zip(&ap).map(|(v, a)| [v[0] - a[0], v[1] - a[1], 0.0]).collect();
@@ -199,7 +210,18 @@ impl MeshBody {
     /// The mesh `mesh` over the points `x` (at rest, undeformed) with masses `mass`.
     pub fn new(x: Vec<V3>, mesh: CbTriangles, material: CauchyBorn, mass: Vec<f64>) -> Self {
         let n = x.len();
-        MeshBody { x, u: vec![[0.0; 3]; n], v: vec![[0.0; 3]; n], mass, force: vec![[0.0; 3]; n], mesh, material, correction: None }
+        let network = EdgeNetwork::new(&mesh, &material);
+        MeshBody {
+            x,
+            u: vec![[0.0; 3]; n],
+            v: vec![[0.0; 3]; n],
+            mass,
+            force: vec![[0.0; 3]; n],
+            mesh,
+            material,
+            correction: None,
+            network,
+        }
     }
 
     /// The same body with the dispersion-corrected inverse mass.
@@ -275,10 +297,17 @@ impl MacroBody for MeshBody {
     }
     fn compute_forces(&mut self) {
         self.force.iter_mut().for_each(|f| *f = [0.0; 3]);
-        self.mesh.forces(&self.material, &self.u, &mut self.force);
+        let fast = self.network.as_ref().and_then(|n| n.accumulate(&self.material, &self.u, &mut self.force, false));
+        if fast.is_none() {
+            self.mesh.forces(&self.material, &self.u, &mut self.force);
+        }
     }
     fn potential_energy_at(&self, u: &[V3]) -> f64 {
-        self.mesh.energy(&self.material, u)
+        let mut scratch = vec![[0.0; 3]; u.len()];
+        match self.network.as_ref().and_then(|n| n.accumulate(&self.material, u, &mut scratch, true)) {
+            Some(e) => e,
+            None => self.mesh.energy(&self.material, u),
+        }
     }
     fn accelerations(&self, out: &mut Vec<V3>) {
         match &self.correction {

@@ -8,6 +8,7 @@
 pub mod body;
 pub mod interface;
 pub mod macro_side;
+pub mod network;
 pub mod seam;
 pub mod stadium;
 pub mod zone;

@@ -86,6 +86,11 @@ pub struct CauchyBorn {
 }
 
 impl CauchyBorn {
+    /// The pair potential, the candidate bonds (one of each ±R pair) and Ω₀.
+    pub fn parts(&self) -> (&dyn PairPotential, &[V3], f64) {
+        (self.pot.as_ref(), &self.bonds, self.omega0)
+    }
+
     pub fn new(pot: Box<dyn PairPotential>, lattice: &Lattice) -> Self {
         // Bonds that may enter the cutoff under the strains a run can reach (|H| < 0.2).
         let positive = |b: &V3| b.iter().find(|c| **c != 0.0).is_some_and(|c| *c > 0.0);
