@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use peribridge::coupling::seam::macro_mesh;
 use peribridge::run::coupled::Coupled;
 use peribridge::scene::{Region, Scene};
 
@@ -44,11 +45,11 @@ fn patch_test_through_lammps() {
         }
         let side = c.side.borrow();
         let join: Vec<usize> = side.join.as_ref().unwrap().points().to_vec();
-        let full = 9.0 * s.material.mass;
+        let outer = macro_mesh(side.body.x(), 3.0 * s.lattice.a0, [0.0; 2]).unwrap().boundary_nodes(side.body.len());
         let mut checked = 0;
         for p in 0..side.body.len() {
             // M's outermost ring (fewer than six triangles, off the seam) carries the traction.
-            if side.body.mass()[p] < 0.99 * full && !join.contains(&p) {
+            if outer[p] && !join.contains(&p) {
                 continue;
             }
             let (fb, fi) = (side.body.force()[p], side.interface_force(p));

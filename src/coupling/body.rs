@@ -95,8 +95,9 @@ impl MacroBody for PdBody {
 
 /// M as linear Cauchy–Born triangles on the super-lattice's points (`docs/join2d.md`):
 /// E = Σ_e A_e W(F_e), f_a = −Σ_e A_e P(F_e) ∇N_a (Eq. 22), lumped masses ρ Σ_e A_e / 3
-/// (the seam's share included for M's first ring), and optionally the dispersion-corrected
-/// inverse mass of [`MassCorrection`].
+/// (the seam's share included for M's first ring, the half cell beyond a free edge for M's
+/// outer ring: [`free_edge_masses`]), and optionally the dispersion-corrected inverse mass of
+/// [`MassCorrection`].
 pub struct MeshBody {
     pub x: Vec<V3>,
     pub u: Vec<V3>,
@@ -197,6 +198,22 @@ impl MassCorrection {
         }
         crate::units::kinetic_energy(1.0, dot(&p, v))
     }
+}
+
+/// M's lumped masses with the half cell beyond its free edges put back (`docs/join2d.md`
+/// section 13): ρ Σ_e A_e / 3 at every node the mesh surrounds (there it is the mass of the
+/// node's cell, 9m), and `cell_mass[a]`, the mass of the atoms of node a's own cell, at a node
+/// on the mesh's boundary. Plain lumping gives a boundary node only the mesh's share of its
+/// cell (⅓–⅔ of it), which puts the mesh's free surface through the boundary nodes, half a cell
+/// inside the atoms' (1.5 atom rows at a close-packed edge, h/2 at a zig-zag side): its
+/// reflections come back 2 × that early. With the rim's mass on the boundary nodes the free
+/// surface lies where the atoms' does (a layer that has mass but no stiffness reflects as the
+/// whole layer to first order in k × its thickness). Nodes that face the atoms through a seam
+/// take the seam's lumped masses afterwards.
+pub fn free_edge_masses(mesh: &CbTriangles, density: f64, cell_mass: &[f64]) -> Vec<f64> {
+    let n = cell_mass.len();
+    let edge = mesh.boundary_nodes(n);
+    mesh.lumped_areas(n).iter().zip(&edge).zip(cell_mass).map(|((a, &e), &m)| if e { m } else { density * a }).collect()
 }
 
 impl MeshBody {
@@ -356,6 +373,53 @@ mod tests {
         let num: f64 = acc.iter().zip(&body.u).map(|(a, u)| a[0] * u[0] + a[1] * u[1]).sum();
         let den: f64 = body.u.iter().map(|u| u[0] * u[0]).sum();
         (-num / den, q)
+    }
+
+    /// A slab of M between two free close-packed edges, periodic along the rows: its lowest
+    /// thickness mode (u_y uniform along x) against the atoms' own slab of 3N rows, whose rows
+    /// form the free–free chain ω = 2 √(1.5 k/m) sin(π/(6N)) (an atom meets the next row by
+    /// two bonds at 60°: 2k sin²60° = 1.5k). With the free-edge masses the mesh's chain of N
+    /// point rows (1.5k and 9m per point) has the same form with its ends half a row spacing
+    /// beyond the outer points, where the atoms' surface is; its mode cos(π(j + ½)/N) is exact
+    /// and ω is the atoms' to 0.37 % (N = 10: the mesh's dispersion, sin(π/20)/(3 sin(π/60))).
+    /// Plain lumping ends the slab at the outer points, one cell thinner: ω ≥ 10.6 % high
+    /// (asserted: above 5 %; the same trial mode bounds it from above).
+    #[test]
+    fn free_edge_masses_put_the_free_surface_where_the_atoms_have_it() {
+        let h = 3.0 * A0;
+        let (nx, ny) = (12usize, 10usize);
+        let dy = h * 3f64.sqrt() / 2.0;
+        let points: Vec<V3> =
+            (0..ny).flat_map(|j| (0..nx).map(move |i| [h * (i as f64 + 0.5 * (j % 2) as f64), dy * j as f64, 0.0])).collect();
+        let mesh = macro_mesh(&points, h, [nx as f64 * h, 0.0]).unwrap();
+        let lattice = Lattice::new(LatticeKind::Triangular, A0);
+        let (m, density) = (26.98, 26.98 / lattice.site_volume());
+        let pot = AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
+        let k = pot.build().d2(A0);
+        let pi = std::f64::consts::PI;
+        let atoms = 2.0 * (1.5 * k * FTM2V / m).sqrt() * (pi / (6.0 * ny as f64)).sin();
+        // ω² = uᵀKu / uᵀMu of the trial mode (exact where it is the eigenvector).
+        let omega = |mass: Vec<f64>| {
+            let mut body = MeshBody::new(points.clone(), mesh.clone(), CauchyBorn::new(pot.build(), &lattice), mass);
+            body.u = points.iter().map(|p| [0.0, 1e-6 * (pi * (p[1] / dy + 0.5) / ny as f64).cos(), 0.0]).collect();
+            body.compute_forces();
+            let ku: f64 = -body.force.iter().zip(&body.u).map(|(f, u)| f[1] * u[1]).sum::<f64>();
+            let mu: f64 = body.mass.iter().zip(&body.u).map(|(m, u)| m * u[1] * u[1]).sum();
+            (ku / mu * FTM2V).sqrt()
+        };
+        let masses = free_edge_masses(&mesh, density, &vec![9.0 * m; points.len()]);
+        let lumped: Vec<f64> = mesh.lumped_areas(points.len()).iter().map(|a| density * a).collect();
+        // Inside, the two agree (9m); on the two free rows the lumped mass is half a cell.
+        for (a, p) in points.iter().enumerate() {
+            let outer = p[1] < 1e-9 || p[1] > dy * (ny - 1) as f64 - 1e-9;
+            assert!((lumped[a] / (9.0 * m) - if outer { 0.5 } else { 1.0 }).abs() < 1e-12, "lumped mass at {p:?}: {}", lumped[a]);
+            assert!((masses[a] / (9.0 * m) - 1.0).abs() < 1e-12);
+        }
+        let (edge, plain) = (omega(masses) / atoms - 1.0, omega(lumped) / atoms - 1.0);
+        eprintln!("slab of {ny} point rows: ω/ω_atoms − 1 = {edge:.3e} with the free-edge masses, {plain:.3e} lumped");
+        let expected = (pi / 20.0).sin() / (3.0 * (pi / 60.0).sin()) - 1.0;
+        assert!((edge - expected).abs() < 1e-6, "free-edge masses: {edge:e}, the mesh's own dispersion {expected:e}");
+        assert!(edge.abs() < 0.01 && plain > 0.05, "free-edge masses {edge:e}, lumped {plain:e}");
     }
 
     /// The lumped mesh is the lattice of spacing h = 3 a0 with springs φ''(a0) and masses 9m

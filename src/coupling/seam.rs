@@ -273,6 +273,26 @@ impl CbTriangles {
         e
     }
 
+    /// Nodes on the mesh's boundary (n nodes): both ends of every edge that only one triangle
+    /// has.
+    pub fn boundary_nodes(&self, n: usize) -> Vec<bool> {
+        let mut count: HashMap<(usize, usize), usize> = HashMap::new();
+        for t in &self.triangles {
+            for k in 0..3 {
+                let (a, b) = (t.nodes[k], t.nodes[(k + 1) % 3]);
+                *count.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+        let mut out = vec![false; n];
+        for (&(a, b), &c) in &count {
+            if c == 1 {
+                out[a] = true;
+                out[b] = true;
+            }
+        }
+        out
+    }
+
     /// Lumped area per node, Σ_e A_e / 3 over the triangles at the node (n nodes).
     pub fn lumped_areas(&self, n: usize) -> Vec<f64> {
         let mut out = vec![0.0; n];

@@ -14,7 +14,7 @@ use serde_json::json;
 
 use super::checkpoint::{Checkpoint, Expected, SceneSource, CHECKPOINT_VERSION};
 use super::{check_stable_step, Outcome};
-use crate::coupling::body::{MacroBody, MassCorrection, MeshBody};
+use crate::coupling::body::{free_edge_masses, MacroBody, MassCorrection, MeshBody};
 use crate::coupling::interface::{Bonds, InterfaceBond, Join, SeamJoin};
 use crate::coupling::macro_side::{Ghost, MacroSide, Pad};
 use crate::coupling::seam::{macro_mesh, Node, Seam, SeamError, SeamSpec};
@@ -160,7 +160,12 @@ impl SeamPlan {
         };
         let seam = Seam::build(&spec).map_err(layout)?;
         let mesh = macro_mesh(&points, h, [0.0; 2]).map_err(layout)?;
-        let mut point_mass: Vec<f64> = mesh.lumped_areas(points.len()).iter().map(|a| seam.density * a).collect();
+        // Each point carries its cell's atoms: the lumped masses inside, and the half cell beyond
+        // the domain's free edges put back on M's outer ring (docs/join2d.md section 13).
+        let mut sites_in = vec![0usize; geometry.cell_centres.len()];
+        geometry.sites.iter().for_each(|s| sites_in[s.cell] += 1);
+        let cell_mass: Vec<f64> = cells.iter().map(|&c| sites_in[c] as f64 * scene.material.mass).collect();
+        let mut point_mass = free_edge_masses(&mesh, seam.density, &cell_mass);
         let mut atom_mass = vec![scene.material.mass; atoms.len()];
         for (k, n) in seam.nodes.iter().enumerate() {
             match *n {
