@@ -68,6 +68,8 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
             "dump ovito all custom {k} {} id type x y z vx vy vz",
             crate::output::lammps_file_arg(&dir.path("dump.lammpstrj"))?
         ))?;
+        // LAMMPS's default %g keeps 6 digits, 1e-3 Å of a coordinate: the pulse is 0.01 Å.
+        lmp.command("dump_modify ovito format float %.10e")?;
     }
     lmp.command("run 0 post no")?;
 

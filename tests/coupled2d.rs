@@ -50,9 +50,9 @@ fn patch_test_through_lammps() {
         let join: Vec<usize> = side.join.as_ref().unwrap().points().to_vec();
         let outer = macro_mesh(side.body.x(), 3.0 * s.lattice.a0, [0.0; 2]).unwrap().boundary_nodes(side.body.len());
         let mut checked = 0;
-        for p in 0..side.body.len() {
+        for (p, &rim) in outer.iter().enumerate() {
             // M's outermost ring (fewer than six triangles, off the seam) carries the traction.
-            if outer[p] && !join.contains(&p) {
+            if rim && !join.contains(&p) {
                 continue;
             }
             let (fb, fi) = (side.body.force()[p], side.interface_force(p));
@@ -135,12 +135,12 @@ fn energy_is_conserved_like_pure_md() {
 }
 
 /// (c) e_M against the run's own baseline. At 0.8 and 1.2 ps the pulse's ring (radius ≈ c t =
-/// 50–80 Å) is still inside A ∪ T (±90 Å) and M holds its leading tail: e_M 1.45 % (bound 3 %,
-/// the for wave2d). At 2.4 ps the ring has crossed the seam into M (radius ≈ 153 Å):
-/// e_M is 16.4 %, with M's peak 4 Å behind MD's along the rows (0°) and level with it at 90°,
-/// and 3–6 % too high. That is the join's dynamic error, NOT the 3 %: asserted only
-/// as a guard against it getting worse (bound 0.2) until it is understood (docs/coupling.md,
-/// "2-D").
+/// 50–80 Å) is still inside A ∪ T (±90 Å) and M holds its leading tail: e_M 1.17 %, 1.03 %
+/// (bound 3 %, the for wave2d; 1.45 % with the lumped mass). At 2.4 ps the ring has
+/// crossed the seam into M (radius ≈ 153 Å) and its front has met the free edge (259 Å):
+/// e_M 10.4 % (16.4 % with the lumped mass and no rim mass). That is M's resolution of this
+/// σ = 4.6 h pulse and the free edge (docs/coupling.md, "What is left of e_M"), NOT the issue's
+/// 3 %: asserted only as a guard against it getting worse (bound 0.15).
 #[test]
 fn macro_error_against_the_baseline() {
     let (run, base) = run_both(&resolved_text(2.4, "[0, 100, 150, 300]"), "em");
@@ -149,7 +149,7 @@ fn macro_error_against_the_baseline() {
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
     let e = &summary["metrics"]["macro_error"];
     eprintln!("e_M: {e}");
-    for (step, bound) in [("100", 0.03), ("150", 0.03), ("300", 0.2)] {
+    for (step, bound) in [("100", 0.03), ("150", 0.03), ("300", 0.15)] {
         let v = e[step].as_f64().unwrap();
         assert!(v < bound, "e_M at {step} Δt_m = {v} (bound {bound})");
     }
@@ -206,7 +206,7 @@ fn residual_at(dir: &Path, t: &str) -> f64 {
 /// above M's top frequency (ω_max/3). Without the absorber the seam reflects it and it stays in
 /// A ∪ T: on this scene (the resolved one with M 90 cells wide, so that the free edges'
 /// echo is still outside A at 4 ps) E_A(4 ps)/E0 is 0.23 against pure MD's 0.048. With the
-/// absorber on T's 2 cells the excess is 5e-3 (wave2d: 2e-3 at 10 ps). Bounds: 1e-2 with it
+/// absorber on T's 2 cells the excess is 5.9e-3 (wave2d: 2e-3 at 10 ps). Bounds: 1e-2 with it
 /// (the wave2d target is 5e-3; this scene's T is 2 cells, wave2d's 5) and at least
 /// 0.1 without (the test sees the absorber do the work).
 #[test]
@@ -440,6 +440,10 @@ fn a_coupled_run_dumps_atoms_and_points_for_ovito() {
         assert!((p[5] - f[2]).abs() < 1e-12 && (p[6] - f[3]).abs() < 1e-12, "u {:?} against the field's {:?}", &p[5..7], &f[2..4]);
         assert!((p[2] - p[5] - f[0]).abs() < 2e-7 && (p[3] - p[6] - f[1]).abs() < 2e-7, "X + u against the field's X");
     }
+    // The dump steps are stops of the run, so that a checkpoint taken at one (SIGINT there)
+    // is a valid place to resume (the outside tester found such a run refused on --resume).
+    let every8 = Scene::parse(&text.replace("dump_every = 80", "dump_every = 8")).unwrap();
+    assert!([8, 16, 24, 392].iter().all(|k| every8.stops().contains(k)), "dump steps are stops");
     let bad = tmp("dump-bad.toml");
     std::fs::write(&bad, text.replace("dump_every = 80", "dump_every = 5")).unwrap();
     let o = bin().args(["run", bad.to_str().unwrap(), "--out", tmp("dump-bad-run").to_str().unwrap()]).output().unwrap();

@@ -33,7 +33,7 @@ pub trait MacroBody {
     }
     /// Accelerations of every point from the last forces (Å/ps²): the inverse mass matrix on
     /// the forces (lumped unless the body says otherwise).
-    fn accelerations(&self, out: &mut Vec<V3>) {
+    fn accelerations(&mut self, out: &mut Vec<V3>) {
         out.clear();
         out.extend((0..self.len()).map(|a| self.acceleration(a)));
     }
@@ -110,9 +110,12 @@ pub struct MeshBody {
     correction: Option<MassCorrection>,
     /// The mesh as bonds, where that is exact (`coupling::network`).
     network: Option<EdgeNetwork>,
+    /// Scratch of the corrected inverse mass.
+    scratch: [Vec<V3>; 2],
 }
 
-/// The inverse mass matrix M̃⁻¹ = M_L⁻¹ − α M_L⁻¹ C M_L⁻¹ (`docs/join2d.md` section 12):
+/// The inverse mass matrix M̃⁻¹ = M_L⁻¹ Σ_{k ≤ 2} (−α C M_L⁻¹)^k, the mixed mass (M_L + α C)'s
+/// inverse to its third term (`docs/join2d.md` section 12):
 /// C = Σ_e (M_C^e − M_L^e), the consistent minus the lumped mass of each linear triangle,
 /// (C w)_a = Σ_b W_ab (w_b − w_a) with W_ab = ρ Σ_{e ∋ ab} A_e / 12 over the triangles
 /// with no node in `fixed` (M's first ring, whose join forces then still act through the
@@ -148,26 +151,41 @@ impl MassCorrection {
         MassCorrection { alpha, edges, inv_mass: mass.iter().map(|m| 1.0 / m).collect() }
     }
 
-    /// M̃⁻¹ f × `scale` into `out`: M_L⁻¹ f, then along each edge −M_L⁻¹ α W_ab (w_b − w_a)
-    /// at both ends, w = M_L⁻¹ f (one pass, no scratch).
-    fn inverse_mass(&self, f: &[V3], scale: f64, out: &mut Vec<V3>) {
+    /// M̃⁻¹ f × `scale` into `out`: w0 = M_L⁻¹ f, w1 = −M_L⁻¹ α C w0, w2 = −M_L⁻¹ α C w1,
+    /// out = w0 + w1 + w2, the mixed mass's inverse (M_L + αC)⁻¹ to its third term (one pass
+    /// along the edges per term; `scratch` holds w1 and w2).
+    fn inverse_mass(&self, f: &[V3], scale: f64, out: &mut Vec<V3>, scratch: &mut [Vec<V3>; 2]) {
         let m = &self.inv_mass;
         out.clear();
         out.extend(f.iter().zip(m).map(|(f, m)| [f[0] * scale * m, f[1] * scale * m, 0.0]));
-        for &(a, b, wab) in &self.edges {
-            for k in 0..2 {
-                let d = wab * scale * (f[b][k] * m[b] - f[a][k] * m[a]);
-                out[a][k] -= d * m[a];
-                out[b][k] += d * m[b];
+        let term = |w: &[V3], into: &mut Vec<V3>| {
+            into.clear();
+            into.resize(w.len(), [0.0; 3]);
+            for &(a, b, wab) in &self.edges {
+                for k in 0..2 {
+                    let d = wab * (w[b][k] - w[a][k]);
+                    into[a][k] -= d * m[a];
+                    into[b][k] += d * m[b];
+                }
             }
+        };
+        let [w1, w2] = scratch;
+        term(out, w1);
+        term(w1, w2);
+        for ((o, a), b) in out.iter_mut().zip(w1.iter()).zip(w2.iter()) {
+            o[0] += a[0] + b[0];
+            o[1] += a[1] + b[1];
         }
     }
 
     /// ½ vᵀ M̃ v, with p = M̃ v from conjugate gradients on M̃⁻¹ p = v (M̃⁻¹ is symmetric and
-    /// its spectrum lies within [1, 1 + α] of the lumped one's: a handful of iterations).
+    /// its spectrum lies within [1, 1 + α + α²] of the lumped one's: a handful of iterations),
+    /// to a residual of 1e-7 of |v|: the energy to about that of M's (a diagnostic; the
+    /// dynamics do not use it).
     fn kinetic_energy(&self, mass: &[f64], v: &[V3]) -> f64 {
         let n = v.len();
-        let apply = |p: &[V3], out: &mut Vec<V3>| self.inverse_mass(p, 1.0, out);
+        let mut scratch = Default::default();
+        let mut apply = |p: &[V3], out: &mut Vec<V3>| self.inverse_mass(p, 1.0, out, &mut scratch);
         let dot = |a: &[V3], b: &[V3]| a.iter().zip(b).map(|(a, b)| a[0] * b[0] + a[1] * b[1]).sum::<f64>();
         // Start from the mixed mass's p = (M_L + αC) v, which M̃ equals to O((αĉ)²).
         let mut p: Vec<V3> = v.iter().zip(mass).map(|(v, m)| [v[0] * m, v[1] * m, 0.0]).collect();
@@ -182,7 +200,7 @@ impl MassCorrection {
         apply(&p, &mut ap);
         let mut r: Vec<V3> = v.iter().zip(&ap).map(|(v, a)| [v[0] - a[0], v[1] - a[1], 0.0]).collect();
         let mut d = r.clone();
-        let (mut rr, target) = (dot(&r, &r), 1e-24 * dot(v, v));
+        let (mut rr, target) = (dot(&r, &r), 1e-14 * dot(v, v));
         for _ in 0..100 {
             if rr <= target {
                 break;
@@ -238,6 +256,7 @@ impl MeshBody {
             material,
             correction: None,
             network,
+            scratch: Default::default(),
         }
     }
 
@@ -284,9 +303,10 @@ impl MeshBody {
                 }
             }
         }
-        // The corrected inverse mass raises each mode's ω² by at most 1 + α (the spectrum of
+        // The corrected inverse mass raises each mode's ω² by at most 1 + α + α² (the spectrum of
         // −M_L⁻¹ C lies within [0, 1] by Gershgorin's theorem: its rows sum to at most 12/12).
-        (1.0 + self.alpha()) * row.iter().zip(&self.mass).map(|(r, m)| r[0].max(r[1]) * FTM2V / m).fold(0.0, f64::max)
+        (1.0 + self.alpha() + self.alpha().powi(2))
+            * row.iter().zip(&self.mass).map(|(r, m)| r[0].max(r[1]) * FTM2V / m).fold(0.0, f64::max)
     }
 }
 
@@ -326,9 +346,9 @@ impl MacroBody for MeshBody {
             None => self.mesh.energy(&self.material, u),
         }
     }
-    fn accelerations(&self, out: &mut Vec<V3>) {
+    fn accelerations(&mut self, out: &mut Vec<V3>) {
         match &self.correction {
-            Some(c) => c.inverse_mass(&self.force, FTM2V, out),
+            Some(c) => c.inverse_mass(&self.force, FTM2V, out, &mut self.scratch),
             None => {
                 out.clear();
                 out.extend((0..self.len()).map(|a| self.acceleration(a)));
@@ -348,7 +368,11 @@ impl MacroBody for MeshBody {
         guard_state(&self.x, &self.u, &self.v, step, bound)
     }
     fn stable_step(&mut self) -> (f64, &'static str, &'static str) {
-        (2.0 / self.omega2_bound().sqrt(), "M mesh", "Gershgorin bound on the lumped-mass stiffness, below the true limit")
+        (
+            2.0 / self.omega2_bound().sqrt(),
+            "M mesh",
+            "Gershgorin bound on the stiffness over the lumped masses (× 1 + α + α² with the corrected inverse mass), below the true limit",
+        )
     }
 }
 
@@ -451,8 +475,8 @@ mod tests {
     /// (docs/join2d.md section 12): its ω² matches that formula to 1e-6. The corrected inverse
     /// mass multiplies it by 1 + (α/12) Σ_j 2(1 − cos(q h cos θ_j)) (the same, to 1e-6), and
     /// so follows the atoms' own lattice (spacing a0, mass m) to O((qh)⁴) where the lumped mesh
-    /// errs at O((qh)²): at qh = 0.52 the corrected ω errs by 2.6e-4 against the lumped 9.3e-3
-    /// (asserted: below a twentieth), and doubling qh multiplies the corrected error by 15.1
+    /// errs at O((qh)²): at qh = 0.52 the corrected ω errs by 9.2e-5 against the lumped 9.3e-3
+    /// (asserted: below a twentieth), and doubling qh multiplies the corrected error by 17.6
     /// (asserted: 10 to 22, fourth order being 16) and the lumped one by 4.0.
     #[test]
     fn corrected_mass_follows_the_lattice_dispersion() {
@@ -465,7 +489,8 @@ mod tests {
             let coarse = row_l_omega2(k, 9.0 * m, h, q);
             assert!((lumped / coarse - 1.0).abs() < 1e-6, "lumped {lumped} vs the coarse lattice's {coarse}");
             let c: f64 = [0.0f64, 60.0, 120.0].iter().map(|t| 2.0 * (1.0 - (q * h * t.to_radians().cos()).cos())).sum();
-            let expected = coarse * (1.0 + MassCorrection::alpha(3) / 12.0 * c);
+            let y = MassCorrection::alpha(3) / 12.0 * c;
+            let expected = coarse * (1.0 + y + y * y);
             assert!((corrected / expected - 1.0).abs() < 1e-6, "corrected {corrected} vs {expected}");
             let md = row_l_omega2(k, m, A0, q);
             let (el, ec) = ((lumped / md).sqrt() - 1.0, (corrected / md).sqrt() - 1.0);

@@ -58,7 +58,7 @@ impl EdgeNetwork {
                 let along = |r: &&V3| {
                     (0..2).all(|d| (e[d] * a0 / h - r[d]).abs() < 1e-9 * a0) || (0..2).all(|d| (e[d] * a0 / h + r[d]).abs() < 1e-9 * a0)
                 };
-                if !first.iter().any(|r| along(&r)) {
+                if !first.iter().any(along) {
                     return None;
                 }
                 let (na, nb) = (t.nodes[a], t.nodes[b]);

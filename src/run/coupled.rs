@@ -775,12 +775,7 @@ fn drive(
     c.lmp.command("run 0 post no")?;
 
     let total = scene.md_steps();
-    let mut stops = scene.stops();
-    if let Some(k) = scene.output.dump_every {
-        stops.extend((1..=total / k).map(|j| j * k));
-        stops.sort_unstable();
-        stops.dedup();
-    }
+    let stops = scene.stops();
     let mut bar = report::progress_bar(total, opts.progress, format!("{} coupled", scene.name), "MD steps");
     let (mut samples, mut removed, mut profiles, mut loop_seconds, mut step) = (Vec::new(), Vec::new(), Vec::new(), 0.0, 0u64);
     let mut sample_now = true;
@@ -910,6 +905,8 @@ fn drive(
         "energy_drift": diagnostics::energy_drift(&samples),
         "energy_balance": balance,
         "absorbed_energy": removed.last().copied().unwrap_or(0.0) / e0,
+        // LAMMPS's atom types 1, 2, … (the dumps' `type`): the 2-D seam's atoms carry their lumped masses.
+        "type_masses_g_per_mol": mass_types(&mut c.atom_mass.clone(), scene.material.mass).1,
         "final_energy_fractions": samples.last().map(|s| s.regions.map(|e| e / e0)),
         "initial_energy_ev": e0,
         "stable_macro_step": c.stable_step,

@@ -19,6 +19,12 @@ use crate::scene::Scene;
 
 /// Runs a pure-PD scene and writes its run directory (default `runs/<scene>-pd`).
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
+    if scene.output.dump_every.is_some() {
+        return Err(InputError(
+            "scene: `output.dump_every`: a pure-PD run writes no dumps yet (its displacements are in profile_<step>.csv / field_<step>.csv at output.profiles); leave it out".into(),
+        )
+        .into());
+    }
     let wall = Instant::now();
     let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-pd", scene.name).into());
     let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;

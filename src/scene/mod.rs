@@ -432,6 +432,10 @@ impl Scene {
         let (total, every, per_macro) = (self.md_steps(), self.energy_every(), self.md_steps_per_macro());
         let mut stops: Vec<u64> = (1..=total / every).map(|k| k * every).collect();
         stops.extend(self.output.profiles.iter().map(|p| p * per_macro));
+        if let Some(k) = self.output.dump_every {
+            // A coupled run writes its dumps itself, at its stops (a checkpoint's step must be one).
+            stops.extend((1..=total / k).map(|j| j * k));
+        }
         stops.push(total);
         stops.retain(|&s| s > 0);
         stops.sort_unstable();

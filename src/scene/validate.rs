@@ -134,6 +134,15 @@ impl Scene {
         self.validate_peridynamics()?;
         positive("filter.gamma", self.filter.gamma)?;
         positive("filter.knot_spacing", self.filter.knot_spacing)?;
+        if !(0.5..=20.0).contains(&self.filter.knot_spacing) {
+            return Err(SceneError::new(
+                "filter.knot_spacing",
+                format!(
+                    "{} is not accepted: from 0.5 to 20 PD spacings h (1.75 passes kh ≤ 0.9 and damps kh ≳ 2; closer knots follow the short waves the absorber must take, and their grid outgrows memory)",
+                    self.filter.knot_spacing
+                ),
+            ));
+        }
         self.validate_coupling()?;
         self.validate_time()
     }
@@ -604,6 +613,12 @@ impl Scene {
         }
         if self.output.dump_every == Some(0) {
             return Err(SceneError::new("output.dump_every", "0 is not accepted: a number of MD steps ≥ 1, or leave it out for no dump"));
+        }
+        if let Some(k) = self.output.dump_every.filter(|&k| k > i32::MAX as u64) {
+            return Err(SceneError::new(
+                "output.dump_every",
+                format!("{k} is not accepted: at most 2147483647 MD steps (LAMMPS's integer)"),
+            ));
         }
         if let Some(r) = self.output.residual_times.iter().find(|&&r| !(r > 0.0 && r <= t.duration)) {
             return Err(SceneError::new("output.residual_times", format!("{r} ps is outside the run (0, {}]", t.duration)));
