@@ -206,7 +206,7 @@ fn residual_at(dir: &Path, t: &str) -> f64 {
 /// above M's top frequency (ω_max/3). Without the absorber the seam reflects it and it stays in
 /// A ∪ T: on this scene (the resolved one with M 90 cells wide, so that the free edges'
 /// echo is still outside A at 4 ps) E_A(4 ps)/E0 is 0.23 against pure MD's 0.048. With the
-/// absorber on T's 2 cells the excess is 5.9e-3 (wave2d: 2e-3 at 10 ps). Bounds: 1e-2 with it
+/// absorber on T's 2 cells the excess is 6.8e-3 (wave2d: 3.4e-3 at 10 ps). Bounds: 1e-2 with it
 /// (the wave2d target is 5e-3; this scene's T is 2 cells, wave2d's 5) and at least
 /// 0.1 without (the test sees the absorber do the work).
 #[test]

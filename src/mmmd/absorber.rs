@@ -375,13 +375,15 @@ impl Grid2 {
 }
 
 /// The 2-D stadium damper: both velocity components of T's atoms, fitted together with the
-/// velocities of M's points near T (data only, never damped), on two grids offset by half a
-/// knot along both axes (averaged).
+/// velocities of M's points near T (data only, never damped), on one knot grid. (A second
+/// grid offset by half a knot, averaged as in 1-D, left wave2d 2.2e-3 of E0 above pure MD in
+/// A at 10 ps against 3.4e-3 with one, e_M the same, at 1.8 s more: 4.95× faster than full MD
+/// instead of 5.4×. docs/coupling.md, "2-D".)
 pub struct Absorber2 {
-    grids: [Grid2; 2],
+    grid: Grid2,
     damping: Damping,
     atoms: usize,
-    coefficients: [Vec<f64>; 2],
+    coefficients: Vec<f64>,
     scratch: Vec<f64>,
 }
 
@@ -395,12 +397,11 @@ impl Absorber2 {
             ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
         });
         let n = [0, 1].map(|d| ((hi[d] - lo[d]) / knot_spacing).ceil() as usize + SPAN + 1);
-        let grid = |shift: f64| Grid2::new(&all, &weight, [0, 1].map(|d| lo[d] - 2.0 * knot_spacing - shift), knot_spacing, n);
         Absorber2 {
-            grids: [grid(0.0), grid(0.5 * knot_spacing)],
+            grid: Grid2::new(&all, &weight, [0, 1].map(|d| lo[d] - 2.0 * knot_spacing), knot_spacing, n),
             damping: Damping::new(gamma, mass),
             atoms: x.len(),
-            coefficients: [Vec::new(), Vec::new()],
+            coefficients: Vec::new(),
             scratch: Vec::new(),
         }
     }
@@ -413,14 +414,11 @@ impl Damper for Absorber2 {
         let mut removed = 0.0;
         let mut line = std::mem::take(&mut self.scratch);
         for d in 0..2 {
-            let data = || v.iter().chain(points).map(move |v| v[d]);
-            let [ca, cb] = &mut self.coefficients;
-            self.grids[0].solve(data(), ca);
-            self.grids[1].solve(data(), cb);
+            self.grid.solve(v.iter().chain(points).map(|v| v[d]), &mut self.coefficients);
             line.clear();
             line.extend(v.iter().map(|v| v[d]));
-            let (g, ca, cb) = (&self.grids, &*ca, &*cb);
-            removed += self.damping.damp(&mut line, |i| 0.5 * (g[0].at(i, ca) + g[1].at(i, cb)));
+            let (g, c) = (&self.grid, &self.coefficients);
+            removed += self.damping.damp(&mut line, |i| g.at(i, c));
             v.iter_mut().zip(&line).for_each(|(v, l)| v[d] = *l);
         }
         self.scratch = line;
