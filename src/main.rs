@@ -426,6 +426,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 None => println!("{}: valid (no analytic potential to check)", scene.display()),
             }
             // Reported, not refused: `check` validates the scene, `baseline` and `run` refuse.
+            if !s.is_pure_pd() {
+                match peribridge::run::coupled::check_coupled(&s) {
+                    Ok(()) => println!("coupled run: accepted (`peribridge run`)"),
+                    Err(e) => println!("coupled run: `peribridge run` refuses it ({e:#}); `peribridge baseline` runs it as pure MD"),
+                }
+            }
             if let Some(limit) = peribridge::md::check_md_step(&s, true)? {
                 let verdict = if s.time.md_step > limit { "above it: baseline and run refuse it without --force" } else { "below it" };
                 println!("MD stable limit 2/ω_max = {limit:.6} ps; time.md_step = {} ps is {verdict}", s.time.md_step);

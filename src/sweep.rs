@@ -154,6 +154,9 @@ pub fn variants(base: &str, variations: &[Variation]) -> Result<Vec<Variant>> {
         let text = toml::to_string(&t).map_err(InputError::from)?;
         let scene = Scene::parse(&text).map_err(|e| fail(&e))?;
         scene.check_runnable().map_err(|e| fail(&e))?;
+        if !scene.is_pure_pd() {
+            crate::run::coupled::check_coupled(&scene).map_err(|e| fail(&format!("{e:#}")))?;
+        }
         out.push(Variant { label, scene });
     }
     Ok(out)

@@ -191,7 +191,27 @@ fn refuses_what_2d_does_not_build() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{field}: {err}");
         assert!(err.contains(&format!("`{field}`")) && err.contains(why), "{field}: {err}");
+        // `check` says so (exit 0: the baseline runs the scene), and a sweep refuses such a
+        // variant before anything runs (the outside tester found both silent).
+        // (A scene no mode runs is refused by `check` itself: exit 2.)
+        let o = bin().args(["check", scene.to_str().unwrap()]).output().unwrap();
+        let (said, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        let told = if o.status.success() {
+            said.contains("`peribridge run` refuses it") && said.contains(why)
+        } else {
+            o.status.code() == Some(2) && err.contains(why)
+        };
+        assert!(told, "check, {field}: {said}{err}");
     }
+    let sweep_out = tmp("sweep-frozen");
+    let o = bin()
+        .args(["sweep", "configs/wave2d-small.toml", "--vary", "filter.kind=absorber,frozen", "--out", sweep_out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("sweep variant 2") && err.contains("`filter.kind`"), "{err}");
+    assert!(!sweep_out.exists(), "the sweep wrote {}", sweep_out.display());
 }
 
 /// The E_A/E0 of a run at `t` ps.

@@ -61,8 +61,42 @@ pub struct Coupled {
     pub zone_sites: Vec<Vec<usize>>,
 }
 
+/// What a coupled run of `scene` refuses before anything is built (exit 2, naming the field):
+/// [`check_scope`] and the settings a coupled run takes otherwise than the baseline and pure
+/// PD. `peribridge check` and the sweep's up-front check call it too, so that they refuse
+/// what `run` would.
+pub fn check_coupled(scene: &Scene) -> Result<()> {
+    let dim = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0).dim();
+    check_scope(scene, dim)?;
+    if let Some(c) = scene.regions.cell.iter().find(|&&c| c < 2) {
+        return Err(input(
+            "regions.cell",
+            format!("{c} is not accepted in a coupled scene: a supercell needs at least 2 atoms along each axis (its deformation φ is fitted to them); the baseline and pure PD take any cell"),
+        ));
+    }
+    if let Some(k) = scene.output.dump_every.filter(|k| k % scene.md_steps_per_macro() != 0) {
+        return Err(input(
+            "output.dump_every",
+            format!(
+                "{k} is not a multiple of the {} MD steps of a macro step: a coupled run's dump holds M's points too, which are at a macro step only",
+                scene.md_steps_per_macro()
+            ),
+        ));
+    }
+    if scene.peridynamics.horizon != 1.0 {
+        return Err(input(
+            "peridynamics.horizon",
+            format!(
+                "{} is not accepted in a coupled scene: the T ↔ M interface bond has no ghost forces for δ = h only (docs/coupling.md); pure-PD scenes take any horizon ≥ 1",
+                scene.peridynamics.horizon
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Refuses what the coupled run does not build: 3-D; in 2-D anything but the rectangle, the
-/// seam, no filter, single-rate T and the analytic nearest-neighbour pair potential on every
+/// seam, the absorber or no filter, M's mesh without [peridynamics] settings, single-rate T and the analytic nearest-neighbour pair potential on every
 /// atom type; the seam in 1-D.
 fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
     let join = scene.interface();
@@ -84,7 +118,10 @@ fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
     if scene.layout() != Layout::Rectangle {
         return Err(input(
             "regions.layout",
-            format!("{:?}: 2-D coupled runs are built for the paper's rectangle (layout = \"rectangle\")", scene.layout()),
+            format!(
+                "\"{}\": 2-D coupled runs are built for the paper's rectangle (layout = \"rectangle\")",
+                serde_json::to_value(scene.layout()).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()
+            ),
         ));
     }
     if join != InterfaceKind::Seam {
@@ -255,31 +292,7 @@ impl Coupled {
     /// `force` accepts a macro step above the PD's stable limit.
     pub fn new(scene: &Scene, geometry: Geometry, u0: &[V3], v0: &[V3], force: bool) -> Result<Self> {
         let dim = geometry.lattice.dim();
-        check_scope(scene, dim)?;
-        if let Some(c) = scene.regions.cell.iter().find(|&&c| c < 2) {
-            return Err(input(
-                "regions.cell",
-                format!("{c} is not accepted in a coupled scene: a supercell needs at least 2 atoms along each axis (its deformation φ is fitted to them); the baseline and pure PD take any cell"),
-            ));
-        }
-        if let Some(k) = scene.output.dump_every.filter(|k| k % scene.md_steps_per_macro() != 0) {
-            return Err(input(
-                "output.dump_every",
-                format!(
-                    "{k} is not a multiple of the {} MD steps of a macro step: a coupled run's dump holds M's points too, which are at a macro step only",
-                    scene.md_steps_per_macro()
-                ),
-            ));
-        }
-        if scene.peridynamics.horizon != 1.0 {
-            return Err(input(
-                "peridynamics.horizon",
-                format!(
-                    "{} is not accepted in a coupled scene: the T ↔ M interface bond has no ghost forces for δ = h only (docs/coupling.md); pure-PD scenes take any horizon ≥ 1",
-                    scene.peridynamics.horizon
-                ),
-            ));
-        }
+        check_coupled(scene)?;
         md::check_md_step(scene, force)?;
         let per_macro = scene.md_steps_per_macro();
         let every = scene.energy_every();
