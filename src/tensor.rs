@@ -7,6 +7,13 @@ pub const ZERO: M3 = [[0.0; 3]; 3];
 pub const IDENTITY: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
 #[inline]
+/// The smallest and largest coordinate along each axis of `points` (±∞ for none).
+pub fn bounding_box<'a>(points: impl IntoIterator<Item = &'a V3>) -> (V3, V3) {
+    points.into_iter().fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), p| {
+        (std::array::from_fn(|d| lo[d].min(p[d])), std::array::from_fn(|d| hi[d].max(p[d])))
+    })
+}
+
 pub fn dot(a: V3, b: V3) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }

@@ -334,14 +334,13 @@ impl MacroBody for MeshBody {
     }
     fn compute_forces(&mut self) {
         self.force.iter_mut().for_each(|f| *f = [0.0; 3]);
-        let fast = self.network.as_ref().and_then(|n| n.accumulate(&self.material, &self.u, &mut self.force, false));
+        let fast = self.network.as_ref().and_then(|n| n.accumulate(&self.material, &self.u, Some(&mut self.force), false));
         if fast.is_none() {
             self.mesh.forces(&self.material, &self.u, &mut self.force);
         }
     }
     fn potential_energy_at(&self, u: &[V3]) -> f64 {
-        let mut scratch = vec![[0.0; 3]; u.len()];
-        match self.network.as_ref().and_then(|n| n.accumulate(&self.material, u, &mut scratch, true)) {
+        match self.network.as_ref().and_then(|n| n.accumulate(&self.material, u, None, true)) {
             Some(e) => e,
             None => self.mesh.energy(&self.material, u),
         }

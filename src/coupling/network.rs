@@ -93,9 +93,10 @@ impl EdgeNetwork {
         })
     }
 
-    /// Adds the forces to `force` and returns the energy above the undeformed mesh (computed
-    /// when `with_energy`), or None (nothing added) where the network is not exact.
-    pub fn accumulate(&self, material: &CauchyBorn, u: &[V3], force: &mut [V3], with_energy: bool) -> Option<f64> {
+    /// Adds the forces to `force` (when given) and returns the energy above the undeformed
+    /// mesh (computed when `with_energy`), or None (nothing added) where the network is not
+    /// exact.
+    pub fn accumulate(&self, material: &CauchyBorn, u: &[V3], mut force: Option<&mut [V3]>, with_energy: bool) -> Option<f64> {
         let l = self.deformed(u);
         if self.second_neighbour_inside(&l) {
             return None;
@@ -105,24 +106,23 @@ impl EdgeNetwork {
         for (&(a, b, c, e0), l) in self.edges.iter().zip(&l) {
             let len = (l[0] * l[0] + l[1] * l[1]).sqrt();
             let r = self.scale * len;
-            if r >= self.cutoff {
-                // A broken bond: no force, and the energy φ(a0) it no longer holds.
-                if with_energy {
-                    e += c * (pot.energy(r) - pot.energy(self.a0));
-                }
-                continue;
-            }
             if with_energy {
-                // r − a0 without the cancellation: (|ℓ|² − h²)/(|ℓ| + h).
-                let (d0, d1) = (l[0] - e0[0], l[1] - e0[1]);
-                let h = (e0[0] * e0[0] + e0[1] * e0[1]).sqrt();
-                let dr = self.scale * (2.0 * (e0[0] * d0 + e0[1] * d1) + d0 * d0 + d1 * d1) / (len + h);
-                e += c * pot.energy_delta(self.a0, dr);
+                e += c * if r >= self.cutoff {
+                    // A broken bond: the energy φ(a0) it no longer holds.
+                    pot.energy(r) - pot.energy(self.a0)
+                } else {
+                    // r − a0 without the cancellation: (|ℓ|² − h²)/(|ℓ| + h).
+                    let (d0, d1) = (l[0] - e0[0], l[1] - e0[1]);
+                    let h = (e0[0] * e0[0] + e0[1] * e0[1]).sqrt();
+                    pot.energy_delta(self.a0, self.scale * (2.0 * (e0[0] * d0 + e0[1] * d1) + d0 * d0 + d1 * d1) / (len + h))
+                };
             }
-            let f = c * pot.d1(r) * self.scale / len;
-            for k in 0..2 {
-                force[a][k] += f * l[k];
-                force[b][k] -= f * l[k];
+            if let Some(force) = force.as_deref_mut().filter(|_| r < self.cutoff) {
+                let f = c * pot.d1(r) * self.scale / len;
+                for k in 0..2 {
+                    force[a][k] += f * l[k];
+                    force[b][k] -= f * l[k];
+                }
             }
         }
         Some(e)
@@ -157,13 +157,14 @@ mod tests {
         };
         let u: Vec<V3> = points.iter().map(|_| [0.1 * rand(), 0.1 * rand(), 0.0]).collect();
         let (mut f_net, mut f_tri) = (vec![[0.0; 3]; u.len()], vec![[0.0; 3]; u.len()]);
-        let e_net = net.accumulate(&material, &u, &mut f_net, true).expect("small strains");
+        let e_net = net.accumulate(&material, &u, Some(&mut f_net), true).expect("small strains");
         let e_tri = mesh.energy_forces(&material, &u, &mut f_tri);
         let scale = f_tri.iter().fold(0.0f64, |m, f| m.max(f[0].abs()).max(f[1].abs()));
         let worst = f_net.iter().zip(&f_tri).fold(0.0f64, |m, (a, b)| m.max((a[0] - b[0]).abs()).max((a[1] - b[1]).abs()));
         assert!(worst < 1e-12 * scale, "forces differ by {worst} (scale {scale})");
         assert!((e_net - e_tri).abs() < 1e-12 * e_tri.abs(), "energy {e_net} against {e_tri}");
+        assert_eq!(net.accumulate(&material, &u, None, true), Some(e_net), "the energy alone");
         let squeezed: Vec<V3> = points.iter().map(|p| [-0.2 * p[0], -0.2 * p[1], 0.0]).collect();
-        assert!(net.accumulate(&material, &squeezed, &mut f_net, false).is_none(), "second neighbours inside the cutoff");
+        assert!(net.accumulate(&material, &squeezed, Some(&mut f_net), false).is_none(), "second neighbours inside the cutoff");
     }
 }

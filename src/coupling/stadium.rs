@@ -8,7 +8,7 @@
 //! taper off instead.
 
 use crate::mmmd::Absorber2;
-use crate::tensor::V3;
+use crate::tensor::{bounding_box, V3};
 
 /// Knots beyond T's bounding box within which M's points are read (the quintic B-spline's
 /// support is six knots, so three reach every function that touches T).
@@ -26,9 +26,7 @@ pub fn plane_absorber(
     gamma: f64,
     knot_spacing: f64,
 ) -> (Absorber2, Vec<usize>) {
-    let (lo, hi) = x.iter().fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), p| {
-        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
-    });
+    let (lo, hi) = bounding_box(x);
     let reach = READ_KNOTS * knot_spacing;
     let read: Vec<usize> =
         (0..points.len()).filter(|&a| (0..2).all(|d| points[a][d] >= lo[d] - reach && points[a][d] <= hi[d] + reach)).collect();

@@ -393,9 +393,7 @@ impl Absorber2 {
     pub fn new(x: &[V3], mass: &[f64], gamma: Vec<f64>, points: &[V3], point_mass: &[f64], knot_spacing: f64) -> Self {
         let all: Vec<V3> = x.iter().chain(points).copied().collect();
         let weight: Vec<f64> = mass.iter().chain(point_mass).copied().collect();
-        let (lo, hi) = all.iter().fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), p| {
-            ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
-        });
+        let (lo, hi) = crate::tensor::bounding_box(&all);
         let n = [0, 1].map(|d| ((hi[d] - lo[d]) / knot_spacing).ceil() as usize + SPAN + 1);
         Absorber2 {
             grid: Grid2::new(&all, &weight, [0, 1].map(|d| lo[d] - 2.0 * knot_spacing), knot_spacing, n),

@@ -43,14 +43,9 @@ impl Frame {
 }
 
 /// The box of `points` (per axis, 1 Å beyond them; a unit slab on unused axes).
-pub fn bounds(points: impl Iterator<Item = [f64; 3]>, dim: usize) -> [[f64; 2]; 3] {
-    let mut b = [[f64::INFINITY, f64::NEG_INFINITY]; 3];
-    for p in points {
-        for d in 0..3 {
-            b[d] = [b[d][0].min(p[d]), b[d][1].max(p[d])];
-        }
-    }
-    std::array::from_fn(|d| if d < dim { [b[d][0] - 1.0, b[d][1] + 1.0] } else { [-0.5, 0.5] })
+pub fn bounds(points: &[[f64; 3]], dim: usize) -> [[f64; 2]; 3] {
+    let (lo, hi) = crate::tensor::bounding_box(points);
+    std::array::from_fn(|d| if d < dim { [lo[d] - 1.0, hi[d] + 1.0] } else { [-0.5, 0.5] })
 }
 
 /// Reads one frame back: (time step, columns, rows). Refuses a file that is not one whole frame

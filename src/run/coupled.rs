@@ -580,7 +580,7 @@ impl Coupled {
             })
             .collect();
         let write = |name: &str, at: &[V3], columns: Vec<&'static str>, integers: usize, rows: Vec<Vec<f64>>| {
-            let frame = Frame { timestep: step, bounds: bounds(at.iter().copied(), dim), boundary, columns, integers, rows };
+            let frame = Frame { timestep: step, bounds: bounds(at, dim), boundary, columns, integers, rows };
             dir.write_text(&format!("{name}.{step}.lammpstrj"), &frame.text())
         };
         write("dump_atoms", &pos, vec!["id", "type", "region", "x", "y", "z", "vx", "vy", "vz"], 3, atoms)?;
