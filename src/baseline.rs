@@ -15,7 +15,7 @@ use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::output::report;
 use crate::output::{Claim, RunDir};
-use crate::scene::{Geometry, Scene};
+use crate::scene::{Geometry, Region, Scene};
 
 pub use crate::output::RunOptions as Options;
 
@@ -71,6 +71,9 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
         // LAMMPS's default %g keeps 6 digits, 1e-3 Å of a coordinate: the pulse is 0.01 Å.
         lmp.command("dump_modify ovito format float %.10e")?;
     }
+    let in_region = |r: Region| -> Vec<Tag> { (0..n).filter(|&i| geometry.sites[i].region == r).map(|i| i as Tag + 1).collect() };
+    md::user::define_groups(&mut lmp, &in_region(Region::Atomistic), &in_region(Region::Transition))?;
+    md::user::issue(&mut lmp, scene, &dir, false)?;
     lmp.command("run 0 post no")?;
 
     let total = scene.md_steps();

@@ -113,6 +113,17 @@ fn same_physics(run: &serde_json::Value, base: &serde_json::Value) -> Result<(),
             return Err(format!("scene.{key} differs ({a} against {b})"));
         }
     }
+    // The user's LAMMPS commands that change the dynamics (a thermostat on A, and the groups it
+    // may use); output commands may differ.
+    let physics = |s: &serde_json::Value| -> Vec<String> {
+        serde_json::from_value::<crate::scene::LammpsSpec>(s["scene"]["lammps"].clone())
+            .ok()
+            .and_then(|l| l.physics().ok())
+            .unwrap_or_default()
+    };
+    if physics(run) != physics(base) {
+        return Err(format!("the LAMMPS commands that change the dynamics differ ({:?} against {:?})", physics(run), physics(base)));
+    }
     let atoms = |s: &serde_json::Value| {
         ["atomistic_atoms", "transition_atoms", "macro_atoms"].iter().map(|k| s["regions"][k].as_u64().unwrap_or(0)).sum::<u64>()
     };

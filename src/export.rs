@@ -148,6 +148,18 @@ fn input_script(scene: &Scene, g: &Geometry) -> String {
         format!("displace_atoms all move {moved} units box"),
         "velocity all set v_vx NULL NULL units box".into(),
         "fix integrate all nve".into(),
+    ]);
+    if !scene.lammps.is_empty() {
+        // The scene's own commands, as peribridge issues them (their files land here); the
+        // group `transition` holds the sites a coupled run gives to T. The thermo columns
+        // below replace a `thermo_style` of theirs, so that this log reads as peribridge's.
+        let t_ids: Vec<crate::lammps::Tag> =
+            g.sites.iter().enumerate().filter(|(_, s)| s.region == Region::Transition).map(|(i, _)| i as crate::lammps::Tag + 1).collect();
+        lines.push(format!("group transition id {}", id_ranges(&t_ids)));
+        lines.push("# The scene's [lammps] commands.".into());
+        lines.extend(scene.lammps.commands.iter().map(|c| c.split_whitespace().collect::<Vec<_>>().join(" ")));
+    }
+    lines.extend([
         format!("thermo_style custom {}", THERMO_COLUMNS.join(" ")),
         "thermo_modify format float %.16g".into(),
         format!("thermo {}", scene.energy_every()),

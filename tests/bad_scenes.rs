@@ -40,6 +40,7 @@ fn shipped_configs_load() {
         "configs/wave2d.toml",
         "configs/wave2d-parallelogram.toml",
         "configs/wave2d-small.toml",
+        "configs/wave1d-thermostat.toml",
     ];
     for p in configs {
         let s = Scene::load(Path::new(p)).unwrap_or_else(|e| panic!("{p}: {e}"));

@@ -60,6 +60,12 @@ fn the_exported_wave1d_input_run_by_lmp_gives_the_baselines_figures() {
     round_trip("configs/wave1d.toml", &[30.0, 50.0]);
 }
 
+/// The scene's own LAMMPS commands (a 0 K Langevin bath on A) go into the exported input too.
+#[test]
+fn the_exported_input_with_the_scenes_own_commands_gives_the_baselines_figures() {
+    round_trip("configs/wave1d-thermostat.toml", &[12.0, 30.0]);
+}
+
 #[test]
 fn the_exported_2d_input_run_by_lmp_gives_the_baselines_figures() {
     round_trip("configs/wave2d-small.toml", &[1.0, 2.0]);

@@ -24,13 +24,13 @@ use crate::md::id_ranges;
 /// Id of the `fix external` that drives T.
 pub const ZONE_FIX: &str = "transition";
 
-/// Puts the zone's atoms in group `transition`, the atoms `atomistic` (A) and those of the
+/// Puts the zone's atoms in group `transition` and A's in `atomistic`, A's atoms and those of the
 /// zone's free single-rate cells under `fix nve`, and the zone behind a `fix external
 /// pf/callback`. Configure the zone (steps, filter, join) before: it decides which
 /// cells LAMMPS integrates. The zone stays readable through the returned handle between runs.
 pub fn attach(lmp: &mut Lammps, zone: TransitionZone, atomistic: &[Tag]) -> Result<Rc<RefCell<TransitionZone>>> {
     let t_ids: Vec<Tag> = zone.tags.iter().flatten().copied().collect();
-    lmp.command(&format!("group transition id {}", id_ranges(&t_ids)))?;
+    crate::md::user::define_groups(lmp, atomistic, &t_ids)?;
     let mut integrated = atomistic.to_vec();
     for c in (0..zone.cells.len()).filter(|&c| zone.cartesian(c)) {
         integrated.extend(&zone.tags[c]);

@@ -185,6 +185,30 @@ impl Lammps {
         }
     }
 
+    /// The value of the equal-style expression `expr` now (`count(g)`, `v_x*2` …), through a
+    /// temporary variable.
+    pub fn evaluate(&mut self, expr: &str) -> Result<f64> {
+        const NAME: &str = "peribridge_eval";
+        self.command(&format!("variable {NAME} equal {expr}"))?;
+        let c = cstring(NAME)?;
+        // SAFETY: valid handle and name; for an equal-style variable LAMMPS returns a pointer to
+        // a double it allocated for us, which `lammps_free` releases.
+        let v = unsafe {
+            let _mpi = mpi_lock();
+            let p = sys::lammps_extract_variable(self.raw(), c.as_ptr(), std::ptr::null());
+            if p.is_null() {
+                None
+            } else {
+                let v = *(p as *const f64);
+                sys::lammps_free(p);
+                Some(v)
+            }
+        };
+        self.check(&format!("variable {NAME} equal {expr}"))?;
+        self.command(&format!("variable {NAME} delete"))?;
+        v.ok_or_else(|| LammpsError::Argument(format!("{expr:?} did not evaluate to a number")))
+    }
+
     /// The current time step number.
     pub fn timestep(&self) -> i64 {
         self.extract_global("ntimestep").map_or(0, |v| v as i64)

@@ -2,6 +2,7 @@
 //! created from the scene's sites, and per-atom energies relative to the perfect lattice.
 
 pub mod stability;
+pub mod user;
 
 use std::path::Path;
 

@@ -3,6 +3,7 @@
 //! analytic Rust form for Cauchy–Born), the regions, the initial condition, the time steps and
 //! the outputs. All quantities are in LAMMPS `metal` units (see [`crate::units`]).
 
+mod commands;
 mod geometry;
 mod validate;
 
@@ -10,6 +11,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+pub use commands::{LammpsSpec, UserCommand, RESERVED_GROUPS};
 pub use geometry::{Geometry, Region, Site};
 pub use validate::SceneError;
 
@@ -70,6 +72,9 @@ pub struct Scene {
     pub coupling: CouplingSpec,
     #[serde(default)]
     pub output: OutputSpec,
+    /// The user's own LAMMPS commands (none when absent).
+    #[serde(default, skip_serializing_if = "LammpsSpec::is_empty")]
+    pub lammps: LammpsSpec,
 }
 
 /// How T and M are joined (DESIGN.md, "Coupling T ↔ M"; docs/coupling.md compares the three).

@@ -144,7 +144,12 @@ impl Scene {
             ));
         }
         self.validate_coupling()?;
-        self.validate_time()
+        self.validate_time()?;
+        self.lammps.read()?;
+        if self.is_pure_pd() && !self.lammps.commands.is_empty() {
+            return Err(SceneError::new("lammps.commands", "a scene with no atoms runs no LAMMPS: leave the section out"));
+        }
+        Ok(())
     }
 
     /// What `baseline` and `run` need beyond a valid scene: a Bravais lattice. Diamond is for

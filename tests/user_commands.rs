@@ -1,0 +1,98 @@
+//! A scene's own LAMMPS commands (`[lammps] commands`): a 0 K Langevin bath on A, a compute in
+//! the thermo output and a dump, issued alike by `baseline` and the coupled `run`
+//! (configs/wave1d-thermostat.toml), and what would fight the coupler refused.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_peribridge");
+const SCENE: &str = "configs/wave1d-thermostat.toml";
+
+fn peribridge(args: &[&str], out: &Path) -> Output {
+    Command::new(BIN).args(args).arg("--quiet").arg("--out").arg(out).output().unwrap()
+}
+
+/// ε_res at `t` ps (a key of summary.json's `residual_energy_at`).
+fn residual(dir: &Path, t: &str) -> f64 {
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    s["metrics"]["residual_energy_at"][t].as_f64().unwrap_or_else(|| panic!("ε_res({t} ps) in {}", dir.display()))
+}
+
+/// The scene with its `[lammps]` section replaced by `commands` (none: no section).
+fn variant(tmp: &Path, name: &str, commands: &[&str]) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(SCENE).unwrap();
+    let mut text = text[..text.find("[lammps]").unwrap()].to_string();
+    if !commands.is_empty() {
+        let list: Vec<String> = commands.iter().map(|c| format!("{c:?}")).collect();
+        text += &format!("[lammps]\ncommands = [{}]\n", list.join(", "));
+    }
+    let path = tmp.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The bath acts on A alike in both runs: with single-rate cells T is MD atom by atom, so the
+/// coupled run's ε_res equals the baseline's while the pulse is in A ∪ T (wave1d's own excess
+/// at 30 ps is 4e-8 of E0); bound 1e-6 of E0. It takes effect: at 12 ps, with the pulse still
+/// crossing A, A keeps less than half of what it keeps without the bath (5 ps damping time).
+#[test]
+fn a_thermostat_on_a_acts_alike_in_the_baseline_and_the_coupled_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (base, run) = (tmp.path().join("base"), tmp.path().join("run"));
+    let b = peribridge(&["baseline", SCENE], &base);
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    let r = peribridge(&["run", SCENE], &run);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    for t in ["12", "30"] {
+        let (mine, theirs) = (residual(&run, t), residual(&base, t));
+        eprintln!("ε_res({t} ps): coupled {mine:.12e}, baseline {theirs:.12e}");
+        assert!((mine - theirs).abs() < 1e-6, "ε_res({t} ps): {mine} against {theirs}");
+    }
+    let plain = variant(tmp.path(), "plain", &[]);
+    let free = tmp.path().join("free");
+    assert!(peribridge(&["baseline", plain.to_str().unwrap()], &free).status.success());
+    let (cold, warm) = (residual(&base, "12"), residual(&free, "12"));
+    eprintln!("ε_res(12 ps) with the bath {cold:.4e}, without {warm:.4e}");
+    assert!(cold < 0.5 * warm, "the bath did not act: {cold} against {warm}");
+
+    // Its compute is in LAMMPS's log, its dump in the run directory: A's 475 atoms per frame.
+    for dir in [&base, &run] {
+        let log = std::fs::read_to_string(dir.join("log.lammps")).unwrap();
+        assert!(log.contains("c_temp_a"), "{}: no c_temp_a column in log.lammps", dir.display());
+        let dump = std::fs::read_to_string(dir.join("own.lammpstrj")).unwrap();
+        let frames: Vec<&str> = dump.split("ITEM: NUMBER OF ATOMS\n").skip(1).collect();
+        assert_eq!(frames.len(), 7, "{}: frames at 0, 5000, …, 30000 steps", dir.display());
+        assert!(frames.iter().all(|f| f.starts_with("475\n")));
+    }
+
+    // `compare` takes this baseline, and refuses the one without the bath, naming why.
+    let ok = Command::new(BIN).arg("compare").arg(&run).arg(&base).output().unwrap();
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let no = Command::new(BIN).arg("compare").arg(&run).arg(&free).output().unwrap();
+    assert_eq!(no.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&no.stderr).contains("change the dynamics"));
+}
+
+/// A bath on group `all` reaches T's atoms (and M's sites in the baseline): refused with exit 2
+/// once LAMMPS knows the group, and no run directory is left behind; so is a command LAMMPS
+/// itself refuses, with LAMMPS's words.
+#[test]
+fn a_fix_reaching_beyond_a_is_refused_with_nothing_left() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (name, cmds, says) in [
+        ("all", vec!["fix cold all langevin 0.0 0.0 5.0 48279"], "atoms outside A"),
+        ("unknown", vec!["compute c atomistic no/such/style"], "Unrecognized compute style"),
+    ] {
+        let scene = variant(tmp.path(), name, &cmds);
+        for mode in ["baseline", "run"] {
+            let out = tmp.path().join(format!("{name}-{mode}"));
+            let o = peribridge(&[mode, scene.to_str().unwrap()], &out);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{name} {mode}: {err}");
+            assert!(err.contains("lammps.commands[0]") && err.contains(says), "{name} {mode}: {err}");
+            assert!(!out.exists(), "{name} {mode}: {} left behind", out.display());
+        }
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).filter(|n| !n.to_string_lossy().ends_with(".toml")).collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
