@@ -370,10 +370,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Material { scene } => {
             let s = load(&scene)?;
+            if let Some(warning) = peribridge::material::equilibrium::check_spacing(&s)? {
+                eprintln!("warning: {warning}");
+            }
             let r = peribridge::material::table::report(&s)?;
             let units = ["eV/Å", "eV/Å²", "eV/Å³"][r.table.len().min(6) / 3];
             println!(
-                "{}: Cauchy–Born table of `pair_style {}` on the {:?} lattice, a0 = {} Å ({}; {} LAMMPS cells, held-out stress error {:.1e})",
+                "{}: Cauchy–Born table of `pair_style {}` on the {} lattice, a0 = {} Å ({}; {} LAMMPS cells, held-out stress error {:.1e})",
                 scene.display(),
                 s.material.pair_style,
                 s.lattice.kind,
@@ -409,13 +412,20 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             }
             println!("residual stress at F = I: {:?}", r.residual_stress);
-            if let Some(a) = r.equilibrium_a0 {
-                println!("the chain is in equilibrium at a0 = {a:.9} Å");
+            match r.equilibrium_a0 {
+                Some(a) => {
+                    let c = s.lattice.kind.lammps_constant(a);
+                    println!("the lattice is in equilibrium at a0 = {a:.9} Å (nearest-neighbour distance; LAMMPS's lattice constant {c:.9} Å)")
+                }
+                None => println!("no equilibrium of the lattice under dilation within a0 × [0.6, 1.6]"),
             }
             Ok(())
         }
         Command::Check { scene } => {
             let s = load(&scene)?;
+            if let Some(warning) = peribridge::material::equilibrium::check_spacing(&s)? {
+                eprintln!("warning: {warning}");
+            }
             match peribridge::material::check::check_against_lammps(&s).map_err(InputError::from)? {
                 Some(rows) => {
                     println!("{}: analytic potential agrees with LAMMPS on {} deformed cells", scene.display(), rows.len());

@@ -17,10 +17,37 @@ pub enum LatticeKind {
     Diamond,
 }
 
+/// The scene's own word for the lattice (`kind = "fcc"`), for messages.
+impl std::fmt::Display for LatticeKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            LatticeKind::Chain => "chain",
+            LatticeKind::Triangular => "triangular",
+            LatticeKind::Fcc => "fcc",
+            LatticeKind::Diamond => "diamond",
+        })
+    }
+}
+
 impl LatticeKind {
     /// Whether every site is a lattice point (no motif, so no internal relaxation).
     pub fn is_bravais(self) -> bool {
         self != LatticeKind::Diamond
+    }
+
+    /// LAMMPS's `lattice` scale over the nearest-neighbour distance: the cube edge of fcc (√2)
+    /// and diamond (4/√3); the spacing itself for the chain and the triangular lattice (`hex`).
+    pub fn constant_per_a0(self) -> f64 {
+        match self {
+            LatticeKind::Chain | LatticeKind::Triangular => 1.0,
+            LatticeKind::Fcc => std::f64::consts::SQRT_2,
+            LatticeKind::Diamond => 4.0 / 3f64.sqrt(),
+        }
+    }
+
+    /// The LAMMPS `lattice` constant of the lattice with nearest-neighbour distance `a0`.
+    pub fn lammps_constant(self, a0: f64) -> f64 {
+        a0 * self.constant_per_a0()
     }
 }
 

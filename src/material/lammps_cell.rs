@@ -63,6 +63,12 @@ fn affine(frac: &[[f64; 3]], l: &M3, z0: f64) -> Vec<[f64; 3]> {
 }
 
 impl LammpsCell {
+    /// The reach a cell of `scene` must cover: the cutoff of `pair_style` when it names one
+    /// (`morse 4.317`), else 8 Å (EAM, SW, Tersoff read theirs from a file); at least 4 Å.
+    pub fn reach(scene: &Scene) -> f64 {
+        scene.material.pair_style.split_whitespace().nth(1).and_then(|w| w.parse::<f64>().ok()).unwrap_or(8.0).max(4.0)
+    }
+
     /// The cell of `scene`'s lattice, repeated until it is more than twice `cutoff` across.
     pub fn new(scene: &Scene, cutoff: f64) -> Result<Self> {
         let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);

@@ -3,6 +3,7 @@
 //! reference: [`check`] compares the two on deformed periodic cells.
 
 pub mod check;
+pub mod equilibrium;
 pub mod lammps_cell;
 pub mod table;
 

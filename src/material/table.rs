@@ -535,8 +535,7 @@ pub fn cached(scene: &crate::scene::Scene) -> anyhow::Result<(FittedMaterial, bo
         return Ok((fit, true));
     }
     let dim = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0).dim();
-    let cutoff = scene.material.pair_style.split_whitespace().nth(1).and_then(|w| w.parse::<f64>().ok()).unwrap_or(8.0).max(4.0);
-    let mut cell = LammpsCell::new(scene, cutoff)?;
+    let mut cell = LammpsCell::new(scene, LammpsCell::reach(scene))?;
     let fit = FittedMaterial::build(&mut cell, dim, range)?;
     anyhow::Context::context(std::fs::create_dir_all("runs/.cache"), "creating runs/.cache")?;
     crate::output::write_atomic(&path, &serde_json::to_string(&fit)?)?;
@@ -550,7 +549,8 @@ pub struct Report {
     pub direct: Vec<Vec<f64>>,
     /// Second Piola–Kirchhoff stress at F = I (the lattice's residual stress; 0 at equilibrium).
     pub residual_stress: Vec<f64>,
-    /// 1-D only: the chain spacing at which LAMMPS's tension vanishes.
+    /// The nearest-neighbour distance at which LAMMPS's mean normal stress under dilation
+    /// vanishes (stable side), if within a0 × [0.6, 1.6].
     pub equilibrium_a0: Option<f64>,
     pub stress_error: f64,
     pub samples: usize,
@@ -562,23 +562,11 @@ pub struct Report {
 pub fn report(scene: &crate::scene::Scene) -> anyhow::Result<Report> {
     let (fit, from_cache) = cached(scene)?;
     let dim = fit.dim;
-    let cutoff = scene.material.pair_style.split_whitespace().nth(1).and_then(|w| w.parse::<f64>().ok()).unwrap_or(8.0).max(4.0);
-    let mut cell = LammpsCell::new(scene, cutoff)?;
+    let mut cell = LammpsCell::new(scene, LammpsCell::reach(scene))?;
     let direct = direct_elastic_constants(&mut cell, dim, 1e-4)?;
     let (_, p0) = cell.evaluate(&crate::tensor::IDENTITY)?;
     let residual_stress = components(dim).iter().map(|&(i, j)| p0[i][j]).collect();
-    let equilibrium_a0 = (dim == 1).then(|| -> anyhow::Result<f64> {
-        // Newton on the tension P(λ) with the table's modulus as the slope.
-        let mut lambda: f64 = 1.0;
-        for _ in 0..20 {
-            let mut f = crate::tensor::IDENTITY;
-            f[0][0] = lambda;
-            let (_, p) = cell.evaluate(&f)?;
-            lambda -= p[0][0] / direct[0][0];
-        }
-        Ok(lambda * scene.lattice.a0)
-    });
-    let equilibrium_a0 = equilibrium_a0.transpose()?;
+    let equilibrium_a0 = super::equilibrium::equilibrium_stretch(&mut cell, dim)?.map(|l| l * scene.lattice.a0);
     Ok(Report {
         table: fit.elastic_constants(),
         direct,

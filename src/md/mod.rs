@@ -120,6 +120,9 @@ pub fn open_checked_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: 
     }
     drop(probe);
     check_against_lammps(scene).map_err(InputError::from)?;
+    if let Some(warning) = crate::material::equilibrium::check_spacing(scene)? {
+        eprintln!("warning: {warning}");
+    }
     open_scene_typed(scene, sites, dim, types, masses).map_err(InputError::from)
 }
 

@@ -112,7 +112,7 @@ fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
     if dim != 2 {
         return Err(input(
             "lattice.kind",
-            format!("{:?}: coupled runs are built for the chain and the triangular lattice so far; `peribridge baseline` runs this scene as pure MD", scene.lattice.kind),
+            format!("{}: coupled runs are built for the chain and the triangular lattice so far; `peribridge baseline` runs this scene as pure MD", scene.lattice.kind),
         ));
     }
     if scene.layout() != Layout::Rectangle {

@@ -212,8 +212,11 @@ impl Default for PeridynamicsSpec {
     }
 }
 
+/// The lattice. A scene gives its spacing as `a0`, the nearest-neighbour distance, or as
+/// `constant`, LAMMPS's own `lattice` scale (the cube edge of fcc and diamond: `lattice fcc
+/// 4.05` is a0 = 4.05/√2 = 2.864 Å); it is kept, and stored, as `a0`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, try_from = "LatticeInput")]
 pub struct LatticeSpec {
     pub kind: LatticeKind,
     /// Nearest-neighbour distance (Å).
@@ -223,6 +226,35 @@ pub struct LatticeSpec {
     /// (EAM, longer-range pairs). Displacements are measured from the relaxed positions.
     #[serde(default)]
     pub relax: bool,
+}
+
+/// `[lattice]` as written: `a0` or `constant`, exactly one.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LatticeInput {
+    kind: LatticeKind,
+    a0: Option<f64>,
+    constant: Option<f64>,
+    #[serde(default)]
+    relax: bool,
+}
+
+impl TryFrom<LatticeInput> for LatticeSpec {
+    type Error = String;
+    fn try_from(l: LatticeInput) -> Result<Self, String> {
+        let constant = match l.kind {
+            LatticeKind::Fcc | LatticeKind::Diamond => "the cube edge, as in LAMMPS's `lattice fcc 4.05`",
+            LatticeKind::Triangular => "the spacing, as in LAMMPS's `lattice hex`",
+            LatticeKind::Chain => "the spacing",
+        };
+        let a0 = match (l.a0, l.constant) {
+            (Some(a0), None) => a0,
+            (None, Some(c)) => c / l.kind.constant_per_a0(),
+            (Some(_), Some(_)) => return Err(format!("`lattice`: give a0 (the nearest-neighbour distance) or constant ({constant}), not both")),
+            (None, None) => return Err(format!("`lattice`: give a0 (the nearest-neighbour distance, Å) or constant ({constant}, Å)")),
+        };
+        Ok(LatticeSpec { kind: l.kind, a0, relax: l.relax })
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

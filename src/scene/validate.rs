@@ -97,7 +97,7 @@ fn multiple(field: &str, x: f64, unit_field: &str, unit: f64) -> Check {
 
 fn per_axis(field: &str, v: &[usize], dim: usize, kind: LatticeKind) -> Check {
     if v.len() != dim {
-        return Err(SceneError::new(field, format!("has {} entries; a {kind:?} lattice needs {dim} (one per lattice axis)", v.len())));
+        return Err(SceneError::new(field, format!("has {} entries; a {kind} lattice needs {dim} (one per lattice axis)", v.len())));
     }
     if let Some(z) = v.iter().find(|&&n| n == 0) {
         return Err(SceneError::new(field, format!("{z} is not accepted: every entry must be ≥ 1")));
@@ -162,7 +162,7 @@ impl Scene {
             "lattice.kind",
             format!(
                 "{} has a two-atom motif: MD scenes and PD grids are built on Bravais lattices (chain, triangular, fcc); `peribridge material` takes this lattice",
-                format!("{:?}", self.lattice.kind).to_lowercase()
+                self.lattice.kind
             ),
         ))
     }
@@ -268,7 +268,7 @@ impl Scene {
                 "material.analytic",
                 format!(
                     "is for Bravais lattices (chain, triangular, fcc): the analytic Cauchy–Born sum over one site's bonds misses the {} motif's internal relaxation; leave it out and the material is fitted to LAMMPS with the motif relaxed",
-                    format!("{:?}", self.lattice.kind).to_lowercase()
+                    self.lattice.kind
                 ),
             ));
         }
@@ -436,12 +436,12 @@ impl Scene {
         }
         match self.layout() {
             Layout::OneSided if dim != 1 => {
-                Err(SceneError::new("regions.layout", format!("one_sided is for the chain only; a {kind:?} lattice accepts centered")))
+                Err(SceneError::new("regions.layout", format!("one_sided is for the chain only; a {kind} lattice accepts centered")))
             }
             Layout::OneSided => Ok(()),
             Layout::Rectangle if kind != LatticeKind::Triangular => Err(SceneError::new(
                 "regions.layout",
-                format!("rectangle is for the triangular lattice (rows of atoms); a {kind:?} lattice accepts centered"),
+                format!("rectangle is for the triangular lattice (rows of atoms); a {kind} lattice accepts centered"),
             )),
             Layout::Rectangle | Layout::Centered => {
                 for d in 0..dim {
