@@ -41,8 +41,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     // Claimed first: a second run of the target is refused before this one's set-up.
     let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
     let geometry = md::reference_geometry(scene)?;
-    let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
-    let mut lmp = md::open_checked(scene, &sites, geometry.lattice.dim())?;
+    let mut lmp = md::open_checked(scene, &geometry)?;
     let dir = RunDir::create(claim, "baseline").map_err(InputError::from)?;
     let dim = geometry.lattice.dim();
     let n = geometry.sites.len();
@@ -64,12 +63,16 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     // LAMMPS's own log, with its thermo output, in the run directory.
     lmp.command(&format!("log {}", crate::output::lammps_file_arg(&dir.path("log.lammps"))?))?;
     if let Some(k) = scene.output.dump_every {
+        let element = if scene.material.elements.is_some() { " element" } else { "" };
         lmp.command(&format!(
-            "dump ovito all custom {k} {} id type x y z vx vy vz",
+            "dump ovito all custom {k} {} id type{element} x y z vx vy vz",
             crate::output::lammps_file_arg(&dir.path("dump.lammpstrj"))?
         ))?;
         // LAMMPS's default %g keeps 6 digits, 1e-3 Å of a coordinate: the pulse is 0.01 Å.
         lmp.command("dump_modify ovito format float %.10e")?;
+        if let Some(elements) = &scene.material.elements {
+            lmp.command(&format!("dump_modify ovito element {}", elements.join(" ")))?;
+        }
     }
     lmp.command("run 0 post no")?;
 
@@ -198,7 +201,7 @@ fn summary(
             metrics["wave_speed"] = json!(c);
         }
         if let Some(p) = scene.material.analytic {
-            metrics["wave_speed_analytic"] = json!(chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.material.mass));
+            metrics["wave_speed_analytic"] = json!(chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.mass()));
         }
     }
     report::summary("baseline", scene, geometry, json!(lmp.build_info()), metrics)

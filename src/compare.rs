@@ -102,11 +102,20 @@ pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)
     Ok(out)
 }
 
-/// The scene keys a run shares with its baseline: the lattice, the LAMMPS potential and mass
+/// The scene keys a run shares with its baseline: the lattice, the LAMMPS potential and masses
 /// (not the PD's Cauchy–Born source, a modelling choice), the initial condition, the MD step
 /// and the domain (its atoms in all). What differs is named.
 fn same_physics(run: &serde_json::Value, base: &serde_json::Value) -> Result<(), String> {
-    for key in ["lattice", "material.mass", "material.pair_style", "material.pair_coeff", "initial", "time.md_step"] {
+    for key in [
+        "lattice",
+        "material.mass",
+        "material.elements",
+        "material.masses",
+        "material.pair_style",
+        "material.pair_coeff",
+        "initial",
+        "time.md_step",
+    ] {
         let at = |s: &serde_json::Value| key.split('.').fold(s["scene"].clone(), |v, k| v[k].clone());
         let (a, b) = (at(run), at(base));
         if a != b {

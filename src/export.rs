@@ -25,6 +25,12 @@ pub const THERMO_COLUMNS: [&str; 4] = ["step", "time", "c_e_total", "c_e_atomist
 /// only with `force`; returns the directory.
 pub fn export(scene: &Scene, target: Option<PathBuf>, force: bool) -> Result<PathBuf> {
     scene.check_runnable().map_err(crate::error::InputError::from)?;
+    scene
+        .check_one_species(
+            "export",
+            "its data file and initial condition are written for one atom type on the chain and the triangular lattice",
+        )
+        .map_err(crate::error::InputError::from)?;
     let target = target.unwrap_or_else(|| PathBuf::from(format!("lammps_inputs/{}", scene.name)));
     let claim = Claim::new(&target, force).map_err(crate::error::InputError::from)?;
     // The checks a baseline makes before it starts: the MD step's stability, the analytic form

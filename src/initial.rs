@@ -56,7 +56,7 @@ pub fn pulse_centre(scene: &Scene, geometry: &Geometry, center: Option<&[f64]>) 
 /// `k`: a wavepacket's carrier and speed (the scene is validated to have an analytic potential).
 pub fn packet_frequency(scene: &Scene, k: f64) -> (f64, f64) {
     let pot = scene.material.analytic.expect("validated: a wavepacket has an analytic potential").build();
-    let (a0, m) = (scene.lattice.a0, scene.material.mass);
+    let (a0, m) = (scene.lattice.a0, scene.mass());
     let dk = 1e-6 * k;
     let vg = (chain_omega(pot.as_ref(), a0, m, k + dk) - chain_omega(pot.as_ref(), a0, m, k - dk)) / (2.0 * dk);
     (chain_omega(pot.as_ref(), a0, m, k), vg)

@@ -49,7 +49,7 @@ pub fn packet_scene(base: &Scene, kh: f64, filter: FilterKind) -> Result<Scene> 
         bail!("A ({x_a:.0} Å) is too short for a packet of width {width:.0} Å: it needs 8 widths and margins");
     }
     let pot = base.material.analytic.ok_or_else(|| anyhow::anyhow!("the sweep needs material.analytic"))?.build();
-    let (m, dk) = (base.material.mass, 1e-6 * k);
+    let (m, dk) = (base.mass(), 1e-6 * k);
     let vg = (chain_omega(pot.as_ref(), a0, m, k + dk) - chain_omega(pot.as_ref(), a0, m, k - dk)) / (2.0 * dk);
     let duration_steps = ((x_int - center + 4.0 * width) / vg / base.time.macro_step).ceil();
     let mut s = base.clone();

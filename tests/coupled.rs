@@ -38,7 +38,7 @@ fn chain_run(block: Option<std::ops::Range<usize>>, atomwise: bool, gear: bool, 
                     (
                         idx.iter().map(|&i| i as Tag + 1).collect(),
                         idx.iter().map(|&i| sites[i]).collect(),
-                        vec![s.material.mass; 5],
+                        vec![s.mass(); 5],
                         idx.iter().map(|&i| x0[i]).collect(),
                         idx.iter().map(|&i| v0[i]).collect(),
                     )

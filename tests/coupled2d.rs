@@ -325,7 +325,7 @@ fn block_run(block: bool, atomwise: bool, steps: [i64; 3], dt: f64, stops: &[u64
                 (
                     idx.iter().map(|&i| i as Tag + 1).collect(),
                     idx.iter().map(|&i| sites[i]).collect(),
-                    vec![s.material.mass; idx.len()],
+                    vec![s.mass(); idx.len()],
                     idx.iter().map(|&i| x0[i]).collect(),
                     idx.iter().map(|&i| v0[i]).collect(),
                 )
@@ -427,20 +427,22 @@ fn a_coupled_run_dumps_atoms_and_points_for_ovito() {
     let lammps_atoms = g.sites.iter().filter(|x| x.region != Region::Macro).count();
     let m_points = g.cell_regions.iter().filter(|&&r| r == Region::Macro).count();
     for step in (0..=400).step_by(80) {
-        let (t, cols, rows) = read(&out.join(format!("dump_atoms.{step}.lammpstrj"))).unwrap();
-        assert_eq!((t, cols.join(" ").as_str()), (step, "id type region x y z vx vy vz"));
+        let d = read(&out.join(format!("dump_atoms.{step}.lammpstrj"))).unwrap();
+        let (t, cols, rows) = (d.timestep, d.columns, d.rows);
+        assert_eq!((t, cols.join(" ").as_str(), d.elements), (step, "id type region x y z vx vy vz", None));
         assert_eq!(rows.len(), lammps_atoms, "step {step}: atoms");
         let mut ids: Vec<i64> = rows.iter().map(|r| r[0] as i64).collect();
         ids.sort_unstable();
         ids.dedup();
         assert_eq!(ids.len(), lammps_atoms, "step {step}: every atom once");
         assert_eq!(rows.iter().filter(|r| r[2] == 1.0).count(), 900, "A's atoms");
-        let (t, cols, points) = read(&out.join(format!("dump_macro.{step}.lammpstrj"))).unwrap();
+        let d = read(&out.join(format!("dump_macro.{step}.lammpstrj"))).unwrap();
+        let (t, cols, points) = (d.timestep, d.columns, d.rows);
         assert_eq!((t, cols.join(" ").as_str(), points.len()), (step, "id type x y z ux uy uz mass", m_points));
     }
     // Step 0: the atoms where the initial state put them. LAMMPS's ids follow the scene's
     // sites of A ∪ T in order.
-    let (_, _, rows) = read(&out.join("dump_atoms.0.lammpstrj")).unwrap();
+    let rows = read(&out.join("dump_atoms.0.lammpstrj")).unwrap().rows;
     let sites: Vec<usize> = (0..g.sites.len()).filter(|&i| g.sites[i].region != Region::Macro).collect();
     let worst = rows
         .iter()
@@ -452,7 +454,7 @@ fn a_coupled_run_dumps_atoms_and_points_for_ovito() {
     // Written to 11 significant digits: 1e-10 of coordinates up to 1,400 Å.
     assert!(worst < 2e-7, "step 0: atoms {worst} Å from their initial positions");
     // M at macro step 50 (MD step 400): the dump's u against the field file's.
-    let (_, _, points) = read(&out.join("dump_macro.400.lammpstrj")).unwrap();
+    let points = read(&out.join("dump_macro.400.lammpstrj")).unwrap().rows;
     let field = std::fs::read_to_string(out.join("field_50_macro.csv")).unwrap();
     let rows: Vec<Vec<f64>> = field.lines().skip(1).map(|l| l.split(',').map(|v| v.trim().parse().unwrap()).collect()).collect();
     assert_eq!(rows.len(), points.len());

@@ -110,7 +110,7 @@ pub fn energy_drift(samples: &[EnergySample]) -> f64 {
 /// chain, starting at the left end).
 pub fn wave_speed(scene: &Scene, centroid: &[(f64, f64)]) -> Option<f64> {
     let InitialCondition::GaussianPulse { cutoff, .. } = scene.initial else { return None };
-    let c = scene.material.analytic.map(|p| chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.material.mass))?;
+    let c = scene.material.analytic.map(|p| chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.mass()))?;
     let length = scene.geometry().sites.last().map_or(0.0, |s| s.x[0]);
     let (t_lo, t_hi) = (1.1 * cutoff / c, 0.95 * (length - cutoff) / c);
     let t_lo = t_lo.max(0.5 * t_hi.min(scene.time.duration));

@@ -2,7 +2,8 @@
 //! and fcc (3-D), each a Bravais lattice with nearest-neighbour distance `a0`. Sites are given
 //! by integer coordinates n in the primitive basis: X = Σ_d n_d a_d. Diamond (fcc with a
 //! two-atom motif) is for the Cauchy–Born table only (`peribridge material`): a scene's sites
-//! and PD grids are Bravais.
+//! and PD grids are Bravais. An [`Ordering`] puts several species on the sites of a Bravais
+//! lattice (L1₂ on fcc): the positions stay the lattice's, each site gets an atom type.
 
 use serde::{Deserialize, Serialize};
 
@@ -21,6 +22,61 @@ impl LatticeKind {
     /// Whether every site is a lattice point (no motif, so no internal relaxation).
     pub fn is_bravais(self) -> bool {
         self != LatticeKind::Diamond
+    }
+}
+
+/// How the species of an ordered alloy sit on a lattice's sites (`lattice.ordering`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ordering {
+    /// L1₂ (Cu₃Au, Ni₃Al) on fcc: type 1, the majority, on the cube's face centres, and type 2
+    /// on its corners (every cube coordinate an even multiple of half the cube edge).
+    L12,
+}
+
+impl Ordering {
+    /// The lattice the ordering is defined on.
+    pub fn lattice(self) -> LatticeKind {
+        match self {
+            Ordering::L12 => LatticeKind::Fcc,
+        }
+    }
+
+    /// How many species (atom types) it places.
+    pub fn species(self) -> usize {
+        match self {
+            Ordering::L12 => 2,
+        }
+    }
+
+    /// The fraction of the sites that each type takes, by type.
+    pub fn fractions(self) -> Vec<f64> {
+        match self {
+            Ordering::L12 => vec![0.75, 0.25],
+        }
+    }
+
+    /// Period of the pattern along every primitive axis, in primitive vectors.
+    pub fn period(self) -> i64 {
+        match self {
+            Ordering::L12 => 2,
+        }
+    }
+
+    /// The atom type (1-based) of the site with primitive coordinates `n`. On fcc the cube
+    /// coordinates in half cube edges are (n₂ + n₃, n₁ + n₃, n₁ + n₂): all even, a corner,
+    /// exactly when n₁, n₂ and n₃ have one parity.
+    pub fn site_type(self, n: [i64; 3]) -> i32 {
+        match self {
+            Ordering::L12 => {
+                let p = n.map(|k| k.rem_euclid(2));
+                if p[0] == p[1] && p[1] == p[2] {
+                    2
+                } else {
+                    1
+                }
+            }
+        }
     }
 }
 
@@ -128,6 +184,28 @@ mod tests {
         // Second shell of fcc at √2 a0 (6 sites), of the triangular lattice at √3 a0 (6).
         assert_eq!(Lattice::new(LatticeKind::Fcc, 2.0).bonds(3.0).len(), 18);
         assert_eq!(Lattice::new(LatticeKind::Triangular, 2.0).bonds(3.6).len(), 12);
+    }
+
+    #[test]
+    fn l12_puts_the_minority_on_the_cube_corners() {
+        // Over one period (8 sites) a quarter are type 2, and exactly those at cube corners:
+        // positions whose cube coordinates are whole multiples of the cube edge √2 a0.
+        let lat = Lattice::new(LatticeKind::Fcc, 1.0);
+        let edge = 2f64.sqrt();
+        let mut count = [0; 2];
+        for i in -2..2 {
+            for j in -2..2 {
+                for k in -2..2 {
+                    let t = Ordering::L12.site_type([i, j, k]);
+                    count[t as usize - 1] += 1;
+                    let x = lat.position([i, j, k]);
+                    let corner = x.iter().all(|c| ((c / edge).round() - c / edge).abs() < 1e-9);
+                    assert_eq!(corner, t == 2, "{:?}", [i, j, k]);
+                }
+            }
+        }
+        assert_eq!(count, [48, 16]);
+        assert_eq!(Ordering::L12.fractions().iter().sum::<f64>(), 1.0);
     }
 
     #[test]

@@ -5,7 +5,8 @@
 //! tensor (σ = −p). A lattice with a motif (diamond) has its atoms relaxed inside every deformed
 //! cell when asked (`material.relax_basis`, the default there): they start from the affine
 //! positions and LAMMPS `minimize`s at fixed box, so W is the relaxed-ion energy and, the
-//! forces being zero, the virial stress is its derivative ∂W/∂F.
+//! forces being zero, the virial stress is its derivative ∂W/∂F. An ordered alloy
+//! (`lattice.ordering`) gives each site its atom type, in a cell of whole periods of the pattern.
 //!
 //! LAMMPS keeps a triclinic box as rows a = (lx, 0, 0), b = (xy, ly, 0), c = (xz, yz, lz). The
 //! deformed cell vectors V = F A are brought to that form by a rotation R (from the Cholesky
@@ -70,8 +71,11 @@ impl LammpsCell {
         // A relaxed motif minimises at every F, so its cell is kept small: 2 primitive cells a
         // side (LAMMPS's periodic images stand in for the rest; the relaxed state of a uniform
         // deformation repeats with the primitive cell). Unrelaxed cells cost one `run 0`.
+        // An ordered alloy's cell holds whole periods of its pattern (L1₂: 2 primitive cells).
         let relax = scene.relax_basis();
+        let period = scene.lattice.ordering.map_or(1, |o| o.period());
         let reps = if relax { 2 } else { ((2.0 * cutoff * 1.1) / lattice.a0).ceil() as i64 + 1 };
+        let reps = (reps + period - 1) / period * period;
         let pad = 2.0 * cutoff + 4.0;
         let mut cell0 = ZERO;
         for d in 0..3 {
@@ -96,15 +100,16 @@ impl LammpsCell {
             l[2][0],
             l[2][1]
         ))?;
-        lmp.command("create_box 1 cell")?;
+        lmp.command(&format!("create_box {} cell", scene.type_count()))?;
         lmp.commands(crate::md::potential(scene).iter().map(String::as_str))?;
         let range = |d: usize| if d < dim { 0..reps } else { 0..1 };
-        let mut frac = Vec::new();
+        let (mut frac, mut types) = (Vec::new(), Vec::new());
         for i in range(0) {
             for j in range(1) {
                 for k in range(2) {
                     for m in lattice.motif() {
                         frac.push(std::array::from_fn(|d| if d < dim { ([i, j, k][d] as f64 + m[d]) / reps as f64 } else { 0.0 }));
+                        types.push(scene.lattice.ordering.map_or(1, |o| o.site_type([i, j, k])));
                     }
                 }
             }
@@ -112,7 +117,7 @@ impl LammpsCell {
         let natoms = frac.len();
         let ids: Vec<Tag> = (1..=natoms as Tag).collect();
         let z0 = zlo.max(0.0);
-        lmp.create_atoms(&ids, &vec![1; natoms], &affine(&frac, &l, z0), None)?;
+        lmp.create_atoms(&ids, &types, &affine(&frac, &l, z0), None)?;
         lmp.command("thermo_style custom step pe vol pxx pyy pzz pxy pxz pyz")?;
         lmp.command("run 0 post no")?;
         let pe0 = lmp.thermo("pe")?;

@@ -515,7 +515,7 @@ mod tests {
 
 /// The table of a scene's potential and lattice, fitted once and cached on disk in
 /// `runs/.cache/` under a key of everything it depends on (pair lines, potential file sizes,
-/// lattice, a0, range); a cache file that does not parse is rebuilt.
+/// lattice and its ordering, a0, range); a cache file that does not parse is rebuilt.
 pub fn cached(scene: &crate::scene::Scene) -> anyhow::Result<(FittedMaterial, bool)> {
     use std::hash::{Hash, Hasher};
     let range = scene.material.table_range.unwrap_or(0.01);
@@ -523,6 +523,10 @@ pub fn cached(scene: &crate::scene::Scene) -> anyhow::Result<(FittedMaterial, bo
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
     let key = (&scene.material.pair_style, &lines, format!("{:?}", scene.lattice.kind), scene.lattice.a0.to_bits(), range.to_bits());
     (key, scene.relax_basis(), 2u32).hash(&mut hasher);
+    // Hashed only when present, so that the tables of one species keep their keys.
+    if let Some(o) = scene.lattice.ordering {
+        format!("{o:?}").hash(&mut hasher);
+    }
     for line in &lines {
         for word in line.split_whitespace() {
             if let Ok(m) = std::fs::metadata(word) {

@@ -41,21 +41,31 @@ pub fn potential_verbatim(scene: &Scene) -> Vec<String> {
     potential_lines(scene, &scene.material.pair_coeff)
 }
 
+/// `mass * M` first for one species (as before the type map: an `eam/alloy` file's own mass
+/// then wins, see docs/lammps.md); `material.masses` after `pair_coeff`, so that they win.
 fn potential_lines(scene: &Scene, pair_coeff: &[String]) -> Vec<String> {
-    let mut v = vec![format!("mass * {}", scene.material.mass), format!("pair_style {}", scene.material.pair_style)];
+    let mut v = Vec::new();
+    if let Some(m) = scene.material.mass {
+        v.push(format!("mass * {m}"));
+    }
+    v.push(format!("pair_style {}", scene.material.pair_style));
     v.extend(pair_coeff.iter().map(|c| format!("pair_coeff {c}")));
+    for (t, m) in scene.material.masses.iter().flatten().enumerate() {
+        v.push(format!("mass {} {m}", t + 1));
+    }
     v
 }
 
 /// Opens LAMMPS with the scene's sites (reference positions) as atoms 1..=N in an open box
 /// (shrink-wrapped on the lattice axes), the potential and the time step.
 pub fn open_scene(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> Result<Lammps> {
-    open_scene_typed(scene, sites, dim, &vec![1; sites.len()], &[scene.material.mass])
+    open_scene_typed(scene, sites, dim, &vec![1; sites.len()], &scene.type_masses())
 }
 
-/// [`open_scene`] with atom types `types` (1-based) whose masses are `masses[type − 1]`
-/// (type 1 keeps `material.mass`): the 2-D seam's atoms carry their lumped masses, so that
-/// `fix nve` and `ke/atom` use them. The potential's `pair_coeff` lines must cover every type
+/// [`open_scene`] with atom types `types` (1-based) whose masses are `masses[type − 1]`: the
+/// scene's own types keep their masses (`material.mass` or `material.masses`), and types
+/// beyond them (the 2-D seam's atoms, with their lumped masses) are set here, so that `fix
+/// nve` and `ke/atom` use them. The potential's `pair_coeff` lines must cover every type
 /// (`* *`).
 pub fn open_scene_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: &[i32], masses: &[f64]) -> Result<Lammps> {
     let mut lmp = Lammps::open_quiet()?;
@@ -64,7 +74,7 @@ pub fn open_scene_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: &[
     lmp.command(&format!("region domain block {} {} {} {} {} {} units box", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))?;
     lmp.command(&format!("create_box {} domain", masses.len().max(1)))?;
     lmp.commands(potential(scene).iter().map(String::as_str))?;
-    for (t, m) in masses.iter().enumerate().skip(1) {
+    for (t, m) in masses.iter().enumerate().skip(scene.type_count()) {
         lmp.command(&format!("mass {} {m:.17e}", t + 1))?;
     }
     lmp.command(&format!("timestep {}", scene.time.md_step))?;
@@ -96,9 +106,11 @@ pub fn scene_box(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> ([f64; 3], [f
 
 /// Opens LAMMPS for a scene's atoms at `sites` after checking what can be checked before any
 /// output exists: the potential against LAMMPS, and LAMMPS's acceptance of the set-up (in a
-/// child `lmp` when this LAMMPS has no exceptions). Failures are [`InputError`]s.
-pub fn open_checked(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> anyhow::Result<Lammps> {
-    open_checked_typed(scene, sites, dim, &vec![1; sites.len()], &[scene.material.mass])
+/// child `lmp` when this LAMMPS has no exceptions). Failures are [`InputError`]s. The atoms
+/// are `geometry`'s sites, each of its type ([`Scene::site_types`]).
+pub fn open_checked(scene: &Scene, geometry: &crate::scene::Geometry) -> anyhow::Result<Lammps> {
+    let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
+    open_checked_typed(scene, &sites, geometry.lattice.dim(), &scene.site_types(geometry), &scene.type_masses())
 }
 
 /// [`open_checked`] with atom types and per-type masses ([`open_scene_typed`]).
@@ -111,7 +123,7 @@ pub fn open_checked_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: 
         }
         let mut script: Vec<String> = header(dim);
         script.push("region b block -10 10 -10 10 -10 10 units box".into());
-        script.push("create_box 1 b".into());
+        script.push(format!("create_box {} b", scene.type_count()));
         script.extend(potential(scene));
         script.push("create_atoms 1 single 0 0 0 units box".into());
         script.push("run 0".into());
@@ -128,12 +140,12 @@ pub fn open_checked_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: 
 pub fn check_md_step(scene: &Scene, force: bool) -> anyhow::Result<Option<f64>> {
     let Some(spec) = scene.material.analytic else { return Ok(None) };
     let lattice = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0);
-    let omega = stability::omega_max(&lattice, spec.build().as_ref(), scene.material.mass);
+    let omega = stability::omega_max(&lattice, spec.build().as_ref(), scene.mass());
     let limit = 2.0 / omega;
     if scene.time.md_step > limit && !force {
         return Err(InputError(format!(
             "scene: `time.md_step`: {} ps is above the MD stable limit 2/ω_max = {limit:.6} ps of this lattice and material (ω_max = {omega:.4} rad/ps, the top of the phonon spectrum of material.analytic with material.mass = {} g/mol); lower it, or pass --force to run anyway",
-            scene.time.md_step, scene.material.mass
+            scene.time.md_step, scene.mass()
         ))
         .into());
     }
@@ -182,7 +194,7 @@ pub fn reference_geometry(scene: &Scene) -> anyhow::Result<crate::scene::Geometr
     }
     let dim = geometry.lattice.dim();
     let sites: Vec<[f64; 3]> = geometry.sites.iter().map(|s| s.x).collect();
-    let mut lmp = open_checked(scene, &sites, dim)?;
+    let mut lmp = open_checked(scene, &geometry)?;
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
     for x in &sites {
         for d in 0..dim {

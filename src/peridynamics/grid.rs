@@ -53,7 +53,7 @@ pub fn macro_body(
     let mut body = PdBody::new(
         dim,
         x,
-        vec![sites_per_cell * scene.material.mass; n],
+        vec![sites_per_cell * scene.mass(); n],
         vec![sites_per_cell * geometry.lattice.site_volume(); n],
         material,
         &opts,

@@ -66,6 +66,7 @@ pub struct Coupled {
 /// PD. `peribridge check` and the sweep's up-front check call it too, so that they refuse
 /// what `run` would.
 pub fn check_coupled(scene: &Scene) -> Result<()> {
+    scene.check_one_species("run", crate::scene::ONE_SPECIES_RUN).map_err(InputError::from)?;
     let dim = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0).dim();
     check_scope(scene, dim)?;
     if let Some(c) = scene.regions.cell.iter().find(|&&c| c < 2) {
@@ -200,7 +201,7 @@ impl SeamPlan {
             a0: scene.lattice.a0,
             spacing: h,
             potential: analytic,
-            mass: scene.material.mass,
+            mass: scene.mass(),
             periodic: [0.0; 2],
         };
         let seam = Seam::build(&spec).map_err(layout)?;
@@ -209,9 +210,9 @@ impl SeamPlan {
         // the domain's free edges put back on M's outer ring (docs/join2d.md section 13).
         let mut sites_in = vec![0usize; geometry.cell_centres.len()];
         geometry.sites.iter().for_each(|s| sites_in[s.cell] += 1);
-        let cell_mass: Vec<f64> = cells.iter().map(|&c| sites_in[c] as f64 * scene.material.mass).collect();
+        let cell_mass: Vec<f64> = cells.iter().map(|&c| sites_in[c] as f64 * scene.mass()).collect();
         let mut point_mass = free_edge_masses(&mesh, seam.density, &cell_mass);
-        let mut atom_mass = vec![scene.material.mass; atoms.len()];
+        let mut atom_mass = vec![scene.mass(); atoms.len()];
         for (k, n) in seam.nodes.iter().enumerate() {
             match *n {
                 Node::Atom(i) => atom_mass[i] = seam.lumped_mass(k),
@@ -347,8 +348,8 @@ impl Coupled {
             }
         }
         let mut plan = if join == InterfaceKind::Seam { Some(SeamPlan::new(scene, &geometry, &lmp_sites, &cell_atom)?) } else { None };
-        let mut atom_mass = plan.as_ref().map_or_else(|| vec![scene.material.mass; lmp_sites.len()], |p| p.atom_mass.clone());
-        let (types, masses) = mass_types(&mut atom_mass, scene.material.mass);
+        let mut atom_mass = plan.as_ref().map_or_else(|| vec![scene.mass(); lmp_sites.len()], |p| p.atom_mass.clone());
+        let (types, masses) = mass_types(&mut atom_mass, scene.mass());
         let mut lmp = md::open_checked_typed(scene, &x_ref, dim, &types, &masses)?;
         lmp.command(&format!("thermo {every}"))?;
         lmp.command("thermo_style custom step pe ke etotal")?;
@@ -416,7 +417,7 @@ impl Coupled {
             }
             FilterKind::Absorber if filter_cells > 0 && dim == 1 => {
                 let xs: Vec<f64> = zone_ref.iter().flatten().map(|x| x[0]).collect();
-                let masses = vec![scene.material.mass; xs.len()];
+                let masses = vec![scene.mass(); xs.len()];
                 let start = zone_ref[nt - filter_cells][0][0];
                 let end = *xs.last().expect("T has atoms");
                 zone.absorber =
@@ -567,7 +568,7 @@ impl Coupled {
                 pos[tag as usize - 1] = *xa;
             }
         }
-        let (types, _) = mass_types(&mut self.atom_mass.clone(), scene.material.mass);
+        let (types, _) = mass_types(&mut self.atom_mass.clone(), scene.mass());
         let boundary = std::array::from_fn(|d| if d < dim { "ss" } else { "pp" });
         let atoms: Vec<Vec<f64>> = self
             .lmp_sites
@@ -579,11 +580,14 @@ impl Coupled {
                 [(k + 1) as f64, types[k] as f64, region].into_iter().chain(pos[k]).chain([v[3 * k], v[3 * k + 1], v[3 * k + 2]]).collect()
             })
             .collect();
-        let write = |name: &str, at: &[V3], columns: Vec<&'static str>, integers: usize, rows: Vec<Vec<f64>>| {
-            let frame = Frame { timestep: step, bounds: bounds(at, dim), boundary, columns, integers, rows };
+        let write = |name: &str, at: &[V3], columns: Vec<&'static str>, integers: usize, rows: Vec<Vec<f64>>, element: Option<String>| {
+            let frame = Frame { timestep: step, bounds: bounds(at, dim), boundary, columns, integers, rows, element };
             dir.write_text(&format!("{name}.{step}.lammpstrj"), &frame.text())
         };
-        write("dump_atoms", &pos, vec!["id", "type", "region", "x", "y", "z", "vx", "vy", "vz"], 3, atoms)?;
+        // One species (check_coupled): every atom, a seam atom of its own mass type too, is of
+        // the scene's one element.
+        let element = scene.material.elements.as_ref().map(|e| e[0].clone());
+        write("dump_atoms", &pos, vec!["id", "type", "region", "x", "y", "z", "vx", "vy", "vz"], 3, atoms, element)?;
         let s = self.side.borrow();
         let body = &s.body;
         let moved: Vec<V3> = (0..body.len()).map(|a| std::array::from_fn(|d| body.x()[a][d] + s.u_now[a][d])).collect();
@@ -591,7 +595,7 @@ impl Coupled {
             .filter(|&a| s.free(a))
             .map(|a| [(a + 1) as f64, 1.0].into_iter().chain(moved[a]).chain(s.u_now[a]).chain([body.mass()[a]]).collect())
             .collect();
-        write("dump_macro", &moved, vec!["id", "type", "x", "y", "z", "ux", "uy", "uz", "mass"], 2, points)
+        write("dump_macro", &moved, vec!["id", "type", "x", "y", "z", "ux", "uy", "uz", "mass"], 2, points, None)
     }
 
     fn write_fields(&self, dir: &RunDir, step: u64, x: &[f64]) -> Result<()> {
@@ -919,7 +923,7 @@ fn drive(
         "energy_balance": balance,
         "absorbed_energy": removed.last().copied().unwrap_or(0.0) / e0,
         // LAMMPS's atom types 1, 2, … (the dumps' `type`): the 2-D seam's atoms carry their lumped masses.
-        "type_masses_g_per_mol": mass_types(&mut c.atom_mass.clone(), scene.material.mass).1,
+        "type_masses_g_per_mol": mass_types(&mut c.atom_mass.clone(), scene.mass()).1,
         "final_energy_fractions": samples.last().map(|s| s.regions.map(|e| e / e0)),
         "initial_energy_ev": e0,
         "stable_macro_step": c.stable_step,

@@ -28,6 +28,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
 /// that a resume notices the file edited since), and writes its run directory.
 pub fn run_from(scene: &Scene, opts: &RunOptions, source: Option<checkpoint::SceneSource>) -> Result<Outcome> {
     scene.check_runnable().map_err(InputError::from)?;
+    scene.check_one_species("run", crate::scene::ONE_SPECIES_RUN).map_err(InputError::from)?;
     if scene.is_pure_pd() {
         return pure_pd::run(scene, opts);
     }

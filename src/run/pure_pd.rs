@@ -109,7 +109,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
             metrics["wave_speed"] = json!(c);
         }
         if let Some(p) = scene.material.analytic {
-            metrics["wave_speed_analytic"] = json!(chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.material.mass));
+            metrics["wave_speed_analytic"] = json!(chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.mass()));
         }
     }
     let summary = report::summary("pure_pd", scene, &geometry, json!(lammps_info), metrics);

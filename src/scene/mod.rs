@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 pub use geometry::{Geometry, Region, Site};
 pub use validate::SceneError;
 
-use crate::lattice::LatticeKind;
+use crate::lattice::{LatticeKind, Ordering};
 use crate::material::AnalyticPotential;
 use crate::peridynamics::Influence;
 
@@ -218,13 +218,26 @@ pub struct LatticeSpec {
     /// (EAM, longer-range pairs). Displacements are measured from the relaxed positions.
     #[serde(default)]
     pub relax: bool,
+    /// Several species on the sites (`"l12"` on fcc): which atom type each site holds. The
+    /// types' elements and masses are `material.elements` and `material.masses`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ordering: Option<Ordering>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialSpec {
-    /// Atomic mass (g/mol).
-    pub mass: f64,
+    /// Atomic mass (g/mol) of a scene of one atom type; `masses` instead gives one per type.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass: Option<f64>,
+    /// The element of each LAMMPS atom type (chemical symbols, type 1 first): the dumps'
+    /// element column, and checked against the element list of a `pair_coeff * * FILE E1 …`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elements: Option<Vec<String>>,
+    /// The mass of each atom type (g/mol), with `elements`; set after `pair_coeff`, so they
+    /// win over the masses an `eam/alloy` file sets.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub masses: Option<Vec<f64>>,
     /// The LAMMPS `pair_style` arguments, verbatim (e.g. `"morse 4.317"`).
     pub pair_style: String,
     /// The LAMMPS `pair_coeff` arguments, one entry per command, verbatim.
@@ -370,6 +383,9 @@ pub struct OutputSpec {
     pub checkpoint_interval: Option<f64>,
 }
 
+/// Why `peribridge run` takes one species.
+pub const ONE_SPECIES_RUN: &str = "the PD body and the transition zone's supercells carry one mass and one material";
+
 impl Scene {
     /// Reads and validates a scene file.
     /// A scene file must be a regular file of at most [`MAX_SCENE_BYTES`] (`/dev/zero` or a FIFO
@@ -460,6 +476,50 @@ impl Scene {
     /// Whether the LAMMPS table relaxes the motif inside each deformed cell.
     pub fn relax_basis(&self) -> bool {
         self.material.relax_basis.unwrap_or(!self.lattice.kind.is_bravais())
+    }
+
+    /// LAMMPS atom types of the scene: one per entry of `material.masses`, else 1.
+    pub fn type_count(&self) -> usize {
+        self.material.masses.as_ref().map_or(1, Vec::len)
+    }
+
+    /// The mass of each atom type (g/mol), type 1 first.
+    pub fn type_masses(&self) -> Vec<f64> {
+        match (&self.material.masses, self.material.mass) {
+            (Some(m), _) => m.clone(),
+            (None, Some(m)) => vec![m],
+            (None, None) => unreachable!("validated: material.mass or material.masses"),
+        }
+    }
+
+    /// The mean atomic mass per site (g/mol): `material.mass` for one species, the
+    /// ordering's fractions of `material.masses` for several (the continuum's density).
+    pub fn mass(&self) -> f64 {
+        let masses = self.type_masses();
+        match self.lattice.ordering {
+            Some(o) if masses.len() > 1 => o.fractions().iter().zip(&masses).map(|(f, m)| f * m).sum(),
+            _ => masses[0],
+        }
+    }
+
+    /// The atom type (1-based) of every site of `geometry`: 1, or the ordering's.
+    pub fn site_types(&self, geometry: &Geometry) -> Vec<i32> {
+        geometry.sites.iter().map(|s| self.lattice.ordering.map_or(1, |o| o.site_type(s.n))).collect()
+    }
+
+    /// Refuses several species for `command`, which does not support them (`why`): `baseline`
+    /// and `material` take them.
+    pub fn check_one_species(&self, command: &str, why: &str) -> Result<(), SceneError> {
+        if self.type_count() == 1 {
+            return Ok(());
+        }
+        Err(SceneError::new(
+            "material.masses",
+            format!(
+                "{} atom types are not accepted by `peribridge {command}`: {why}; `peribridge baseline` runs this scene as pure MD and `peribridge material` gives its Cauchy–Born table",
+                self.type_count()
+            ),
+        ))
     }
 
     /// A scene with no atoms: the PD body fills the domain (one end of the speed–accuracy chart).

@@ -157,7 +157,7 @@ impl Scene {
             "lattice.kind",
             format!(
                 "{} has a two-atom motif: MD scenes and PD grids are built on Bravais lattices (chain, triangular, fcc); `peribridge material` takes this lattice",
-                format!("{:?}", self.lattice.kind).to_lowercase()
+                kind_name(self.lattice.kind)
             ),
         ))
     }
@@ -231,13 +231,7 @@ impl Scene {
 
     fn validate_material(&self) -> Check {
         let m = &self.material;
-        positive("material.mass", m.mass)?;
-        if !(MASS_RANGE.0..=MASS_RANGE.1).contains(&m.mass) {
-            return Err(SceneError::new(
-                "material.mass",
-                format!("{} g/mol is not accepted: a mass from {:e} to {:e} g/mol (metal units; beyond them the stable steps and energies leave double precision)", num(m.mass), MASS_RANGE.0, MASS_RANGE.1),
-            ));
-        }
+        self.validate_types()?;
         self.validate_analytic()?;
         one_command("material.pair_style", &m.pair_style)?;
         for line in &m.pair_coeff {
@@ -263,7 +257,7 @@ impl Scene {
                 "material.analytic",
                 format!(
                     "is for Bravais lattices (chain, triangular, fcc): the analytic Cauchy–Born sum over one site's bonds misses the {} motif's internal relaxation; leave it out and the material is fitted to LAMMPS with the motif relaxed",
-                    format!("{:?}", self.lattice.kind).to_lowercase()
+                    kind_name(self.lattice.kind)
                 ),
             ));
         }
@@ -273,7 +267,122 @@ impl Scene {
             }
         }
         self.validate_cutoff()?;
-        self.validate_potential_files()
+        self.validate_potential_files()?;
+        self.validate_element_map()
+    }
+
+    /// The atom types: one mass (`material.mass`), or one element and mass per type
+    /// (`material.elements`, `material.masses`), and for several an ordering to place them.
+    fn validate_types(&self) -> Check {
+        let m = &self.material;
+        let masses: Vec<(String, f64)> = match (m.mass, &m.masses) {
+            (Some(_), Some(_)) => {
+                return Err(SceneError::new(
+                    "material.masses",
+                    "is given with material.mass: one mass for a scene of one atom type, or one per type in material.masses (with material.elements), not both",
+                ))
+            }
+            (None, None) => {
+                return Err(SceneError::new(
+                    "material.mass",
+                    "is missing: the atomic mass (g/mol) of a scene of one atom type, or material.elements and material.masses with one entry per type",
+                ))
+            }
+            (Some(x), None) => vec![("material.mass".into(), x)],
+            (None, Some(v)) => v.iter().enumerate().map(|(i, &x)| (format!("material.masses[{i}]"), x)).collect(),
+        };
+        for (field, x) in &masses {
+            positive(field, *x)?;
+            if !(MASS_RANGE.0..=MASS_RANGE.1).contains(x) {
+                return Err(SceneError::new(
+                    field,
+                    format!("{} g/mol is not accepted: a mass from {:e} to {:e} g/mol (metal units; beyond them the stable steps and energies leave double precision)", num(*x), MASS_RANGE.0, MASS_RANGE.1),
+                ));
+            }
+        }
+        match (&m.elements, &m.masses) {
+            (Some(e), Some(v)) if e.len() != v.len() || v.is_empty() => {
+                return Err(SceneError::new(
+                    "material.elements",
+                    format!("has {} entries and material.masses {}: one of each per LAMMPS atom type (at least one)", e.len(), v.len()),
+                ))
+            }
+            (Some(_), None) => {
+                return Err(SceneError::new("material.elements", "needs material.masses, one mass per element (in place of material.mass)"))
+            }
+            (None, Some(_)) => {
+                return Err(SceneError::new(
+                    "material.masses",
+                    "needs material.elements, the element of each atom type (the dumps' element column, checked against pair_coeff)",
+                ))
+            }
+            _ => {}
+        }
+        if let Some((i, e)) = m.elements.iter().flatten().enumerate().find(|(_, e)| !is_element_symbol(e)) {
+            return Err(SceneError::new(
+                &format!("material.elements[{i}]"),
+                format!("{e:?} is not accepted: a chemical symbol, a capital letter and at most two lower-case ones (\"Ni\", \"Al\")"),
+            ));
+        }
+        let types = self.type_count();
+        match self.lattice.ordering {
+            Some(o) if o.lattice() != self.lattice.kind => Err(SceneError::new(
+                "lattice.ordering",
+                format!("{} orders the sites of {} only; this scene's lattice.kind is {}", ordering_name(o), kind_name(o.lattice()), kind_name(self.lattice.kind)),
+            )),
+            Some(o) if o.species() != types => Err(SceneError::new(
+                "lattice.ordering",
+                format!("{} places {} species, but the scene has {types} atom type(s): give one entry per species in material.elements and material.masses", ordering_name(o), o.species()),
+            )),
+            None if types > 1 => Err(SceneError::new(
+                "lattice.ordering",
+                format!("is missing: {types} atom types (material.masses) need an ordering to place them on the sites; accepted: \"l12\" (fcc: type 1 on the cube's face centres, type 2 on its corners)"),
+            )),
+            _ if types > 1 && m.analytic.is_some() => Err(SceneError::new(
+                "material.analytic",
+                "is one species' Cauchy–Born sum: leave it out for several atom types, and the material is fitted to LAMMPS (material.cauchy_born = \"lammps\")",
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// A `pair_coeff * * FILE E1 … EN` of a style that maps atom type i to element Ei must name
+    /// one element per atom type (LAMMPS refuses any other count only once the run is set up),
+    /// and those of `material.elements` when given.
+    fn validate_element_map(&self) -> Check {
+        let style = self.material.pair_style.split_whitespace().next().unwrap_or_default();
+        if !maps_elements(style) {
+            return Ok(());
+        }
+        let types = self.type_count();
+        for line in &self.material.pair_coeff {
+            let words: Vec<&str> = line.split_whitespace().collect();
+            if words.len() < 3 || words[0] != "*" || words[1] != "*" {
+                continue;
+            }
+            let names = &words[3..];
+            if names.len() != types {
+                let scene_types = match &self.material.elements {
+                    Some(e) => format!("{types} (material.elements = {e:?})"),
+                    None => format!("{types} (material.mass: one type)"),
+                };
+                return Err(SceneError::new(
+                    "material.pair_coeff",
+                    format!(
+                        "{line:?} maps {} atom type(s) to the elements {names:?} of {}, but the scene has {scene_types}: pair_style {style} takes one element per atom type; for several, give material.elements and material.masses (one entry per type) and lattice.ordering",
+                        names.len(),
+                        words[2]
+                    ),
+                ));
+            }
+            if let Some(e) = self.material.elements.as_ref().filter(|e| e.iter().map(String::as_str).ne(names.iter().copied())) {
+                return Err(SceneError::new(
+                    "material.elements",
+                    format!("{e:?} disagrees with the elements {names:?} that {line:?} gives atom types 1 to {types}: they must be the same, in the same order"),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Every parameter of the analytic form is a finite number > 0 (a NaN would compare as
@@ -649,6 +758,27 @@ pub(crate) fn one_command(field: &str, s: &str) -> Check {
         ));
     }
     Ok(())
+}
+
+/// Whether `pair_coeff * * FILE E1 … EN` of `style` maps atom type i to the file's element Ei
+/// (an accelerator suffix such as `/opt` or `/omp` aside).
+fn maps_elements(style: &str) -> bool {
+    let base = ["/opt", "/omp", "/gpu", "/kk", "/intel"].iter().fold(style, |s, suffix| s.strip_suffix(suffix).unwrap_or(s));
+    ["eam/alloy", "eam/fs", "eam/he", "adp", "sw", "tersoff", "tersoff/mod", "tersoff/mod/c"].contains(&base)
+}
+
+/// A chemical symbol: a capital letter and at most two lower-case ones.
+fn is_element_symbol(e: &str) -> bool {
+    let mut c = e.chars();
+    c.next().is_some_and(|f| f.is_ascii_uppercase()) && e.len() <= 3 && c.all(|l| l.is_ascii_lowercase())
+}
+
+fn kind_name(kind: LatticeKind) -> String {
+    format!("{kind:?}").to_lowercase()
+}
+
+fn ordering_name(o: crate::lattice::Ordering) -> String {
+    format!("\"{}\"", format!("{o:?}").to_lowercase())
 }
 
 /// Whether `pair_style` reads a potential file named by the third word of `pair_coeff`.
