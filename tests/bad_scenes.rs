@@ -35,6 +35,7 @@ fn shipped_configs_load() {
         "configs/wave1d-pd.toml",
         "configs/wave1d-eam.toml",
         "configs/material-si-diamond.toml",
+        "configs/ni3al-l12.toml",
         "configs/wavepacket1d.toml",
         "configs/wavepacket1d-paperfilter.toml",
         "configs/wave2d.toml",

@@ -1,0 +1,286 @@
+//! Several elements (issue 13): the L1₂ Ni₃Al scene `configs/ni3al-l12.toml` with the Ni–Al EAM
+//! of LAMMPS's `NiAlH_jea.eam.alloy`. Its Cauchy–Born table against elastic constants that the
+//! wheel's own `lmp` computes on the cubic four-atom cell built by LAMMPS's `lattice custom`
+//! (not by peribridge); its baseline's types, elements and masses read back from LAMMPS's own
+//! dump and log; and the scenes and commands that must refuse a type map they cannot honour.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use peribridge::material::lammps_cell::LammpsCell;
+use peribridge::material::table::report;
+use peribridge::scene::Scene;
+
+const BIN: &str = env!("CARGO_BIN_EXE_peribridge");
+const LMP: &str = env!("PERIBRIDGE_LAMMPS_LMP");
+const SCENE: &str = "configs/ni3al-l12.toml";
+/// LAMMPS `metal`: bar per eV/Å³ (its `nktv2p`) and GPa per bar.
+const NKTV2P: f64 = 1.602_176_5e6;
+const GPA_PER_BAR: f64 = 1e-4;
+
+fn potential(file: &str) -> PathBuf {
+    let dir = std::env::var_os("LAMMPS_POTENTIALS").map(PathBuf::from).unwrap_or_else(|| env!("PERIBRIDGE_LAMMPS_POTENTIALS").into());
+    dir.join(file)
+}
+
+/// Runs `script` in the wheel's `lmp` and returns its `print`ed lines that start with `KEY`,
+/// as (KEY, numbers).
+fn lmp(script: &str) -> Vec<(String, Vec<f64>)> {
+    assert!(!LMP.is_empty(), "no lmp executable next to the LAMMPS library");
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("in.test"), script).unwrap();
+    let out = Command::new(LMP).args(["-in", "in.test", "-log", "none", "-echo", "none"]).current_dir(dir.path()).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "lmp failed:\n{text}");
+    text.lines()
+        .filter(|l| l.starts_with("KEY "))
+        .map(|l| {
+            let mut w = l.split_whitespace().skip(1);
+            (w.next().unwrap().to_string(), w.map(|x| x.parse().unwrap()).collect())
+        })
+        .collect()
+}
+
+/// LAMMPS's own elastic constants C11, C12, C44 (GPa) and energy per atom (eV) of L1₂ Ni₃Al
+/// with cube edge `a`: a periodic 3 × 3 × 3 block of the cubic cell (Al at the corner, Ni at the
+/// face centres), central differences of its pressure tensor at strains ±1e-4 of the box.
+fn lammps_l12_constants(a: f64) -> ([f64; 3], f64) {
+    let e = 1e-4;
+    let pot = potential("NiAlH_jea.eam.alloy");
+    let mut s = format!(
+        "units metal\natom_style atomic\nboundary p p p\n\
+         lattice custom {a:?} a1 1 0 0 a2 0 1 0 a3 0 0 1 basis 0 0 0 basis 0.5 0.5 0 basis 0.5 0 0.5 basis 0 0.5 0.5\n\
+         region b prism 0 3 0 3 0 3 0 0 0\ncreate_box 2 b\n\
+         create_atoms 1 box basis 1 2 basis 2 1 basis 3 1 basis 4 1\n\
+         pair_style eam/alloy\npair_coeff * * {} Ni Al\n\
+         variable L equal {:?}\nthermo_style custom step pe pxx pyy pyz\nrun 0\n\
+         print \"KEY ref $(pe/atoms:%.15e) $(count(all):%.1f)\"\n",
+        pot.display(),
+        3.0 * a
+    );
+    s += "group al type 2\nprint \"KEY al $(count(al):%.1f)\"\n";
+    for (tag, sign) in [("p", 1.0), ("m", -1.0)] {
+        let l = 3.0 * a * (1.0 + sign * e);
+        s += &format!("change_box all x final 0 {l:?} remap units box\nrun 0\nprint \"KEY x{tag} $(pxx:%.15e) $(pyy:%.15e)\"\n");
+        s += "change_box all x final 0 ${L} remap units box\n";
+        s += &format!("change_box all yz final {:?} remap units box\nrun 0\nprint \"KEY s{tag} $(pyz:%.15e)\"\n", sign * e * 3.0 * a);
+        s += "change_box all yz final 0 remap units box\n";
+    }
+    let rows = lmp(&s);
+    let get = |k: &str| rows.iter().find(|r| r.0 == k).unwrap_or_else(|| panic!("lmp printed no {k}")).1.clone();
+    let (xp, xm, sp, sm) = (get("xp"), get("xm"), get("sp"), get("sm"));
+    // σ = −p; a normal strain e along x gives σxx = C11 e and σyy = C12 e, a shear γ of yz
+    // σyz = C44 γ.
+    let c11 = -(xp[0] - xm[0]) / (2.0 * e) * GPA_PER_BAR;
+    let c12 = -(xp[1] - xm[1]) / (2.0 * e) * GPA_PER_BAR;
+    let c44 = -(sp[0] - sm[0]) / (2.0 * e) * GPA_PER_BAR;
+    assert_eq!(get("al")[0] * 4.0, get("ref")[1], "a quarter of the atoms are Al");
+    ([c11, c12, c44], get("ref")[0])
+}
+
+fn scene() -> Scene {
+    Scene::load(Path::new(SCENE)).unwrap()
+}
+
+/// The scene's cube edge √2 a0.
+fn cube_edge(s: &Scene) -> f64 {
+    2f64.sqrt() * s.lattice.a0
+}
+
+/// The table of the ordered cell and LAMMPS's elastic constants of the cubic cell agree to
+/// 0.5 % of each constant (the issue's bound, also docs/material.md's: the quartic's truncation
+/// over the fitted ±1 % is 3.4e-3 of the stress at the range's edge, and far less at E = 0;
+/// measured 0.02–0.07 %). peribridge's own central differences on its triclinic primitive
+/// cell (`material`'s "LAMMPS directly" column) must agree with the cubic cell's to 1e-4: the
+/// same potential and strain step, another cell. The energy per atom of peribridge's typed cell
+/// is that of LAMMPS's L1₂ to 1e-12: the ordering is L1₂ (pure Ni or another pattern would differ
+/// by ~0.1 eV).
+#[test]
+fn ni3al_cauchy_born_table_has_lammps_elastic_constants() {
+    let s = scene();
+    let ([c11, c12, c44], e_atom) = lammps_l12_constants(cube_edge(&s));
+    let r = report(&s).unwrap();
+    let gpa = NKTV2P * GPA_PER_BAR;
+    // Voigt 11, 12, 44 of the table and of peribridge's direct differences (cube axes = x, y, z).
+    let pick = |c: &Vec<Vec<f64>>| [c[0][0] * gpa, c[0][1] * gpa, c[3][3] * gpa];
+    let (table, direct) = (pick(&r.table), pick(&r.direct));
+    for (k, name) in ["C11", "C12", "C44"].iter().enumerate() {
+        let lammps = [c11, c12, c44][k];
+        let rel = (table[k] - lammps) / lammps;
+        eprintln!("{name}: table {:.3} GPa, LAMMPS {lammps:.3} GPa ({:+.4} %); peribridge direct {:.4}", table[k], 100.0 * rel, direct[k]);
+        assert!(rel.abs() < 5e-3, "{name}: table {} against LAMMPS {lammps} GPa", table[k]);
+        assert!(((direct[k] - lammps) / lammps).abs() < 1e-4, "{name}: direct {} against LAMMPS {lammps} GPa", direct[k]);
+    }
+    // Cubic symmetry of the fit: the three normal and the three shear constants alike.
+    for (a, b) in [(0, 1), (0, 2), (3, 4), (3, 5)] {
+        assert!((r.table[a][a] - r.table[b][b]).abs() < 5e-3 * r.table[a][a], "{:?}", r.table);
+    }
+    let mut cell = LammpsCell::new(&s, 5.65).unwrap();
+    let e_cell = cell.site_energy(&peribridge::tensor::IDENTITY).unwrap();
+    eprintln!("energy per atom: peribridge's cell {e_cell:.12} eV, LAMMPS's L1₂ {e_atom:.12} eV");
+    assert!((e_cell - e_atom).abs() < 1e-12 * e_atom.abs(), "{e_cell} vs {e_atom}");
+    // The lattice constant is LAMMPS's zero-pressure one: no residual stress.
+    assert!(r.residual_stress.iter().all(|p| p.abs() < 1e-8), "{:?}", r.residual_stress);
+}
+
+/// Every site of L1₂ is a centre of inversion, so a homogeneous strain moves no atom off its
+/// affine position: the relaxed-ion constants are the unrelaxed ones (checked, not assumed).
+#[test]
+fn l12_has_no_internal_relaxation() {
+    let mut s = scene();
+    s.material.relax_basis = Some(true);
+    let relaxed = report(&s).unwrap().direct;
+    let unrelaxed = report(&scene()).unwrap().direct;
+    for (a, b) in [(0, 0), (0, 1), (3, 3)] {
+        eprintln!("C[{a}][{b}]: relaxed {:.9e}, unrelaxed {:.9e}", relaxed[a][b], unrelaxed[a][b]);
+        assert!((relaxed[a][b] - unrelaxed[a][b]).abs() < 1e-6 * unrelaxed[0][0], "C[{a}][{b}]");
+    }
+}
+
+/// The rows of the frame at `step` of a LAMMPS `dump custom` file: (columns, rows of words).
+fn dump_frame(path: &Path, step: u64) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let start = (0..lines.len()).find(|&i| lines[i] == "ITEM: TIMESTEP" && lines[i + 1].trim() == step.to_string()).unwrap();
+    let n: usize = lines[start + 3].trim().parse().unwrap();
+    let columns = lines[start + 8].strip_prefix("ITEM: ATOMS ").unwrap().split_whitespace().map(String::from).collect();
+    let rows = lines[start + 9..start + 9 + n].iter().map(|l| l.split_whitespace().map(String::from).collect()).collect();
+    (columns, rows)
+}
+
+/// LAMMPS's thermo `KinEng` at `step` from the run directory's `log.lammps`.
+fn logged_ke(log: &Path, step: u64) -> f64 {
+    let text = std::fs::read_to_string(log).unwrap();
+    text.lines()
+        .map(|l| l.split_whitespace().collect::<Vec<_>>())
+        .find(|w| w.len() == 4 && w[0] == step.to_string() && w[1].parse::<f64>().is_ok())
+        .map(|w| w[2].parse().unwrap())
+        .unwrap_or_else(|| panic!("no thermo line of step {step}"))
+}
+
+/// The two-element baseline, from LAMMPS's own outputs: the dump's element column holds Ni and Al
+/// 3 : 1, type 1 Ni and type 2 Al, Al exactly on the cube corners (positions a whole number of
+/// cube edges from site 0, to the pulse's 0.01 Å: the surfaces are not relaxed first here); LAMMPS's kinetic energy is Σ ½ m v² of the
+/// dumped velocities with the scene's masses (Al's made twice its own here, so that the
+/// eam/alloy file's masses, which pair_coeff sets, would be off by 30 %: bound 1e-6, the log's
+/// 8 digits); and E(0) is LAMMPS's alone, on the dumped atoms and their perfect sites.
+#[test]
+fn the_ni3al_baseline_runs_with_its_elements_and_masses() {
+    let (m_ni, m_al) = (58.6934, 2.0 * 26.9815);
+    let text = std::fs::read_to_string(SCENE)
+        .unwrap()
+        .replace("masses = [58.6934, 26.9815]", &format!("masses = [{m_ni:?}, {m_al:?}]"))
+        .replace("relax = true ", "relax = false")
+        .replace("duration = 0.5", "duration = 0.2")
+        .replace("energy_interval = 0.05", "energy_interval = 0.05\ndump_every = 50");
+    let tmp = tempfile::tempdir().unwrap();
+    let scene_path = tmp.path().join("ni3al.toml");
+    std::fs::write(&scene_path, &text).unwrap();
+    let out = tmp.path().join("base");
+    let o = Command::new(BIN).args(["baseline", "--quiet", "--out"]).arg(&out).arg(&scene_path).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = Scene::parse(&text).unwrap();
+    let edge = cube_edge(&s);
+    let (columns, rows) = dump_frame(&out.join("dump.lammpstrj"), 0);
+    assert_eq!(columns.join(" "), "id type element x y z vx vy vz");
+    assert_eq!(rows.len(), 1728);
+    let col = |name: &str| columns.iter().position(|c| c == name).unwrap();
+    let (ty, el, x) = (col("type"), col("element"), col("x"));
+    let origin = rows.iter().find(|r| r[0] == "1").unwrap()[x..x + 3].iter().map(|v| v.parse::<f64>().unwrap()).collect::<Vec<_>>();
+    let mut count = [0, 0];
+    for r in &rows {
+        let al = match (r[ty].as_str(), r[el].as_str()) {
+            ("1", "Ni") => false,
+            ("2", "Al") => true,
+            other => panic!("atom {}: type and element {other:?}", r[0]),
+        };
+        count[al as usize] += 1;
+        // The perfect lattice (lattice.relax off here) plus the pulse's ≤ 0.01 Å: whole half
+        // cube edges from site 0, all even at a corner.
+        let half: Vec<i64> = (0..3).map(|d| ((r[x + d].parse::<f64>().unwrap() - origin[d]) / (0.5 * edge)).round() as i64).collect();
+        assert_eq!(half.iter().all(|h| h % 2 == 0), al, "atom {} at {half:?} half edges", r[0]);
+    }
+    assert_eq!(count, [1296, 432]);
+    // Σ ½ m v² of the dump at a later frame against LAMMPS's thermo KinEng there.
+    let mvv2e = 1.036_426_9e-4;
+    for step in [100, 200] {
+        let (columns, rows) = dump_frame(&out.join("dump.lammpstrj"), step);
+        let v = columns.iter().position(|c| c == "vx").unwrap();
+        let ke: f64 = rows
+            .iter()
+            .map(|r| {
+                let m = if r[el] == "Al" { m_al } else { m_ni };
+                0.5 * m * mvv2e * (v..v + 3).map(|k| r[k].parse::<f64>().unwrap().powi(2)).sum::<f64>()
+            })
+            .sum();
+        let logged = logged_ke(&out.join("log.lammps"), step);
+        eprintln!("step {step}: Σ ½ m v² {ke:.9e} eV, LAMMPS KinEng {logged:.9e} eV");
+        assert!(ke > 0.0 && ((ke - logged) / logged).abs() < 1e-6, "step {step}: {ke} vs {logged}");
+    }
+    // E(0) = E(x₀) − E(X) from LAMMPS alone: x₀ the dumped step-0 atoms with their types, X
+    // those positions rounded to the half-cube-edge grid from site 0 at the origin (the perfect
+    // sites: the pulse is ≤ 0.01 Å). Bound 1e-5 of E(0) (2e-8 eV): the dump's 11 digits move
+    // each coordinate by up to 2e-10 Å against the unrelaxed surfaces' ~0.5 eV/Å, √(3 × 1728)
+    // × 0.5 × 2e-10 ≈ 7e-9 eV (measured 2.7e-9 eV).
+    let data = |perfect: bool| {
+        let mut d = format!(
+            "atoms\n\n{} atoms\n2 atom types\n-100 100 xlo xhi\n-100 100 ylo yhi\n-100 100 zlo zhi\n\nAtoms # atomic\n\n",
+            rows.len()
+        );
+        for r in &rows {
+            let p: Vec<f64> = (0..3)
+                .map(|k| {
+                    let v: f64 = r[x + k].parse().unwrap();
+                    if perfect {
+                        (v / (0.5 * edge)).round() * 0.5 * edge
+                    } else {
+                        v
+                    }
+                })
+                .collect();
+            d += &format!("{} {} {:?} {:?} {:?}\n", r[0], r[ty], p[0], p[1], p[2]);
+        }
+        d
+    };
+    let energy = |text: String| {
+        let file = tmp.path().join("atoms.data");
+        std::fs::write(&file, text).unwrap();
+        let script = format!(
+            "units metal\natom_style atomic\nboundary s s s\nread_data {}\npair_style eam/alloy\npair_coeff * * {} Ni Al\nrun 0\nprint \"KEY pe $(pe:%.17e)\"\n",
+            file.display(),
+            potential("NiAlH_jea.eam.alloy").display()
+        );
+        lmp(&script)[0].1[0]
+    };
+    let e0 = energy(data(false)) - energy(data(true));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let reported = summary["metrics"]["initial_energy_ev"].as_f64().unwrap();
+    eprintln!("E(0): baseline {reported:.12e} eV, LAMMPS alone {e0:.12e} eV");
+    assert!((reported - e0).abs() < 1e-5 * e0.abs(), "E(0) {reported} vs {e0}");
+    assert_eq!(summary["scene"]["material"]["elements"], serde_json::json!(["Ni", "Al"]));
+}
+
+/// What cannot honour several species refuses them as bad input (exit 2), naming the field:
+/// `check` the issue's `pair_coeff * * AlCu.eam.alloy Al Cu` without a type map, `run` and
+/// `export` the two-element scene (which `check` accepts, reporting that `run` refuses it).
+#[test]
+fn commands_refuse_what_they_cannot_do_with_several_elements() {
+    let run = |args: &[&str]| {
+        let o = Command::new(BIN).args(args).output().unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr))
+    };
+    let (code, text) = run(&["check", "tests/bad_scenes/pair_coeff_elements_without_type_map.toml"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("`material.pair_coeff`") && text.contains("material.elements and material.masses"), "{text}");
+    let (code, text) = run(&["check", SCENE]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("`peribridge run` refuses it") && text.contains("`material.masses`"), "{text}");
+    let tmp = tempfile::tempdir().unwrap();
+    for cmd in ["run", "export"] {
+        let target = tmp.path().join(cmd);
+        let (code, text) = run(&[cmd, SCENE, "--out", target.to_str().unwrap()]);
+        assert_eq!(code, Some(2), "{cmd}: {text}");
+        assert!(text.contains(&format!("`material.masses`: 2 atom types are not accepted by `peribridge {cmd}`")), "{cmd}: {text}");
+        assert!(!target.exists(), "{cmd} wrote {}", target.display());
+    }
+}
