@@ -65,13 +65,14 @@ fn the_exported_2d_input_run_by_lmp_gives_the_baselines_figures() {
     round_trip("configs/wave2d-small.toml", &[1.0, 2.0]);
 }
 
-/// `lammps_inputs/` holds every runnable shipped scene's export as the command writes it now.
+/// `lammps_inputs/` holds every runnable shipped scene's export as the command writes it now
+/// (a scene of several atom types, which `export` refuses, aside: tests/elements.rs).
 #[test]
 fn the_shipped_lammps_inputs_are_current() {
     for entry in std::fs::read_dir("configs").unwrap() {
         let path = entry.unwrap().path();
         let scene = Scene::load(&path).unwrap();
-        if scene.check_runnable().is_err() {
+        if scene.check_runnable().is_err() || scene.type_count() > 1 {
             continue;
         }
         let tmp = tempfile::tempdir().unwrap();
