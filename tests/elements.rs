@@ -284,3 +284,35 @@ fn commands_refuse_what_they_cannot_do_with_several_elements() {
         assert!(!target.exists(), "{cmd} wrote {}", target.display());
     }
 }
+
+/// A coupled run of one species with a type map (`elements = ["Al"]`, `masses`) writes the
+/// element column in its own dump of A ∪ T, for every atom (the 2-D seam's atoms of their own
+/// mass types included), and moves the atoms exactly as the same scene with `mass` does.
+#[test]
+fn a_coupled_run_of_one_element_dumps_its_element_column() {
+    use peribridge::output::dump::read;
+    let plain = std::fs::read_to_string("configs/wave2d-small.toml")
+        .unwrap()
+        .replace("duration = 2.0", "duration = 0.08")
+        .replace("profiles = [0, 125, 250]", "profiles = [0, 10]")
+        .replace("\n[output]", "\n[output]\ndump_every = 80");
+    let typed = plain.replace("mass = 26.98", "elements = [\"Al\"]\nmasses = [26.98]");
+    assert_ne!(plain, typed);
+    let tmp = tempfile::tempdir().unwrap();
+    let mut dumps = Vec::new();
+    for (name, text) in [("plain", &plain), ("typed", &typed)] {
+        let scene = tmp.path().join(format!("{name}.toml"));
+        std::fs::write(&scene, text).unwrap();
+        let out = tmp.path().join(name);
+        let o = Command::new(BIN).args(["run", "--quiet", "--out"]).arg(&out).arg(&scene).output().unwrap();
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        dumps.push(read(&out.join("dump_atoms.80.lammpstrj")).unwrap());
+    }
+    let (plain, typed) = (&dumps[0], &dumps[1]);
+    assert_eq!(plain.elements, None);
+    let elements = typed.elements.as_ref().unwrap();
+    assert_eq!(elements.len(), typed.rows.len());
+    assert!(elements.iter().all(|e| e == "Al"));
+    assert!(typed.rows.iter().any(|r| r[1] > 1.0), "no seam atom of its own mass type");
+    assert_eq!((&typed.columns, &typed.rows), (&plain.columns, &plain.rows));
+}
