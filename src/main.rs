@@ -373,10 +373,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let r = peribridge::material::table::report(&s)?;
             let units = ["eV/Å", "eV/Å²", "eV/Å³"][r.table.len().min(6) / 3];
             println!(
-                "{}: Cauchy–Born table of `pair_style {}` on the {:?} lattice, a0 = {} Å ({}; {} LAMMPS cells, held-out stress error {:.1e})",
+                "{}: Cauchy–Born table of `pair_style {}` on the {:?} lattice{}, a0 = {} Å ({}; {} LAMMPS cells, held-out stress error {:.1e})",
                 scene.display(),
                 s.material.pair_style,
                 s.lattice.kind,
+                match (s.lattice.ordering, &s.material.elements) {
+                    (Some(o), Some(e)) => format!(" ordered {o:?} ({})", e.join(", ")),
+                    _ => String::new(),
+                },
                 s.lattice.a0,
                 if r.from_cache { "from the cache".to_string() } else { format!("built in {:.2} s", r.build_seconds) },
                 r.samples,

@@ -122,7 +122,13 @@ fn line_breaks_and_control_characters_in_every_string_field_are_refused() {
     let injections =
         ["\\n", "\\r", "\\r\\n", "\\u2028", "\\u2029", "\\u0085", "\\u000b", "\\u000c", "\\t", "\\u0000", "\\u001b", " &", "${x}", " #"];
     let mut refused = 0;
-    for path in ["configs/wave1d.toml", "configs/wave1d-eam.toml", "configs/wave2d-small.toml", "configs/wavepacket1d.toml"] {
+    for path in [
+        "configs/wave1d.toml",
+        "configs/wave1d-eam.toml",
+        "configs/wave2d-small.toml",
+        "configs/wavepacket1d.toml",
+        "configs/ni3al-l12.toml",
+    ] {
         let text = std::fs::read_to_string(path).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         for (i, line) in lines.iter().enumerate() {
