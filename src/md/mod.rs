@@ -2,6 +2,7 @@
 //! created from the scene's sites, and per-atom energies relative to the perfect lattice.
 
 pub mod stability;
+pub mod structure;
 pub mod user;
 
 use std::path::Path;
@@ -185,6 +186,7 @@ pub const RELAX_FTOL: f64 = 1e-9;
 pub const RELAX_DEPTH: f64 = 150.0;
 
 /// The scene's partition with reference positions as the runs use them: the perfect lattice,
+/// the user's own structure (`lattice.read_data`, [`structure`]),
 /// or with `lattice.relax` its free surfaces relaxed by LAMMPS (`minimize`), so that the
 /// baseline and a coupled run of the scene start from the same reference. Only atoms within
 /// [`RELAX_DEPTH`] a0 of a free end move; the bulk stays on the perfect lattice, like the PD
@@ -193,6 +195,7 @@ pub const RELAX_DEPTH: f64 = 150.0;
 /// take out within its force tolerance, and that would be a ghost force against M.
 pub fn reference_geometry(scene: &Scene) -> anyhow::Result<crate::scene::Geometry> {
     let mut geometry = scene.geometry();
+    structure::read_into(scene, &mut geometry)?;
     if !scene.lattice.relax {
         return Ok(geometry);
     }

@@ -230,6 +230,12 @@ pub struct LatticeSpec {
     /// types' elements and masses are `material.elements` and `material.masses`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ordering: Option<Ordering>,
+    /// The user's own reference structure: a LAMMPS data file (`atom_style atomic`) with one
+    /// atom on each of the scene's sites, within 0.25 a0 (relaxed surfaces, a structure relaxed
+    /// by the user's own LAMMPS), of the site's type. Its positions are the reference that
+    /// displacements are measured from, as `relax` makes them (`md::structure`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub read_data: Option<String>,
 }
 
 /// `[lattice]` as written: `a0` or `constant`, exactly one.
@@ -243,6 +249,8 @@ struct LatticeInput {
     relax: bool,
     #[serde(default)]
     ordering: Option<Ordering>,
+    #[serde(default)]
+    read_data: Option<String>,
 }
 
 impl TryFrom<LatticeInput> for LatticeSpec {
@@ -259,7 +267,7 @@ impl TryFrom<LatticeInput> for LatticeSpec {
             (Some(_), Some(_)) => return Err(format!("`lattice`: give a0 (the nearest-neighbour distance) or constant ({constant}), not both")),
             (None, None) => return Err(format!("`lattice`: give a0 (the nearest-neighbour distance, Å) or constant ({constant}, Å)")),
         };
-        Ok(LatticeSpec { kind: l.kind, a0, relax: l.relax, ordering: l.ordering })
+        Ok(LatticeSpec { kind: l.kind, a0, relax: l.relax, ordering: l.ordering, read_data: l.read_data })
     }
 }
 

@@ -128,6 +128,7 @@ impl Scene {
             ));
         }
         self.validate_material()?;
+        self.validate_read_data()?;
         self.validate_regions()?;
         self.validate_initial()?;
         self.validate_size()?;
@@ -455,6 +456,27 @@ impl Scene {
 
     /// Potential files named by `pair_coeff` (the styles that read one) must exist, here or in
     /// LAMMPS's potentials directory.
+    /// `lattice.read_data` names a regular file LAMMPS can be given in one command, and is the
+    /// reference alone (not with `relax`, which would make another).
+    fn validate_read_data(&self) -> Check {
+        let Some(file) = &self.lattice.read_data else { return Ok(()) };
+        const FIELD: &str = "lattice.read_data";
+        one_command(FIELD, file)?;
+        if file.is_empty() || file.contains(['"', '\'', ' ', '\t']) {
+            return Err(SceneError::new(FIELD, format!("{file:?} is not accepted: a file path without blanks or quotes (LAMMPS reads it as one word)")));
+        }
+        if !std::fs::metadata(file).is_ok_and(|m| m.is_file()) {
+            return Err(SceneError::new(FIELD, format!("{file:?} is not a regular file (paths are relative to the working directory, as LAMMPS's are)")));
+        }
+        if self.lattice.relax {
+            return Err(SceneError::new(FIELD, "and lattice.relax = true both make the reference: give one (relax your structure in LAMMPS and read it, or let peribridge relax the perfect lattice)"));
+        }
+        if self.is_pure_pd() {
+            return Err(SceneError::new(FIELD, "a scene with no atoms runs no LAMMPS and has no atomistic structure: leave it out"));
+        }
+        Ok(())
+    }
+
     fn validate_potential_files(&self) -> Check {
         let style = self.material.pair_style.split_whitespace().next().unwrap_or_default();
         if !reads_potential_file(style) {

@@ -1,0 +1,60 @@
+//! The user's own reference structure (`lattice.read_data`): a LAMMPS data file read by LAMMPS
+//! itself (so that whatever its `read_data` accepts is accepted), each atom matched to the
+//! scene's site it sits on. The scene's partition (A, T, M, cells) stays the lattice's; the file
+//! moves the reference positions, as `lattice.relax` does with peribridge's own `minimize`.
+//! A structure that is not one atom per site — vacancies, interstitials, another lattice — is
+//! refused: every region, cell and PD point is defined on the sites.
+
+use std::collections::HashMap;
+
+use crate::error::InputError;
+use crate::lammps::Lammps;
+use crate::scene::{Geometry, Scene};
+
+/// Largest distance (in a0) of an atom from its site: surface relaxations are ~0.05 a0 (EAM
+/// aluminium's chain end 0.14 Å); half of it would already be ambiguous between neighbours.
+pub const MAX_OFFSET: f64 = 0.25;
+
+/// Sets `geometry`'s reference positions to the atoms of `lattice.read_data`.
+pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
+    let Some(file) = &scene.lattice.read_data else { return Ok(()) };
+    let bad = |why: String| -> anyhow::Error { InputError(format!("lattice.read_data: {file:?} {why}")).into() };
+    let dim = geometry.lattice.dim();
+    let mut lmp = Lammps::open_quiet()?;
+    lmp.commands(super::header(dim).iter().map(String::as_str))?;
+    lmp.command(&format!("read_data {file}")).map_err(|e| bad(format!("is not read by LAMMPS: {e}")))?;
+    let types = scene.site_types(geometry);
+    let index: HashMap<[i64; 3], usize> = geometry.sites.iter().enumerate().map(|(i, s)| (s.n, i)).collect();
+    let binv = crate::tensor::inverse(&geometry.lattice.basis, dim).expect("a lattice's basis is invertible");
+    let a0 = scene.lattice.a0;
+    let atoms = lmp.atoms()?;
+    if atoms.ids.len() != geometry.sites.len() {
+        return Err(bad(format!(
+            "holds {} atoms; the scene's domain has {} sites, and the structure must put one atom on each (vacancies and interstitials are not supported)",
+            atoms.ids.len(),
+            geometry.sites.len()
+        )));
+    }
+    let mut taken: Vec<Option<i64>> = vec![None; geometry.sites.len()];
+    let mut x_new = vec![[0.0; 3]; geometry.sites.len()];
+    for k in 0..atoms.ids.len() {
+        let (id, x) = (atoms.ids[k], atoms.x[k]);
+        let n: [i64; 3] = std::array::from_fn(|d| if d < dim { (0..dim).map(|e| x[e] * binv[e][d]).sum::<f64>().round() as i64 } else { 0 });
+        let site = index.get(&n).copied().filter(|&i| crate::lattice::norm(std::array::from_fn(|d| x[d] - geometry.sites[i].x[d])) <= MAX_OFFSET * a0);
+        let Some(i) = site else {
+            return Err(bad(format!("has atom {id} at {x:?} Å, more than {MAX_OFFSET} a0 from every site of the scene's lattice")));
+        };
+        if let Some(other) = taken[i] {
+            return Err(bad(format!("has atoms {other} and {id} on one site ({:?} Å)", geometry.sites[i].x)));
+        }
+        if atoms.types[k] != types[i] {
+            return Err(bad(format!("gives atom {id} type {}; its site has type {} (material.elements, lattice.ordering)", atoms.types[k], types[i])));
+        }
+        taken[i] = Some(id as i64);
+        x_new[i] = x;
+    }
+    for (s, x) in geometry.sites.iter_mut().zip(x_new) {
+        s.x = x;
+    }
+    Ok(())
+}

@@ -1,0 +1,82 @@
+//! The user's own reference structure (`lattice.read_data`): wave1d-eam's relaxed chain, as
+//! `peribridge export` wrote it (lammps_inputs/wave1d-eam/reference.data), read back instead of
+//! `lattice.relax = true` gives the same baseline and coupled run to the last bit (the file
+//! holds the positions in shortest round-trip form, which LAMMPS reads exactly); structures that
+//! are not one atom per site of the scene's type are refused, naming the field and the atom.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_peribridge");
+const DATA: &str = "lammps_inputs/wave1d-eam/reference.data";
+
+/// wave1d-eam with `lattice.read_data = data` in place of `relax = true`.
+fn scene(tmp: &Path, data: &str) -> PathBuf {
+    let text = std::fs::read_to_string("configs/wave1d-eam.toml").unwrap();
+    let relax = text.lines().find(|l| l.starts_with("relax = true")).unwrap();
+    let path = tmp.join("own.toml");
+    std::fs::write(&path, text.replace(relax, &format!("read_data = {data:?}"))).unwrap();
+    path
+}
+
+fn run(mode: &str, scene: &Path, out: &Path) -> std::process::Output {
+    Command::new(BIN).args([mode, scene.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()]).output().unwrap()
+}
+
+#[test]
+fn a_structure_read_from_a_data_file_is_the_reference_relax_would_make() {
+    let tmp = tempfile::tempdir().unwrap();
+    let own = scene(tmp.path(), DATA);
+    for mode in ["baseline", "run"] {
+        let (mine, theirs) = (tmp.path().join(format!("own-{mode}")), tmp.path().join(format!("relax-{mode}")));
+        let o = run(mode, &own, &mine);
+        assert!(o.status.success(), "{mode}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(run(mode, Path::new("configs/wave1d-eam.toml"), &theirs).status.success());
+        let read = |d: &Path| std::fs::read(d.join("energy.csv")).unwrap();
+        assert!(read(&mine) == read(&theirs), "{mode}: energy.csv differs from lattice.relax's");
+    }
+}
+
+/// Hostile structures: each refused with exit 2 naming `lattice.read_data` and what is wrong,
+/// nothing left behind.
+#[test]
+fn a_structure_off_the_scenes_sites_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(DATA).unwrap();
+    let atom = |id: usize| text.lines().find(|l| l.starts_with(&format!("{id} 1 "))).unwrap().to_string();
+    let shifted = {
+        let line = atom(100);
+        let w: Vec<&str> = line.split_whitespace().collect();
+        format!("100 1 {} 0.0 0.0", w[2].parse::<f64>().unwrap() + 1.0)
+    };
+    let cases: Vec<(&str, String, &str)> = vec![
+        ("vacancy", text.replace(&format!("{}\n", atom(7)), "").replace("1250 atoms", "1249 atoms"), "holds 1249 atoms"),
+        ("shifted", text.replace(&atom(100), &shifted), "atom 100"),
+        ("type", text.replace("1 atom types", "2 atom types").replace(&atom(5), &atom(5).replacen("5 1 ", "5 2 ", 1)), "type 2"),
+        ("garbage", "this is not a data file\n".to_string(), "holds 0 atoms"),
+        ("unreadable", "title\n\n10 atoms\n1 atom types\n\nAtoms\n\n1 1 x y z\n".to_string(), "is not read by LAMMPS"),
+    ];
+    for (name, data, says) in cases {
+        let file = tmp.path().join(format!("{name}.data"));
+        std::fs::write(&file, data).unwrap();
+        let own = scene(tmp.path(), file.to_str().unwrap());
+        for mode in ["baseline", "run"] {
+            let out = tmp.path().join(format!("{name}-{mode}"));
+            let o = run(mode, &own, &out);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{name} {mode}: {err}");
+            assert!(err.contains("lattice.read_data") && err.contains(says), "{name} {mode}: {err}");
+            assert!(!out.exists(), "{name} {mode}: {} left", out.display());
+        }
+    }
+    // At load: a missing file, and read_data with relax (two references).
+    let own = scene(tmp.path(), "no/such.data");
+    let o = Command::new(BIN).arg("check").arg(&own).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is not a regular file"));
+    let text = std::fs::read_to_string(scene(tmp.path(), DATA)).unwrap().replace("[lattice]", "[lattice]\nrelax = true");
+    std::fs::write(tmp.path().join("both.toml"), text).unwrap();
+    let o = Command::new(BIN).arg("check").arg(tmp.path().join("both.toml")).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("both make the reference"));
+}
