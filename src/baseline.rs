@@ -167,11 +167,11 @@ fn write_outputs(
             dir.write_field(&format!("field_{step}.csv"), dim, geometry.cell_centres.iter().zip(&cells))?;
         }
     }
-    report::write_energy(dir, &format!("{}: region energies (pure MD)", scene.name), samples)?;
+    report::write_energy(dir, &format!("{}: region energies (pure MD)", scene.name), samples, None)?;
     if dim == 1 {
         let curves: Vec<(u64, Vec<(f64, f64)>)> =
             profiles.iter().map(|(step, u)| (*step, geometry.sites.iter().zip(u).map(|(s, u)| (s.x[0], u[0])).collect())).collect();
-        report::plot_profiles(dir, &format!("{}: displacement (pure MD)", scene.name), geometry, &curves)?;
+        report::plot_profiles(dir, &format!("{}: displacement (pure MD)", scene.name), geometry, scene.time.macro_step, &curves)?;
     }
     Ok(())
 }

@@ -545,7 +545,7 @@ fn write_outputs(dir: &RunDir, rows: &[Row], tolerances: &[Tolerance], cheapest:
             .collect();
         crate::output::plot::scatter_plot(
             &dir.path(name),
-            &crate::output::plot::Axes { title, x: "cost / pure MD", y, marks: &[1.0] },
+            &crate::output::plot::Axes { title, x: "cost / pure MD", y, marks: &[(1.0, "pure MD".to_string())] },
             &points,
         )
     };

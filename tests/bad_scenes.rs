@@ -106,3 +106,15 @@ fn a_diamond_scene_is_for_the_material_command_only() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success() && text.contains("C44") && text.contains("GPa"), "{text}");
 }
+
+/// `output.profile_times` (ps) read as the macro steps of `output.profiles`: wave1d's Figs. 7
+/// and 8 at 13.5 and 30 ps are its profiles 2250 and 5000 (Δt_m = 0.006 ps).
+#[test]
+fn profile_times_in_ps_are_read_as_macro_steps() {
+    let text = std::fs::read_to_string("configs/wave1d.toml").unwrap();
+    let line = text.lines().find(|l| l.starts_with("profiles = ")).unwrap();
+    let s = Scene::parse(&text.replace(line, "profile_times = [30.0, 13.5]")).unwrap();
+    assert_eq!(s.output.profiles, vec![2250, 5000]);
+    assert_eq!(s.output.profiles, Scene::load(Path::new("configs/wave1d.toml")).unwrap().output.profiles);
+    assert!(s.output.profile_times.is_empty());
+}

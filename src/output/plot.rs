@@ -32,8 +32,41 @@ pub struct Axes<'a> {
     pub title: &'a str,
     pub x: &'a str,
     pub y: &'a str,
-    /// Vertical lines marking region boundaries (x positions).
-    pub marks: &'a [f64],
+    /// Vertical lines marking region boundaries: x positions and their labels ("A | T").
+    pub marks: &'a [(f64, String)],
+}
+
+/// How the i-th curve is drawn besides its colour, so that coinciding curves stay apart and the
+/// plot reads in grey print: a dash pattern (none: solid) and a marker shape.
+#[derive(Clone, Copy)]
+struct Look {
+    dash: Option<(u32, u32)>,
+    marker: usize,
+}
+
+const LOOKS: [Look; 6] = [
+    Look { dash: None, marker: 0 },
+    Look { dash: Some((10, 6)), marker: 1 },
+    Look { dash: Some((3, 4)), marker: 2 },
+    Look { dash: Some((14, 4)), marker: 3 },
+    Look { dash: None, marker: 1 },
+    Look { dash: Some((6, 6)), marker: 2 },
+];
+
+/// Markers drawn along each curve (evenly over its points): enough to tell curves apart,
+/// few enough not to hide them.
+const MARKERS_PER_CURVE: usize = 12;
+
+/// A marker of shape `k` (circle, triangle, cross, square) at a pixel offset, for the chart
+/// and the legend alike.
+fn marker<DB: DrawingBackend>(k: usize, colour: RGBColor) -> DynElement<'static, DB, (i32, i32)> {
+    let style = colour.stroke_width(2);
+    match k % 4 {
+        0 => Circle::new((0, 0), 4, style).into_dyn(),
+        1 => TriangleMarker::new((0, 0), 5, style).into_dyn(),
+        2 => Cross::new((0, 0), 4, style).into_dyn(),
+        _ => plotters::element::Rectangle::new([(-4, -4), (4, 4)], style).into_dyn(),
+    }
 }
 
 const COLOURS: [RGBColor; 6] = [
@@ -88,36 +121,52 @@ fn chart<'a>(
         .label_style(("sans-serif", 16))
         .y_label_formatter(&|v| tick(*v, y1 - y0))
         .draw()?;
-    for &m in axes.marks {
-        chart.draw_series(LineSeries::new([(m, y0), (m, y1)], BLACK.mix(0.3)))?;
+    for (m, label) in axes.marks {
+        chart.draw_series(LineSeries::new([(*m, y0), (*m, y1)], BLACK.mix(0.4)))?;
+        chart.draw_series([EmptyElement::at((*m, y1)) + Text::new(label.clone(), (4, 4), ("sans-serif", 15))])?;
     }
     Ok(chart)
 }
 
-/// Draws `series` into a 1000×600 PNG at `path`.
+/// Draws `series` into a 1200×600 PNG at `path`: each curve in its colour, dash pattern and
+/// marker, the legend in a panel of its own right of the chart (never over the data); a series
+/// with no finite point is left out of both.
 pub fn line_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<()> {
     register_font();
     let err = |e: &dyn std::fmt::Display| anyhow!("plot {}: {e}", path.display());
-    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
+    let series: Vec<&Series> = series.iter().filter(|s| s.points.iter().any(|p| p.0.is_finite() && p.1.is_finite())).collect();
+    let root = BitMapBackend::new(path, (1200, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let (x0, x1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
+    let (plot, legend) = root.split_horizontally(960);
+    let (x0, x1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).chain(axes.marks.iter().map(|m| m.0)));
     let (y0, y1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
-    let mut chart = chart(&root, axes, (x0, x1), (y0, y1)).map_err(|e| err(&e))?;
+    let mut chart = chart(&plot, axes, (x0, x1), (y0, y1)).map_err(|e| err(&e))?;
     for (i, s) in series.iter().enumerate() {
-        let colour = COLOURS[i % COLOURS.len()];
-        chart
-            .draw_series(LineSeries::new(s.points.iter().copied(), colour.stroke_width(2)))
-            .map_err(|e| err(&e))?
-            .label(s.label.clone())
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .draw()
+        let (colour, look) = (COLOURS[i % COLOURS.len()], LOOKS[i % LOOKS.len()]);
+        let points: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+        match look.dash {
+            None => chart.draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(2))).map(|_| ()),
+            Some((on, off)) => chart.draw_series(DashedLineSeries::new(points.iter().copied(), on, off, colour.stroke_width(2))).map(|_| ()),
+        }
         .map_err(|e| err(&e))?;
+        let every = points.len().div_ceil(MARKERS_PER_CURVE).max(1);
+        // Staggered by the curve's index, so that the markers of coinciding curves do not overlap.
+        let start = (i * every / LOOKS.len()).min(points.len().saturating_sub(1));
+        chart
+            .draw_series(points.iter().skip(start).step_by(every).map(|&p| EmptyElement::at(p) + marker(look.marker, colour)))
+            .map_err(|e| err(&e))?;
+        let y = 60 + 28 * i as i32;
+        let sample: Vec<(i32, i32)> = match look.dash {
+            None => vec![(10, y), (50, y)],
+            Some(_) => vec![(10, y), (22, y)],
+        };
+        legend.draw(&PathElement::new(sample, colour.stroke_width(2))).map_err(|e| err(&e))?;
+        if look.dash.is_some() {
+            legend.draw(&PathElement::new([(34, y), (50, y)], colour.stroke_width(2))).map_err(|e| err(&e))?;
+        }
+        legend.draw(&(EmptyElement::at((30, y)) + marker(look.marker, colour))).map_err(|e| err(&e))?;
+        legend.draw(&Text::new(s.label.clone(), (58, y - 8), ("sans-serif", 15))).map_err(|e| err(&e))?;
+    }
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }
@@ -131,7 +180,7 @@ pub fn scatter_plot(path: &Path, axes: &Axes, points: &[(String, (f64, f64))]) -
     let root = BitMapBackend::new(path, (1000, chart_height + 20 + line * points.len() as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let (upper, lower) = root.split_vertically(chart_height);
-    let (x0, x1) = range(points.iter().map(|p| p.1 .0).chain(axes.marks.iter().copied()));
+    let (x0, x1) = range(points.iter().map(|p| p.1 .0).chain(axes.marks.iter().map(|m| m.0)));
     let (y0, y1) = range(points.iter().map(|p| p.1 .1));
     let mut chart = chart(&upper, axes, (x0, x1), (y0, y1)).map_err(|e| err(&e))?;
     for (i, (label, p)) in points.iter().enumerate() {

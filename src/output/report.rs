@@ -9,36 +9,55 @@ use super::RunDir;
 use crate::diagnostics::EnergySample;
 use crate::scene::{Geometry, Region, Scene};
 
-/// `energy.csv` and `energy.png` (region energies relative to E(0)).
-pub fn write_energy(dir: &RunDir, title: &str, samples: &[EnergySample]) -> Result<()> {
+/// `energy.csv` and `energy.png`: the region energies against time, their total, and with an
+/// absorber the energy it has taken out (`absorbed`, cumulative at each sample: then the CSV
+/// gains `E_absorbed_eV`, and E_total + E_absorbed is the balance that must stay at E(0)).
+/// Regions with no energy at any sample (a pure-PD run has no A or T) are left out of the plot,
+/// not drawn as a line at zero.
+pub fn write_energy(dir: &RunDir, title: &str, samples: &[EnergySample], absorbed: Option<&[f64]>) -> Result<()> {
+    let mut header = vec!["t_ps", "E_atomistic_eV", "E_transition_eV", "E_macro_eV", "E_total_eV"];
+    if absorbed.is_some() {
+        header.push("E_absorbed_eV");
+    }
     dir.write_csv(
         "energy.csv",
-        &["t_ps", "E_atomistic_eV", "E_transition_eV", "E_macro_eV", "E_total_eV"],
-        samples.iter().map(|s| vec![s.t, s.regions[0], s.regions[1], s.regions[2], s.total()]),
+        &header,
+        samples.iter().enumerate().map(|(k, s)| {
+            let mut row = vec![s.t, s.regions[0], s.regions[1], s.regions[2], s.total()];
+            row.extend(absorbed.map(|a| a[k]));
+            row
+        }),
     )?;
     let e0 = samples.first().map_or(1.0, EnergySample::total);
-    let names = ["atomistic", "transition", "macro"];
-    let mut series: Vec<Series> =
-        (0..3).map(|r| Series::new(format!("E_{} / E0", names[r]), samples.iter().map(|s| (s.t, s.regions[r] / e0)).collect())).collect();
-    series.push(Series::new("E_total / E0", samples.iter().map(|s| (s.t, s.total() / e0)).collect()));
+    let names = ["A (atomistic)", "T (transition)", "M (macro)"];
+    let mut series: Vec<Series> = (0..3)
+        .filter(|&r| samples.iter().any(|s| s.regions[r] != 0.0))
+        .map(|r| Series::new(format!("E in {} / E0", names[r]), samples.iter().map(|s| (s.t, s.regions[r] / e0)).collect()))
+        .collect();
+    series.push(Series::new("E total / E0", samples.iter().map(|s| (s.t, s.total() / e0)).collect()));
+    if let Some(a) = absorbed {
+        series.push(Series::new("absorbed / E0", samples.iter().zip(a).map(|(s, a)| (s.t, a / e0)).collect()));
+    }
     line_plot(&dir.path("energy.png"), &Axes { title, x: "t (ps)", y: "E / E(0)", marks: &[] }, &series)
 }
 
-/// `profiles.png`: u(x) at each output macro step, with the region boundaries marked.
-pub fn plot_profiles(dir: &RunDir, title: &str, geometry: &Geometry, profiles: &[(u64, Vec<(f64, f64)>)]) -> Result<()> {
+/// `profiles.png`: u(x) at each output macro step (labelled in ps), with the region boundaries
+/// marked.
+pub fn plot_profiles(dir: &RunDir, title: &str, geometry: &Geometry, macro_step: f64, profiles: &[(u64, Vec<(f64, f64)>)]) -> Result<()> {
     if profiles.is_empty() {
         return Ok(());
     }
-    let series: Vec<Series> = profiles.iter().map(|(step, p)| Series::new(format!("{step} Δt_m"), p.clone())).collect();
+    let series: Vec<Series> =
+        profiles.iter().map(|(step, p)| Series::new(format!("t = {} ps ({step} Δt_m)", (*step as f64 * macro_step * 1e6).round() / 1e6), p.clone())).collect();
     let marks = region_marks(geometry);
     line_plot(&dir.path("profiles.png"), &Axes { title, x: "x (Å)", y: "u (Å)", marks: &marks }, &series)
 }
 
-/// x positions of the A|T and T|M boundaries (1-D; none in a pure-PD scene).
-pub fn region_marks(geometry: &Geometry) -> Vec<f64> {
+/// The A | T and T | M boundaries along x, labelled (1-D; none in a pure-PD scene).
+pub fn region_marks(geometry: &Geometry) -> Vec<(f64, String)> {
     let a0 = geometry.lattice.a0;
     let (a, t) = (geometry.atomistic_box.1[0], geometry.inner_box.1[0]);
-    [a, t].iter().filter(|&&n| n > 0).map(|&n| (n as f64 - 0.5) * a0).collect()
+    [(a, "A | T"), (t, "T | M")].iter().filter(|m| m.0 > 0).map(|&(n, label)| ((n as f64 - 0.5) * a0, label.to_string())).collect()
 }
 
 /// The summary's header: mode, scene echo, versions, machine and region sizes; `metrics` last.

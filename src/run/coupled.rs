@@ -904,13 +904,16 @@ fn drive(
         dir.write_csv(&format!("profile_{step}.csv"), &crate::output::PROFILE_HEADER, atoms.iter().chain(points).map(|p| vec![p.0, p.1]))?;
         dir.write_csv(&format!("profile_{step}_macro.csv"), &crate::output::PROFILE_HEADER, points.iter().map(|p| vec![p.0, p.1]))?;
     }
-    report::write_energy(&dir, &format!("{}: region energies (coupled, filter {:?})", scene.name, scene.filter.kind), &samples)?;
+    let filter = format!("{:?}", scene.filter.kind).to_lowercase();
+    let absorbed = c.zone.borrow().absorber.is_some().then_some(removed.as_slice());
+    report::write_energy(&dir, &format!("{}: region energies (coupled, filter {filter})", scene.name), &samples, absorbed)?;
     let curves: Vec<(u64, Vec<(f64, f64)>)> = profiles.iter().map(|(s, a, p)| (*s, a.iter().chain(p).copied().collect())).collect();
     if c.geometry.lattice.dim() == 1 {
         report::plot_profiles(
             &dir,
-            &format!("{}: displacement (coupled, filter {:?})", scene.name, scene.filter.kind),
+            &format!("{}: displacement (coupled, filter {filter})", scene.name),
             &c.geometry,
+            scene.time.macro_step,
             &curves,
         )?;
     }

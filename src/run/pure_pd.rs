@@ -85,11 +85,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
             dir.write_field(&format!("field_{step}.csv"), dim, body.x.iter().zip(u))?;
         }
     }
-    report::write_energy(&dir, &format!("{}: energy (pure PD)", scene.name), &samples)?;
+    report::write_energy(&dir, &format!("{}: energy (pure PD)", scene.name), &samples, None)?;
     if dim == 1 {
         let curves: Vec<(u64, Vec<(f64, f64)>)> =
             profiles.iter().map(|(step, u)| (*step, body.x.iter().zip(u).map(|(x, u)| (x[0], u[0])).collect())).collect();
-        report::plot_profiles(&dir, &format!("{}: displacement (pure PD)", scene.name), &geometry, &curves)?;
+        report::plot_profiles(&dir, &format!("{}: displacement (pure PD)", scene.name), &geometry, scene.time.macro_step, &curves)?;
     }
     let mut metrics = json!({
         "residual_energy": null,

@@ -415,6 +415,10 @@ pub struct OutputSpec {
     /// Profile (1-D) or field (2-D, 3-D) snapshots, in macro steps Δt_m.
     #[serde(default)]
     pub profiles: Vec<u64>,
+    /// Profile (field) snapshot times in ps, each a whole number of macro steps: added to
+    /// `profiles` when the scene is read.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub profile_times: Vec<f64>,
     /// Interval of the energy samples (ps); default 100 MD steps.
     #[serde(default)]
     pub energy_interval: Option<f64>,
@@ -446,7 +450,8 @@ impl Scene {
 
     /// Parses and validates scene text.
     pub fn parse(text: &str) -> Result<Scene, SceneError> {
-        let scene: Scene = toml::from_str(text).map_err(SceneError::from_toml)?;
+        let mut scene: Scene = toml::from_str(text).map_err(SceneError::from_toml)?;
+        scene.take_profile_times()?;
         scene.validate()?;
         Ok(scene)
     }

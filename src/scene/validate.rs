@@ -106,6 +106,26 @@ fn per_axis(field: &str, v: &[usize], dim: usize, kind: LatticeKind) -> Check {
 }
 
 impl Scene {
+    /// Moves `output.profile_times` (ps) into `output.profiles` (macro steps), each time a whole
+    /// number of macro steps within the run.
+    pub(super) fn take_profile_times(&mut self) -> Check {
+        const FIELD: &str = "output.profile_times";
+        if self.output.profile_times.is_empty() {
+            return Ok(());
+        }
+        for &t in &self.output.profile_times {
+            multiple(FIELD, t, "time.macro_step", self.time.macro_step)?;
+            if t > self.time.duration * (1.0 + 1e-12) {
+                return Err(SceneError::new(FIELD, format!("{} ps is after the run's end, time.duration = {} ps", num(t), num(self.time.duration))));
+            }
+            self.output.profiles.push((t / self.time.macro_step).round() as u64);
+        }
+        self.output.profile_times.clear();
+        self.output.profiles.sort_unstable();
+        self.output.profiles.dedup();
+        Ok(())
+    }
+
     pub(super) fn validate(&self) -> Check {
         if self.version != SCENE_VERSION {
             return Err(SceneError::new(
