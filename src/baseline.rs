@@ -31,13 +31,18 @@ fn displacements(x: &[f64], geometry: &Geometry) -> Vec<[f64; 3]> {
     geometry.sites.iter().enumerate().map(|(i, s)| [0, 1, 2].map(|d| x[3 * i + d] - s.x[d])).collect()
 }
 
+/// Where a baseline of `scene` goes without `--out`: `runs/<name>-baseline`.
+pub fn default_out(scene: &Scene) -> PathBuf {
+    PathBuf::from(format!("runs/{}-baseline", scene.name))
+}
+
 /// Runs the baseline of `scene` and writes its run directory.
 pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     scene.check_runnable().map_err(InputError::from)?;
     crate::interrupt::install();
     let wall = Instant::now();
     md::check_md_step(scene, opts.force)?;
-    let target = opts.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}-baseline", scene.name)));
+    let target = opts.out.clone().unwrap_or_else(|| default_out(scene));
     // Claimed first: a second run of the target is refused before this one's set-up.
     let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
     let geometry = md::reference_geometry(scene)?;

@@ -21,6 +21,11 @@ use crate::scene::{Geometry, InitialCondition, Region, Scene};
 /// Thermo columns of the exported input, in order.
 pub const THERMO_COLUMNS: [&str; 4] = ["step", "time", "c_e_total", "c_e_atomistic"];
 
+/// Where an export of `scene` goes without `--out`: `lammps_inputs/<name>`.
+pub fn default_out(scene: &Scene) -> PathBuf {
+    PathBuf::from(format!("lammps_inputs/{}", scene.name))
+}
+
 /// Writes the scene's LAMMPS input into `target` (default `lammps_inputs/<name>`), replaced
 /// only with `force`; returns the directory.
 pub fn export(scene: &Scene, target: Option<PathBuf>, force: bool) -> Result<PathBuf> {
@@ -31,7 +36,7 @@ pub fn export(scene: &Scene, target: Option<PathBuf>, force: bool) -> Result<Pat
             "its data file and initial condition are written for one atom type on the chain and the triangular lattice",
         )
         .map_err(crate::error::InputError::from)?;
-    let target = target.unwrap_or_else(|| PathBuf::from(format!("lammps_inputs/{}", scene.name)));
+    let target = target.unwrap_or_else(|| default_out(scene));
     let claim = Claim::new(&target, force).map_err(crate::error::InputError::from)?;
     // The checks a baseline makes before it starts: the MD step's stability, the analytic form
     // against LAMMPS, a pulse that moves something.

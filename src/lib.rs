@@ -21,6 +21,7 @@ pub mod material;
 pub mod md;
 pub mod mmmd;
 pub mod output;
+pub mod parallel;
 pub mod peridynamics;
 pub mod rk;
 pub mod run;

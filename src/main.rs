@@ -205,16 +205,49 @@ fn report(mode: &str, s: &Scene, dir: &Path, summary: &serde_json::Value) {
     println!("  plots: {0}/energy.png{1}", dir.display(), if chain { format!(", {}/profiles.png", dir.display()) } else { String::new() });
 }
 
+/// Under `mpirun -np N` (src/parallel.rs): what a command does on ranks other than 0, which
+/// run it alongside rank 0 wherever LAMMPS is involved, write into `scratch`, and say nothing.
+/// Commands without LAMMPS run on rank 0 alone; coupled runs are serial so far (issue 15).
+fn under_mpi(command: &Command) -> anyhow::Result<bool> {
+    let (_, size) = peribridge::parallel::launcher();
+    if size == 1 {
+        return Ok(true);
+    }
+    let serial = |what: &str| -> anyhow::Result<bool> {
+        Err(InputError(format!("{what} is serial so far: start it without mpirun (under mpirun -np N, `baseline`, `export`, `material` and `check` run LAMMPS on N ranks)")).into())
+    };
+    match command {
+        Command::Run { scene: Some(scene), .. } if load(scene)?.is_pure_pd() => Ok(peribridge::parallel::is_writer()),
+        Command::Run { .. } => serial("a coupled run (`peribridge run`)"),
+        Command::Rk { .. } => serial("`peribridge rk`"),
+        Command::Sweep { .. } => serial("`peribridge sweep`"),
+        Command::Compare { .. } | Command::Overlay { .. } => Ok(peribridge::parallel::is_writer()),
+        _ => Ok(true),
+    }
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
+    if !under_mpi(&cli.command)? {
+        return Ok(());
+    }
+    // Ranks other than 0 write what rank 0 writes into a scratch directory of their own.
+    let scratch = if peribridge::parallel::is_writer() { None } else { Some(peribridge::parallel::Scratch::new()?) };
+    let stand_in = |target: PathBuf| scratch.as_ref().map_or(target.clone(), |s| s.stand_in(&target));
     match cli.command {
         Command::Export { scene, out, force } => {
-            let dir = peribridge::export::export(&load(&scene)?, out, force)?;
+            let s = load(&scene)?;
+            let out = out.or_else(|| scratch.is_some().then(|| peribridge::export::default_out(&s))).map(stand_in);
+            let dir = peribridge::export::export(&s, out, force)?;
             println!("{}: LAMMPS input written to {} (run it there with `lmp -in in.lammps`)", scene.display(), dir.display());
             Ok(())
         }
         Command::Baseline { scene, args } => {
             let s = load(&scene)?;
-            let outcome = peribridge::baseline::run(&s, &args.options())?;
+            let mut opts = args.options();
+            if scratch.is_some() {
+                opts.out = Some(stand_in(opts.out.unwrap_or_else(|| peribridge::baseline::default_out(&s))));
+            }
+            let outcome = peribridge::baseline::run(&s, &opts)?;
             report("baseline", &s, &outcome.dir, &outcome.summary);
             Ok(())
         }
@@ -467,6 +500,10 @@ fn main() -> ExitCode {
         default_hook(info)
     }));
     let cli = Cli::parse();
+    if !peribridge::parallel::is_writer() {
+        // Rank 0 speaks for the job (src/parallel.rs).
+        let _ = peribridge::parallel::silence();
+    }
     let result = run(cli);
     // Every LAMMPS instance is closed by now: end MPI, which removes MPICH's shared-memory
     // segment (left in /dev/shm by every process otherwise).

@@ -94,6 +94,7 @@ impl Lammps {
         let lmp = Lammps { ptr, anchors: Vec::new() };
         lmp.check("(open)")?;
         lmp.check_int_sizes()?;
+        lmp.check_communicator()?;
         Ok(lmp)
     }
 
@@ -119,6 +120,22 @@ impl Lammps {
             .map(|s| s.to_string_lossy().trim().to_string())
             .unwrap_or_else(|_| "(unreadable LAMMPS message)".into());
         Err(LammpsError::Command { command: command.to_string(), message })
+    }
+
+    /// LAMMPS's MPI_COMM_WORLD must be the launcher's job: an `mpirun` of another MPI than the
+    /// one LAMMPS links starts N processes that each see a world of one, and would run the
+    /// same thing N times over.
+    fn check_communicator(&self) -> Result<()> {
+        let (rank, size) = crate::parallel::launcher();
+        let (world_rank, world_size) = (self.extract_setting("world_rank"), self.extract_setting("world_size"));
+        if world_size as usize != size || world_rank as usize != rank {
+            return Err(LammpsError::Open(format!(
+                "the launcher started rank {rank} of {size}, but LAMMPS's MPI sees rank {world_rank} of {world_size}: this mpirun belongs to another MPI than the one LAMMPS links (LAMMPS from {}, {}); start peribridge with that MPI's mpirun (for the wheel's LAMMPS, .venv/bin/mpirun)",
+                self.build_info().source,
+                if self.build_info().has_mpi { "built with MPI" } else { "built without MPI" }
+            )));
+        }
+        Ok(())
     }
 
     fn check_int_sizes(&self) -> Result<()> {

@@ -27,18 +27,23 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
     let index: HashMap<[i64; 3], usize> = geometry.sites.iter().enumerate().map(|(i, s)| (s.n, i)).collect();
     let binv = crate::tensor::inverse(&geometry.lattice.basis, dim).expect("a lattice's basis is invertible");
     let a0 = scene.lattice.a0;
-    let atoms = lmp.atoms()?;
-    if atoms.ids.len() != geometry.sites.len() {
+    let n = lmp.natoms();
+    if n != geometry.sites.len() {
         return Err(bad(format!(
-            "holds {} atoms; the scene's domain has {} sites, and the structure must put one atom on each (vacancies and interstitials are not supported)",
-            atoms.ids.len(),
+            "holds {n} atoms; the scene's domain has {} sites, and the structure must put one atom on each (vacancies and interstitials are not supported)",
             geometry.sites.len()
         )));
     }
+    // Gathered in id order over every rank (`mpirun`): positions, and the types through a
+    // per-atom compute (gathers are of doubles).
+    let ids_needed = |e: crate::lammps::LammpsError| bad(format!("needs atom ids 1 to {n}, each once (LAMMPS's gather: {e})"));
+    let xs = lmp.gather("x", 3).map_err(ids_needed)?;
+    lmp.command("compute peribridge_type all property/atom type")?;
+    let ts = lmp.gather("c_peribridge_type", 1).map_err(ids_needed)?;
     let mut taken: Vec<Option<i64>> = vec![None; geometry.sites.len()];
     let mut x_new = vec![[0.0; 3]; geometry.sites.len()];
-    for k in 0..atoms.ids.len() {
-        let (id, x) = (atoms.ids[k], atoms.x[k]);
+    for k in 0..n {
+        let (id, x) = (k + 1, [xs[3 * k], xs[3 * k + 1], xs[3 * k + 2]]);
         let n: [i64; 3] = std::array::from_fn(|d| if d < dim { (0..dim).map(|e| x[e] * binv[e][d]).sum::<f64>().round() as i64 } else { 0 });
         let site = index.get(&n).copied().filter(|&i| crate::lattice::norm(std::array::from_fn(|d| x[d] - geometry.sites[i].x[d])) <= MAX_OFFSET * a0);
         let Some(i) = site else {
@@ -47,8 +52,8 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
         if let Some(other) = taken[i] {
             return Err(bad(format!("has atoms {other} and {id} on one site ({:?} Å)", geometry.sites[i].x)));
         }
-        if atoms.types[k] != types[i] {
-            return Err(bad(format!("gives atom {id} type {}; its site has type {} (material.elements, lattice.ordering)", atoms.types[k], types[i])));
+        if ts[k] != types[i] as f64 {
+            return Err(bad(format!("gives atom {id} type {}; its site has type {} (material.elements, lattice.ordering)", ts[k], types[i])));
         }
         taken[i] = Some(id as i64);
         x_new[i] = x;
