@@ -124,10 +124,10 @@ fn input_script(scene: &Scene, g: &Geometry) -> String {
         "# c_e_total = E - E_perfect of the whole domain, c_e_atomistic = the same of A (eV); their".into(),
         "# ratio at a time t against v_e_total at step 0 is peribridge's residual energy.".into(),
     ];
-    lines.extend(md::header(dim));
+    lines.extend(crate::lammps_input::header(dim));
     lines.push("read_data reference.data".into());
     lines.push("# The potential as the scene gives it; LAMMPS looks for potential files here and in $LAMMPS_POTENTIALS.".into());
-    lines.extend(md::potential_verbatim(scene));
+    lines.extend(crate::lammps_input::potential_verbatim(scene));
     lines.push(format!("timestep {:?}", scene.time.md_step));
     lines.push("neigh_modify every 1 delay 0 check yes".into());
     if a_ids.is_empty() {

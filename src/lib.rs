@@ -16,6 +16,7 @@ pub mod initial;
 pub mod interrupt;
 #[allow(unsafe_code)]
 pub mod lammps;
+pub mod lammps_input;
 pub mod lattice;
 pub mod material;
 pub mod md;

@@ -138,7 +138,7 @@ pub fn callback_cost(steps: u64) -> Result<(Line, Line, f64)> {
     let inside = std::rc::Rc::new(std::cell::Cell::new(0.0));
     let open = |with_callback: bool| -> Result<Lammps> {
         let mut lmp = Lammps::open_quiet()?;
-        let script = md::header(2)
+        let script = crate::lammps_input::header(2)
             .into_iter()
             .chain(["region box block -10 700 -10 400 -0.5 0.5 units box".to_string(), "create_box 1 box".into()])
             .chain(["mass * 26.98".into(), "pair_style morse 4.317".into(), "pair_coeff * * 0.0965 2.71 2.878".into()])

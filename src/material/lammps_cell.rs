@@ -93,7 +93,7 @@ impl LammpsCell {
         }
         let l = lammps_form(&cell0);
         let mut lmp = Lammps::open_quiet()?;
-        let mut header = crate::md::header(dim);
+        let mut header = crate::lammps_input::header(dim);
         header[2] = "boundary p p p".into();
         lmp.commands(header.iter().map(String::as_str))?;
         let zlo = if dim == 2 { -0.5 * l[2][2] } else { 0.0 };
@@ -107,7 +107,7 @@ impl LammpsCell {
             l[2][1]
         ))?;
         lmp.command(&format!("create_box {} cell", scene.type_count()))?;
-        lmp.commands(crate::md::potential(scene).iter().map(String::as_str))?;
+        lmp.commands(crate::lammps_input::potential(scene).iter().map(String::as_str))?;
         let range = |d: usize| if d < dim { 0..reps } else { 0..1 };
         let (mut frac, mut types) = (Vec::new(), Vec::new());
         for i in range(0) {

@@ -10,53 +10,12 @@ use std::path::Path;
 use crate::error::InputError;
 use crate::lammps::{validate_in_child, Lammps, Result, Tag};
 use crate::material::check::check_against_lammps;
+use crate::lammps_input::{header, potential};
 use crate::scene::Scene;
 
 /// Per-atom energy computes every sampler reads.
 pub const PE_COMPUTE: &str = "pe_atom";
 pub const KE_COMPUTE: &str = "ke_atom";
-
-/// The header of every LAMMPS instance of a scene, up to (not including) `create_box`:
-/// `metal` units and free (shrink-wrapped) boundaries on the lattice's axes, periodic on the
-/// others (atoms lie at 0 there and the box is wider than the cutoff, so no atom sees an image).
-pub fn header(dim: usize) -> Vec<String> {
-    let bound: Vec<&str> = (0..3).map(|d| if d < dim { "s" } else { "p" }).collect();
-    vec![
-        "units metal".into(),
-        format!("dimension {}", if dim == 2 { 2 } else { 3 }),
-        format!("boundary {}", bound.join(" ")),
-        "atom_style atomic".into(),
-        "atom_modify map array sort 0 0.0".into(),
-    ]
-}
-
-/// The potential lines of the scene, verbatim, after `create_box`; a potential file found
-/// among the linked LAMMPS's potentials is named by its full path.
-pub fn potential(scene: &Scene) -> Vec<String> {
-    potential_lines(scene, &scene.resolved_pair_coeff())
-}
-
-/// The same with the `pair_coeff` lines exactly as the scene gives them (for an input that must
-/// run on another machine: LAMMPS finds the files there in its working directory or
-/// `$LAMMPS_POTENTIALS`).
-pub fn potential_verbatim(scene: &Scene) -> Vec<String> {
-    potential_lines(scene, &scene.material.pair_coeff)
-}
-
-/// `mass * M` first for one species (as before the type map: an `eam/alloy` file's own mass
-/// then wins, see docs/lammps.md); `material.masses` after `pair_coeff`, so that they win.
-fn potential_lines(scene: &Scene, pair_coeff: &[String]) -> Vec<String> {
-    let mut v = Vec::new();
-    if let Some(m) = scene.material.mass {
-        v.push(format!("mass * {m}"));
-    }
-    v.push(format!("pair_style {}", scene.material.pair_style));
-    v.extend(pair_coeff.iter().map(|c| format!("pair_coeff {c}")));
-    for (t, m) in scene.material.masses.iter().flatten().enumerate() {
-        v.push(format!("mass {} {m}", t + 1));
-    }
-    v
-}
 
 /// Opens LAMMPS with the scene's sites (reference positions) as atoms 1..=N in an open box
 /// (shrink-wrapped on the lattice axes), the potential and the time step.

@@ -21,7 +21,7 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
     let bad = |why: String| -> anyhow::Error { InputError(format!("lattice.read_data: {file:?} {why}")).into() };
     let dim = geometry.lattice.dim();
     let mut lmp = Lammps::open_quiet()?;
-    lmp.commands(super::header(dim).iter().map(String::as_str))?;
+    lmp.commands(crate::lammps_input::header(dim).iter().map(String::as_str))?;
     lmp.command(&format!("read_data {file}")).map_err(|e| bad(format!("is not read by LAMMPS: {e}")))?;
     let types = scene.site_types(geometry);
     let index: HashMap<[i64; 3], usize> = geometry.sites.iter().enumerate().map(|(i, s)| (s.n, i)).collect();
