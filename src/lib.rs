@@ -25,6 +25,7 @@ pub mod peridynamics;
 pub mod rk;
 pub mod run;
 pub mod scene;
+pub mod stability;
 pub mod sweep;
 pub mod tensor;
 pub mod units;

@@ -124,6 +124,19 @@ enum Command {
         #[command(subcommand)]
         what: BenchKind,
     },
+    /// The per-method stability map (docs/stability.md): largest stable steps and growth rates
+    /// under held strain, measured against their linearised theory; writes stability.csv and
+    /// stability.png.
+    Stability {
+        /// Scene file (TOML) with `material.analytic`, e.g. configs/wave1d.toml.
+        scene: PathBuf,
+        /// Directory for stability.csv and stability.png.
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+        /// No line per measurement.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// The paper's Figs. 7–9 over several runs of one scene: profiles_<step>.png, residual.png.
     Overlay {
         /// Directory for the figures.
@@ -291,6 +304,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&cases)?)?;
             }
+            Ok(())
+        }
+        Command::Stability { scene, out, quiet } => {
+            let s = load(&scene)?;
+            let map = peribridge::stability::run(&s, &peribridge::stability::Options { out: out.clone(), progress: !quiet })?;
+            println!("{} rows: {}, {}", map.rows.len(), out.join("stability.csv").display(), out.join("stability.png").display());
             Ok(())
         }
         Command::Overlay { out, runs } => {

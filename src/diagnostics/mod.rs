@@ -34,19 +34,26 @@ pub fn guard_atoms(step: u64, geometry: &Geometry, sites: &[usize], x: &[f64], v
 /// by its id, region, reference position, displacement and velocity.
 pub fn runaway_atom(geometry: &Geometry, sites: &[usize], x: &[f64], v: &[f64]) -> Option<String> {
     let bound = MAX_DISPLACEMENT * geometry.lattice.a0;
-    sites.iter().enumerate().find_map(|(k, &i)| {
-        let s = &geometry.sites[i];
+    let place = |k: usize| {
+        let s = &geometry.sites[sites[k]];
+        (s.x, format!("{:?} region, ", s.region))
+    };
+    runaway_among(sites.len(), place, bound, x, v)
+}
+
+/// The first of `n` atoms (LAMMPS's arrays `x`, `v` by id) that is not finite or has moved
+/// more than `bound` (Å) from its reference position: `place(k)` gives atom k's reference
+/// position and where it is (a region, or nothing for a periodic cell), for the diagnosis.
+pub fn runaway_among(n: usize, place: impl Fn(usize) -> ([f64; 3], String), bound: f64, x: &[f64], v: &[f64]) -> Option<String> {
+    (0..n).find_map(|k| {
+        let (reference, region) = place(k);
         let (xi, vi) = (&x[3 * k..3 * k + 3], &v[3 * k..3 * k + 3]);
-        let u = [xi[0] - s.x[0], xi[1] - s.x[1], xi[2] - s.x[2]];
+        let u = [xi[0] - reference[0], xi[1] - reference[1], xi[2] - reference[2]];
         let bad = u.iter().any(|c| !c.is_finite() || c.abs() > bound) || vi.iter().any(|c| !c.is_finite());
         bad.then(|| {
             format!(
-                "atom {} ({:?} region, reference x = {:?}) has u = {:?} Å, v = {:?} Å/ps (accepted: finite, |u| ≤ {bound:.3} Å)",
+                "atom {} ({region}reference x = {reference:?}) has u = {u:?} Å, v = {vi:?} Å/ps (accepted: finite, |u| ≤ {bound:.3} Å)",
                 k + 1,
-                s.region,
-                s.x,
-                u,
-                vi
             )
         })
     })

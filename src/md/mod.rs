@@ -18,7 +18,13 @@ pub const KE_COMPUTE: &str = "ke_atom";
 /// `metal` units and free (shrink-wrapped) boundaries on the lattice's axes, periodic on the
 /// others (atoms lie at 0 there and the box is wider than the cutoff, so no atom sees an image).
 pub fn header(dim: usize) -> Vec<String> {
-    let bound: Vec<&str> = (0..3).map(|d| if d < dim { "s" } else { "p" }).collect();
+    header_with(dim, false)
+}
+
+/// [`header`], or with `periodic` every axis periodic (a periodic cell of the lattice, whose
+/// box the caller sizes to a whole number of cells).
+pub fn header_with(dim: usize, periodic: bool) -> Vec<String> {
+    let bound: Vec<&str> = (0..3).map(|d| if d < dim && !periodic { "s" } else { "p" }).collect();
     vec![
         "units metal".into(),
         format!("dimension {}", if dim == 2 { 2 } else { 3 }),
@@ -145,12 +151,27 @@ pub fn check_md_step(scene: &Scene, force: bool) -> anyhow::Result<Option<f64>> 
 /// bins", which name no atom; the guard, given the positions LAMMPS still holds, names the
 /// atom, its region and its displacement. `sites` are the scene's sites of LAMMPS's atoms, by id.
 pub fn run_guarded(lmp: &mut Lammps, step: u64, n: u64, geometry: &crate::scene::Geometry, sites: &[usize]) -> anyhow::Result<()> {
-    let Err(failure) = lmp.command(&format!("run {n} pre no post no")) else { return Ok(()) };
+    let diagnose = |x: &[f64], v: &[f64]| crate::diagnostics::runaway_atom(geometry, sites, x, v);
+    run_diagnosed(lmp, &format!("run {n} pre no post no"), step, n, sites.len(), diagnose)
+}
+
+/// The LAMMPS `run` command `cmd` (N = `n` steps from MD step `step`, `atoms` atoms), with the
+/// diagnosis `diagnose(x, v)` of the positions and velocities LAMMPS holds when it stops with
+/// an error ([`run_guarded`] for a scene's atoms; any other set of atoms with its own guard).
+pub fn run_diagnosed(
+    lmp: &mut Lammps,
+    cmd: &str,
+    step: u64,
+    n: u64,
+    atoms: usize,
+    diagnose: impl Fn(&[f64], &[f64]) -> Option<String>,
+) -> anyhow::Result<()> {
+    let Err(failure) = lmp.command(cmd) else { return Ok(()) };
     let (x, v) = match (lmp.gather("x", 3), lmp.gather("v", 3)) {
-        (Ok(x), Ok(v)) if x.len() == 3 * sites.len() => (x, v),
+        (Ok(x), Ok(v)) if x.len() == 3 * atoms => (x, v),
         _ => return Err(failure.into()),
     };
-    match crate::diagnostics::runaway_atom(geometry, sites, &x, &v) {
+    match diagnose(&x, &v) {
         Some(atom) => {
             Err(anyhow::anyhow!("blow-up between MD steps {step} and {}: {atom}; LAMMPS stopped there with: {failure}", step + n))
         }

@@ -2,6 +2,8 @@
 //! Verlet is stable for Δt < 2/ω_max, ω_max the top of the harmonic lattice's phonon spectrum.
 //! A step above it blows up within a few steps, and LAMMPS then stops with words of its own
 //! ("Too many neighbor bins", "Lost atoms") that name no atom or cause: refused first.
+//! The same spectrum of a deformed lattice (a [`Lattice`] whose basis is F times the reference
+//! one) gives its phonon stability: a negative ω² is a mode growing at rate √(−ω²).
 
 use crate::lattice::Lattice;
 use crate::material::PairPotential;
@@ -12,10 +14,46 @@ use crate::units::FTM2V;
 /// points where the triangular and fcc spectra peak (M, K; X, L) lie on it.
 const GRID: usize = 48;
 
-/// ω_max (rad/ps) of the perfect lattice: the largest eigenvalue of the dynamical matrix
-/// D(k) = (1/m) Σ_R K_R (1 − cos k·R), K_R = φ''(|R|) R̂R̂ᵀ + φ'(|R|)/|R| (I − R̂R̂ᵀ),
-/// over k on a grid of the Brillouin zone (in the lattice's own coordinates).
+/// ω_max (rad/ps) of the perfect lattice: the top of its [`spectrum`].
 pub fn omega_max(lattice: &Lattice, pot: &dyn PairPotential, mass: f64) -> f64 {
+    spectrum(lattice, pot, mass).max.max(0.0).sqrt()
+}
+
+/// The extremes of ω² (ps⁻²) over the Brillouin zone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spectrum {
+    /// The smallest eigenvalue of D(k): 0 at k = 0, negative when a mode is unstable.
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Spectrum {
+    /// The growth rate √(−ω²_min) (ps⁻¹) of the most unstable phonon, 0 for a stable lattice.
+    /// ω² within 1e-12 ω²_max of zero (round-off near k = 0) counts as zero.
+    pub fn growth_rate(&self) -> f64 {
+        if self.min < -1e-12 * self.max.abs() {
+            (-self.min).sqrt()
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The eigenvalues of the dynamical matrix D(k) = (1/m) Σ_R K_R (1 − cos k·R),
+/// K_R = φ''(|R|) R̂R̂ᵀ + φ'(|R|)/|R| (I − R̂R̂ᵀ), over k on a grid of the Brillouin zone (in
+/// the lattice's own coordinates): their largest and smallest. R are the lattice's bonds as its
+/// basis places them, so a deformed basis gives the spectrum about that homogeneous strain.
+pub fn spectrum(lattice: &Lattice, pot: &dyn PairPotential, mass: f64) -> Spectrum {
+    let dim = lattice.dim();
+    let axes: [usize; 3] = std::array::from_fn(|d| if d < dim { GRID } else { 1 });
+    let grid = (0..axes[0])
+        .flat_map(move |a| (0..axes[1]).flat_map(move |b| (0..axes[2]).map(move |c| [a, b, c].map(|j| j as f64 / GRID as f64))));
+    spectrum_on(lattice, pot, mass, grid)
+}
+
+/// The extremes of ω² over the wave vectors `phases`, each given as θ_d = k·a_d / 2π on the
+/// lattice's basis vectors a_d (a periodic cell's own modes).
+pub fn spectrum_on(lattice: &Lattice, pot: &dyn PairPotential, mass: f64, phases: impl IntoIterator<Item = [f64; 3]>) -> Spectrum {
     let dim = lattice.dim();
     let bonds = lattice.bonds(pot.cutoff());
     let binv = inverse(&lattice.basis, dim).expect("a lattice's basis is invertible");
@@ -36,26 +74,38 @@ pub fn omega_max(lattice: &Lattice, pot: &dyn PairPotential, mass: f64) -> f64 {
             (n, k)
         })
         .collect();
-    let axes: Vec<usize> = (0..3).map(|d| if d < dim { GRID } else { 1 }).collect();
-    let mut top = 0.0f64;
-    for a in 0..axes[0] {
-        for b in 0..axes[1] {
-            for c in 0..axes[2] {
-                let theta = [a, b, c].map(|j| j as f64 / GRID as f64);
-                let mut d: M3 = [[0.0; 3]; 3];
-                for (n, k) in &stiff {
-                    let w = 1.0 - (std::f64::consts::TAU * (n[0] * theta[0] + n[1] * theta[1] + n[2] * theta[2])).cos();
-                    for i in 0..3 {
-                        for j in 0..3 {
-                            d[i][j] += w * k[i][j];
-                        }
-                    }
+    let mut out = Spectrum { min: f64::INFINITY, max: f64::NEG_INFINITY };
+    for theta in phases {
+        let mut d: M3 = [[0.0; 3]; 3];
+        for (n, k) in &stiff {
+            let w = 1.0 - (std::f64::consts::TAU * (n[0] * theta[0] + n[1] * theta[1] + n[2] * theta[2])).cos();
+            for i in 0..3 {
+                for j in 0..3 {
+                    d[i][j] += w * k[i][j];
                 }
-                top = top.max(largest_eigenvalue(&d));
             }
         }
+        let (lo, hi) = extreme_eigenvalues(&d, dim);
+        out = Spectrum { min: out.min.min(lo), max: out.max.max(hi) };
     }
-    top.max(0.0).sqrt()
+    out
+}
+
+/// The smallest and largest eigenvalues of the leading `dim` × `dim` block of a symmetric
+/// matrix (the other rows are zero for a chain or a plane lattice).
+fn extreme_eigenvalues(a: &M3, dim: usize) -> (f64, f64) {
+    match dim {
+        1 => (a[0][0], a[0][0]),
+        2 => {
+            let (m, d) = (0.5 * (a[0][0] + a[1][1]), (0.25 * (a[0][0] - a[1][1]).powi(2) + a[0][1] * a[1][0]).sqrt());
+            (m - d, m + d)
+        }
+        _ => {
+            let top = largest_eigenvalue(a);
+            let neg: M3 = std::array::from_fn(|i| std::array::from_fn(|j| -a[i][j]));
+            (-largest_eigenvalue(&neg), top)
+        }
+    }
 }
 
 /// The largest eigenvalue of a symmetric 3×3 matrix (the trigonometric closed form).

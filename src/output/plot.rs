@@ -148,6 +148,56 @@ pub fn scatter_plot(path: &Path, axes: &Axes, points: &[(String, (f64, f64))]) -
     Ok(())
 }
 
+/// One panel of a [`panels`] figure: curves (lines) and measured points (circles), each with
+/// the index of its colour, so that a measurement and its theory share one.
+pub struct Panel<'a> {
+    pub axes: Axes<'a>,
+    pub lines: Vec<(usize, Series)>,
+    pub points: Vec<(usize, Series)>,
+}
+
+/// Draws `panels` on a grid of `columns` (each 800×560) into a PNG at `path`; `axes.marks` are
+/// vertical lines.
+pub fn panels(path: &Path, panels: &[Panel], columns: usize) -> Result<()> {
+    register_font();
+    let err = |e: &dyn std::fmt::Display| anyhow!("plot {}: {e}", path.display());
+    let rows = panels.len().div_ceil(columns.max(1));
+    let root = BitMapBackend::new(path, (800 * columns as u32, 560 * rows as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    for (area, panel) in root.split_evenly((rows, columns)).iter().zip(panels) {
+        let all = || panel.lines.iter().chain(&panel.points).flat_map(|(_, s)| s.points.iter().copied());
+        let (x0, x1) = range(all().map(|p| p.0).chain(panel.axes.marks.iter().copied()));
+        let (y0, y1) = range(all().map(|p| p.1));
+        let mut chart = chart(area, &panel.axes, (x0, x1), (y0, y1)).map_err(|e| err(&e))?;
+        for (c, s) in &panel.lines {
+            let colour = COLOURS[c % COLOURS.len()];
+            chart
+                .draw_series(LineSeries::new(s.points.iter().copied(), colour.stroke_width(2)))
+                .map_err(|e| err(&e))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+        }
+        for (c, s) in &panel.points {
+            let colour = COLOURS[c % COLOURS.len()];
+            chart
+                .draw_series(s.points.iter().map(|&p| Circle::new(p, 5, colour.filled())))
+                .map_err(|e| err(&e))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
 /// One colour map of a 2-D field: a title and (X, Y, value) at each coarse point.
 pub struct FieldMap {
     pub title: String,
