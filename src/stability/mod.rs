@@ -13,6 +13,7 @@
 //! Growth is measured, not blow-ups ([`probe`]); an unstable point is continued until the
 //! blow-up guard trips, and its row carries the guard's diagnosis.
 
+pub mod coupled;
 pub mod md_cell;
 pub mod pd_cell;
 pub mod probe;
@@ -142,6 +143,9 @@ pub struct Map {
 pub fn run(scene: &Scene, opts: &Options) -> Result<Map> {
     let s = setup(scene)?;
     check_potential(scene)?;
+    if opts.out.exists() && !opts.out.is_dir() {
+        return Err(InputError(format!("--out: {} is not a directory", opts.out.display())).into());
+    }
     let say = |line: String| {
         if opts.progress {
             eprintln!("stability: {line}");
@@ -197,35 +201,29 @@ fn time_steps(s: &Setup, say: &dyn Fn(String)) -> Result<Vec<Row>> {
         let mut cell = s.pd_cell(g, 0.0)?;
         push(pd_name(s, g), &mut cell, theory, "theory 2/omega_max of the PD chain's dispersion relation")?;
     }
-    rows.extend(not_measured(s));
-    Ok(rows)
-}
-
-/// Rows the map has no measurement for, saying why (issue 16 asks for them; nothing is
-/// invented in their place).
-fn not_measured(s: &Setup) -> Vec<Row> {
-    let row = |method: &str, diagnosis: String| Row {
-        method: method.into(),
+    if s.scene.is_pure_pd() || s.scene.geometry().lattice.dim() != 1 {
+        rows.push(Row {
+            method: "coupled run (macro step)".into(),
+            quantity: "largest stable step",
+            strain: 0.0,
+            unit: "ps",
+            measured: None,
+            theory: None,
+            diagnosis: format!("not measured: {} is not a coupled chain (a pure-PD scene's limit is the PD chain rows'; 2-D coupled runs are not mapped yet)", s.scene.name),
+        });
+    } else {
+        rows.push(coupled::macro_step_limit(s.scene, say)?);
+    }
+    rows.push(Row {
+        method: "MMMD cells one rate and multi-rate (impulse and Gear)".into(),
         quantity: "largest stable step",
         strain: 0.0,
         unit: "ps",
         measured: None,
         theory: None,
-        diagnosis,
-    };
-    vec![
-        row(
-            "MMMD cells one rate and multi-rate (impulse and Gear)",
-            "not measured: the cells step only inside a coupled run's transition zone (src/coupling/zone.rs); there is no standalone cell probe or linearised cell operator yet".into(),
-        ),
-        row(
-            "coupled run (macro step)",
-            format!(
-                "not measured here: peribridge sweep (docs/sweep.md) finds the edge between 0.22 and 0.23 ps for wave1d against the PD body's 2/omega_max = 0.2194 ps; this map's PD chain G = {} gives the periodic body's value",
-                s.scene.peridynamics.stabilization
-            ),
-        ),
-    ]
+        diagnosis: "not measured: the cells step only inside a coupled run's transition zone (src/coupling/zone.rs); there is no standalone cell probe or linearised cell operator yet".into(),
+    });
+    Ok(rows)
 }
 
 fn lattice_name(l: &Lattice) -> &'static str {
