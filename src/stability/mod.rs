@@ -279,6 +279,26 @@ fn bracket(points: &[(f64, bool)]) -> Option<(f64, f64)> {
     (up.is_finite() && lo.is_finite()).then_some((lo, up))
 }
 
+/// Bisections of a measured bracket (a sixteenth of the map's strain spacing near ε_c: 1e-4
+/// for the chain).
+const REFINE: usize = 4;
+
+/// The bracket of `coarse` narrowed by [`REFINE`] bisections on whether `grows(ε)`. Growth too
+/// slow to be seen within the run (γ < ln 30/20 ps ≈ 0.2 ps⁻¹, 1e-5 above the chain's ε_c)
+/// counts as none, so the upper end may lie that much high.
+fn refine(coarse: Option<(f64, f64)>, mut grows: impl FnMut(f64) -> Result<bool>) -> Result<Option<(f64, f64)>> {
+    let Some((mut lo, mut up)) = coarse else { return Ok(None) };
+    for _ in 0..REFINE {
+        let mid = 0.5 * (lo + up);
+        if grows(mid)? {
+            up = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Ok(Some((lo, up)))
+}
+
 fn onset_row(method: &str, quantity: &'static str, measured: Option<(f64, f64)>, theory: Option<f64>, note: &str) -> Row {
     Row {
         method: method.into(),
@@ -288,7 +308,7 @@ fn onset_row(method: &str, quantity: &'static str, measured: Option<(f64, f64)>,
         measured: measured.map(|(lo, up)| 0.5 * (lo + up)),
         theory,
         diagnosis: match measured {
-            Some((lo, up)) => format!("bracket: no growth at {lo:.5} and growth at {up:.5}; {note}"),
+            Some((lo, up)) => format!("bracket: no growth at {lo:.6} and growth at {up:.6}; {note}"),
             None => format!("no bracket among the map's strains; {note}"),
         },
     }
@@ -323,7 +343,12 @@ fn chain_strain(s: &Setup, say: &dyn Fn(String), growth: &mut Vec<GrowthPanel>) 
         }
         _ => "theory: where the stretched chain's lowest phonon omega^2 crosses 0".into(),
     };
-    rows.push(onset_row(&method, "critical strain", bracket(&md_points), Some(eps_c), &note));
+    let grows = |eps: f64| -> Result<bool> {
+        let mut cell = LammpsCell::new(s.scene, &s.chain, [MD_CHAIN, 1], Axis::X, eps)?;
+        Ok(growth_rate(&mut cell, s.scene.time.md_step, 50, MD_DURATION, 0.0)?.unstable)
+    };
+    let measured = refine(bracket(&md_points), grows)?;
+    rows.push(onset_row(&method, "critical strain", measured, Some(eps_c), &note));
 
     let mut slow_panel = GrowthPanel::new("chain: PD G=1 and G=4/3", Some(eps_c));
     for g in G_VALUES {
@@ -332,9 +357,9 @@ fn chain_strain(s: &Setup, say: &dyn Fn(String), growth: &mut Vec<GrowthPanel>) 
         let method = pd_name(s, g);
         let mut points = Vec::new();
         let panel = if g == 0.0 { &mut md_panel } else { &mut slow_panel };
+        let dt = 0.5 * theory.stable_step();
         for &eps in &strains {
             let mut cell = s.pd_cell(g, eps)?;
-            let dt = 0.5 * theory.stable_step();
             let growth = growth_rate(&mut cell, dt, 1, PD_DURATION, PD_GUARD)?;
             say(format!("{method} at strain {eps}: growth {:.4} 1/ps (theory {:.4})", growth.rate, pd_rate(eps)));
             points.push((eps, growth.unstable));
@@ -343,13 +368,11 @@ fn chain_strain(s: &Setup, say: &dyn Fn(String), growth: &mut Vec<GrowthPanel>) 
         }
         panel.add_curve(&format!("PD G={} theory", g_label(g)), theory_curve(&strains, pd_rate));
         let pd_onset = onset(0.5, |e| pd_rate(e) == 0.0);
-        rows.push(onset_row(
-            &method,
-            "critical strain",
-            bracket(&points),
-            pd_onset,
-            "theory: where the periodic PD chain's lowest omega^2 crosses 0",
-        ));
+        let grows = |eps: f64| -> Result<bool> { Ok(growth_rate(&mut s.pd_cell(g, eps)?, dt, 1, PD_DURATION, 0.0)?.unstable) };
+        let measured = refine(bracket(&points), grows)?;
+        let note =
+            "theory: where the periodic PD chain's lowest omega^2 crosses 0 (growth slower than 0.002/ps is not seen within 2000 ps)";
+        rows.push(onset_row(&method, "critical strain", measured, pd_onset, note));
     }
     growth.push(md_panel);
     growth.push(slow_panel);
@@ -403,7 +426,12 @@ fn triangle_strain(s: &Setup, say: &dyn Fn(String), growth: &mut Vec<GrowthPanel
         panel.add_curve(&format!("theory {}", axis.name()), theory_curve(&strains, rate));
         panel.marks.extend(elliptic);
         let note = "theory: where the lowest phonon omega^2 over the cell's own modes crosses 0";
-        rows.push(onset_row(&method, "critical strain", bracket(&points), phonon, note));
+        let grows = |eps: f64| -> Result<bool> {
+            let mut cell = LammpsCell::new(s.scene, &s.triangle, MD_TRIANGLE, axis, eps)?;
+            Ok(growth_rate(&mut cell, s.scene.time.md_step, 50, MD_DURATION, 0.0)?.unstable)
+        };
+        let measured = refine(bracket(&points), grows)?;
+        rows.push(onset_row(&method, "critical strain", measured, phonon, note));
     }
     growth.push(panel);
     Ok(rows)
