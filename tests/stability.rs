@@ -107,6 +107,7 @@ fn pd_chain_growth_rates_match_its_dispersion_relation() {
 
 /// The shipped command writes the CSV (its header, theory beside every measured step) and the
 /// PNG; a scene it cannot map is refused with exit 2, naming the field, and writes nothing.
+/// (About a minute: the coupled run's and MMMD cells' bisections are most of it.)
 #[test]
 fn the_command_writes_the_map_and_refuses_what_it_cannot_map() {
     let tmp = tempfile::tempdir().unwrap();
@@ -121,10 +122,13 @@ fn the_command_writes_the_map_and_refuses_what_it_cannot_map() {
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert!(rows.iter().all(|r| r.len() == 8), "a field with a comma");
     let steps: Vec<&Vec<&str>> = rows.iter().filter(|r| r[1] == "largest stable step" && !r[4].is_empty()).collect();
-    assert_eq!(steps.len(), 6);
+    assert_eq!(steps.len(), 9);
     for r in &steps {
         let ratio: f64 = r[6].parse().unwrap();
-        if r[0].starts_with("coupled run") {
+        if r[0].starts_with("MMMD cells multi-rate") {
+            // No theory of their own: the reference is A's MD limit, which bounds them.
+            assert!(ratio > 0.1 && ratio <= 1.0 + 1e-3, "{r:?}");
+        } else if r[0].starts_with("coupled run") {
             // The coupled run's steps are multiples of the MD step (0.45 % of 0.22 ps), and its
             // edge lies above the isolated M body's 2/ω_max (0.2194 ps) by 1.2 %, at the periodic
             // chain's 0.2221 (docs/stability.md): within 3 %, and not below the grid's step.
@@ -133,6 +137,8 @@ fn the_command_writes_the_map_and_refuses_what_it_cannot_map() {
             assert!((ratio - 1.0).abs() < 1e-3, "{r:?}");
         }
     }
+    // One-rate MMMD cells move atom by atom: exactly MD's limit (the `else` above, 1e-3).
+    assert!(steps.iter().any(|r| r[0].starts_with("MMMD cells one rate")));
     // Every point that grew ends with the guard's diagnosis.
     let grown: Vec<&Vec<&str>> = rows.iter().filter(|r| r[1] == "growth rate" && !r[7].starts_with("stable")).collect();
     assert!(grown.len() >= 20 && grown.iter().all(|r| r[7].contains("accepted: finite")), "{grown:?}");

@@ -1,47 +1,47 @@
-//! The coupled run's macro step: the scene's own coupled run (`peribridge run`, with `--force`
-//! past the limit) seeded with a small zone-edge packet in M, judged by the growth of M's
-//! energy, against the limit 2/ω_max the run computes for its PD body.
+//! The coupled run's steps, measured on the scene's own coupled run (`peribridge run`, with
+//! `--force` past the limit) seeded with a small zone-edge packet in one region and judged by
+//! the growth of that region's energy:
+//! - the macro step, M seeded, against the limit 2/ω_max the run computes for its PD body;
+//! - the MD step with T's MMMD cells one-rate or multi-rate (impulse or Gear), T seeded and
+//!   the absorber off, against the MD limit 2/ω_max of A's LAMMPS chain.
 //!
 //! A blow-up bisection on the scene's own pulse (docs/sweep.md) lets 0.22 ps pass for wave1d,
-//! above 2/ω_max = 0.2194 ps, because its seed is round-off and 227 steps at 1.15 per step
-//! stay below the guard. Seeding M's top mode makes the growth visible at once.
+//! and calls it round-off too small to grow; seeding the region makes growth visible at once.
 
 use anyhow::{Context, Result};
 
 use super::probe::TRIAL_STEPS;
 use super::Row;
 use crate::output::{read_csv, RunOptions};
-use crate::peridynamics::grid::spacing;
-use crate::scene::{InitialCondition, Region, Scene};
+use crate::scene::{FilterKind, InitialCondition, Region, Scene, TransitionIntegrator, TransitionSteps};
 
 /// Amplitude of the seeded packet (Å): linear, and far above round-off.
 const PACKET: f64 = 1e-6;
+/// Columns of a run's energy.csv: t, then A, T, M.
+const COLUMN: [usize; 3] = [1, 2, 3];
 
-/// The variant of `scene` that one trial runs: the macro step `dt`, [`TRIAL_STEPS`]/2 macro
-/// steps long (the PD body's top mode grows 10-fold within that once ε ≳ 1e-4 above the limit),
-/// energies every macro step, no profiles, and a Gaussian packet modulated at the PD grid's zone
-/// edge (wavelength 2h: its cell means alternate from point to point) over the whole of M and
-/// nothing beyond: centred on M, cut off at its ends, where it is still e⁻² of its peak, so
-/// that modes at M's free end and at its join to T are seeded too.
-fn trial(scene: &Scene, dt: f64) -> Result<Scene> {
+/// `scene` with a Gaussian packet over the whole of `region` and nothing beyond (centred on it,
+/// cut off at its ends, where it is still e⁻² of its peak), modulated at the zone edge of the
+/// region's grid (`wavelength`: 2h for M, whose cell means then alternate point to point; 2a0 for
+/// T), [`TRIAL_STEPS`]/2 macro steps of `set`'s time steps, energies every macro step, nothing else written.
+fn seeded(scene: &Scene, region: Region, wavelength: f64, set: impl FnOnce(&mut Scene)) -> Result<Scene> {
     let geometry = scene.geometry();
-    let macro_x: Vec<f64> = geometry.sites.iter().filter(|s| s.region == Region::Macro).map(|s| s.x[0]).collect();
-    anyhow::ensure!(!macro_x.is_empty() && geometry.lattice.dim() == 1, "the coupled macro step is mapped for chains with a macro region");
-    let (lo, hi) = macro_x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-    let h = spacing(scene);
+    let xs: Vec<f64> = geometry.sites.iter().filter(|s| s.region == region).map(|s| s.x[0]).collect();
+    anyhow::ensure!(!xs.is_empty() && geometry.lattice.dim() == 1, "the coupled steps are mapped for chains with a {region:?} region");
+    let (lo, hi) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
     let mut v = scene.clone();
     v.name = format!("{}-stability", scene.name);
     v.initial = InitialCondition::GaussianPulse {
         amplitude: PACKET,
         sigma: 0.25 * (hi - lo),
         modulation: 1.0,
-        wavelength: 2.0 * h,
+        wavelength,
         cutoff: 0.5 * (hi - lo),
         center: Some(vec![0.5 * (lo + hi)]),
     };
-    v.time.macro_step = dt;
-    v.time.duration = dt * (TRIAL_STEPS / 2) as f64;
-    v.output.energy_interval = Some(dt);
+    set(&mut v);
+    v.time.duration = v.time.macro_step * (TRIAL_STEPS / 2) as f64;
+    v.output.energy_interval = Some(v.time.macro_step);
     v.output.profiles.clear();
     v.output.residual_times.clear();
     v.output.checkpoint_interval = None;
@@ -49,51 +49,77 @@ fn trial(scene: &Scene, dt: f64) -> Result<Scene> {
     Ok(Scene::from_value(serde_json::to_value(&v)?)?)
 }
 
-/// One trial: Ok(stable, the run's own 2/ω_max) or, for a run that blew up, its error.
-fn stable(scene: &Scene, dt: f64) -> Result<std::result::Result<(bool, f64), String>> {
+/// One trial of `variant`: Ok(whether the energy of `region` stayed within ten times its first
+/// half's envelope, the run's own macro-step limit), or the error of a run that blew up.
+fn stable(variant: &Scene, region: Region) -> Result<std::result::Result<(bool, f64), String>> {
     let tmp = tempfile::tempdir()?;
     let opts = RunOptions { out: Some(tmp.path().join("run")), force: true, progress: false };
-    let outcome = match crate::run::run(&trial(scene, dt)?, &opts) {
+    let outcome = match crate::run::run(variant, &opts) {
         Ok(o) => o,
         Err(e) if e.downcast_ref::<crate::error::InputError>().is_some() => return Err(e),
         Err(e) => return Ok(Err(format!("{e:#}"))),
     };
     let limit = outcome.summary["metrics"]["stable_macro_step"].as_f64().context("the run's summary has no stable_macro_step")?;
     let (_, rows) = read_csv(&outcome.dir.join("energy.csv"))?;
-    let half = rows.len() / 2;
-    let envelope = |r: &[Vec<f64>]| r.iter().map(|row| row[3].abs()).fold(0.0, f64::max);
+    let (half, c) = (rows.len() / 2, COLUMN[region as usize]);
+    let envelope = |r: &[Vec<f64>]| r.iter().map(|row| row[c].abs()).fold(0.0, f64::max);
     Ok(Ok((envelope(&rows[half..]) <= 10.0 * envelope(&rows[1..half]), limit)))
+}
+
+/// Bisection on `k` between a stable `lo` and an unstable `hi` (integers: the step is k × unit)
+/// until they are adjacent: the last two, and the unstable one's diagnosis (a blow-up's error, or
+/// the energy's growth).
+fn bisect(
+    mut lo: i64,
+    mut hi: i64,
+    trial: impl Fn(i64) -> Result<std::result::Result<(bool, f64), String>>,
+    say: &dyn Fn(String),
+) -> Result<(i64, i64, String)> {
+    let grew =
+        || format!("the seeded region's energy grew more than 10-fold within {} macro steps; the guard did not trip", TRIAL_STEPS / 2);
+    let mut diagnosis = match trial(hi)? {
+        Ok((true, _)) => anyhow::bail!("the bracket's upper end ({hi}) is stable"),
+        Ok(_) => grew(),
+        Err(e) => e,
+    };
+    // A lower end found unstable becomes the upper one, halved until stable (five times).
+    for _ in 0..5 {
+        match trial(lo)? {
+            Ok((true, _)) => break,
+            Ok(_) => (hi, diagnosis) = (lo, grew()),
+            Err(e) => (hi, diagnosis) = (lo, e),
+        }
+        anyhow::ensure!(lo > 1, "no stable step in the bracket down to one grid step");
+        lo /= 2;
+    }
+    anyhow::ensure!(matches!(trial(lo)?, Ok((true, _))), "no stable step in the bracket down to {lo} grid steps");
+    while hi - lo > 1 {
+        let mid = (lo + hi) / 2;
+        match trial(mid)? {
+            Ok((true, _)) => lo = mid,
+            Ok(_) => (hi, diagnosis) = (mid, grew()),
+            Err(e) => (hi, diagnosis) = (mid, e),
+        }
+        say(format!("coupled run: bracket [{lo}, {hi}]"));
+    }
+    Ok((lo, hi, diagnosis))
 }
 
 /// The largest stable macro step among multiples of the MD step (a coupled run's macro step
 /// is one), bisected between 0.9 and 1.1 times the run's own limit, against that limit.
 pub fn macro_step_limit(scene: &Scene, say: &dyn Fn(String)) -> Result<Row> {
     let md = scene.time.md_step;
-    let on_grid = |x: f64| (x / md).round() * md;
-    let first = stable(scene, scene.time.macro_step)?.map_err(|e| anyhow::anyhow!("the scene's own macro step is unstable: {e}"))?;
-    anyhow::ensure!(first.0, "the scene's own macro step {} ps is unstable", scene.time.macro_step);
-    let theory = first.1;
-    let (mut lo, mut hi) = ((0.9 * theory / md).floor() as i64, (1.1 * theory / md).ceil() as i64);
-    let mut diagnosis = None;
-    anyhow::ensure!(matches!(stable(scene, lo as f64 * md)?, Ok((true, _))), "the macro step {} ps is unstable", lo as f64 * md);
-    match stable(scene, hi as f64 * md)? {
-        Ok((true, _)) => anyhow::bail!("the macro step {} ps, 1.1 times the run's limit, is stable", hi as f64 * md),
-        Ok(_) => {}
-        Err(e) => diagnosis = Some(e),
-    }
-    while hi - lo > 1 {
-        let mid = (lo + hi) / 2;
-        match stable(scene, mid as f64 * md)? {
-            Ok((true, _)) => lo = mid,
-            Ok(_) => (hi, diagnosis) = (mid, None),
-            Err(e) => (hi, diagnosis) = (mid, Some(e)),
-        }
-        say(format!("coupled run: macro step bracket [{}, {}] ps", on_grid(lo as f64 * md), on_grid(hi as f64 * md)));
-    }
-    let (stable_dt, unstable_dt) = (on_grid(lo as f64 * md), on_grid(hi as f64 * md));
-    let diagnosis = diagnosis
-        .unwrap_or_else(|| format!("M's energy grew more than 10-fold within {} macro steps; the guard did not trip", TRIAL_STEPS / 2));
-    say(format!("coupled run: largest stable macro step {stable_dt} ps (theory {theory:.6} ps)"));
+    let wavelength = 2.0 * crate::peridynamics::grid::spacing(scene);
+    let variant = |k: i64| seeded(scene, Region::Macro, wavelength, |v| v.time.macro_step = k as f64 * md);
+    let own = (scene.time.macro_step / md).round() as i64;
+    let theory = match stable(&variant(own)?, Region::Macro)? {
+        Ok((true, limit)) => limit,
+        _ => anyhow::bail!("the scene's own macro step {} ps is unstable", scene.time.macro_step),
+    };
+    let (lo, hi) = ((0.9 * theory / md).floor() as i64, (1.1 * theory / md).ceil() as i64);
+    let (lo, hi, diagnosis) = bisect(lo, hi, |k| stable(&variant(k)?, Region::Macro), say)?;
+    let (stable_dt, unstable_dt) = (lo as f64 * md, hi as f64 * md);
+    say(format!("coupled run: largest stable macro step {stable_dt:.6} ps (theory {theory:.6} ps)"));
     Ok(Row {
         method: format!("coupled run {} (macro step)", scene.name),
         quantity: "largest stable step",
@@ -102,8 +128,59 @@ pub fn macro_step_limit(scene: &Scene, say: &dyn Fn(String)) -> Result<Row> {
         measured: Some(stable_dt),
         theory: Some(theory),
         diagnosis: format!(
-            "theory 2/omega_max of the run's PD body alone (power iteration; the periodic PD chain's is the G = {} row's); steps on the MD step's grid of {md} ps; M seeded with a {PACKET} A zone-edge packet; unstable at {unstable_dt} ps: {diagnosis}",
+            "theory 2/omega_max of the run's PD body alone (power iteration; the periodic PD chain's is the G = {} row's); steps on the MD step's grid of {md} ps; M seeded with a {PACKET} A zone-edge packet; unstable at {unstable_dt:.6} ps: {diagnosis}",
             scene.peridynamics.stabilization
+        ),
+    })
+}
+
+/// T's cells' schemes: one rate (every variable at the MD step: exactly MD), and the paper's
+/// multi-rate steps r = φ = 2Δt, S = Δt with impulse or Gear integration of φ and S.
+pub const CELL_SCHEMES: [(&str, [u32; 3], TransitionIntegrator); 3] = [
+    ("one rate (r = phi = S = dt) impulse", [1, 1, 1], TransitionIntegrator::Impulse),
+    ("multi-rate (r = phi = 2dt; S = dt) impulse", [2, 2, 1], TransitionIntegrator::Impulse),
+    ("multi-rate (r = phi = 2dt; S = dt) Gear", [2, 2, 1], TransitionIntegrator::Gear),
+];
+
+/// Steps of the MD step's bisection per 2/ω_max: a resolution of 1/2000 of the limit.
+const STEP_GRID: f64 = 2000.0;
+
+/// The largest stable MD step Δt of the coupled run with T's cells on `scheme`: T seeded with a
+/// zone-edge packet of the atoms (wavelength 2 a0), the absorber off so that nothing damps
+/// the cells, the macro step 4Δt (below M's limit for any Δt up to 1.2 × the MD limit), against
+/// A's MD limit `md_limit` = 2/ω_max. A's atoms in LAMMPS and one-rate cells are both exactly MD
+/// at that limit; the multi-rate cells have no linear theory here, so the MD limit is their row's
+/// reference (an upper bound on the coupled run's step, set by A), not their own limit.
+pub fn cell_step_limit(scene: &Scene, md_limit: f64, scheme: (&str, [u32; 3], TransitionIntegrator), say: &dyn Fn(String)) -> Result<Row> {
+    let unit = md_limit / STEP_GRID;
+    let (name, k, integrator) = scheme;
+    let variant = |n: i64| {
+        let dt = n as f64 * unit;
+        seeded(scene, Region::Transition, 2.0 * scene.lattice.a0, |v| {
+            v.filter.kind = FilterKind::None;
+            v.time.md_step = dt;
+            v.time.macro_step = 4.0 * dt;
+            v.time.transition = Some(TransitionSteps { r: k[0] as f64 * dt, phi: k[1] as f64 * dt, s: k[2] as f64 * dt, integrator });
+        })
+    };
+    let (lo, hi) = ((0.5 * STEP_GRID) as i64, (1.2 * STEP_GRID) as i64);
+    let (lo, hi, diagnosis) = bisect(lo, hi, |n| stable(&variant(n)?, Region::Transition), say)?;
+    let (stable_dt, unstable_dt) = (lo as f64 * unit, hi as f64 * unit);
+    say(format!("coupled run, MMMD cells {name}: largest stable MD step {stable_dt:.6} ps (MD limit {md_limit:.6} ps)"));
+    let reference = if k == [1, 1, 1] {
+        "theory: one-rate cells move atom by atom so their limit is MD's 2/omega_max"
+    } else {
+        "no linear theory for the multi-rate cells here: the reference is A's MD limit 2/omega_max (an upper bound set by A; a ratio below 1 is the cells')"
+    };
+    Ok(Row {
+        method: format!("MMMD cells {name} in the coupled run {} (MD step)", scene.name),
+        quantity: "largest stable step",
+        strain: 0.0,
+        unit: "ps",
+        measured: Some(stable_dt),
+        theory: Some(md_limit),
+        diagnosis: format!(
+            "{reference}; steps on a grid of 2/omega_max/{STEP_GRID}; absorber off; T seeded with a {PACKET} A zone-edge packet; unstable at {unstable_dt:.6} ps: {diagnosis}"
         ),
     })
 }

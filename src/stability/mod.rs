@@ -202,27 +202,25 @@ fn time_steps(s: &Setup, say: &dyn Fn(String)) -> Result<Vec<Row>> {
         push(pd_name(s, g), &mut cell, theory, "theory 2/omega_max of the PD chain's dispersion relation")?;
     }
     if s.scene.is_pure_pd() || s.scene.geometry().lattice.dim() != 1 {
-        rows.push(Row {
-            method: "coupled run (macro step)".into(),
-            quantity: "largest stable step",
-            strain: 0.0,
-            unit: "ps",
-            measured: None,
-            theory: None,
-            diagnosis: format!("not measured: {} is not a coupled chain (a pure-PD scene's limit is the PD chain rows'; 2-D coupled runs are not mapped yet)", s.scene.name),
-        });
+        let why = format!("not measured: {} is not a coupled chain (2-D coupled runs are not mapped yet)", s.scene.name);
+        for method in ["coupled run (macro step)", "MMMD cells (MD step)"] {
+            rows.push(Row {
+                method: method.into(),
+                quantity: "largest stable step",
+                strain: 0.0,
+                unit: "ps",
+                measured: None,
+                theory: None,
+                diagnosis: why.clone(),
+            });
+        }
     } else {
         rows.push(coupled::macro_step_limit(s.scene, say)?);
+        let md_limit = 2.0 / omega_max(&s.chain, pot.as_ref(), s.mass);
+        for scheme in coupled::CELL_SCHEMES {
+            rows.push(coupled::cell_step_limit(s.scene, md_limit, scheme, say)?);
+        }
     }
-    rows.push(Row {
-        method: "MMMD cells one rate and multi-rate (impulse and Gear)".into(),
-        quantity: "largest stable step",
-        strain: 0.0,
-        unit: "ps",
-        measured: None,
-        theory: None,
-        diagnosis: "not measured: the cells step only inside a coupled run's transition zone (src/coupling/zone.rs); there is no standalone cell probe or linearised cell operator yet".into(),
-    });
     Ok(rows)
 }
 
