@@ -36,14 +36,23 @@ pub struct Axes<'a> {
     pub marks: &'a [f64],
 }
 
-const COLOURS: [RGBColor; 6] = [
+/// The series' colours in order; past black, four more for figures with many series (the
+/// stability map's steps).
+const COLOURS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
     RGBColor(148, 103, 189),
     RGBColor(0, 0, 0),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
+
+/// The index of the colour black in [`COLOURS`] (a reference line's).
+pub const BLACK_INDEX: usize = 5;
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));

@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 
 use super::Row;
-use crate::output::plot::{panels, Axes, Panel, Series};
+use crate::output::plot::{panels, Axes, Panel, Series, BLACK_INDEX};
 use crate::output::write_atomic;
 
 /// The CSV's columns: units are in `unit` (per row: ps, 1/ps or strain) and in `strain`'s name.
@@ -81,11 +81,14 @@ pub fn write(out: &Path, scene: &str, rows: &[Row], growth: &[GrowthPanel]) -> R
     let step_title = format!("{scene}: largest stable step, measured against 2/ω_max");
     let mut figure = vec![Panel {
         axes: Axes { title: &step_title, x: "theory 2/ω_max (ps)", y: "measured (ps)", marks: &[] },
-        lines: vec![(5, Series::new("measured = theory", vec![(0.0, 0.0), (1.05 * top, 1.05 * top)]))],
+        lines: vec![(BLACK_INDEX, Series::new("measured = theory", vec![(0.0, 0.0), (1.05 * top, 1.05 * top)]))],
         points: steps
             .iter()
             .enumerate()
-            .map(|(i, r)| (i, Series::new(r.method.clone(), vec![(r.theory.unwrap_or(f64::NAN), r.measured.unwrap_or(f64::NAN))])))
+            .map(|(i, r)| {
+                let colour = if i < BLACK_INDEX { i } else { i + 1 };
+                (colour, Series::new(r.method.clone(), vec![(r.theory.unwrap_or(f64::NAN), r.measured.unwrap_or(f64::NAN))]))
+            })
             .collect(),
     }];
     let titles: Vec<String> = growth.iter().map(|g| format!("{scene}: {}", g.title)).collect();
