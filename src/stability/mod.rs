@@ -202,7 +202,11 @@ fn time_steps(s: &Setup, say: &dyn Fn(String)) -> Result<Vec<Row>> {
         push(pd_name(s, g), &mut cell, theory, "theory 2/omega_max of the PD chain's dispersion relation")?;
     }
     if s.scene.is_pure_pd() || s.scene.geometry().lattice.dim() != 1 {
-        let why = format!("not measured: {} is not a coupled chain (2-D coupled runs are not mapped yet)", s.scene.name);
+        let why = if s.scene.is_pure_pd() {
+            format!("not measured: {} has no atoms (pure PD); its limits are the PD chain rows'", s.scene.name)
+        } else {
+            format!("not measured: {} is a 2-D coupled scene; 2-D coupled runs are not mapped yet", s.scene.name)
+        };
         for method in ["coupled run (macro step)", "MMMD cells (MD step)"] {
             rows.push(Row {
                 method: method.into(),
