@@ -8,7 +8,13 @@ use crate::scene::Scene;
 /// `metal` units and free (shrink-wrapped) boundaries on the lattice's axes, periodic on the
 /// others (atoms lie at 0 there and the box is wider than the cutoff, so no atom sees an image).
 pub fn header(dim: usize) -> Vec<String> {
-    let bound: Vec<&str> = (0..3).map(|d| if d < dim { "s" } else { "p" }).collect();
+    header_with(dim, false)
+}
+
+/// [`header`], or with `periodic` every axis periodic (a periodic cell of the lattice, whose
+/// box the caller sizes to a whole number of cells).
+pub fn header_with(dim: usize, periodic: bool) -> Vec<String> {
+    let bound: Vec<&str> = (0..3).map(|d| if d < dim && !periodic { "s" } else { "p" }).collect();
     vec![
         "units metal".into(),
         format!("dimension {}", if dim == 2 { 2 } else { 3 }),

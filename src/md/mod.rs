@@ -121,12 +121,27 @@ pub fn check_md_step(scene: &Scene, force: bool) -> anyhow::Result<Option<f64>> 
 /// bins", which name no atom; the guard, given the positions LAMMPS still holds, names the
 /// atom, its region and its displacement. `sites` are the scene's sites of LAMMPS's atoms, by id.
 pub fn run_guarded(lmp: &mut Lammps, step: u64, n: u64, geometry: &crate::scene::Geometry, sites: &[usize]) -> anyhow::Result<()> {
-    let Err(failure) = lmp.command(&format!("run {n} pre no post no")) else { return Ok(()) };
+    let diagnose = |x: &[f64], v: &[f64]| crate::diagnostics::runaway_atom(geometry, sites, x, v);
+    run_diagnosed(lmp, &format!("run {n} pre no post no"), step, n, sites.len(), diagnose)
+}
+
+/// The LAMMPS `run` command `cmd` (N = `n` steps from MD step `step`, `atoms` atoms), with the
+/// diagnosis `diagnose(x, v)` of the positions and velocities LAMMPS holds when it stops with
+/// an error ([`run_guarded`] for a scene's atoms; any other set of atoms with its own guard).
+pub fn run_diagnosed(
+    lmp: &mut Lammps,
+    cmd: &str,
+    step: u64,
+    n: u64,
+    atoms: usize,
+    diagnose: impl Fn(&[f64], &[f64]) -> Option<String>,
+) -> anyhow::Result<()> {
+    let Err(failure) = lmp.command(cmd) else { return Ok(()) };
     let (x, v) = match (lmp.gather("x", 3), lmp.gather("v", 3)) {
-        (Ok(x), Ok(v)) if x.len() == 3 * sites.len() => (x, v),
+        (Ok(x), Ok(v)) if x.len() == 3 * atoms => (x, v),
         _ => return Err(failure.into()),
     };
-    match crate::diagnostics::runaway_atom(geometry, sites, &x, &v) {
+    match diagnose(&x, &v) {
         Some(atom) => {
             Err(anyhow::anyhow!("blow-up between MD steps {step} and {}: {atom}; LAMMPS stopped there with: {failure}", step + n))
         }
