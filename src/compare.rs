@@ -116,7 +116,14 @@ fn same_physics(run: &serde_json::Value, base: &serde_json::Value) -> Result<(),
         "initial",
         "time.md_step",
     ] {
-        let at = |s: &serde_json::Value| key.split('.').fold(s["scene"].clone(), |v, k| v[k].clone());
+        // The user's structure by its contents (its digest), not by the path it was read from.
+        let at = |s: &serde_json::Value| {
+            let mut v = key.split('.').fold(s["scene"].clone(), |v, k| v[k].clone());
+            if let Some(l) = v.as_object_mut().filter(|_| key == "lattice") {
+                l.remove("read_data");
+            }
+            v
+        };
         let (a, b) = (at(run), at(base));
         if a != b {
             return Err(format!("scene.{key} differs ({a} against {b})"));

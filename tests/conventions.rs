@@ -77,7 +77,7 @@ fn lammps_cube_edge() -> f64 {
 
 /// fcc Al given its cube edge as a0 (the C11 = −42.6 GPa "without a word"): refused by
 /// `check` and `material` with exit 2, naming `lattice.constant = 4.05`; given as
-/// `constant = 4.05` it runs, warns of its 0.8 % residual strain, and reports the equilibrium
+/// `constant = 4.05` it runs, warns that it is 0.78 % off its equilibrium, and reports the equilibrium
 /// LAMMPS's own `box/relax` finds.
 #[test]
 fn fcc_aluminium_given_its_cube_edge_as_a0_is_refused_naming_the_convention() {
@@ -90,7 +90,7 @@ fn fcc_aluminium_given_its_cube_edge_as_a0_is_refused_naming_the_convention() {
     let o = peribridge(&["material"], &fcc_al("constant = 4.05"));
     let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success(), "{err}");
-    assert!(err.contains("warning") && err.contains("0.76 %"), "{err}");
+    assert!(err.contains("warning") && err.contains("0.78 %"), "{err}");
     let c11: f64 = out.lines().find(|l| l.trim_start().starts_with("C11")).and_then(|l| l.split('[').nth(1)).and_then(|s| s.split_whitespace().next()).unwrap().parse().unwrap();
     assert!(c11 > 100.0, "C11 = {c11} GPa");
     let reported: f64 = out.split("LAMMPS's lattice constant ").nth(1).and_then(|s| s.split_whitespace().next()).unwrap().parse().unwrap();

@@ -80,3 +80,19 @@ fn a_structure_off_the_scenes_sites_is_refused() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("both make the reference"));
 }
+
+/// A structure edited after the scene was read (a resumed run, whose stored scene keeps the
+/// file's digest) is refused, naming the field.
+#[test]
+fn a_structure_changed_since_the_scene_was_read_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("ref.data");
+    std::fs::copy(DATA, &data).unwrap();
+    let scene = peribridge::scene::Scene::load(&scene(tmp.path(), data.to_str().unwrap())).unwrap();
+    assert!(scene.lattice.read_data_digest.is_some());
+    assert!(peribridge::md::reference_geometry(&scene).is_ok());
+    // Any edit counts, even one that leaves the positions alone.
+    std::fs::write(&data, std::fs::read_to_string(DATA).unwrap() + "\n").unwrap();
+    let e = peribridge::md::reference_geometry(&scene).unwrap_err().to_string();
+    assert!(e.contains("lattice.read_data") && e.contains("has changed"), "{e}");
+}

@@ -96,3 +96,22 @@ fn a_fix_reaching_beyond_a_is_refused_with_nothing_left() {
     let leftovers: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).filter(|n| !n.to_string_lossy().ends_with(".toml")).collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
+
+/// An outside tester's finds: a group grown after its thermostat's line (`group g id …` adds
+/// to g) is checked once every command is issued; a Langevin bath above 0 K on the chain keeps
+/// its kicks along the chain (its y and z parts would drift atoms sideways into the guard).
+#[test]
+fn a_group_grown_after_its_fix_is_caught_and_a_warm_bath_keeps_the_chain_straight() {
+    let tmp = tempfile::tempdir().unwrap();
+    let grown = variant(tmp.path(), "grown", &["group g id 1:10", "fix hot g langevin 0.0 0.0 0.01 1", "group g id 476:675"]);
+    let out = tmp.path().join("grown-run");
+    let o = peribridge(&["run", grown.to_str().unwrap()], &out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("lammps.commands[1]") && err.contains("200 atoms outside A"), "{err}");
+    assert!(!out.exists());
+    let warm = variant(tmp.path(), "warm", &["fix hot atomistic langevin 30.0 30.0 0.1 1"]);
+    let out = tmp.path().join("warm");
+    let o = peribridge(&["baseline", warm.to_str().unwrap()], &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

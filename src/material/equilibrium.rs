@@ -85,8 +85,12 @@ pub fn check_spacing(scene: &Scene) -> anyhow::Result<Option<String>> {
     if r.modulus > 0.0 && strain.abs() <= WARN_STRAIN {
         return Ok(None);
     }
+    // Refusal and warning are judged by how far the equilibrium is, once found.
     let a0 = scene.lattice.a0;
-    let found = match equilibrium_stretch(&mut cell, dim)? {
+    let stretch = equilibrium_stretch(&mut cell, dim).map_err(InputError::from)?;
+    // Past the linear range p/K misjudges the distance: the equilibrium found says it.
+    let off = stretch.map_or(strain.abs(), |l| (1.0 / l - 1.0).abs());
+    let found = match stretch {
         Some(l) => {
             let eq = l * a0;
             let c = scene.lattice.kind.lammps_constant(eq);
@@ -103,14 +107,14 @@ pub fn check_spacing(scene: &Scene) -> anyhow::Result<Option<String>> {
     let state = if r.modulus <= 0.0 {
         format!("the lattice is unstable under dilation there (dp/dλ = {:.3e} eV/Å^{dim})", r.modulus)
     } else {
-        format!("its residual stress at F = I would relax it by {:.2} % of a0", 100.0 * strain.abs())
+        format!("its residual stress at F = I puts it {:.2} % off the potential's equilibrium", 100.0 * off)
     };
     let message = format!(
         "lattice.a0 = {a0} Å (LAMMPS's `lattice {}` constant {:.6} Å): {state}; {found}",
         scene.lattice.kind,
         scene.lattice.kind.lammps_constant(a0)
     );
-    if r.modulus <= 0.0 || strain.abs() > REFUSE_STRAIN {
+    if r.modulus <= 0.0 || off > REFUSE_STRAIN {
         return Err(InputError(format!("{message} (refused beyond {} % of a0 or where unstable)", 100.0 * REFUSE_STRAIN)).into());
     }
     Ok(Some(message))

@@ -19,6 +19,14 @@ pub const MAX_OFFSET: f64 = 0.25;
 pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
     let Some(file) = &scene.lattice.read_data else { return Ok(()) };
     let bad = |why: String| -> anyhow::Error { InputError(format!("lattice.read_data: {file:?} {why}")).into() };
+    let now = crate::scene::file_digest(file);
+    if scene.lattice.read_data_digest.is_some() && now != scene.lattice.read_data_digest {
+        return Err(bad(format!(
+            "has changed since the scene was read (digest {} then, {} now): a resumed run or a comparison continues from the structure it started with; restore the file, or start the run over",
+            scene.lattice.read_data_digest.as_deref().unwrap_or("-"),
+            now.as_deref().unwrap_or("unreadable")
+        )));
+    }
     let dim = geometry.lattice.dim();
     let mut lmp = Lammps::open_quiet()?;
     lmp.commands(crate::lammps_input::header(dim).iter().map(String::as_str))?;

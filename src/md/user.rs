@@ -4,6 +4,7 @@
 
 use crate::error::InputError;
 use crate::lammps::{Lammps, Tag};
+use crate::lattice::LatticeKind;
 use crate::output::{lammps_file_arg, RunDir};
 use crate::scene::Scene;
 
@@ -20,8 +21,12 @@ pub fn define_groups(lmp: &mut Lammps, atomistic: &[Tag], transition: &[Tag]) ->
     Ok(())
 }
 
-/// Issues `lammps.commands` in order, after the set-up and before the first step; on a resumed
-/// run the user's dumps of one file append to it.
+/// Issues `lammps.commands` in order, after the set-up and before the first step. Then, once
+/// no later `group` command can add to them, every force- or velocity-changing fix's group is
+/// checked to hold atoms of A only. In 1-D such a fix's kicks across the chain (a Langevin
+/// bath's random force has y and z parts) are zeroed by a `setforce NULL 0 0` after it, as the
+/// chain's own forces are. On a resumed run, averages written to a file append to it
+/// (`append` for `file`), and a dump of one file appends (frames after the checkpoint repeat).
 pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed: bool) -> anyhow::Result<()> {
     let commands = scene.lammps.read().map_err(InputError::from)?;
     for (k, c) in commands.iter().enumerate() {
@@ -29,22 +34,29 @@ pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed: bool) -> an
         let mut words = c.words.clone();
         for &w in &c.files {
             words[w] = lammps_file_arg(&dir.path(&c.words[w]))?;
+            if resumed && words[w - 1] == "file" {
+                words[w - 1] = "append".into();
+            }
         }
         let line = words.join(" ");
         lmp.command(&line).map_err(|e| InputError(format!("{field}: LAMMPS refused {:?}: {e}", scene.lammps.commands[k])))?;
-        if let Some(group) = &c.acts_on {
-            let outside = outside_a(lmp, group)?;
-            if outside > 0 {
-                return Err(InputError(format!(
-                    "{field}: {:?} acts on {outside} atoms outside A (group atomistic): a thermostat or force on T's atoms acts behind the transition zone's back, and on M's sites the coupled run has no atoms; define the group within atomistic",
-                    scene.lammps.commands[k]
-                ))
-                .into());
-            }
-        }
         if resumed && c.dump_id().is_some() && !c.words[5].contains('*') {
             lmp.command(&format!("dump_modify {} append yes", c.words[1]))?;
         }
+    }
+    for (k, c) in commands.iter().enumerate() {
+        let Some(group) = &c.acts_on else { continue };
+        let outside = outside_a(lmp, group)?;
+        if outside > 0 {
+            return Err(InputError(format!(
+                "lammps.commands[{k}]: {:?} acts on {outside} atoms outside A (group atomistic) once every command is issued: a thermostat or force on T's atoms acts behind the transition zone's back, and on M's sites the coupled run has no atoms; keep the group within atomistic",
+                scene.lammps.commands[k]
+            ))
+            .into());
+        }
+    }
+    if scene.lattice.kind == LatticeKind::Chain && commands.iter().any(|c| c.acts_on.is_some()) {
+        lmp.command("fix chain1d all setforce NULL 0.0 0.0")?;
     }
     Ok(())
 }

@@ -337,9 +337,9 @@ pub enum Reopened {
 /// continuation) or a quote.
 pub fn lammps_file_arg(path: &Path) -> std::result::Result<String, InputError> {
     let s = path.display().to_string();
-    match s.chars().find(|&c| c.is_control() || c == '\u{2028}' || c == '\u{2029}' || "$#&\"'".contains(c)) {
+    match s.chars().find(|&c| c.is_control() || !c.is_ascii() || "$#&\"'".contains(c)) {
         Some(c) => Err(InputError(format!(
-            "--out: {s:?} holds {c:?}, which LAMMPS would not read as part of a file name (its log and dumps are written there): choose a run directory without control characters, $, #, &, or quotes"
+            "--out: {s:?} holds {c:?}, which LAMMPS would not read as part of a file name (its log and dumps are written there; it rewrites non-ASCII characters): choose a run directory of ASCII characters without control characters, $, #, &, or quotes"
         ))),
         None if s.chars().any(char::is_whitespace) => Ok(format!("\"{s}\"")),
         None => Ok(s),

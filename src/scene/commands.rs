@@ -15,8 +15,16 @@ use super::validate::{one_command, SceneError};
 /// baseline, the sites the coupled run gives to T). They may be used, not redefined.
 pub const RESERVED_GROUPS: [&str; 4] = ["all", "atomistic", "transition", "integrated"];
 
-/// Ids of peribridge's own fixes, computes and dumps.
-const RESERVED_IDS: [&str; 6] = ["integrate", "transition", "ovito", "pe_atom", "ke_atom", "hold"];
+/// Ids of peribridge's own fixes, computes, dumps and variables (the run's and `export`'s).
+const RESERVED_IDS: [&str; 17] = [
+    "integrate", "transition", "ovito", "pe_atom", "ke_atom", "hold", "chain1d", "perfect", "e_total", "e_atomistic", "e_atom", "dx",
+    "dy", "vx", "r", "mag", "env",
+];
+
+/// LAMMPS's accelerated variants of a style (`langevin/omp`) are the style.
+fn base_style(style: &str) -> &str {
+    ["/omp", "/kk", "/gpu", "/intel", "/opt"].iter().fold(style, |s, suffix| s.strip_suffix(suffix).unwrap_or(s))
+}
 
 /// Fixes that only read the atoms (averages, stored values): allowed on any group.
 const OBSERVING_FIXES: [&str; 9] =
@@ -57,10 +65,12 @@ pub struct UserCommand {
 
 impl UserCommand {
     /// Whether a run and its baseline must share the command: a fix that changes the dynamics,
-    /// and the groups, regions and variables such a fix may use (or its `unfix`). Output
-    /// (computes, averages, dumps, thermo) may differ.
+    /// and the groups, regions, variables and computes such a fix may use, their `_modify`
+    /// (a thermostat's temperature compute) and `unfix`. Output (dumps, thermo, averages) may
+    /// differ.
     pub fn changes_physics(&self) -> bool {
-        self.acts_on.is_some() || ["group", "region", "variable", "unfix"].contains(&self.words[0].as_str())
+        self.acts_on.is_some()
+            || ["group", "region", "variable", "unfix", "compute", "fix_modify", "compute_modify"].contains(&self.words[0].as_str())
     }
 
     /// The id of a dump this command defines.
@@ -129,6 +139,14 @@ fn check_id(field: &str, s: &str, id: &str) -> Result<(), SceneError> {
     Ok(())
 }
 
+/// `format` strings go to C's printf unchecked (`%s` reads anything, `%n` writes): refused.
+fn no_format(field: &str, s: &str, words: &[String]) -> Result<(), SceneError> {
+    if words.iter().any(|w| w == "format") {
+        return Err(refuse(field, s, "format strings are not accepted: LAMMPS hands them to printf unchecked, where a wrong conversion crashes or hangs the run"));
+    }
+    Ok(())
+}
+
 /// Reads and checks entry `index` of `lammps.commands`.
 pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
     let field = format!("lammps.commands[{index}]");
@@ -156,7 +174,7 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
         "fix" => {
             at_least(4, "fix ID group style args")?;
             check_id(field, s, &words[1])?;
-            let style = words[3].as_str();
+            let style = base_style(&words[3]);
             if OBSERVING_FIXES.contains(&style) {
                 for (k, w) in words.iter().enumerate().skip(4) {
                     if (w == "file" || w == "append") && k + 1 < words.len() {
@@ -188,14 +206,22 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
         "dump" => {
             at_least(6, "dump ID group style N file args")?;
             check_id(field, s, &words[1])?;
+            if ["image", "movie", "molfile", "h5md", "netcdf", "vtk"].contains(&base_style(&words[3])) {
+                return Err(refuse(field, s, format!("dump style {:?}: text dumps only here (atom, custom, xyz, local, cfg and their gz forms); this one loads a plugin or runs a program", words[3])));
+            }
             check_file(field, s, &words[5])?;
             cmd.files.push(5);
         }
         "dump_modify" | "compute_modify" | "fix_modify" | "unfix" | "uncompute" | "undump" => {
             at_least(2, &format!("{first} ID"))?;
             check_id(field, s, &words[1])?;
+            no_format(field, s, &words)?;
+            if first == "dump_modify" && words.iter().any(|w| ["file", "fileper", "nfile"].contains(&w.as_str())) {
+                return Err(refuse(field, s, "dump_modify may not change where a dump writes (file, fileper, nfile): name the file in the dump itself"));
+            }
         }
-        "region" | "thermo" | "thermo_style" | "thermo_modify" => {}
+        "thermo_modify" => no_format(field, s, &words)?,
+        "region" | "thermo" | "thermo_style" => {}
         w => {
             return Err(refuse(field, s, match refused_word(w) {
                 Some(why) => format!("{w}: {why}"),

@@ -236,6 +236,19 @@ pub struct LatticeSpec {
     /// displacements are measured from, as `relax` makes them (`md::structure`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub read_data: Option<String>,
+    /// The digest of `read_data`'s bytes when the scene was read ([`file_digest`]), kept in
+    /// the stored scene of a run: a resumed run and `compare` check that the structure is
+    /// the one the run started from. Written by peribridge; a scene file need not give it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub read_data_digest: Option<String>,
+}
+
+/// FNV-1a (64 bits) of a file's bytes, in hex: a fingerprint that stays the same from one
+/// build to the next (std's hasher may not); `None` if the file cannot be read.
+pub fn file_digest(path: &str) -> Option<String> {
+    let bytes = std::fs::read(path).ok()?;
+    let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
+    Some(format!("{h:016x}"))
 }
 
 /// `[lattice]` as written: `a0` or `constant`, exactly one.
@@ -251,6 +264,8 @@ struct LatticeInput {
     ordering: Option<Ordering>,
     #[serde(default)]
     read_data: Option<String>,
+    #[serde(default)]
+    read_data_digest: Option<String>,
 }
 
 impl TryFrom<LatticeInput> for LatticeSpec {
@@ -263,11 +278,15 @@ impl TryFrom<LatticeInput> for LatticeSpec {
         };
         let a0 = match (l.a0, l.constant) {
             (Some(a0), None) => a0,
+            (None, Some(c)) if !(c.is_finite() && c > 0.0) => {
+                return Err(format!("`lattice.constant`: {c} is not accepted: a finite number > 0 (Å)"))
+            }
             (None, Some(c)) => c / l.kind.constant_per_a0(),
             (Some(_), Some(_)) => return Err(format!("`lattice`: give a0 (the nearest-neighbour distance) or constant ({constant}), not both")),
             (None, None) => return Err(format!("`lattice`: give a0 (the nearest-neighbour distance, Å) or constant ({constant}, Å)")),
         };
-        Ok(LatticeSpec { kind: l.kind, a0, relax: l.relax, ordering: l.ordering, read_data: l.read_data })
+        let read_data_digest = l.read_data_digest.or_else(|| l.read_data.as_deref().and_then(file_digest));
+        Ok(LatticeSpec { kind: l.kind, a0, relax: l.relax, ordering: l.ordering, read_data: l.read_data, read_data_digest })
     }
 }
 

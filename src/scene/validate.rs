@@ -797,6 +797,9 @@ pub(crate) fn one_command(field: &str, s: &str) -> Check {
             _ if c.is_control() || c == '\u{2028}' || c == '\u{2029}' => {
                 (format!("the line break or control character {c:?}"), "end the command and start another")
             }
+            // LAMMPS turns zero-width and other Unicode blanks into spaces and curly quotes into
+            // ASCII ones (utils::utf8_subst) after peribridge has read the words.
+            _ if !c.is_ascii() => (format!("the non-ASCII character {c:?}"), "be read by LAMMPS as a blank, a quote or another word"),
             _ => continue,
         };
         return Err(SceneError::new(
