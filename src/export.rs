@@ -31,6 +31,12 @@ pub fn export(scene: &Scene, target: Option<PathBuf>, force: bool) -> Result<Pat
             "its data file and initial condition are written for one atom type on the chain and the triangular lattice",
         )
         .map_err(crate::error::InputError::from)?;
+    if scene.layout() == crate::scene::Layout::Strip {
+        return Err(crate::error::InputError(
+            "scene: `regions.layout`: \"strip\" is not exported yet (its periodic box and packet along the strip's normal are written by `peribridge baseline` only)".into(),
+        )
+        .into());
+    }
     let target = target.unwrap_or_else(|| PathBuf::from(format!("lammps_inputs/{}", scene.name)));
     let claim = Claim::new(&target, force).map_err(crate::error::InputError::from)?;
     // The checks a baseline makes before it starts: the MD step's stability, the analytic form

@@ -21,6 +21,23 @@ pub fn chain_omega(pot: &dyn PairPotential, a0: f64, mass: f64, k: f64) -> f64 {
     (2.0 * s * FTM2V / mass).sqrt()
 }
 
+/// Angular frequency ω(k) of longitudinal plane waves u ∥ k ∥ axis `axis` of a pair-potential
+/// Bravais lattice: m ω² = Σ_R (1 − cos k R_axis) [φ''(|R|) R̂_axis² + φ'(|R|)/|R| (1 − R̂_axis²)]
+/// over every bond R within the cutoff (the dynamical matrix's axis–axis entry, an eigenvalue
+/// along the triangular lattice's x and y, both mirror lines).
+pub fn lattice_omega(lattice: &crate::lattice::Lattice, pot: &dyn PairPotential, mass: f64, axis: usize, k: f64) -> f64 {
+    let s: f64 = lattice
+        .bonds(pot.cutoff())
+        .iter()
+        .map(|r| {
+            let len = norm(*r);
+            let c2 = (r[axis] / len).powi(2);
+            (1.0 - (k * r[axis]).cos()) * (pot.d2(len) * c2 + pot.d1(len) / len * (1.0 - c2))
+        })
+        .sum();
+    (s * FTM2V / mass).sqrt()
+}
+
 /// Long-wave speed of the chain, a0 √(Σ_n n² φ''(n a0)/m) (for nearest neighbours
 /// a0 √(φ''(a0)/m)), in Å/ps.
 pub fn chain_wave_speed(pot: &dyn PairPotential, a0: f64, mass: f64) -> f64 {
@@ -53,13 +70,19 @@ pub fn pulse_centre(scene: &Scene, geometry: &Geometry, center: Option<&[f64]>) 
 }
 
 /// ω(k) and the group velocity dω/dk (central difference) of the scene's chain at wavenumber
-/// `k`: a wavepacket's carrier and speed (the scene is validated to have an analytic potential).
+/// `k`, or of a strip's longitudinal waves along its normal ([`lattice_omega`]): a
+/// wavepacket's carrier and speed (the scene is validated to have an analytic potential).
 pub fn packet_frequency(scene: &Scene, k: f64) -> (f64, f64) {
     let pot = scene.material.analytic.expect("validated: a wavepacket has an analytic potential").build();
     let (a0, m) = (scene.lattice.a0, scene.mass());
+    let lattice = crate::lattice::Lattice::new(scene.lattice.kind, a0);
+    let omega = |k: f64| match lattice.dim() {
+        1 => chain_omega(pot.as_ref(), a0, m, k),
+        _ => lattice_omega(&lattice, pot.as_ref(), m, scene.normal_axis(), k),
+    };
     let dk = 1e-6 * k;
-    let vg = (chain_omega(pot.as_ref(), a0, m, k + dk) - chain_omega(pot.as_ref(), a0, m, k - dk)) / (2.0 * dk);
-    (chain_omega(pot.as_ref(), a0, m, k), vg)
+    let vg = (omega(k + dk) - omega(k - dk)) / (2.0 * dk);
+    (omega(k), vg)
 }
 
 /// Displacements and velocities of a scene's sites.
@@ -86,12 +109,14 @@ pub fn initial_state(scene: &Scene, geometry: &Geometry) -> State {
         }
         InitialCondition::Wavepacket { amplitude, width, center, wavenumber } => {
             let (k, (omega, vg)) = (*wavenumber, packet_frequency(scene, *wavenumber));
-            // u(x, t) = A e(x − x₀ − v_g t) cos(k(x − x₀) − ω t): its time derivative at t = 0.
+            // u(x, t) = A e(x − x₀ − v_g t) cos(k(x − x₀) − ω t): its time derivative at t = 0;
+            // in a strip x is the normal axis and u longitudinal (a plane packet).
+            let d = scene.normal_axis();
             for ((s, ui), vi) in geometry.sites.iter().zip(&mut u).zip(&mut v) {
-                let xi = s.x[0] - center;
+                let xi = s.x[d] - center;
                 let env = amplitude * (-xi * xi / (2.0 * width * width)).exp();
-                ui[0] = env * (k * xi).cos();
-                vi[0] = env * (omega * (k * xi).sin() + vg * xi / (width * width) * (k * xi).cos());
+                ui[d] = env * (k * xi).cos();
+                vi[d] = env * (omega * (k * xi).sin() + vg * xi / (width * width) * (k * xi).cos());
             }
         }
     }

@@ -85,6 +85,10 @@ enum Command {
         /// Also run each packet in pure MD (its own dispersive tail).
         #[arg(long)]
         baseline: bool,
+        /// A strip's interface angles to a lattice row, degrees (comma separated multiples of
+        /// 30 from 0 to 150; default: the scene's `regions.interface_angle`).
+        #[arg(long)]
+        angles: Option<String>,
         #[arg(long)]
         out: Option<PathBuf>,
         #[arg(long)]
@@ -179,6 +183,28 @@ fn parse_range(text: &str) -> anyhow::Result<Vec<f64>> {
     }
 }
 
+/// `--angles` of `rk`: a strip's interface angles (multiples of 30° from 0 to 150, the scene's
+/// own by default); none for other layouts, which refuse the flag.
+fn parse_angles(scene: &Scene, text: Option<&str>) -> anyhow::Result<Vec<f64>> {
+    let strip = scene.layout() == peribridge::scene::Layout::Strip;
+    let Some(text) = text else { return Ok(scene.regions.interface_angle.filter(|_| strip).into_iter().collect()) };
+    if !strip {
+        return Err(
+            InputError(format!("--angles: {text:?} is for a strip scene (regions.layout = \"strip\"); {} is not one", scene.name)).into()
+        );
+    }
+    text.split(',')
+        .map(|a| match a.trim().parse::<f64>() {
+            Ok(v) if (0.0..180.0).contains(&v) && v % 30.0 == 0.0 => Ok(v),
+            _ => Err(InputError(format!(
+                "--angles: {:?} is not accepted: comma separated multiples of 30 degrees from 0 to 150, e.g. 0,30,90",
+                a.trim()
+            ))
+            .into()),
+        })
+        .collect()
+}
+
 fn load(path: &Path) -> anyhow::Result<Scene> {
     Scene::load(path).map_err(|e: SceneError| InputError(format!("{}: {e}", path.display())).into())
 }
@@ -249,8 +275,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("recorded in {}/summary.json", run.display());
             Ok(())
         }
-        Command::Rk { scene, kh, filters, baseline, out, force } => {
+        Command::Rk { scene, kh, filters, baseline, angles, out, force } => {
             let s = load(&scene)?;
+            let angles = parse_angles(&s, angles.as_deref())?;
             let khs = parse_range(&kh)?;
             let filters = filters
                 .split(',')
@@ -262,7 +289,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-rk", s.name)));
-            peribridge::rk::sweep(&s, &khs, &filters, baseline, &out, force)?;
+            peribridge::rk::sweep(&s, &khs, &filters, &angles, baseline, &out, force)?;
             println!("R(k) written to {0}/rk.csv and {0}/rk.png", out.display());
             Ok(())
         }

@@ -9,9 +9,9 @@
 
 use anyhow::{bail, Context, Result};
 
-use crate::initial::chain_omega;
+use crate::initial::packet_frequency;
 use crate::output::{Claim, RunDir, RunOptions};
-use crate::scene::{FilterKind, InitialCondition, Scene};
+use crate::scene::{FilterKind, InitialCondition, Region, Scene};
 
 /// Packet amplitude (Å): strains of ~1e-5, so that the chain is linear. At wave1d's 0.01 Å the
 /// Morse anharmonicity makes a second harmonic that grows with the distance travelled, and
@@ -22,6 +22,9 @@ const AMPLITUDE: f64 = 1e-4;
 /// One point of the sweep.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Point {
+    /// A strip's interface angle to a lattice row (degrees; 2-D only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub angle_deg: Option<f64>,
     pub kh: f64,
     pub filter: FilterKind,
     pub reflected: f64,
@@ -31,10 +34,32 @@ pub struct Point {
     pub reflected_md: Option<f64>,
 }
 
+/// Along the packet's axis, the A | T boundary and the T | M interface (Å): half a site
+/// beyond A's and T's last sites on the chain; in a strip half a row before T's first atom
+/// and half a row beyond its last (the rhombi's jag and T's zig-zag outer edge in the strip
+/// across the rows: the packet starts wholly in A, and the run stops once it is wholly past T).
+fn boundaries(base: &Scene, geometry: &crate::scene::Geometry) -> (f64, f64) {
+    let a0 = base.lattice.a0;
+    if geometry.lattice.dim() == 1 {
+        return ((geometry.atomistic_box.1[0] as f64 - 0.5) * a0, (geometry.inner_box.1[0] as f64 - 0.5) * a0);
+    }
+    let d = base.normal_axis();
+    let half_row = if d == 0 { 0.5 * a0 } else { 0.25 * 3f64.sqrt() * a0 };
+    let t = geometry.sites.iter().filter(|s| s.region == Region::Transition).map(|s| s.x[d]);
+    let (lo, hi) = t.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    (lo - half_row, hi + half_row)
+}
+
 /// The scene of one packet: wavenumber k = kh / h, width min(6/k, 400 Å), centred 4 widths
-/// (plus a margin) before the A | T boundary, run until its rear has crossed T.
-pub fn packet_scene(base: &Scene, kh: f64, filter: FilterKind) -> Result<Scene> {
-    let geometry = base.geometry();
+/// (plus a margin) before the A | T boundary, run until its rear has crossed T. A strip's
+/// `angle` (degrees) sets `regions.interface_angle`; its packet is plane and longitudinal,
+/// along the strip's normal, with that direction's group velocity.
+pub fn packet_scene(base: &Scene, kh: f64, filter: FilterKind, angle: Option<f64>) -> Result<Scene> {
+    let mut s = base.clone();
+    if angle.is_some() {
+        s.regions.interface_angle = angle;
+    }
+    let geometry = s.geometry();
     let h = crate::peridynamics::grid::spacing(base);
     let a0 = base.lattice.a0;
     let k = kh / h;
@@ -42,30 +67,40 @@ pub fn packet_scene(base: &Scene, kh: f64, filter: FilterKind) -> Result<Scene> 
         bail!("k h = {kh} is beyond the chain's zone edge (k a0 = {:.3} ≥ π)", k * a0);
     }
     let width = (6.0 / k).min(400.0);
-    let x_int = (geometry.inner_box.1[0] as f64 - 0.5) * a0;
-    let x_a = (geometry.atomistic_box.1[0] as f64 - 0.5) * a0;
+    let (x_a, x_int) = boundaries(&s, &geometry);
     let center = x_a - 4.0 * width - 100.0;
     if center - 4.0 * width < 0.0 {
         bail!("A ({x_a:.0} Å) is too short for a packet of width {width:.0} Å: it needs 8 widths and margins");
     }
-    let pot = base.material.analytic.ok_or_else(|| anyhow::anyhow!("the sweep needs material.analytic"))?.build();
-    let (m, dk) = (base.mass(), 1e-6 * k);
-    let vg = (chain_omega(pot.as_ref(), a0, m, k + dk) - chain_omega(pot.as_ref(), a0, m, k - dk)) / (2.0 * dk);
+    if base.material.analytic.is_none() {
+        bail!("the sweep needs material.analytic");
+    }
+    let (_, vg) = packet_frequency(&s, k);
     let duration_steps = ((x_int - center + 4.0 * width) / vg / base.time.macro_step).ceil();
-    let mut s = base.clone();
     s.initial = InitialCondition::Wavepacket { amplitude: AMPLITUDE, width, center, wavenumber: k };
     s.time.duration = duration_steps * base.time.macro_step;
     s.output.profiles.clear();
     s.output.residual_times.clear();
     s.output.energy_interval = Some(5.0 * base.time.macro_step);
     s.filter.kind = filter;
-    s.name = format!("{}-kh{kh:.2}-{filter:?}", base.name).to_lowercase();
+    let at = angle.map_or(String::new(), |a| format!("-{a}deg"));
+    s.name = format!("{}{at}-kh{kh:.2}-{filter:?}", base.name).to_lowercase();
     Ok(s)
 }
 
-/// Runs the sweep over `khs` for each filter kind and writes `rk.csv`, `rk.json` and `rk.png`
-/// into `out`.
-pub fn sweep(base: &Scene, khs: &[f64], filters: &[FilterKind], baseline: bool, out: &std::path::Path, force: bool) -> Result<Vec<Point>> {
+/// Runs the sweep over `khs` for each filter kind (and, for a strip, each interface angle of
+/// `angles`) and writes `rk.csv`, `rk.json` and `rk.png` into `out`. Angles 30° apart on the
+/// same side of the 60° symmetry (0, 60, 120 or 30, 90, 150) give the same strip: each is
+/// run once per k h and reported under every angle asked for.
+pub fn sweep(
+    base: &Scene,
+    khs: &[f64],
+    filters: &[FilterKind],
+    angles: &[f64],
+    baseline: bool,
+    out: &std::path::Path,
+    force: bool,
+) -> Result<Vec<Point>> {
     crate::interrupt::install();
     let claim = Claim::new(out, force).map_err(crate::error::InputError::from)?;
     let dir = RunDir::create(claim, "rk").map_err(crate::error::InputError::from)?;
@@ -73,36 +108,63 @@ pub fn sweep(base: &Scene, khs: &[f64], filters: &[FilterKind], baseline: bool, 
     // leaves them only there, where the next sweep of the target removes them.
     let scratch = dir.path("scratch");
     let quiet = RunOptions { out: None, force: true, progress: false };
-    let mut points = Vec::new();
+    let strip = !angles.is_empty();
+    let cases: Vec<Option<f64>> = if strip { angles.iter().map(|&a| Some(a)).collect() } else { vec![None] };
+    let mut points: Vec<Point> = Vec::new();
     for &kh in khs {
-        let reflected_md = if baseline {
-            let s = packet_scene(base, kh, FilterKind::None)?;
-            let md = crate::baseline::run(&s, &RunOptions { out: Some(scratch.join("md")), ..quiet.clone() });
-            let o = md.map_err(|e| crate::interrupt::restate(e, &format!("at k h = {kh}")))?;
-            o.summary["metrics"]["residual_energy"].as_f64()
-        } else {
-            None
-        };
-        for &filter in filters {
-            let s = packet_scene(base, kh, filter)?;
-            let run = crate::run::run(&s, &RunOptions { out: Some(scratch.join("run")), ..quiet.clone() });
-            let o = run.map_err(|e| crate::interrupt::restate(e, &format!("at k h = {kh}")))?;
-            let m = &o.summary["metrics"];
-            let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
-            let p = Point {
-                kh,
-                filter,
-                // At the stop the incident packet has left A ∪ T, so all of A ∪ T's energy is
-                // reflected.
-                reflected: m["final_energy_fractions"][0].as_f64().unwrap_or(f64::NAN)
-                    + m["final_energy_fractions"][1].as_f64().unwrap_or(f64::NAN),
-                transmitted: m["final_energy_fractions"][2].as_f64().unwrap_or(f64::NAN),
-                absorbed: f("absorbed_energy"),
-                reflected_md,
+        for &angle in &cases {
+            // The strip of an angle already run at this k h (the same normal axis), if any.
+            let twin = angle.and_then(|a| {
+                let normal = |a: f64| {
+                    Scene { regions: crate::scene::RegionsSpec { interface_angle: Some(a), ..base.regions.clone() }, ..base.clone() }
+                        .normal_axis()
+                };
+                points.iter().filter(|p| p.kh == kh).filter_map(|p| p.angle_deg).find(|&b| normal(b) == normal(a))
+            });
+            if let Some(t) = twin {
+                let same: Vec<Point> = points
+                    .iter()
+                    .filter(|p| p.kh == kh && p.angle_deg == Some(t))
+                    .map(|p| Point { angle_deg: angle, ..p.clone() })
+                    .collect();
+                eprintln!("k h = {kh:.2} at {}°: the strip of {t}° (the lattice's 60° symmetry), not run again", angle.unwrap_or(0.0));
+                points.extend(same);
+                continue;
+            }
+            let at = angle.map_or(String::new(), |a| format!(" at {a}°"));
+            let reflected_md = if baseline {
+                let s = packet_scene(base, kh, FilterKind::None, angle)?;
+                let md = crate::baseline::run(&s, &RunOptions { out: Some(scratch.join("md")), ..quiet.clone() });
+                let o = md.map_err(|e| crate::interrupt::restate(e, &format!("at k h = {kh}{at}")))?;
+                o.summary["metrics"]["residual_energy"].as_f64()
+            } else {
+                None
             };
-            let md = p.reflected_md.map_or(String::new(), |r| format!(" (pure MD {r:.3e})"));
-            eprintln!("k h = {kh:.2} {filter:?}: R = {:.3e}{md}, T = {:.4}, absorbed {:.3e}", p.reflected, p.transmitted, p.absorbed);
-            points.push(p);
+            for &filter in filters {
+                let s = packet_scene(base, kh, filter, angle)?;
+                let run = crate::run::run(&s, &RunOptions { out: Some(scratch.join("run")), ..quiet.clone() });
+                let o = run.map_err(|e| crate::interrupt::restate(e, &format!("at k h = {kh}{at}")))?;
+                let m = &o.summary["metrics"];
+                let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
+                let p = Point {
+                    angle_deg: angle,
+                    kh,
+                    filter,
+                    // At the stop the incident packet has left A ∪ T, so all of A ∪ T's energy is
+                    // reflected.
+                    reflected: m["final_energy_fractions"][0].as_f64().unwrap_or(f64::NAN)
+                        + m["final_energy_fractions"][1].as_f64().unwrap_or(f64::NAN),
+                    transmitted: m["final_energy_fractions"][2].as_f64().unwrap_or(f64::NAN),
+                    absorbed: f("absorbed_energy"),
+                    reflected_md,
+                };
+                let md = p.reflected_md.map_or(String::new(), |r| format!(" (pure MD {r:.3e})"));
+                eprintln!(
+                    "k h = {kh:.2}{at} {filter:?}: R = {:.3e}{md}, T = {:.4}, absorbed {:.3e}",
+                    p.reflected, p.transmitted, p.absorbed
+                );
+                points.push(p);
+            }
         }
     }
     let code = |f: FilterKind| match f {
@@ -110,37 +172,53 @@ pub fn sweep(base: &Scene, khs: &[f64], filters: &[FilterKind], baseline: bool, 
         FilterKind::Frozen => 1.0,
         FilterKind::Absorber => 2.0,
     };
+    let mut columns = vec![
+        "kh",
+        "filter_0none_1frozen_2absorber",
+        "reflected_fraction",
+        "transmitted_fraction",
+        "absorbed_fraction",
+        "reflected_fraction_md",
+    ];
+    if strip {
+        columns.insert(0, "angle_deg");
+    }
     dir.write_csv(
         "rk.csv",
-        &[
-            "kh",
-            "filter_0none_1frozen_2absorber",
-            "reflected_fraction",
-            "transmitted_fraction",
-            "absorbed_fraction",
-            "reflected_fraction_md",
-        ],
-        points.iter().map(|p| vec![p.kh, code(p.filter), p.reflected, p.transmitted, p.absorbed, p.reflected_md.unwrap_or(f64::NAN)]),
+        &columns,
+        points.iter().map(|p| {
+            let row = [p.kh, code(p.filter), p.reflected, p.transmitted, p.absorbed, p.reflected_md.unwrap_or(f64::NAN)];
+            p.angle_deg.into_iter().chain(row).collect()
+        }),
     )?;
     dir.write_json("rk.json", &points)?;
-    let mut series: Vec<crate::output::plot::Series> = filters
-        .iter()
-        .map(|&f| {
-            crate::output::plot::Series::new(
-                format!("R, filter {f:?}"),
-                points.iter().filter(|p| p.filter == f).map(|p| (p.kh, p.reflected.max(1e-9).log10())).collect(),
-            )
-        })
-        .collect();
-    if baseline {
-        series.push(crate::output::plot::Series::new(
-            "R of pure MD (packet's own tail)",
-            points.iter().filter(|p| p.filter == filters[0]).map(|p| (p.kh, p.reflected_md.unwrap_or(1e-9).max(1e-9).log10())).collect(),
-        ));
+    let log_r = |r: f64| r.max(1e-9).log10();
+    let mut series: Vec<crate::output::plot::Series> = Vec::new();
+    for &angle in &cases {
+        let at = angle.map_or(String::new(), |a| format!(", {a}° to a row"));
+        let of = |p: &&Point| p.angle_deg == angle;
+        for &f in filters {
+            series.push(crate::output::plot::Series::new(
+                format!("R, filter {f:?}{at}"),
+                points.iter().filter(of).filter(|p| p.filter == f).map(|p| (p.kh, log_r(p.reflected))).collect(),
+            ));
+        }
+        if baseline {
+            series.push(crate::output::plot::Series::new(
+                format!("R of pure MD (packet's own tail){at}"),
+                points
+                    .iter()
+                    .filter(of)
+                    .filter(|p| p.filter == filters[0])
+                    .map(|p| (p.kh, log_r(p.reflected_md.unwrap_or(1e-9))))
+                    .collect(),
+            ));
+        }
     }
+    let what = if strip { "R(k, θ), θ the interface's angle to a lattice row" } else { "R(k)" };
     crate::output::plot::line_plot(
         &dir.path("rk.png"),
-        &crate::output::plot::Axes { title: &format!("{}: reflection coefficient R(k)", base.name), x: "k h", y: "log10 R", marks: &[] },
+        &crate::output::plot::Axes { title: &format!("{}: reflection coefficient {what}", base.name), x: "k h", y: "log10 R", marks: &[] },
         &series,
     )?;
     if scratch.exists() {

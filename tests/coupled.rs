@@ -339,7 +339,7 @@ fn the_absorber_passes_what_pd_carries_and_takes_what_it_cannot() {
     let base = Scene::load(Path::new("configs/wavepacket1d.toml")).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let points =
-        peribridge::rk::sweep(&base, &[0.6, 0.9, 2.4], &[peribridge::scene::FilterKind::Absorber], false, &tmp.path().join("rk"), false)
+        peribridge::rk::sweep(&base, &[0.6, 0.9, 2.4], &[peribridge::scene::FilterKind::Absorber], &[], false, &tmp.path().join("rk"), false)
             .unwrap();
     for p in &points {
         eprintln!("k h = {}: R = {:.3e}, T = {:.4}, absorbed {:.3e}", p.kh, p.reflected, p.transmitted, p.absorbed);

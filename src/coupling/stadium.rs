@@ -16,7 +16,11 @@ const READ_KNOTS: f64 = 3.0;
 
 /// The absorber over T's atoms `x` (masses `mass`) and M's points `points` (masses
 /// `point_mass`), absorbing over the outer `band` Å of T with rate `gamma` (ps⁻¹), knots
-/// `knot_spacing` Å apart; with the indices of the points it reads.
+/// `knot_spacing` Å apart; with the indices of the points it reads. On a strip's periodic axis
+/// (`periodic`, lengths as the seam's; 0 free) the distances take the nearest image; the fit
+/// itself is not periodic (the box holds every atom once, and the strip's plane waves are
+/// uniform along it).
+#[allow(clippy::too_many_arguments)]
 pub fn plane_absorber(
     x: &[V3],
     mass: &[f64],
@@ -25,6 +29,7 @@ pub fn plane_absorber(
     band: f64,
     gamma: f64,
     knot_spacing: f64,
+    periodic: [f64; 2],
 ) -> (Absorber2, Vec<usize>) {
     let (lo, hi) = bounding_box(x);
     let reach = READ_KNOTS * knot_spacing;
@@ -33,8 +38,15 @@ pub fn plane_absorber(
     // Distance of each atom to M's nearest point; T's outermost atoms sit at the smallest.
     let near: Vec<usize> =
         read.iter().copied().filter(|&a| (0..2).all(|d| points[a][d] >= lo[d] - band && points[a][d] <= hi[d] + band)).collect();
-    let dist: Vec<f64> =
-        x.iter().map(|p| near.iter().map(|&a| (p[0] - points[a][0]).hypot(p[1] - points[a][1])).fold(f64::INFINITY, f64::min)).collect();
+    let image = |d: f64, l: f64| if l > 0.0 { d - l * (d / l).round() } else { d };
+    let dist: Vec<f64> = x
+        .iter()
+        .map(|p| {
+            near.iter()
+                .map(|&a| image(p[0] - points[a][0], periodic[0]).hypot(image(p[1] - points[a][1], periodic[1])))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
     let d0 = dist.iter().copied().fold(f64::INFINITY, f64::min);
     let rates = dist
         .iter()

@@ -19,7 +19,12 @@ pub const KE_COMPUTE: &str = "ke_atom";
 /// `metal` units and free (shrink-wrapped) boundaries on the lattice's axes, periodic on the
 /// others (atoms lie at 0 there and the box is wider than the cutoff, so no atom sees an image).
 pub fn header(dim: usize) -> Vec<String> {
-    let bound: Vec<&str> = (0..3).map(|d| if d < dim { "s" } else { "p" }).collect();
+    header_periodic(dim, None)
+}
+
+/// [`header`] with the lattice axis `periodic` periodic too (a strip's, [`Scene::period`]).
+pub fn header_periodic(dim: usize, periodic: Option<usize>) -> Vec<String> {
+    let bound: Vec<&str> = (0..3).map(|d| if d < dim && Some(d) != periodic { "s" } else { "p" }).collect();
     vec![
         "units metal".into(),
         format!("dimension {}", if dim == 2 { 2 } else { 3 }),
@@ -71,7 +76,7 @@ pub fn open_scene(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> Result<Lammp
 pub fn open_scene_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: &[i32], masses: &[f64]) -> Result<Lammps> {
     let mut lmp = Lammps::open_quiet()?;
     let (lo, hi) = scene_box(scene, sites, dim);
-    lmp.commands(header(dim).iter().map(String::as_str))?;
+    lmp.commands(header_periodic(dim, scene.period().map(|p| p.axis)).iter().map(String::as_str))?;
     lmp.command(&format!("region domain block {} {} {} {} {} {} units box", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))?;
     lmp.command(&format!("create_box {} domain", masses.len().max(1)))?;
     lmp.commands(potential(scene).iter().map(String::as_str))?;
@@ -88,7 +93,8 @@ pub fn open_scene_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: &[
 }
 
 /// The box of a scene's atoms at `sites`: 1 Å beyond them on the lattice's (shrink-wrapped)
-/// axes, and on the periodic others wider than the potential's reach (2-D: a unit slab).
+/// axes, and on the periodic others wider than the potential's reach (2-D: a unit slab); a
+/// strip's periodic axis exactly its period.
 pub fn scene_box(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> ([f64; 3], [f64; 3]) {
     let cut = 2.0 * scene.lattice.a0 + 10.0;
     let mut lo = [-cut; 3];
@@ -101,6 +107,9 @@ pub fn scene_box(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> ([f64; 3], [f
     }
     if dim == 2 {
         (lo[2], hi[2]) = (-0.5, 0.5);
+    }
+    if let Some(p) = scene.period() {
+        (lo[p.axis], hi[p.axis]) = (p.lo, p.lo + p.length);
     }
     (lo, hi)
 }

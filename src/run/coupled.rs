@@ -96,7 +96,7 @@ pub fn check_coupled(scene: &Scene) -> Result<()> {
     Ok(())
 }
 
-/// Refuses what the coupled run does not build: 3-D; in 2-D anything but the rectangle, the
+/// Refuses what the coupled run does not build: 3-D; in 2-D anything but the rectangle or the strip, the
 /// seam, the absorber or no filter, M's mesh without [peridynamics] settings, single-rate T and the analytic nearest-neighbour pair potential on every
 /// atom type; the seam in 1-D.
 fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
@@ -116,11 +116,11 @@ fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
             format!("{}: coupled runs are built for the chain and the triangular lattice so far; `peribridge baseline` runs this scene as pure MD", scene.lattice.kind),
         ));
     }
-    if scene.layout() != Layout::Rectangle {
+    if !matches!(scene.layout(), Layout::Rectangle | Layout::Strip) {
         return Err(input(
             "regions.layout",
             format!(
-                "\"{}\": 2-D coupled runs are built for the paper's rectangle (layout = \"rectangle\")",
+                "\"{}\": 2-D coupled runs are built for the paper's rectangle (layout = \"rectangle\") and the periodic strip (\"strip\")",
                 serde_json::to_value(scene.layout()).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()
             ),
         ));
@@ -191,6 +191,7 @@ impl SeamPlan {
         let cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Macro).collect();
         let points: Vec<V3> = cells.iter().map(|&c| geometry.cell_centres[c]).collect();
         let atoms: Vec<V3> = lmp_sites.iter().map(|&i| geometry.sites[i].x).collect();
+        let periodic = scene.period().map_or([0.0; 2], |p| p.lengths());
         let layout = |e: SeamError| match e {
             SeamError::NotNearestNeighbour { .. } => input("material.pair_style", format!("{e}")),
             e => input("regions", format!("the seam between T and M cannot be built: {e}")),
@@ -202,10 +203,10 @@ impl SeamPlan {
             spacing: h,
             potential: analytic,
             mass: scene.mass(),
-            periodic: [0.0; 2],
+            periodic,
         };
         let seam = Seam::build(&spec).map_err(layout)?;
-        let mesh = macro_mesh(&points, h, [0.0; 2]).map_err(layout)?;
+        let mesh = macro_mesh(&points, h, periodic).map_err(layout)?;
         // Each point carries its cell's atoms: the lumped masses inside, and the half cell beyond
         // the domain's free edges put back on M's outer ring (docs/join2d.md section 13).
         let mut sites_in = vec![0usize; geometry.cell_centres.len()];
@@ -480,6 +481,7 @@ impl Coupled {
                     band,
                     scene.filter.gamma,
                     scene.filter.knot_spacing * h,
+                    scene.period().map_or([0.0; 2], |p| p.lengths()),
                 )
             };
             zone.absorber = Some(Box::new(absorber));

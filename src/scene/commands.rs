@@ -78,8 +78,8 @@ fn refused_word(word: &str) -> Option<&'static str> {
     Some(match word {
         "run" | "rerun" | "minimize" | "min_style" | "min_modify" => "peribridge runs the steps (time.duration)",
         "timestep" | "reset_timestep" => "the time step is time.md_step, and peribridge counts the steps",
-        "units" | "dimension" | "boundary" | "atom_style" | "atom_modify" | "lattice" | "create_box" | "create_atoms"
-        | "read_data" | "read_restart" | "read_dump" | "delete_atoms" | "replicate" | "change_box" | "newton" | "processors" => {
+        "units" | "dimension" | "boundary" | "atom_style" | "atom_modify" | "lattice" | "create_box" | "create_atoms" | "read_data"
+        | "read_restart" | "read_dump" | "delete_atoms" | "replicate" | "change_box" | "newton" | "processors" => {
             "the set-up (metal units, the box, the atoms) is the scene's"
         }
         "pair_style" | "pair_coeff" | "pair_modify" | "mass" | "bond_style" | "kspace_style" => {
@@ -98,7 +98,10 @@ fn refused_word(word: &str) -> Option<&'static str> {
 
 /// Why a fix style other than those accepted is refused.
 fn refused_fix(style: &str) -> &'static str {
-    if ["nve", "nvt", "npt", "nph", "nvk", "rigid", "nve/", "nvt/", "npt/", "nph/", "rigid/"].iter().any(|p| style == *p || style.starts_with(p)) {
+    if ["nve", "nvt", "npt", "nph", "nvk", "rigid", "nve/", "nvt/", "npt/", "nph/", "rigid/"]
+        .iter()
+        .any(|p| style == *p || style.starts_with(p))
+    {
         "it is a second time integrator: LAMMPS's fix nve moves A and the transition zone moves T"
     } else {
         "it moves or constrains atoms behind the coupler's back; thermostats and forces accepted on groups of A's atoms are langevin, temp/berendsen, temp/rescale, temp/csvr, temp/csld, viscous, addforce, momentum, spring/self, heat, and the averaging fixes ave/time, ave/atom, ave/chunk, ave/histo, ave/correlate, vector, store/state on any group"
@@ -108,16 +111,22 @@ fn refused_fix(style: &str) -> &'static str {
 /// A file name a user command may write: a plain name in the run directory, not one of
 /// peribridge's own outputs.
 fn check_file(field: &str, s: &str, name: &str) -> Result<(), SceneError> {
-    let plain = !name.is_empty()
-        && !name.starts_with('.')
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.*".contains(c));
+    let plain = !name.is_empty() && !name.starts_with('.') && name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.*".contains(c));
     if !plain {
-        return Err(refuse(field, s, format!("the file {name:?} must be a plain name (letters, digits, '-', '_', '.', '*'), written in the run directory")));
+        return Err(refuse(
+            field,
+            s,
+            format!("the file {name:?} must be a plain name (letters, digits, '-', '_', '.', '*'), written in the run directory"),
+        ));
     }
     let ours = ["log.lammps", "summary.json", "checkpoint.json", "scene.toml", "dump.lammpstrj"];
     let our_prefix = ["energy", "profile", "field", "dump_atoms", "dump_macro", "peribridge", "checkpoint"];
     if ours.contains(&name) || our_prefix.iter().any(|p| name.starts_with(p)) {
-        return Err(refuse(field, s, format!("the file {name:?} is one of peribridge's own outputs (or starts like one); choose another name")));
+        return Err(refuse(
+            field,
+            s,
+            format!("the file {name:?} is one of peribridge's own outputs (or starts like one); choose another name"),
+        ));
     }
     Ok(())
 }
@@ -173,7 +182,11 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
         "group" => {
             at_least(3, "group ID style args")?;
             if RESERVED_GROUPS.contains(&words[1].as_str()) {
-                return Err(refuse(field, s, format!("the group {:?} is peribridge's own ({}): use it, define others", words[1], RESERVED_GROUPS.join(", "))));
+                return Err(refuse(
+                    field,
+                    s,
+                    format!("the group {:?} is peribridge's own ({}): use it, define others", words[1], RESERVED_GROUPS.join(", ")),
+                ));
             }
             if words[2] == "dynamic" {
                 return Err(refuse(field, s, "dynamic groups are not accepted: a fix on one could reach T's atoms after the check"));
@@ -197,10 +210,14 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
         }
         "region" | "thermo" | "thermo_style" | "thermo_modify" => {}
         w => {
-            return Err(refuse(field, s, match refused_word(w) {
-                Some(why) => format!("{w}: {why}"),
-                None => format!("{w} is not among the commands accepted here ({ACCEPTED})"),
-            }))
+            return Err(refuse(
+                field,
+                s,
+                match refused_word(w) {
+                    Some(why) => format!("{w}: {why}"),
+                    None => format!("{w} is not among the commands accepted here ({ACCEPTED})"),
+                },
+            ))
         }
     }
     Ok(cmd)

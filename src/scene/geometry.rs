@@ -54,8 +54,10 @@ fn inside(n: [usize; 3], b: &([usize; 3], [usize; 3])) -> bool {
 impl Geometry {
     /// The partition of a validated scene.
     pub fn new(scene: &Scene) -> Self {
-        if scene.layout() == Layout::Rectangle {
-            return Self::rectangle(scene);
+        match scene.layout() {
+            Layout::Rectangle => return Self::rectangle(scene),
+            Layout::Strip => return Self::strip(scene),
+            _ => {}
         }
         let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);
         let r = &scene.regions;
@@ -126,15 +128,13 @@ impl Geometry {
     /// The paper's rectangle (Fig. 11) on the triangular lattice. Atom rows j are y = j (√3/2) a0,
     /// and row-offset coordinates (i, j) put atom i of row j at x = (i + (j mod 2)/2) a0: the
     /// lattice site n = (i − ⌊j/2⌋, j). The cells are the super-lattice's c × c rhombi of
-    /// lattice coordinates, cell (p, q) holding n ∈ [c p, c p + c) × [c q, c q + c), centred on
-    /// its middle atom; each row of cells q takes the `macro_points[0]` cells whose centres fall
-    /// in the domain's width (p shifted by ⌊q/2⌋), so the domain is whole cells, and its left
+    /// lattice coordinates ([`Self::bands`]); each row of cells takes the `macro_points[0]`
+    /// cells whose centres fall in the domain's width, so the domain is whole cells, and its left
     /// and right edges step by up to two atoms (successive rows of rhombi are 1.5 a0 apart). A is the exact rectangle of `atomistic` atoms × rows at
     /// the centre, A ∪ T the rectangle `transition_cells` cells wider on every side; a cell
     /// with an atom in A ∪ T's rectangle is T's (bar its atoms in A): the jag where the
     /// rhombi cross a vertical edge belongs to T. `extent` and the boxes are in (i, j).
     fn rectangle(scene: &Scene) -> Self {
-        let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);
         let r = &scene.regions;
         let c = [r.cell[0], r.cell[1]];
         let extent = [r.macro_points[0] * c[0], r.macro_points[1] * c[1], 1];
@@ -144,20 +144,73 @@ impl Geometry {
         };
         let atomistic_box = box_of([r.atomistic[0], r.atomistic[1]]);
         let inner_box = box_of([0, 1].map(|d| r.atomistic[d] + 2 * r.transition_cells * c[d]));
-        let row_offset = |n: [i64; 2]| [(n[0] + n[1].div_euclid(2)) as usize, n[1] as usize, 0];
-        let cells = [r.macro_points[0], r.macro_points[1], 1];
+        let usize_offset = |o: [i64; 2]| [o[0] as usize, o[1] as usize, 0];
+        Self::bands(
+            scene,
+            [r.macro_points[0], r.macro_points[1]],
+            (extent, atomistic_box, inner_box),
+            |o| inside(usize_offset(o), &atomistic_box),
+            |o| inside(usize_offset(o), &inner_box),
+        )
+    }
+
+    /// The strip (issue 12's R(k, θ)): A from the free end of the normal axis, then T, then M,
+    /// periodic across ([`Scene::period`]). Interface across the rows (normal x): bands of
+    /// cells are `atomistic[1]` rows, A is every atom i < `atomistic[0]` of its row and A ∪ T
+    /// every cell with an atom at i < `atomistic[0]` + T's thickness, so that, as in the
+    /// rectangle, the jag of the rhombi at A's vertical edge belongs to T; the free end steps by
+    /// up to two atoms. Interface along a row (normal y): A is rows j < `atomistic[0]`, A ∪ T
+    /// `transition_cells` bands more, and each band holds the `atomistic[1]`/c cells of the
+    /// period (rhombi that cross the box's edge have their sites wrapped into it, the cell
+    /// centre taken before the wrap).
+    fn strip(scene: &Scene) -> Self {
+        let r = &scene.regions;
+        let c = r.cell[0];
+        let (a, across, thick) = (r.atomistic[0], r.atomistic[1], r.transition_cells * c);
+        let along = a / c + r.transition_cells + r.macro_points[0];
+        let normal = scene.normal_axis();
+        let (cells, extent) =
+            if normal == 0 { ([along, across / c], [along * c, across, 1]) } else { ([across / c, along], [across, along * c, 1]) };
+        let boxes = |n: usize| {
+            let mut hi = [extent[0], extent[1], 1];
+            hi[normal] = n;
+            ([0, 0, 0], hi)
+        };
+        let (atomistic_box, inner_box) = (boxes(a), boxes(a + thick));
+        let mut g =
+            Self::bands(scene, cells, (extent, atomistic_box, inner_box), |o| o[normal] < a as i64, |o| o[normal] < (a + thick) as i64);
+        let period = scene.period().expect("a strip is periodic");
+        g.sites.iter_mut().for_each(|s| s.x = period.wrap(s.x));
+        g.cell_centres.iter_mut().for_each(|x| *x = period.wrap(*x));
+        g
+    }
+
+    /// Sites and cells of `cells[1]` bands of `cells[0]` c × c rhombi of lattice coordinates:
+    /// cell (p, q) holds n ∈ [c p', c p' + c) × [c q, c q + c), p' = p − ⌊q/2⌋, centred on its
+    /// middle atom. A site is A's if `in_a` of its row-offset coordinates (i, j); a cell with a
+    /// site `in_inner` is T's (bar its sites in A), any other M's. Sites in row order.
+    fn bands(
+        scene: &Scene,
+        cells: [usize; 2],
+        (extent, atomistic_box, inner_box): ([usize; 3], ([usize; 3], [usize; 3]), ([usize; 3], [usize; 3])),
+        in_a: impl Fn([i64; 2]) -> bool,
+        in_inner: impl Fn([i64; 2]) -> bool,
+    ) -> Self {
+        let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);
+        let c = [scene.regions.cell[0], scene.regions.cell[1]];
+        let row_offset = |n: [i64; 2]| [n[0] + n[1].div_euclid(2), n[1]];
         let (mut sites, mut cell_centres, mut cell_regions) = (Vec::new(), Vec::new(), Vec::new());
         for q in 0..cells[1] as i64 {
             for p in 0..cells[0] as i64 {
                 let p = p - q.div_euclid(2);
                 let members: Vec<[i64; 2]> =
                     (0..c[1] as i64).flat_map(|b| (0..c[0] as i64).map(move |a| [c[0] as i64 * p + a, c[1] as i64 * q + b])).collect();
-                let in_inner = members.iter().any(|&n| inside(row_offset(n), &inner_box));
+                let inner = members.iter().any(|&n| in_inner(row_offset(n)));
                 let cell = cell_centres.len();
                 let mut centre = [0.0; 3];
                 let mut kinds = Vec::new();
                 for &n in &members {
-                    let region = match (inside(row_offset(n), &atomistic_box), in_inner) {
+                    let region = match (in_a(row_offset(n)), inner) {
                         (true, _) => Region::Atomistic,
                         (false, true) => Region::Transition,
                         (false, false) => Region::Macro,
@@ -178,6 +231,7 @@ impl Geometry {
             let o = row_offset([s.n[0], s.n[1]]);
             (o[1], o[0])
         });
+        let cells = [cells[0], cells[1], 1];
         Geometry { centre, lattice, extent, cells, cell_size: [c[0], c[1], 1], atomistic_box, inner_box, sites, cell_centres, cell_regions }
     }
 

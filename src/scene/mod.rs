@@ -320,6 +320,35 @@ pub enum Layout {
     /// cells are the super-lattice's, and where they cross A ∪ T's rectangle the jag belongs
     /// to T ([`Geometry`]).
     Rectangle,
+    /// A strip of the triangular lattice periodic along the interface (issue 12's R(k, θ)):
+    /// A from the free end of the strip's normal axis, then T, then M to a free far end, with
+    /// the interface at `regions.interface_angle` to a lattice row. `atomistic` is
+    /// [A's atoms along the normal, the strip's atoms across it], `macro_points` [M's points
+    /// along the normal, cells across] ([`Geometry`], docs/coupling.md "R(k, θ)").
+    Strip,
+}
+
+/// The periodic axis of a strip: LAMMPS's periodic box [lo, lo + length) along `axis`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Period {
+    pub axis: usize,
+    pub lo: f64,
+    pub length: f64,
+}
+
+impl Period {
+    /// Periodic lengths of x and y, 0 on the free one (the seam's and the mesh's convention).
+    pub fn lengths(&self) -> [f64; 2] {
+        let mut l = [0.0; 2];
+        l[self.axis] = self.length;
+        l
+    }
+
+    /// `x` moved by whole periods into [lo, lo + length).
+    pub fn wrap(&self, mut x: [f64; 3]) -> [f64; 3] {
+        x[self.axis] = self.lo + (x[self.axis] - self.lo).rem_euclid(self.length);
+        x
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -340,6 +369,11 @@ pub struct RegionsSpec {
     /// The PD grid. `one_sided`: points to the right of T (the paper's 150). `centered`: the
     /// whole grid along each axis, of which A ∪ T is cut out (the paper's 160 × 160).
     pub macro_points: Vec<usize>,
+    /// `strip` only: the angle (degrees) of the interface to a lattice row, a multiple of 30.
+    /// 0, 60, 120: the interface along a row (close-packed; the normal is y, periodic along
+    /// x); 30, 90, 150: across the rows (the normal is x along a row, periodic along y).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interface_angle: Option<f64>,
 }
 
 /// The initial displacement (and velocity) of every atom and PD point.
@@ -568,5 +602,29 @@ impl Scene {
 
     pub fn geometry(&self) -> Geometry {
         Geometry::new(self)
+    }
+
+    /// A strip's normal axis (the packet's direction): 1 (y) for an interface along a row
+    /// (`interface_angle` ≡ 0 mod 60°), 0 (x) across the rows (≡ 30 mod 60°); 0 otherwise.
+    pub fn normal_axis(&self) -> usize {
+        match (self.layout(), self.regions.interface_angle) {
+            (Layout::Strip, Some(a)) if (a / 30.0).round() as i64 % 2 == 0 => 1,
+            _ => 0,
+        }
+    }
+
+    /// A strip's periodic axis and LAMMPS's box along it: `atomistic[1]` atoms per row along x
+    /// (box edges a0/4 from the atoms), or `atomistic[1]` rows along y (edges half a row from
+    /// them), so that no displacement below a0/4 moves an atom across; `None` otherwise.
+    pub fn period(&self) -> Option<Period> {
+        if self.layout() != Layout::Strip {
+            return None;
+        }
+        let (a0, n) = (self.lattice.a0, self.regions.atomistic.get(1).copied().unwrap_or(0) as f64);
+        let row = 0.5 * 3f64.sqrt() * a0;
+        Some(match self.normal_axis() {
+            1 => Period { axis: 0, lo: -0.25 * a0, length: n * a0 },
+            _ => Period { axis: 1, lo: -0.5 * row, length: n * row },
+        })
     }
 }

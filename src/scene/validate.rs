@@ -205,6 +205,8 @@ impl Scene {
             let along = match self.layout() {
                 Layout::OneSided => (r.atomistic[d] + (r.transition_cells + r.macro_points[d]) * r.cell[d]) as f64,
                 Layout::Centered | Layout::Rectangle => (r.macro_points[d] * r.cell[d]) as f64,
+                Layout::Strip if d == 0 => (r.atomistic[0] + (r.transition_cells + r.macro_points[0]) * r.cell[0]) as f64,
+                Layout::Strip => r.atomistic[d] as f64,
             };
             sites *= along;
         }
@@ -543,7 +545,11 @@ impl Scene {
                 ));
             }
         }
+        if r.interface_angle.is_some() && self.layout() != Layout::Strip {
+            return Err(SceneError::new("regions.interface_angle", "is for layout = \"strip\" only: leave it out"));
+        }
         match self.layout() {
+            Layout::Strip => self.validate_strip(),
             Layout::OneSided if dim != 1 => {
                 Err(SceneError::new("regions.layout", format!("one_sided is for the chain only; a {kind} lattice accepts centered")))
             }
@@ -575,6 +581,61 @@ impl Scene {
         }
     }
 
+    /// The strip: the triangular lattice, one cell shape, a width across the interface of an
+    /// even number (≥ 6) of cells (the seam and M's mesh wrap by whole super-lattice periods,
+    /// and see each neighbour once), M's cells across it the same, and the interface angle.
+    fn validate_strip(&self) -> Check {
+        let r = &self.regions;
+        if self.lattice.kind != LatticeKind::Triangular {
+            return Err(SceneError::new(
+                "regions.layout",
+                format!("strip is for the triangular lattice; a {} lattice accepts centered", self.lattice.kind),
+            ));
+        }
+        let angle = r.interface_angle.ok_or_else(|| {
+            SceneError::new(
+                "regions.interface_angle",
+                "is required by layout = \"strip\": the interface's angle to a lattice row in degrees, a multiple of 30 from 0 to 150",
+            )
+        })?;
+        if !(angle.is_finite() && (0.0..180.0).contains(&angle) && (angle / 30.0 - (angle / 30.0).round()).abs() < 1e-9) {
+            return Err(SceneError::new(
+                "regions.interface_angle",
+                format!("{} is not accepted: a multiple of 30 degrees from 0 to 150", num(angle)),
+            ));
+        }
+        if self.is_pure_pd() {
+            return Err(SceneError::new(
+                "regions.atomistic",
+                "a strip needs atoms: [A's atoms along the normal, the strip's width in atoms], both > 0",
+            ));
+        }
+        let c = r.cell[0];
+        if r.cell[1] != c {
+            return Err(SceneError::new(
+                "regions.cell",
+                format!("{:?} is not accepted in a strip: the same number of atoms along both axes (the super-lattice's rhombi)", r.cell),
+            ));
+        }
+        let across = r.atomistic[1] / c;
+        if across < 6 || across % 2 != 0 {
+            return Err(SceneError::new(
+                "regions.atomistic",
+                format!("a strip {} atoms wide is {across} cells across: an even number of at least 6 cells is needed (M's mesh wraps by whole super-lattice periods)", r.atomistic[1]),
+            ));
+        }
+        if r.macro_points[1] != across || r.macro_points[0] < 2 {
+            return Err(SceneError::new(
+                "regions.macro_points",
+                format!(
+                    "{:?} is not accepted in a strip: [M's points along the normal (at least 2), the strip's {across} cells across]",
+                    r.macro_points
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     fn validate_initial(&self) -> Check {
         let dim = crate::lattice::Lattice::new(self.lattice.kind, 1.0).dim();
         match &self.initial {
@@ -594,8 +655,11 @@ impl Scene {
                 Ok(())
             }
             InitialCondition::Wavepacket { amplitude, width, center, wavenumber } => {
-                if dim != 1 {
-                    return Err(SceneError::new("initial.kind", "wavepacket is for the chain only; other lattices accept gaussian_pulse"));
+                if dim != 1 && self.layout() != Layout::Strip {
+                    return Err(SceneError::new(
+                        "initial.kind",
+                        "wavepacket is for the chain and the triangular strip (layout = \"strip\") only; other layouts accept gaussian_pulse",
+                    ));
                 }
                 if !center.is_finite() {
                     return Err(SceneError::new("initial.center", format!("{center} is not a finite number (Å)")));
