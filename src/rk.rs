@@ -50,6 +50,11 @@ fn boundaries(base: &Scene, geometry: &crate::scene::Geometry) -> (f64, f64) {
     (lo - half_row, hi + half_row)
 }
 
+/// The strip's normal axis at interface angle `angle` ([`Scene::normal_axis`]).
+fn normal_axis(base: &Scene, angle: f64) -> usize {
+    Scene { regions: crate::scene::RegionsSpec { interface_angle: Some(angle), ..base.regions.clone() }, ..base.clone() }.normal_axis()
+}
+
 /// The scene of one packet: wavenumber k = kh / h, width min(6/k, 400 Å), centred 4 widths
 /// (plus a margin) before the A | T boundary, run until its rear has crossed T. A strip's
 /// `angle` (degrees) sets `regions.interface_angle`; its packet is plane and longitudinal,
@@ -115,11 +120,7 @@ pub fn sweep(
         for &angle in &cases {
             // The strip of an angle already run at this k h (the same normal axis), if any.
             let twin = angle.and_then(|a| {
-                let normal = |a: f64| {
-                    Scene { regions: crate::scene::RegionsSpec { interface_angle: Some(a), ..base.regions.clone() }, ..base.clone() }
-                        .normal_axis()
-                };
-                points.iter().filter(|p| p.kh == kh).filter_map(|p| p.angle_deg).find(|&b| normal(b) == normal(a))
+                points.iter().filter(|p| p.kh == kh).filter_map(|p| p.angle_deg).find(|&b| normal_axis(base, b) == normal_axis(base, a))
             });
             if let Some(t) = twin {
                 let same: Vec<Point> = points
@@ -194,8 +195,19 @@ pub fn sweep(
     dir.write_json("rk.json", &points)?;
     let log_r = |r: f64| r.max(1e-9).log10();
     let mut series: Vec<crate::output::plot::Series> = Vec::new();
+    // One set of curves per strip run: the angles of one strip share them.
+    let mut drawn: Vec<usize> = Vec::new();
     for &angle in &cases {
-        let at = angle.map_or(String::new(), |a| format!(", {a}° to a row"));
+        let at = match angle {
+            None => String::new(),
+            Some(a) if drawn.contains(&normal_axis(base, a)) => continue,
+            Some(a) => {
+                drawn.push(normal_axis(base, a));
+                let same: Vec<String> =
+                    angles.iter().filter(|&&b| normal_axis(base, b) == normal_axis(base, a)).map(|b| format!("{b}°")).collect();
+                format!(", {} to a row", same.join(" = "))
+            }
+        };
         let of = |p: &&Point| p.angle_deg == angle;
         for &f in filters {
             series.push(crate::output::plot::Series::new(
