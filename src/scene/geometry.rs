@@ -47,7 +47,10 @@ pub struct Geometry {
     centre: [f64; 3],
 }
 
-fn inside(n: [usize; 3], b: &([usize; 3], [usize; 3])) -> bool {
+/// A box [lo, hi) of lattice (or row-offset) coordinates.
+type Box3 = ([usize; 3], [usize; 3]);
+
+fn inside(n: [usize; 3], b: &Box3) -> bool {
     (0..3).all(|d| n[d] >= b.0[d] && n[d] < b.1[d])
 }
 
@@ -192,7 +195,7 @@ impl Geometry {
     fn bands(
         scene: &Scene,
         cells: [usize; 2],
-        (extent, atomistic_box, inner_box): ([usize; 3], ([usize; 3], [usize; 3]), ([usize; 3], [usize; 3])),
+        (extent, atomistic_box, inner_box): ([usize; 3], Box3, Box3),
         in_a: impl Fn([i64; 2]) -> bool,
         in_inner: impl Fn([i64; 2]) -> bool,
     ) -> Self {

@@ -618,7 +618,7 @@ impl Scene {
             ));
         }
         let across = r.atomistic[1] / c;
-        if across < 6 || across % 2 != 0 {
+        if across < 6 || !across.is_multiple_of(2) {
             return Err(SceneError::new(
                 "regions.atomistic",
                 format!("a strip {} atoms wide is {across} cells across: an even number of at least 6 cells is needed (M's mesh wraps by whole super-lattice periods)", r.atomistic[1]),
