@@ -186,8 +186,8 @@ fn rk_refuses_bad_angles_and_strips() {
     }
     let text = std::fs::read_to_string("configs/strip2d.toml").unwrap();
     for (old, new, field) in [
-        ("atomistic = [378, 18]", "atomistic = [378, 12]", "regions.atomistic"),
-        ("macro_points = [64, 6]", "macro_points = [64, 5]", "regions.macro_points"),
+        ("atomistic = [600, 18]", "atomistic = [600, 12]", "regions.atomistic"),
+        ("macro_points = [110, 6]", "macro_points = [110, 5]", "regions.macro_points"),
         ("interface_angle = 90.0", "interface_angle = 45.0", "regions.interface_angle"),
         ("layout = \"strip\"", "layout = \"rectangle\"", "regions.interface_angle"),
     ] {
