@@ -393,7 +393,8 @@ pub enum InitialCondition {
         center: Option<Vec<f64>>,
     },
     /// A narrow-band packet u = A e^{−(x−x₀)²/2s²} cos(k(x−x₀)) moving in +x with the chain's
-    /// dispersion relation (section 4, wavepacket1d).
+    /// dispersion relation (section 4, wavepacket1d); in a strip, x is the strip's normal
+    /// coordinate and the packet plane and longitudinal, with the lattice's dispersion along it.
     Wavepacket { amplitude: f64, width: f64, center: f64, wavenumber: f64 },
 }
 
