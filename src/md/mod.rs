@@ -10,7 +10,7 @@ use std::path::Path;
 use crate::error::InputError;
 use crate::lammps::{validate_in_child, Lammps, Result, Tag};
 use crate::material::check::check_against_lammps;
-use crate::lammps_input::{header, potential};
+use crate::lammps_input::{header, header_with, potential};
 use crate::scene::Scene;
 
 /// Per-atom energy computes every sampler reads.
@@ -31,7 +31,7 @@ pub fn open_scene(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> Result<Lammp
 pub fn open_scene_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: &[i32], masses: &[f64]) -> Result<Lammps> {
     let mut lmp = Lammps::open_quiet()?;
     let (lo, hi) = scene_box(scene, sites, dim);
-    lmp.commands(header(dim).iter().map(String::as_str))?;
+    lmp.commands(header_with(dim, &scene.period().map(|p| vec![p.axis]).unwrap_or_default()).iter().map(String::as_str))?;
     lmp.command(&format!("region domain block {} {} {} {} {} {} units box", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))?;
     lmp.command(&format!("create_box {} domain", masses.len().max(1)))?;
     lmp.commands(potential(scene).iter().map(String::as_str))?;
@@ -48,7 +48,8 @@ pub fn open_scene_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: &[
 }
 
 /// The box of a scene's atoms at `sites`: 1 Å beyond them on the lattice's (shrink-wrapped)
-/// axes, and on the periodic others wider than the potential's reach (2-D: a unit slab).
+/// axes, and on the periodic others wider than the potential's reach (2-D: a unit slab); a
+/// strip's periodic axis exactly its period.
 pub fn scene_box(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> ([f64; 3], [f64; 3]) {
     let cut = 2.0 * scene.lattice.a0 + 10.0;
     let mut lo = [-cut; 3];
@@ -61,6 +62,9 @@ pub fn scene_box(scene: &Scene, sites: &[[f64; 3]], dim: usize) -> ([f64; 3], [f
     }
     if dim == 2 {
         (lo[2], hi[2]) = (-0.5, 0.5);
+    }
+    if let Some(p) = scene.period() {
+        (lo[p.axis], hi[p.axis]) = (p.lo, p.lo + p.length);
     }
     (lo, hi)
 }

@@ -79,7 +79,7 @@ impl LammpsCell {
             }
         }
         let mut lmp = Lammps::open_quiet()?;
-        lmp.commands(header_with(dim, true).iter().map(String::as_str))?;
+        lmp.commands(header_with(dim, &[0, 1, 2]).iter().map(String::as_str))?;
         let zlo = if dim == 2 { -0.5 } else { -0.5 * width };
         lmp.command(&format!(
             "region cell block 0 {} {} {} {zlo} {} units box",
