@@ -499,7 +499,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             match r.equilibrium_a0 {
                 Some(a) => {
                     let c = s.lattice.kind.lammps_constant(a);
-                    println!("the lattice is in equilibrium at a0 = {a:.9} Å (nearest-neighbour distance; LAMMPS's lattice constant {c:.9} Å)")
+                    println!(
+                        "the lattice is in equilibrium at a0 = {a:.9} Å (nearest-neighbour distance; LAMMPS's lattice constant {c:.9} Å)"
+                    )
                 }
                 None => println!("no equilibrium of the lattice under dilation within a0 × [0.6, 1.6]"),
             }

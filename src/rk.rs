@@ -160,10 +160,7 @@ pub fn sweep(
                     reflected_md,
                 };
                 let md = p.reflected_md.map_or(String::new(), |r| format!(" (pure MD {r:.3e})"));
-                eprintln!(
-                    "k h = {kh:.2}{at} {filter}: R = {:.3e}{md}, T = {:.4}, absorbed {:.3e}",
-                    p.reflected, p.transmitted, p.absorbed
-                );
+                eprintln!("k h = {kh:.2}{at} {filter}: R = {:.3e}{md}, T = {:.4}, absorbed {:.3e}", p.reflected, p.transmitted, p.absorbed);
                 points.push(p);
             }
         }

@@ -51,7 +51,8 @@ fn peribridge(args: &[&str], scene: &str) -> Output {
     let path = tmp.path().join("scene.toml");
     std::fs::write(&path, scene).unwrap();
     let out = Command::new(BIN).args(args).arg(&path).current_dir(tmp.path()).output().unwrap();
-    let left: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).filter(|n| n != "scene.toml" && n != "runs").collect();
+    let left: Vec<_> =
+        std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).filter(|n| n != "scene.toml" && n != "runs").collect();
     assert!(left.is_empty(), "{args:?} left {left:?}");
     out
 }
@@ -91,7 +92,14 @@ fn fcc_aluminium_given_its_cube_edge_as_a0_is_refused_naming_the_convention() {
     let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success(), "{err}");
     assert!(err.contains("warning") && err.contains("0.78 %"), "{err}");
-    let c11: f64 = out.lines().find(|l| l.trim_start().starts_with("C11")).and_then(|l| l.split('[').nth(1)).and_then(|s| s.split_whitespace().next()).unwrap().parse().unwrap();
+    let c11: f64 = out
+        .lines()
+        .find(|l| l.trim_start().starts_with("C11"))
+        .and_then(|l| l.split('[').nth(1))
+        .and_then(|s| s.split_whitespace().next())
+        .unwrap()
+        .parse()
+        .unwrap();
     assert!(c11 > 100.0, "C11 = {c11} GPa");
     let reported: f64 = out.split("LAMMPS's lattice constant ").nth(1).and_then(|s| s.split_whitespace().next()).unwrap().parse().unwrap();
     let lammps = lammps_cube_edge();

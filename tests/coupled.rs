@@ -338,9 +338,16 @@ fn the_absorber_passes_what_pd_carries_and_takes_what_it_cannot() {
     // Linear packets (1e-4 Å). PD's top frequency 2c/h is the MD chain's at kh ≈ 2.0.
     let base = Scene::load(Path::new("configs/wavepacket1d.toml")).unwrap();
     let tmp = tempfile::tempdir().unwrap();
-    let points =
-        peribridge::rk::sweep(&base, &[0.6, 0.9, 2.4], &[peribridge::scene::FilterKind::Absorber], &[], false, &tmp.path().join("rk"), false)
-            .unwrap();
+    let points = peribridge::rk::sweep(
+        &base,
+        &[0.6, 0.9, 2.4],
+        &[peribridge::scene::FilterKind::Absorber],
+        &[],
+        false,
+        &tmp.path().join("rk"),
+        false,
+    )
+    .unwrap();
     for p in &points {
         eprintln!("k h = {}: R = {:.3e}, T = {:.4}, absorbed {:.3e}", p.kh, p.reflected, p.transmitted, p.absorbed);
         if p.kh <= 0.9 {

@@ -35,7 +35,10 @@ fn energies(dir: &Path) -> Vec<Vec<f64>> {
 /// Scratch directories of ranks other than 0 (`peribridge-rank<r>-<pid>` in the temporary
 /// directory) left behind.
 fn scratch_left() -> usize {
-    std::fs::read_dir(std::env::temp_dir()).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with("peribridge-rank")).count()
+    std::fs::read_dir(std::env::temp_dir())
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with("peribridge-rank"))
+        .count()
 }
 
 #[test]
@@ -71,10 +74,9 @@ fn baselines_on_two_ranks_give_the_serial_figures_with_one_writer() {
 #[test]
 fn refusals_under_mpirun_come_once_with_nothing_left() {
     let tmp = tempfile::tempdir().unwrap();
-    for (args, says) in [
-        (vec!["baseline", "tests/bad_scenes/negative_a0.toml"], "lattice.a0"),
-        (vec!["run", "configs/wave1d.toml"], "serial so far"),
-    ] {
+    for (args, says) in
+        [(vec!["baseline", "tests/bad_scenes/negative_a0.toml"], "lattice.a0"), (vec!["run", "configs/wave1d.toml"], "serial so far")]
+    {
         let out = tmp.path().join("x");
         let mut all = args.clone();
         all.extend(["--quiet", "--out", out.to_str().unwrap()]);

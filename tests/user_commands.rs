@@ -93,7 +93,11 @@ fn a_fix_reaching_beyond_a_is_refused_with_nothing_left() {
             assert!(!out.exists(), "{name} {mode}: {} left behind", out.display());
         }
     }
-    let leftovers: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).filter(|n| !n.to_string_lossy().ends_with(".toml")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| !n.to_string_lossy().ends_with(".toml"))
+        .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
 

@@ -94,7 +94,8 @@ pub fn check_spacing(scene: &Scene) -> anyhow::Result<Option<String>> {
         Some(l) => {
             let eq = l * a0;
             let c = scene.lattice.kind.lammps_constant(eq);
-            let convention = if (c - eq).abs() > 1e-9 * eq { format!(" (lattice.constant = {c:.6}, LAMMPS's own scale)") } else { String::new() };
+            let convention =
+                if (c - eq).abs() > 1e-9 * eq { format!(" (lattice.constant = {c:.6}, LAMMPS's own scale)") } else { String::new() };
             let hint = if !convention.is_empty() && (a0 / c - 1.0).abs() < REFUSE_STRAIN {
                 format!("; {a0} Å is that lattice's LAMMPS constant: lattice.a0 is the nearest-neighbour distance, write lattice.constant = {a0}")
             } else {

@@ -9,8 +9,8 @@ use std::path::Path;
 
 use crate::error::InputError;
 use crate::lammps::{validate_in_child, Lammps, Result, Tag};
-use crate::material::check::check_against_lammps;
 use crate::lammps_input::{header, header_with, potential};
+use crate::material::check::check_against_lammps;
 use crate::scene::Scene;
 
 /// Per-atom energy computes every sampler reads.

@@ -52,8 +52,12 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
     let mut x_new = vec![[0.0; 3]; geometry.sites.len()];
     for k in 0..n {
         let (id, x) = (k + 1, [xs[3 * k], xs[3 * k + 1], xs[3 * k + 2]]);
-        let n: [i64; 3] = std::array::from_fn(|d| if d < dim { (0..dim).map(|e| x[e] * binv[e][d]).sum::<f64>().round() as i64 } else { 0 });
-        let site = index.get(&n).copied().filter(|&i| crate::lattice::norm(std::array::from_fn(|d| x[d] - geometry.sites[i].x[d])) <= MAX_OFFSET * a0);
+        let n: [i64; 3] =
+            std::array::from_fn(|d| if d < dim { (0..dim).map(|e| x[e] * binv[e][d]).sum::<f64>().round() as i64 } else { 0 });
+        let site = index
+            .get(&n)
+            .copied()
+            .filter(|&i| crate::lattice::norm(std::array::from_fn(|d| x[d] - geometry.sites[i].x[d])) <= MAX_OFFSET * a0);
         let Some(i) = site else {
             return Err(bad(format!("has atom {id} at {x:?} Å, more than {MAX_OFFSET} a0 from every site of the scene's lattice")));
         };
@@ -61,7 +65,10 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
             return Err(bad(format!("has atoms {other} and {id} on one site ({:?} Å)", geometry.sites[i].x)));
         }
         if ts[k] != types[i] as f64 {
-            return Err(bad(format!("gives atom {id} type {}; its site has type {} (material.elements, lattice.ordering)", ts[k], types[i])));
+            return Err(bad(format!(
+                "gives atom {id} type {}; its site has type {} (material.elements, lattice.ordering)",
+                ts[k], types[i]
+            )));
         }
         taken[i] = Some(id as i64);
         x_new[i] = x;

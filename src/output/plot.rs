@@ -155,7 +155,9 @@ pub fn line_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<()> {
         let points: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
         match look.dash {
             None => chart.draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(2))).map(|_| ()),
-            Some((on, off)) => chart.draw_series(DashedLineSeries::new(points.iter().copied(), on, off, colour.stroke_width(2))).map(|_| ()),
+            Some((on, off)) => {
+                chart.draw_series(DashedLineSeries::new(points.iter().copied(), on, off, colour.stroke_width(2))).map(|_| ())
+            }
         }
         .map_err(|e| err(&e))?;
         let every = points.len().div_ceil(MARKERS_PER_CURVE).max(1);

@@ -17,8 +17,23 @@ pub const RESERVED_GROUPS: [&str; 4] = ["all", "atomistic", "transition", "integ
 
 /// Ids of peribridge's own fixes, computes, dumps and variables (the run's and `export`'s).
 const RESERVED_IDS: [&str; 17] = [
-    "integrate", "transition", "ovito", "pe_atom", "ke_atom", "hold", "chain1d", "perfect", "e_total", "e_atomistic", "e_atom", "dx",
-    "dy", "vx", "r", "mag", "env",
+    "integrate",
+    "transition",
+    "ovito",
+    "pe_atom",
+    "ke_atom",
+    "hold",
+    "chain1d",
+    "perfect",
+    "e_total",
+    "e_atomistic",
+    "e_atom",
+    "dx",
+    "dy",
+    "vx",
+    "r",
+    "mag",
+    "env",
 ];
 
 /// LAMMPS's accelerated variants of a style (`langevin/omp`) are the style.
@@ -151,7 +166,11 @@ fn check_id(field: &str, s: &str, id: &str) -> Result<(), SceneError> {
 /// `format` strings go to C's printf unchecked (`%s` reads anything, `%n` writes): refused.
 fn no_format(field: &str, s: &str, words: &[String]) -> Result<(), SceneError> {
     if words.iter().any(|w| w == "format") {
-        return Err(refuse(field, s, "format strings are not accepted: LAMMPS hands them to printf unchecked, where a wrong conversion crashes or hangs the run"));
+        return Err(refuse(
+            field,
+            s,
+            "format strings are not accepted: LAMMPS hands them to printf unchecked, where a wrong conversion crashes or hangs the run",
+        ));
     }
     Ok(())
 }
@@ -230,7 +249,11 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
             check_id(field, s, &words[1])?;
             no_format(field, s, &words)?;
             if first == "dump_modify" && words.iter().any(|w| ["file", "fileper", "nfile"].contains(&w.as_str())) {
-                return Err(refuse(field, s, "dump_modify may not change where a dump writes (file, fileper, nfile): name the file in the dump itself"));
+                return Err(refuse(
+                    field,
+                    s,
+                    "dump_modify may not change where a dump writes (file, fileper, nfile): name the file in the dump itself",
+                ));
             }
         }
         "thermo_modify" => no_format(field, s, &words)?,

@@ -293,7 +293,9 @@ impl TryFrom<LatticeInput> for LatticeSpec {
                 return Err(format!("`lattice.constant`: {c} is not accepted: a finite number > 0 (Å)"))
             }
             (None, Some(c)) => c / l.kind.constant_per_a0(),
-            (Some(_), Some(_)) => return Err(format!("`lattice`: give a0 (the nearest-neighbour distance) or constant ({constant}), not both")),
+            (Some(_), Some(_)) => {
+                return Err(format!("`lattice`: give a0 (the nearest-neighbour distance) or constant ({constant}), not both"))
+            }
             (None, None) => return Err(format!("`lattice`: give a0 (the nearest-neighbour distance, Å) or constant ({constant}, Å)")),
         };
         let read_data_digest = l.read_data_digest.or_else(|| l.read_data.as_deref().and_then(file_digest));

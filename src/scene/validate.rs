@@ -116,7 +116,10 @@ impl Scene {
         for &t in &self.output.profile_times {
             multiple(FIELD, t, "time.macro_step", self.time.macro_step)?;
             if t > self.time.duration * (1.0 + 1e-12) {
-                return Err(SceneError::new(FIELD, format!("{} ps is after the run's end, time.duration = {} ps", num(t), num(self.time.duration))));
+                return Err(SceneError::new(
+                    FIELD,
+                    format!("{} ps is after the run's end, time.duration = {} ps", num(t), num(self.time.duration)),
+                ));
             }
             self.output.profiles.push((t / self.time.macro_step).round() as u64);
         }
@@ -485,10 +488,16 @@ impl Scene {
         const FIELD: &str = "lattice.read_data";
         one_command(FIELD, file)?;
         if file.is_empty() || file.contains(['"', '\'', ' ', '\t']) {
-            return Err(SceneError::new(FIELD, format!("{file:?} is not accepted: a file path without blanks or quotes (LAMMPS reads it as one word)")));
+            return Err(SceneError::new(
+                FIELD,
+                format!("{file:?} is not accepted: a file path without blanks or quotes (LAMMPS reads it as one word)"),
+            ));
         }
         if !std::fs::metadata(file).is_ok_and(|m| m.is_file()) {
-            return Err(SceneError::new(FIELD, format!("{file:?} is not a regular file (paths are relative to the working directory, as LAMMPS's are)")));
+            return Err(SceneError::new(
+                FIELD,
+                format!("{file:?} is not a regular file (paths are relative to the working directory, as LAMMPS's are)"),
+            ));
         }
         if self.lattice.relax {
             return Err(SceneError::new(FIELD, "and lattice.relax = true both make the reference: give one (relax your structure in LAMMPS and read it, or let peribridge relax the perfect lattice)"));

@@ -25,7 +25,12 @@ pub struct GrowthPanel {
 
 impl GrowthPanel {
     pub fn new(title: &str, mark: Option<f64>) -> Self {
-        GrowthPanel { title: title.into(), points: Vec::new(), curves: Vec::new(), marks: mark.map(|m| (m, "ε_c".to_string())).into_iter().collect() }
+        GrowthPanel {
+            title: title.into(),
+            points: Vec::new(),
+            curves: Vec::new(),
+            marks: mark.map(|m| (m, "ε_c".to_string())).into_iter().collect(),
+        }
     }
 
     /// A measured point of `method` (one series per method, in order of first appearance).
