@@ -153,11 +153,18 @@ fn patch_test(text: &str, skip: usize, eps: f64) -> (Vec<(&'static str, usize, f
     (worst, tension)
 }
 
-/// wave1d with the join `interface` (and its pad atoms).
+/// wave1d with the join `interface` (and its pad atoms); the ghost joins on M's uniform grid.
 fn with_join(text: &str, interface: &str) -> String {
     assert!(text.contains("[peridynamics]"));
     let text = text.replace("[peridynamics]", &format!("[coupling]\ninterface = \"{interface}\"\n\n[peridynamics]"));
+    let text = if interface == "bond" { text } else { ungraded(&text) };
     text.replace("name = \"wave1d\"", &format!("name = \"wave1d-{interface}\""))
+}
+
+/// A shipped 1-D scene without its graded junction: M's uniform grid up to T.
+fn ungraded(text: &str) -> String {
+    assert!(text.contains("\ngrading = "));
+    text.lines().filter(|l| !l.starts_with("grading = ")).map(|l| format!("{l}\n")).collect()
 }
 
 #[test]
@@ -175,9 +182,12 @@ fn uniform_strain_puts_no_force_on_any_atom_cell_or_point() {
     // carries at ε = 0.
     let wave1d = std::fs::read_to_string("configs/wave1d.toml").unwrap();
     let eam = std::fs::read_to_string("configs/wave1d-eam.toml").unwrap();
-    for (name, text, skip) in
-        [("bond", wave1d.clone(), 1), ("displacement", with_join(&wave1d, "displacement"), 1), ("EAM, displacement", eam, 100)]
-    {
+    for (name, text, skip) in [
+        ("bond, graded junction", wave1d.clone(), 1),
+        ("bond, uniform M", ungraded(&wave1d), 1),
+        ("displacement", with_join(&wave1d, "displacement"), 1),
+        ("EAM, displacement", eam, 100),
+    ] {
         let (worst, tension) = patch_test(&text, skip, 1e-2);
         let (reference, _) = patch_test(&text, skip, 0.0);
         for (what, i, v) in &worst {

@@ -104,8 +104,25 @@ impl PdBody {
         material: impl Material + 'static,
         opts: &PdOptions,
     ) -> Result<Self, BuildError> {
+        let horizons = vec![opts.horizon; x.len()];
+        Self::with_horizons(dim, x, mass, volume, material, opts, &horizons)
+    }
+
+    /// [`new`](Self::new) with a horizon δ_α per point (`opts.horizon` unused): α and β are
+    /// neighbours when |ξ| ≤ min(δ_α, δ_β), so families stay symmetric, and the influence
+    /// function takes that δ. A graded chain with δ_α the larger of α's two spacings keeps
+    /// nearest-neighbour families (`peridynamics.grading`, docs/coupling.md).
+    pub fn with_horizons(
+        dim: usize,
+        x: Vec<V3>,
+        mass: Vec<f64>,
+        volume: Vec<f64>,
+        material: impl Material + 'static,
+        opts: &PdOptions,
+        horizons: &[f64],
+    ) -> Result<Self, BuildError> {
         let n = x.len();
-        let delta = opts.horizon;
+        let delta = horizons.iter().copied().fold(0.0, f64::max);
         let wrap = |mut d: V3| {
             for k in 0..3 {
                 let l = opts.periodic[k];
@@ -166,6 +183,7 @@ impl PdBody {
                 let d = wrap([0, 1, 2].map(|k| x[b][k] - x[a][k]));
                 let r = d.iter().map(|v| v * v).sum::<f64>().sqrt();
                 // A hair above δ so that points exactly on the horizon count.
+                let delta = horizons[a].min(horizons[b]);
                 if r <= delta * (1.0 + 1e-9) {
                     nbr.push(b as u32);
                     c.push(opts.influence.weight(r, delta) * volume[a] * volume[b]);
@@ -236,6 +254,55 @@ impl PdBody {
     pub fn set_energy_weight(&mut self, a: usize, w: f64) {
         self.stab[a] *= w / self.weight[a];
         self.weight[a] = w;
+    }
+
+    /// The energy weights that make a 1-D body of nearest-neighbour families, uniform from
+    /// some point on, exact under uniform strain at its lower end (where the T ↔ M interface
+    /// bond carries the gap): (point, weight) for the points before the uniform part.
+    ///
+    /// Point α's term (Eq. 22 with the stabilisation) is w_α V_α [W(H_α) + E_s,α], with
+    /// H_α = Σ_β c_αβ ξ Δu K_α⁻¹ / V_α (Eq. 7): under a uniform strain ε every H is ε, and the
+    /// force on point j is −P Σ_α w_α V_α ∂H_α/∂u_j. It vanishes for every j when each bond
+    /// αβ of length s gets w_α c_αβ s² K_α⁻¹ + w_β c_βα s² K_β⁻¹ = A s, A s being the bond's
+    /// share of the volume; a uniform chain has c s² K⁻¹ = V/2 at each end, and so w = 1.
+    /// Solved from the uniform part down to the end point, whose lower side is the interface
+    /// bond's: w = ½ there on a uniform chain (DESIGN.md, "Coupling T ↔ M"). With G = 1 the
+    /// weighted body is then the local Cauchy–Born chain, springs E A / s between neighbours
+    /// (docs/coupling.md, "The junction floor").
+    pub fn chain_end_weights(&self) -> Result<Vec<(usize, f64)>, String> {
+        if self.dim != 1 {
+            return Err("end weights are the 1-D chain's".into());
+        }
+        let mut order: Vec<usize> = (0..self.len()).collect();
+        order.sort_by(|&a, &b| self.x[a][0].total_cmp(&self.x[b][0]));
+        let n = order.len();
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+        let s = |j: usize| self.x[order[j + 1]][0] - self.x[order[j]][0];
+        let v = |j: usize| self.volume[order[j]];
+        let uniform = |j: usize| {
+            j + 2 < n && close(s(j - 1), s(j)) && close(s(j), s(j + 1)) && [j, j + 1, j + 2].iter().all(|&i| close(v(j - 1), v(i)))
+        };
+        let start = (1..n).find(|&j| uniform(j)).ok_or("the chain has no uniform part of four points")?;
+        // α's share of bond αβ at weight 1: c_αβ s² K_α⁻¹.
+        let share = |j: usize, k: usize| {
+            let (a, b) = (order[j], order[k]);
+            let e = (self.start[a]..self.start[a + 1]).find(|&e| self.nbr[e] as usize == b).expect("neighbours");
+            self.c[e] * s(j.min(k)).powi(2) * self.kinv[a][0][0]
+        };
+        for j in 0..=start {
+            let want = [j.checked_sub(1), Some(j + 1)].into_iter().flatten().map(|k| order[k]).collect::<Vec<_>>();
+            let mut got: Vec<usize> = self.nbr[self.start[order[j]]..self.start[order[j] + 1]].iter().map(|&b| b as usize).collect();
+            got.sort_by(|&a, &b| self.x[a][0].total_cmp(&self.x[b][0]));
+            if got != want {
+                return Err(format!("point {} at x = {:.3} Å has {} neighbours, not its two nearest", order[j], self.x[order[j]][0], got.len()));
+            }
+        }
+        let area = v(start) / s(start);
+        let mut w = vec![1.0; start + 1];
+        for j in (0..start).rev() {
+            w[j] = (area * s(j) - w[j + 1] * share(j + 1, j)) / share(j, j + 1);
+        }
+        Ok((0..start).map(|j| (order[j], w[j])).collect())
     }
 
     /// Heap bytes of the neighbour lists and per-bond data (ξ, c, neighbour index).

@@ -441,7 +441,10 @@ impl Coupled {
             let p0 = (0..body.len()).min_by(|&a, &b| body.x[a][0].total_cmp(&body.x[b][0])).expect("M has points");
             bonds =
                 Some(Box::new(Bonds::new(vec![InterfaceBond { cell: tc, atom: ta, point: p0, d: body.x[p0][0] - zone_ref[tc][ta][0] }])));
-            body.set_energy_weight(p0, 0.5);
+            // ½ on a uniform chain; a graded one's first points too.
+            for (a, w) in body.chain_end_weights().map_err(|e| input("peridynamics.grading", e))? {
+                body.set_energy_weight(a, w);
+            }
         } else {
             let body = pd.as_mut().expect("1-D: the PD body");
             let point = body_cells.iter().position(|&c| c == ghost_cell).expect("the ghost is a body point");
@@ -902,7 +905,10 @@ fn drive(
 
     for (step, atoms, points) in &profiles {
         dir.write_csv(&format!("profile_{step}.csv"), &crate::output::PROFILE_HEADER, atoms.iter().chain(points).map(|p| vec![p.0, p.1]))?;
-        dir.write_csv(&format!("profile_{step}_macro.csv"), &crate::output::PROFILE_HEADER, points.iter().map(|p| vec![p.0, p.1]))?;
+        // M's points on its grid of cells (a graded junction's points are not), for `compare`.
+        let centred = |x: f64| c.body_cells.iter().any(|&k| (c.geometry.cell_centres[k][0] - x).abs() < 1e-9);
+        let on_grid = points.iter().filter(|p| centred(p.0));
+        dir.write_csv(&format!("profile_{step}_macro.csv"), &crate::output::PROFILE_HEADER, on_grid.map(|p| vec![p.0, p.1]))?;
     }
     let filter = format!("{:?}", scene.filter.kind).to_lowercase();
     let absorbed = c.zone.borrow().absorber.is_some().then_some(removed.as_slice());

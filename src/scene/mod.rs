@@ -181,7 +181,7 @@ impl Default for FilterSpec {
 }
 
 /// The macro region's PD discretisation (DESIGN.md section 2, "Cauchy–Born PD").
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PeridynamicsSpec {
     /// Horizon δ in PD spacings h (= regions.cell × a0). Default 1: with G = 1 the chain is
@@ -194,6 +194,11 @@ pub struct PeridynamicsSpec {
     /// Stabilisation coefficient G of the non-affine bond term (Silling 2017); 0 turns it off.
     #[serde(default = "default_stabilization")]
     pub stabilization: f64,
+    /// The spacings (in a0) of a coupled chain's first PD points, from T's last atom on, before
+    /// the grid of h: a graded junction (docs/coupling.md, "The junction floor"). Empty: none.
+    /// They replace M's first cells, whose points they must end on the grid of.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub grading: Vec<f64>,
 }
 
 fn default_horizon() -> f64 {
@@ -208,7 +213,12 @@ fn default_stabilization() -> f64 {
 
 impl Default for PeridynamicsSpec {
     fn default() -> Self {
-        PeridynamicsSpec { horizon: default_horizon(), influence: default_influence(), stabilization: default_stabilization() }
+        PeridynamicsSpec {
+            horizon: default_horizon(),
+            influence: default_influence(),
+            stabilization: default_stabilization(),
+            grading: Vec::new(),
+        }
     }
 }
 

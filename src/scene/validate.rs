@@ -252,6 +252,39 @@ impl Scene {
                 format!("{} is not accepted: a number from 0 (no stabilisation) to {MAX_STABILIZATION}", num(p.stabilization)),
             ));
         }
+        self.validate_grading()
+    }
+
+    /// `peridynamics.grading`: a coupled chain's bond join, δ = h (nearest neighbours), spacings
+    /// in (0, cell] a0 that end on M's grid within its first half.
+    fn validate_grading(&self) -> Check {
+        let p = &self.peridynamics;
+        if p.grading.is_empty() {
+            return Ok(());
+        }
+        let field = "peridynamics.grading";
+        if self.lattice.kind != LatticeKind::Chain || self.interface() != InterfaceKind::Bond || self.layout() != Layout::OneSided {
+            return Err(SceneError::new(field, "a graded junction is the one-sided chain's, with the bond join (coupling.interface = \"bond\")"));
+        }
+        if p.horizon != 1.0 {
+            return Err(SceneError::new(field, format!("needs peridynamics.horizon = 1 (nearest neighbours), not {}", num(p.horizon))));
+        }
+        let n = self.regions.cell.first().copied().unwrap_or(1) as f64;
+        if let Some(s) = p.grading.iter().find(|s| !(s.is_finite() && **s > 0.0 && **s <= n)) {
+            return Err(SceneError::new(field, format!("{} is not a spacing from 0 to the cell's {n} a0", num(*s))));
+        }
+        let end = p.grading[0] / 2.0 + p.grading.iter().sum::<f64>();
+        let cells = (end - n / 2.0) / n;
+        let m = self.regions.macro_points.first().copied().unwrap_or(0);
+        if (cells - cells.round()).abs() > 1e-9 || cells.round() < 1.0 || 2.0 * cells.round() > m as f64 {
+            return Err(SceneError::new(
+                field,
+                format!(
+                    "the graded points end {} a0 beyond M's edge: it must be a cell centre, (j + ½) × {n} a0 with 1 ≤ j ≤ macro_points / 2 (s₀/2 + Σ s; e.g. [1, 2, 2, 3, 4] ends at 12.5)",
+                    num(end)
+                ),
+            ));
+        }
         Ok(())
     }
 
