@@ -287,10 +287,11 @@ fn coupled_and_md(s: &Scene, times: [&str; 2], profile: u64) -> ([(f64, f64); 2]
 fn wave1d_leaves_no_more_in_a_than_pure_md_and_matches_it_in_m() {
     // The issue's bounds: ε_res(30 ps) − ε_res,MD(30 ps) ≤ 1e-3 and e_M(5000 Δt_m) ≤ 2 %.
     // At 50 ps, when the pulse has left A in pure MD (4.6e-6), the coupled run keeps the
-    // reflection of the T | M junction: ≈ 1.5e-3, bounded here at 2e-3 (docs/coupling.md).
+    // reflection of the T | M junction: 1.5e-3 with M's uniform grid up to T, 3.3e-4 with the
+    // graded junction and G = 4/3 (issue 16: ≤ 5e-4; docs/coupling.md, "The junction floor").
     let ([(c30, b30), (c50, b50)], e5000) = coupled_and_md(&wave1d(), ["30", "50"], 5000);
     assert!(c30 - b30 <= 1e-3, "ε_res(30) excess {}", c30 - b30);
-    assert!(c50 - b50 <= 2e-3, "ε_res(50) excess {}", c50 - b50);
+    assert!(c50 - b50 <= 5e-4, "ε_res(50) excess {}", c50 - b50);
     assert!(e5000 <= 0.02, "macro error {e5000}");
 }
 

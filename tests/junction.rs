@@ -141,30 +141,35 @@ fn the_harmonic_junction_model_is_exact_where_the_answer_is_known() {
     assert!((order - 4.0).abs() < 0.05, "R ∝ (kh)^{order}");
 }
 
-/// The coupled run's R(kh) with no filter (`peribridge rk configs/wavepacket1d.toml`) is the
-/// harmonic junction's, at kh = 0.5 and 0.9 within 2 % of the model averaged over the packet's
-/// spectrum, for M's uniform grid up to T (measured 0.1–0.2 %) and for the shipped graded
-/// junction (`peridynamics.grading`). So the floor was the linear junction — the 5-atom mass
-/// next to a single atom across a massless 3 a0 gap — and not the absorber, the time stepping
-/// or the anharmonicity; and the graded junction holds the R(0.9) ≤ 1e-3.
+/// The coupled run's R(kh) with no filter (`peribridge rk configs/wavepacket1d.toml`) at G = 1
+/// is the harmonic junction's, at kh = 0.5 and 0.9 within 2 % of the model averaged over the
+/// packet's spectrum, for M's uniform grid up to T (measured 0.1–0.2 %) and for the shipped
+/// graded junction (`peridynamics.grading`). So the floor was the linear junction — the
+/// 5-atom mass next to a single atom across a massless 3 a0 gap — and not the absorber, the
+/// time stepping or the anharmonicity. The shipped scene (graded, G = 4/3, which the model
+/// does not cover) holds the R(0.9) ≤ 1e-3.
 #[test]
 fn the_junction_floor_is_the_harmonic_junctions_reflection() {
-    let graded = Scene::load(Path::new("configs/wavepacket1d.toml")).unwrap();
-    assert!(!graded.peridynamics.grading.is_empty());
+    let shipped = Scene::load(Path::new("configs/wavepacket1d.toml")).unwrap();
+    assert!(!shipped.peridynamics.grading.is_empty());
+    let mut graded = shipped.clone();
+    graded.peridynamics.stabilization = 1.0;
     let mut uniform = graded.clone();
     uniform.peridynamics.grading.clear();
-    let (a0, n) = (graded.lattice.a0, graded.regions.cell[0] as f64);
+    let (a0, n) = (shipped.lattice.a0, shipped.regions.cell[0] as f64);
+    let run = |base: &Scene| {
+        let tmp = tempfile::tempdir().unwrap();
+        peribridge::rk::sweep(base, &[0.5, 0.9], &[FilterKind::None], false, &tmp.path().join("rk"), false).unwrap()
+    };
     for base in [uniform, graded] {
         let spacings = if base.peridynamics.grading.is_empty() { vec![n] } else { base.peridynamics.grading.clone() };
-        let tmp = tempfile::tempdir().unwrap();
-        let points = peribridge::rk::sweep(&base, &[0.5, 0.9], &[FilterKind::None], false, &tmp.path().join("rk"), false).unwrap();
-        for p in &points {
+        for p in run(&base) {
             let model = packet_reflection(p.kh, a0, &spacings, n);
-            eprintln!("spacings {spacings:?} a0, k h = {}: R = {:.4e} coupled, {model:.4e} harmonic junction", p.kh, p.reflected);
+            eprintln!("G = 1, spacings {spacings:?} a0, k h = {}: R = {:.4e} coupled, {model:.4e} harmonic junction", p.kh, p.reflected);
             assert!((p.reflected / model - 1.0).abs() < 0.02, "kh = {}: coupled {} against the model's {model}", p.kh, p.reflected);
         }
-        if spacings.len() > 1 {
-            assert!(points[1].reflected <= 1e-3, "graded: R(0.9) = {}", points[1].reflected);
-        }
     }
+    let points = run(&shipped);
+    eprintln!("shipped (G = {}): R(0.5) = {:.3e}, R(0.9) = {:.3e}", shipped.peridynamics.stabilization, points[0].reflected, points[1].reflected);
+    assert!(points[1].reflected <= 1e-3, "shipped: R(0.9) = {}", points[1].reflected);
 }

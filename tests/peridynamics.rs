@@ -353,3 +353,80 @@ fn g_four_thirds_cancels_the_leading_dispersion_error() {
         assert_eq!((speed - c).abs() < 0.005 * c, within, "G = {g}: {speed} vs {c}");
     }
 }
+
+/// A chain graded from spacing 2 a0 to h (`peridynamics.grading` = [2, 2.5, 3, 4], then h),
+/// with Voronoi masses and volumes (a whole cell at the far end) and δ_α the larger of α's two
+/// spacings, as a coupled run
+/// builds it; its energy weights from `chain_end_weights`.
+fn graded_chain(g: f64) -> PdBody {
+    let lattice = Lattice::new(LatticeKind::Chain, A0);
+    let spacings: Vec<f64> = [2.0, 2.5, 3.0, 4.0].into_iter().chain(std::iter::repeat_n(CELL as f64, 30)).collect();
+    let mut at = vec![spacings[0] / 2.0];
+    for s in &spacings {
+        at.push(at[at.len() - 1] + s);
+    }
+    let n = at.len();
+    let gap = |i: usize| if i < spacings.len() { spacings[i] } else { CELL as f64 };
+    let length: Vec<f64> = (0..n).map(|i| if i == 0 { spacings[0] } else { (spacings[i - 1] + gap(i)) / 2.0 }).collect();
+    let horizons: Vec<f64> = (0..n).map(|i| A0 * gap(i).max(if i == 0 { 0.0 } else { spacings[i - 1] })).collect();
+    let opts = PdOptions { horizon: h(), influence: Influence::Constant, stabilization: g, periodic: [0.0; 3] };
+    let x = at.iter().map(|q| [q * A0, 0.0, 0.0]).collect();
+    let mass = length.iter().map(|l| l * MASS).collect();
+    let volume = length.iter().map(|l| l * A0).collect();
+    let mut body = PdBody::with_horizons(1, x, mass, volume, CauchyBorn::new(Box::new(morse()), &lattice), &opts, &horizons).unwrap();
+    for (a, w) in body.chain_end_weights().unwrap() {
+        body.set_energy_weight(a, w);
+    }
+    body
+}
+
+/// The end weights: ½ on the end point of a uniform chain (the coupled run's interface point,
+/// DESIGN.md), and on a graded chain those that keep the patch test — under u = ε X every point
+/// but the end (which the interface bond's tension P balances) and the free far end feels no
+/// force (≤ 1e-10 P), at G = 1 and 4/3 — and that make it, at G = 1, the local chain of springs
+/// E/s between neighbours s apart: its energy for a random small displacement (the free far
+/// end's last two points at rest) is Σ ½ (E/s)(Δu)² to 1e-6 (E = φ''(a0) a0, the analytic
+/// modulus).
+#[test]
+fn a_graded_chain_with_its_end_weights_passes_the_patch_test_and_is_the_local_chain() {
+    let uniform = chain(40, 1, 1.0, false).chain_end_weights().unwrap();
+    assert!(uniform.len() == 1 && uniform[0].0 == 0 && (uniform[0].1 - 0.5).abs() < 1e-15, "{uniform:?}");
+    let eps = 1e-2;
+    let tension = morse_tension(eps);
+    for g in [1.0, 4.0 / 3.0] {
+        let mut body = graded_chain(g);
+        let n = body.len();
+        eprintln!("G = {g}: end weights {:?}", body.chain_end_weights().map(|w| w.len()));
+        body.u = body.x.iter().map(|x| [eps * x[0], 0.0, 0.0]).collect();
+        body.compute_forces();
+        assert!((body.force[0][0] - tension).abs() <= 1e-10 * tension, "end point: {} against P = {tension}", body.force[0][0]);
+        let worst = (1..n - 2).map(|a| body.force[a][0].abs()).fold(0.0, f64::max);
+        eprintln!("G = {g}: graded chain under ε = 1 %: end point {:.6e} (P = {tension:.6e}), largest other {worst:.2e} eV/Å", body.force[0][0]);
+        assert!(worst <= 1e-10 * tension, "largest interior force {worst:e}");
+    }
+    let body = graded_chain(1.0);
+    let k = 2.0 * 0.0965 * 2.71 * 2.71 * A0;
+    let mut seed = 12345u64;
+    let u: Vec<[f64; 3]> = (0..body.len())
+        .map(|_| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            [1e-6 * ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5), 0.0, 0.0]
+        })
+        .collect();
+    // The free far end is the correspondence model's surface (its last point counts its one
+    // bond fully: 1.5 P and −0.5 P under strain); it stays still.
+    let mut u = u;
+    let n = u.len();
+    u[n - 2] = [0.0; 3];
+    u[n - 1] = [0.0; 3];
+    let springs: f64 = (0..body.len() - 1).map(|a| 0.5 * k / (body.x[a + 1][0] - body.x[a][0]) * (u[a + 1][0] - u[a][0]).powi(2)).sum();
+    let energy = body.potential_energy_at(&u);
+    eprintln!("G = 1: graded chain energy {energy:.9e} eV, springs E/s {springs:.9e} eV");
+    assert!((energy / springs - 1.0).abs() < 1e-6, "{energy} against {springs}");
+}
+
+/// φ'(a0 (1 + ε)) of the Morse chain: the tension of a uniform strain ε.
+fn morse_tension(eps: f64) -> f64 {
+    let e = (-2.71 * A0 * eps).exp();
+    2.0 * 0.0965 * 2.71 * (e - e * e)
+}

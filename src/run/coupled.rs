@@ -441,8 +441,13 @@ impl Coupled {
             let p0 = (0..body.len()).min_by(|&a, &b| body.x[a][0].total_cmp(&body.x[b][0])).expect("M has points");
             bonds =
                 Some(Box::new(Bonds::new(vec![InterfaceBond { cell: tc, atom: ta, point: p0, d: body.x[p0][0] - zone_ref[tc][ta][0] }])));
-            // ½ on a uniform chain; a graded one's first points too.
-            for (a, w) in body.chain_end_weights().map_err(|e| input("peridynamics.grading", e))? {
+            // ½ on a uniform chain (DESIGN.md); on a graded one, its first points' weights.
+            let weights = if scene.peridynamics.grading.is_empty() {
+                vec![(p0, 0.5)]
+            } else {
+                body.chain_end_weights().map_err(|e| input("peridynamics.grading", e))?
+            };
+            for (a, w) in weights {
                 body.set_energy_weight(a, w);
             }
         } else {

@@ -263,8 +263,11 @@ impl Scene {
             return Ok(());
         }
         let field = "peridynamics.grading";
-        if self.lattice.kind != LatticeKind::Chain || self.interface() != InterfaceKind::Bond || self.layout() != Layout::OneSided {
-            return Err(SceneError::new(field, "a graded junction is the one-sided chain's, with the bond join (coupling.interface = \"bond\")"));
+        if self.lattice.kind != LatticeKind::Chain || self.interface() != InterfaceKind::Bond || self.layout() != Layout::OneSided || self.is_pure_pd() {
+            return Err(SceneError::new(
+                field,
+                "a graded junction is the coupled one-sided chain's, with the bond join (coupling.interface = \"bond\"), between T and M",
+            ));
         }
         if p.horizon != 1.0 {
             return Err(SceneError::new(field, format!("needs peridynamics.horizon = 1 (nearest neighbours), not {}", num(p.horizon))));
@@ -280,7 +283,7 @@ impl Scene {
             return Err(SceneError::new(
                 field,
                 format!(
-                    "the graded points end {} a0 beyond M's edge: it must be a cell centre, (j + ½) × {n} a0 with 1 ≤ j ≤ macro_points / 2 (s₀/2 + Σ s; e.g. [1, 2, 2, 3, 4] ends at 12.5)",
+                    "the graded points end {} a0 beyond M's edge: it must be a cell centre, (j + ½) × {n} a0 with 1 ≤ j ≤ macro_points / 2 (s₀/2 + Σ s; the shipped [2, 2.5, 3, 4] ends at 12.5)",
                     num(end)
                 ),
             ));
