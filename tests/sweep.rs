@@ -62,7 +62,7 @@ fn variants_share_their_baseline_and_reproduce_the_plain_run() {
     let res = |o: &serde_json::Value, t: &str| o["metrics"]["residual_energy_at"][t].as_f64().unwrap();
     assert_eq!(row.residual_excess[1], (50.0, Some(res(&plain.summary, "50") - res(&base.summary, "50"))));
 
-    // Both meet e_M ≤ 2 % and ε_res excess ≤ 2e-3 (docs/coupling.md: 1.69 %, 1.5e-3 and 1.8e-3);
+    // Both meet e_M ≤ 2 % and ε_res excess ≤ 2e-3 (docs/coupling.md: 0.25 %, 3.3e-4 and 4.9e-4);
     // the cheapest is the one of least relative cost.
     assert!(done.rows.iter().all(|r| r.meets(&tolerances)));
     let least = (0..2).min_by(|&a, &b| done.rows[a].relative_cost.partial_cmp(&done.rows[b].relative_cost).unwrap());
@@ -84,8 +84,8 @@ fn variants_share_their_baseline_and_reproduce_the_plain_run() {
             "cheapest.toml: e_M at {step}"
         );
     }
-    // No variant leaves less than 1e-3 at 50 ps.
-    assert!(!done.rows.iter().any(|r| r.meets(&[Tolerance::ResidualExcess(1e-3)])));
+    // No variant leaves less than 1e-4 at 50 ps.
+    assert!(!done.rows.iter().any(|r| r.meets(&[Tolerance::ResidualExcess(1e-4)])));
 
     let csv = std::fs::read_to_string(done.dir.join("sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 3, "{csv}");
@@ -101,7 +101,8 @@ fn variants_share_their_baseline_and_reproduce_the_plain_run() {
 
 #[test]
 fn a_macro_step_beyond_the_stable_limit_is_refused_or_blows_up_as_a_row() {
-    // 0.3 ps is above the PD body's 2/ω_max = 0.219 ps: refused without --force, run with it
+    // 0.3 ps is above the PD body's 2/ω_max = 0.0951 ps (G = 4/3 with the graded junction,
+    // whose 2 a0 spacing sets it; 0.219 ps on the uniform G = 1 grid): refused without --force, run with it
     // and stopped by the guard. Either way a row with its diagnosis, and the sweep goes on.
     let steps = vary("time.macro_step,output.energy_interval,output.profiles=0.006:0.03:[2250],0.3:0.3:[100]");
     let variants = sweep::variants(&wave1d_text(), &[steps]).unwrap();
@@ -111,7 +112,7 @@ fn a_macro_step_beyond_the_stable_limit_is_refused_or_blows_up_as_a_row() {
         let done = sweep::run(&variants, &[], &sweep::Options { out, force, progress: false, repeats: 1 }).unwrap();
         assert_eq!(done.rows[0].status, "ok");
         let (status, limit) = (&done.rows[1].status, done.rows[0].stable_macro_step.unwrap());
-        assert!((limit - 0.2194).abs() < 1e-3, "stable limit {limit}");
+        assert!((limit - 0.0951).abs() < 1e-3, "stable limit {limit}");
         if force {
             assert!(status.starts_with("failed: ") && status.contains("blew up"), "{status}");
         } else {
@@ -132,7 +133,8 @@ fn bad_sweep_command_lines_are_refused_before_anything_runs() {
         (&["--vary", "regions.bogus=1,2"], "sweep variant 1 (regions.bogus=1): scene:"),
         (&["--vary", "regions.transition_cells=10,40"], "`regions.filter_cells`: 36 is more than regions.transition_cells = 10"),
         (&["--vary", "filter.kind=none", "--tolerance", "e_x=1"], "--tolerance: expected e_m=VALUE or eps_res=VALUE"),
-        (&["--vary", "regions.cell=25", "--keep-domain"], "--keep-domain: the variant has 4350 sites against the base scene's 1250"),
+        // (Without the graded junction, which is for 5-atom cells.)
+        (&["--vary", "regions.cell,peridynamics.grading=25:[]", "--keep-domain"], "--keep-domain: the variant has 4350 sites against the base scene's 1250"),
     ];
     for (args, message) in cases {
         let o = Command::new(BIN).args(["sweep", "configs/wave1d.toml", "--quiet", "--out"]).arg(&out).args(args).output().unwrap();
