@@ -71,7 +71,15 @@ fn reflection(k: f64, spacings: &[f64], h: f64) -> f64 {
     let s: Vec<f64> = spacings.iter().copied().chain(std::iter::repeat_n(h, 5)).collect();
     let nb = s.len();
     let d = 0.5 + s[0] / 2.0;
-    let mass = |i: usize| if i == 0 { s[0] } else if i < nb { (s[i - 1] + s[i]) / 2.0 } else { h };
+    let mass = |i: usize| {
+        if i == 0 {
+            s[0]
+        } else if i < nb {
+            (s[i - 1] + s[i]) / 2.0
+        } else {
+            h
+        }
+    };
     let spring = |i: usize| 1.0 / if i < nb { s[i] } else { h };
     let c = 1.0 - w2 * h / (2.0 / h);
     let eq = if c.abs() <= 1.0 { C::expi(c.acos()) } else { C(c + c.signum() * -(c * c - 1.0).sqrt(), 0.0) };
@@ -170,6 +178,9 @@ fn the_junction_floor_is_the_harmonic_junctions_reflection() {
         }
     }
     let points = run(&shipped);
-    eprintln!("shipped (G = {}): R(0.5) = {:.3e}, R(0.9) = {:.3e}", shipped.peridynamics.stabilization, points[0].reflected, points[1].reflected);
+    eprintln!(
+        "shipped (G = {}): R(0.5) = {:.3e}, R(0.9) = {:.3e}",
+        shipped.peridynamics.stabilization, points[0].reflected, points[1].reflected
+    );
     assert!(points[1].reflected <= 1e-3, "shipped: R(0.9) = {}", points[1].reflected);
 }

@@ -401,7 +401,10 @@ fn a_graded_chain_with_its_end_weights_passes_the_patch_test_and_is_the_local_ch
         body.compute_forces();
         assert!((body.force[0][0] - tension).abs() <= 1e-10 * tension, "end point: {} against P = {tension}", body.force[0][0]);
         let worst = (1..n - 2).map(|a| body.force[a][0].abs()).fold(0.0, f64::max);
-        eprintln!("G = {g}: graded chain under ε = 1 %: end point {:.6e} (P = {tension:.6e}), largest other {worst:.2e} eV/Å", body.force[0][0]);
+        eprintln!(
+            "G = {g}: graded chain under ε = 1 %: end point {:.6e} (P = {tension:.6e}), largest other {worst:.2e} eV/Å",
+            body.force[0][0]
+        );
         assert!(worst <= 1e-10 * tension, "largest interior force {worst:e}");
     }
     let body = graded_chain(1.0);

@@ -134,7 +134,10 @@ fn bad_sweep_command_lines_are_refused_before_anything_runs() {
         (&["--vary", "regions.transition_cells=10,40"], "`regions.filter_cells`: 36 is more than regions.transition_cells = 10"),
         (&["--vary", "filter.kind=none", "--tolerance", "e_x=1"], "--tolerance: expected e_m=VALUE or eps_res=VALUE"),
         // (Without the graded junction, which is for 5-atom cells.)
-        (&["--vary", "regions.cell,peridynamics.grading=25:[]", "--keep-domain"], "--keep-domain: the variant has 4350 sites against the base scene's 1250"),
+        (
+            &["--vary", "regions.cell,peridynamics.grading=25:[]", "--keep-domain"],
+            "--keep-domain: the variant has 4350 sites against the base scene's 1250",
+        ),
     ];
     for (args, message) in cases {
         let o = Command::new(BIN).args(["sweep", "configs/wave1d.toml", "--quiet", "--out"]).arg(&out).args(args).output().unwrap();

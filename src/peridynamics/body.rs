@@ -294,7 +294,12 @@ impl PdBody {
             let mut got: Vec<usize> = self.nbr[self.start[order[j]]..self.start[order[j] + 1]].iter().map(|&b| b as usize).collect();
             got.sort_by(|&a, &b| self.x[a][0].total_cmp(&self.x[b][0]));
             if got != want {
-                return Err(format!("point {} at x = {:.3} Å has {} neighbours, not its two nearest", order[j], self.x[order[j]][0], got.len()));
+                return Err(format!(
+                    "point {} at x = {:.3} Å has {} neighbours, not its two nearest",
+                    order[j],
+                    self.x[order[j]][0],
+                    got.len()
+                ));
             }
         }
         let area = v(start) / s(start);

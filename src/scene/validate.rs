@@ -263,7 +263,11 @@ impl Scene {
             return Ok(());
         }
         let field = "peridynamics.grading";
-        if self.lattice.kind != LatticeKind::Chain || self.interface() != InterfaceKind::Bond || self.layout() != Layout::OneSided || self.is_pure_pd() {
+        if self.lattice.kind != LatticeKind::Chain
+            || self.interface() != InterfaceKind::Bond
+            || self.layout() != Layout::OneSided
+            || self.is_pure_pd()
+        {
             return Err(SceneError::new(
                 field,
                 "a graded junction is the coupled one-sided chain's, with the bond join (coupling.interface = \"bond\"), between T and M",
