@@ -43,13 +43,14 @@ fn solve(mut a: Vec<Vec<C>>, mut b: Vec<C>) -> Vec<C> {
         let p = (col..n).max_by(|&i, &j| a[i][col].norm2().total_cmp(&a[j][col].norm2())).unwrap();
         a.swap(col, p);
         b.swap(col, p);
-        for row in col + 1..n {
-            let f = a[row][col].div(a[col][col]);
-            for k in col..n {
-                let v = a[col][k];
-                a[row][k] = a[row][k].sub(f.mul(v));
+        let (top, rest) = a.split_at_mut(col + 1);
+        let pivot = &top[col];
+        for (r, row) in rest.iter_mut().enumerate() {
+            let f = row[col].div(pivot[col]);
+            for (x, &v) in row[col..].iter_mut().zip(&pivot[col..]) {
+                *x = x.sub(f.mul(v));
             }
-            b[row] = b[row].sub(f.mul(b[col]));
+            b[col + 1 + r] = b[col + 1 + r].sub(f.mul(b[col]));
         }
     }
     let mut x = vec![C(0.0, 0.0); n];
