@@ -153,11 +153,18 @@ fn patch_test(text: &str, skip: usize, eps: f64) -> (Vec<(&'static str, usize, f
     (worst, tension)
 }
 
-/// wave1d with the join `interface` (and its pad atoms).
+/// wave1d with the join `interface` (and its pad atoms); the ghost joins on M's uniform grid.
 fn with_join(text: &str, interface: &str) -> String {
     assert!(text.contains("[peridynamics]"));
     let text = text.replace("[peridynamics]", &format!("[coupling]\ninterface = \"{interface}\"\n\n[peridynamics]"));
+    let text = if interface == "bond" { text } else { ungraded(&text) };
     text.replace("name = \"wave1d\"", &format!("name = \"wave1d-{interface}\""))
+}
+
+/// A shipped 1-D scene without its graded junction: M's uniform grid up to T.
+fn ungraded(text: &str) -> String {
+    assert!(text.contains("\ngrading = "));
+    text.lines().filter(|l| !l.starts_with("grading = ")).map(|l| format!("{l}\n")).collect()
 }
 
 #[test]
@@ -175,9 +182,12 @@ fn uniform_strain_puts_no_force_on_any_atom_cell_or_point() {
     // carries at ε = 0.
     let wave1d = std::fs::read_to_string("configs/wave1d.toml").unwrap();
     let eam = std::fs::read_to_string("configs/wave1d-eam.toml").unwrap();
-    for (name, text, skip) in
-        [("bond", wave1d.clone(), 1), ("displacement", with_join(&wave1d, "displacement"), 1), ("EAM, displacement", eam, 100)]
-    {
+    for (name, text, skip) in [
+        ("bond, graded junction", wave1d.clone(), 1),
+        ("bond, uniform M", ungraded(&wave1d), 1),
+        ("displacement", with_join(&wave1d, "displacement"), 1),
+        ("EAM, displacement", eam, 100),
+    ] {
         let (worst, tension) = patch_test(&text, skip, 1e-2);
         let (reference, _) = patch_test(&text, skip, 0.0);
         for (what, i, v) in &worst {
@@ -277,10 +287,11 @@ fn coupled_and_md(s: &Scene, times: [&str; 2], profile: u64) -> ([(f64, f64); 2]
 fn wave1d_leaves_no_more_in_a_than_pure_md_and_matches_it_in_m() {
     // The issue's bounds: ε_res(30 ps) − ε_res,MD(30 ps) ≤ 1e-3 and e_M(5000 Δt_m) ≤ 2 %.
     // At 50 ps, when the pulse has left A in pure MD (4.6e-6), the coupled run keeps the
-    // reflection of the T | M junction: ≈ 1.5e-3, bounded here at 2e-3 (docs/coupling.md).
+    // reflection of the T | M junction: 1.5e-3 with M's uniform grid up to T, 3.3e-4 with the
+    // graded junction and G = 4/3 (issue 16: ≤ 5e-4; docs/coupling.md, "The junction floor").
     let ([(c30, b30), (c50, b50)], e5000) = coupled_and_md(&wave1d(), ["30", "50"], 5000);
     assert!(c30 - b30 <= 1e-3, "ε_res(30) excess {}", c30 - b30);
-    assert!(c50 - b50 <= 2e-3, "ε_res(50) excess {}", c50 - b50);
+    assert!(c50 - b50 <= 5e-4, "ε_res(50) excess {}", c50 - b50);
     assert!(e5000 <= 0.02, "macro error {e5000}");
 }
 
