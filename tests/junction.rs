@@ -168,7 +168,7 @@ fn the_junction_floor_is_the_harmonic_junctions_reflection() {
     let (a0, n) = (shipped.lattice.a0, shipped.regions.cell[0] as f64);
     let run = |base: &Scene| {
         let tmp = tempfile::tempdir().unwrap();
-        peribridge::rk::sweep(base, &[0.5, 0.9], &[FilterKind::None], false, &tmp.path().join("rk"), false).unwrap()
+        peribridge::rk::sweep(base, &[0.5, 0.9], &[FilterKind::None], &[], false, &tmp.path().join("rk"), false).unwrap()
     };
     for base in [uniform, graded] {
         let spacings = if base.peridynamics.grading.is_empty() { vec![n] } else { base.peridynamics.grading.clone() };
