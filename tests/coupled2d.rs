@@ -178,7 +178,10 @@ fn refuses_what_2d_does_not_build() {
             "multi-rate",
         ),
     ];
+    // wave1d's graded junction is the bond join's: left out, so that the 2-D join is what is refused.
     let wave1d = std::fs::read_to_string("configs/wave1d.toml").unwrap();
+    let grading = wave1d.lines().find(|l| l.starts_with("grading")).expect("wave1d's grading");
+    let wave1d = wave1d.replace(grading, "");
     let seam1d = wave1d.replace("[peridynamics]", "[coupling]\ninterface = \"seam\"\n\n[peridynamics]");
     let mass1d = wave1d.replace("[peridynamics]", "[coupling]\nmass_matrix = \"corrected\"\n\n[peridynamics]");
     assert!(seam1d != wave1d && mass1d != wave1d);
