@@ -8,10 +8,13 @@ use peribridge::scene::Scene;
 
 fn scene(kind: &str) -> Scene {
     let text = std::fs::read_to_string("configs/wave1d.toml").unwrap().replace("kind = \"chain\"", &format!("kind = \"{kind}\""));
+    // wave1d's graded junction is the 1-D coupled chain's: left out of the other lattices.
+    let grading = text.lines().find(|l| l.starts_with("grading")).unwrap_or_default().to_string();
     let text = match kind {
         "chain" => text,
         // A 2-D or 3-D scene needs per-axis regions; only the lattice and material matter here.
         "triangular" => text
+            .replace(&grading, "")
             .replace("atomistic = [475]", "atomistic = [30, 30]")
             .replace("cell = [5]", "cell = [3, 3]")
             .replace("macro_points = [115]", "macro_points = [40, 40]")
@@ -19,6 +22,7 @@ fn scene(kind: &str) -> Scene {
             .replace("transition_cells = 40", "transition_cells = 2")
             .replace("filter_cells = 36", "filter_cells = 1"),
         _ => text
+            .replace(&grading, "")
             .replace("atomistic = [475]", "atomistic = [4, 4, 4]")
             .replace("cell = [5]", "cell = [2, 2, 2]")
             .replace("macro_points = [115]", "macro_points = [8, 8, 8]")

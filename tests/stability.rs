@@ -129,10 +129,12 @@ fn the_command_writes_the_map_and_refuses_what_it_cannot_map() {
             // No theory of their own: the reference is A's MD limit, which bounds them.
             assert!(ratio > 0.1 && ratio <= 1.0 + 1e-3, "{r:?}");
         } else if r[0].starts_with("coupled run") {
-            // The coupled run's steps are multiples of the MD step (0.45 % of 0.22 ps), and its
-            // edge lies above the isolated M body's 2/ω_max (0.2194 ps) by 1.2 %, at the periodic
-            // chain's 0.2221 (docs/stability.md): within 3 %, and not below the grid's step.
-            assert!((0.995..1.03).contains(&ratio), "{r:?}");
+            // The coupled run's steps are multiples of the MD step (1 % of wave1d's 0.095 ps),
+            // and its edge lies above the isolated M body's 2/ω_max, which the refusal uses:
+            // by 1.2 % on a uniform grid, by 7.2 % on wave1d's graded one (docs/stability.md),
+            // where the body's top mode sits at the graded end that the join holds: within
+            // 10 %, and not below the grid's step.
+            assert!((0.99..1.10).contains(&ratio), "{r:?}");
         } else {
             assert!((ratio - 1.0).abs() < 1e-3, "{r:?}");
         }

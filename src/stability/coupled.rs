@@ -147,7 +147,8 @@ const STEP_GRID: f64 = 2000.0;
 
 /// The largest stable MD step Δt of the coupled run with T's cells on `scheme`: T seeded with a
 /// zone-edge packet of the atoms (wavelength 2 a0), the absorber off so that nothing damps
-/// the cells, the macro step 4Δt (below M's limit for any Δt up to 1.2 × the MD limit), against
+/// the cells, the macro step 2Δt (a whole number of the cells' steps, and below M's limit up to
+/// Δt = 1.07 × the MD limit on wave1d's graded M, whose 2 a0 points limit it to 0.095 ps), against
 /// A's MD limit `md_limit` = 2/ω_max. A's atoms in LAMMPS and one-rate cells are both exactly MD
 /// at that limit; the multi-rate cells have no linear theory here, so the MD limit is their row's
 /// reference (an upper bound on the coupled run's step, set by A), not their own limit.
@@ -159,7 +160,7 @@ pub fn cell_step_limit(scene: &Scene, md_limit: f64, scheme: (&str, [u32; 3], Tr
         seeded(scene, Region::Transition, 2.0 * scene.lattice.a0, |v| {
             v.filter.kind = FilterKind::None;
             v.time.md_step = dt;
-            v.time.macro_step = 4.0 * dt;
+            v.time.macro_step = 2.0 * dt;
             v.time.transition = Some(TransitionSteps { r: k[0] as f64 * dt, phi: k[1] as f64 * dt, s: k[2] as f64 * dt, integrator });
         })
     };
