@@ -139,11 +139,18 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
 /// potential's minimum) starts relaxing at t = 0 and swamps a small pulse: say so.
 fn warn_unrelaxed(scene: &Scene, f: &[f64]) {
     let (k, worst) = f.iter().enumerate().fold((0, 0.0f64), |m, (k, v)| if v.abs() > m.1 { (k, v.abs()) } else { m });
-    if !scene.lattice.relax && worst > 1e3 * md::RELAX_FTOL {
-        eprintln!(
+    if scene.lattice.relax || worst <= 1e3 * md::RELAX_FTOL {
+        return;
+    }
+    match &scene.lattice.read_data {
+        Some(file) => eprintln!(
+            "warning: the structure of lattice.read_data ({file:?}) puts {worst:.3e} eV/Å on atom {} (it relaxes from t = 0 and adds its own waves): relax it in LAMMPS before reading it",
+            k / 3 + 1
+        ),
+        None => eprintln!(
             "warning: the perfect lattice puts {worst:.3e} eV/Å on atom {} (a free surface relaxing from t = 0 adds its own waves); `lattice.relax = true` starts from the relaxed reference",
             k / 3 + 1
-        );
+        ),
     }
 }
 

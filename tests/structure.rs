@@ -96,3 +96,29 @@ fn a_structure_changed_since_the_scene_was_read_is_refused() {
     let e = peribridge::md::reference_geometry(&scene).unwrap_err().to_string();
     assert!(e.contains("lattice.read_data") && e.contains("has changed"), "{e}");
 }
+
+/// A structure that moves one of T's atoms off its balance is refused by the coupled run naming
+/// `lattice.read_data` (the reference-force check blamed the potential before); a Velocities
+/// section is said to be unused.
+#[test]
+fn a_structure_that_loads_t_is_refused_naming_it_and_unused_velocities_are_said() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(DATA).unwrap();
+    let line = text.lines().find(|l| l.starts_with("600 1 ")).unwrap().to_string();
+    let x: f64 = line.split_whitespace().nth(2).unwrap().parse().unwrap();
+    let file = tmp.path().join("t.data");
+    std::fs::write(&file, text.replace(&line, &format!("600 1 {:?} 0.0 0.0", x + 0.05))).unwrap();
+    let out = tmp.path().join("t-run");
+    let o = run("run", &scene(tmp.path(), file.to_str().unwrap()), &out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("`lattice.read_data`") && err.contains("T's atom"), "{err}");
+    assert!(!out.exists());
+    let velocities: String = (1..=1250).map(|i| format!("{i} 5.0 0.0 0.0\n")).collect();
+    let file = tmp.path().join("v.data");
+    std::fs::write(&file, format!("{text}\nVelocities\n\n{velocities}")).unwrap();
+    let o = run("baseline", &scene(tmp.path(), file.to_str().unwrap()), &tmp.path().join("v-base"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("Velocities section, which is not used"), "{err}");
+}

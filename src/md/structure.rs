@@ -27,6 +27,15 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
             now.as_deref().unwrap_or("unreadable")
         )));
     }
+    // LAMMPS reads the whole file; only the positions are the reference (the initial state is
+    // the scene's [initial]): say so rather than drop velocities without a word.
+    if std::fs::read_to_string(file).is_ok_and(|t| t.lines().any(|l| l.trim_start().starts_with("Velocities")))
+        && crate::parallel::is_writer()
+    {
+        eprintln!(
+            "warning: lattice.read_data: {file:?} has a Velocities section, which is not used: the initial state is the scene's [initial]"
+        );
+    }
     let dim = geometry.lattice.dim();
     let mut lmp = Lammps::open_quiet()?;
     lmp.commands(crate::lammps_input::header(dim).iter().map(String::as_str))?;

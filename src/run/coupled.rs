@@ -666,6 +666,14 @@ fn check_reference_forces(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize
     } else {
         format!("LAMMPS puts |f| = {norm:.3e} eV/Å (f = {fk:.3?}) on T's atom {} (x = {xk:.2?} Å) in the reference lattice", k + 1)
     };
+    if let Some(file) = &scene.lattice.read_data {
+        return Err(input(
+            "lattice.read_data",
+            format!(
+                "{file:?}: {what}: T's atoms are what the continuum is joined to, and must sit where the forces on them balance; keep the structure's changes within A (relaxed with T held on its sites)"
+            ),
+        ));
+    }
     Err(match scene.interface() {
         InterfaceKind::Displacement => input(
             "coupling.pad_atoms",
