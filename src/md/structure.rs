@@ -19,7 +19,9 @@ pub const MAX_OFFSET: f64 = 0.25;
 pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
     let Some(file) = &scene.lattice.read_data else { return Ok(()) };
     let bad = |why: String| -> anyhow::Error { InputError(format!("lattice.read_data: {file:?} {why}")).into() };
-    let now = crate::scene::file_digest(file);
+    // Read once here for its digest and its sections; LAMMPS reads it again below.
+    let bytes = std::fs::read(file).ok();
+    let now = bytes.as_deref().map(crate::scene::digest);
     if scene.lattice.read_data_digest.is_some() && now != scene.lattice.read_data_digest {
         return Err(bad(format!(
             "has changed since the scene was read (digest {} then, {} now): a resumed run or a comparison continues from the structure it started with; restore the file, or start the run over",
@@ -29,9 +31,7 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
     }
     // LAMMPS reads the whole file; only the positions are the reference (the initial state is
     // the scene's [initial]): say so rather than drop velocities without a word.
-    if std::fs::read_to_string(file).is_ok_and(|t| t.lines().any(|l| l.trim_start().starts_with("Velocities")))
-        && crate::parallel::is_writer()
-    {
+    if bytes.is_some_and(|b| String::from_utf8_lossy(&b).lines().any(|l| l.trim_start().starts_with("Velocities"))) {
         eprintln!(
             "warning: lattice.read_data: {file:?} has a Velocities section, which is not used: the initial state is the scene's [initial]"
         );

@@ -267,9 +267,13 @@ pub struct LatticeSpec {
 /// FNV-1a (64 bits) of a file's bytes, in hex: a fingerprint that stays the same from one
 /// build to the next (std's hasher may not); `None` if the file cannot be read.
 pub fn file_digest(path: &str) -> Option<String> {
-    let bytes = std::fs::read(path).ok()?;
+    std::fs::read(path).ok().map(|bytes| digest(&bytes))
+}
+
+/// FNV-1a (64 bits) of `bytes`, in hex ([`file_digest`]).
+pub fn digest(bytes: &[u8]) -> String {
     let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
-    Some(format!("{h:016x}"))
+    format!("{h:016x}")
 }
 
 /// `[lattice]` as written: `a0` or `constant`, exactly one.
