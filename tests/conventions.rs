@@ -57,13 +57,10 @@ fn peribridge(args: &[&str], scene: &str) -> Output {
     out
 }
 
-/// Zhou's aluminium has its cube edge at 4.0817 Å; LAMMPS's `box/relax` on `lattice fcc`
-/// finds it independently of peribridge's bracket, which must agree to 1e-7.
-fn lammps_cube_edge() -> f64 {
+/// Runs `script` with the wheel's `lmp` (potentials from the wheel) and returns the number it
+/// prints after `RESULT `: LAMMPS's own answer, independent of peribridge's code.
+fn lammps_prints(script: &str) -> f64 {
     let tmp = tempfile::tempdir().unwrap();
-    let script = "units metal\nboundary p p p\nlattice fcc 4.05\nregion b block 0 4 0 4 0 4\ncreate_box 1 b\ncreate_atoms 1 box\n\
-        pair_style eam/alloy\npair_coeff * * Al_zhou.eam.alloy Al\nfix r all box/relax iso 0.0\nmin_modify line quadratic\n\
-        minimize 0 1e-12 10000 100000\nvariable a equal lx/4\nprint \"EDGE ${a}\"\n";
     std::fs::write(tmp.path().join("in.relax"), script).unwrap();
     let out = Command::new(LMP)
         .args(["-in", "in.relax", "-log", "none"])
@@ -72,8 +69,31 @@ fn lammps_cube_edge() -> f64 {
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().find(|l| l.starts_with("EDGE ")).unwrap_or_else(|| panic!("lmp printed no EDGE: {text}"));
-    line[5..].trim().parse().unwrap()
+    let line = text.lines().find(|l| l.starts_with("RESULT ")).unwrap_or_else(|| panic!("lmp printed no RESULT: {text}"));
+    line[7..].trim().parse().unwrap()
+}
+
+/// Zhou's aluminium has its cube edge at 4.0817 Å; LAMMPS's `box/relax` on `lattice fcc`
+/// finds it independently of peribridge's bracket, which must agree to 1e-7.
+fn lammps_cube_edge() -> f64 {
+    lammps_prints(
+        "units metal\nboundary p p p\nlattice fcc 4.05\nregion b block 0 4 0 4 0 4\ncreate_box 1 b\ncreate_atoms 1 box\n\
+        pair_style eam/alloy\npair_coeff * * Al_zhou.eam.alloy Al\nfix r all box/relax iso 0.0\nmin_modify line quadratic\n\
+        minimize 0 1e-12 10000 100000\nvariable a equal lx/4\nprint \"RESULT ${a}\"\n",
+    )
+}
+
+/// The Cu chain of AlCu.eam.alloy relaxed by LAMMPS itself: 16 atoms in a box periodic along
+/// x, 30 Å across (beyond the 6.7 Å cutoff) on y and z (the lattice's other axes longer than the
+/// box, so one row), `box/relax x 0` from the Al chain's
+/// 2.587 Å spacing.
+fn lammps_cu_chain_spacing() -> f64 {
+    lammps_prints(
+        "units metal\nboundary p p p\nregion b block 0 41.393215424 0 30 0 30 units box\ncreate_box 1 b\n\
+        lattice custom 2.587075964 a1 1 0 0 a2 0 20 0 a3 0 0 20 basis 0 0 0\ncreate_atoms 1 region b\n\
+        pair_style eam/alloy\npair_coeff * * AlCu.eam.alloy Cu\nfix r all box/relax x 0.0\nmin_modify line quadratic\n\
+        minimize 0 1e-12 10000 100000\nvariable a equal lx/count(all)\nprint \"RESULT ${a}\"\n",
+    )
 }
 
 /// fcc Al given its cube edge as a0 (the issue's C11 = −42.6 GPa "without a word"): refused by
@@ -138,8 +158,9 @@ fn the_chain_equilibrium_with_second_neighbours_is_the_analytic_root() {
 }
 
 /// The issue's wandering finder: the Cu chain of AlCu.eam.alloy started from the Al chain's
-/// 2.587 Å was reported at 433.4 Å. The bracket stays within a0 × [0.6, 1.6], and at what it
-/// reports the chain is free of stress (|p|/K < 1e-9 of a0).
+/// 2.587 Å was reported at 433.4 Å. What the bracket reports is LAMMPS's own `box/relax` of the
+/// chain, to 1e-7 (its minimiser's force tolerance), and there the chain is free of stress
+/// (|p|/K < 1e-9 of a0).
 #[test]
 fn the_equilibrium_finder_does_not_wander() {
     let text = std::fs::read_to_string("configs/wave1d-eam.toml").unwrap().replace("AlCu.eam.alloy Al", "AlCu.eam.alloy Cu");
@@ -147,8 +168,9 @@ fn the_equilibrium_finder_does_not_wander() {
     let mut cell = LammpsCell::new(&scene, LammpsCell::reach(&scene)).unwrap();
     let lambda = equilibrium_stretch(&mut cell, 1).unwrap().expect("an equilibrium");
     let a = lambda * scene.lattice.a0;
-    eprintln!("Cu chain: equilibrium a0 = {a:.9} Å (from {})", scene.lattice.a0);
-    assert!((0.6..=1.6).contains(&lambda));
+    let lammps = lammps_cu_chain_spacing();
+    eprintln!("Cu chain: equilibrium a0 = {a:.9} Å (from {}), LAMMPS box/relax {lammps:.9} Å", scene.lattice.a0);
+    assert!((a / lammps - 1.0).abs() < 1e-7, "{a} against {lammps}");
     let at = Scene::parse(&text.replace("a0 = 2.587075964", &format!("a0 = {a:?}"))).unwrap();
     let r = residual(&mut LammpsCell::new(&at, LammpsCell::reach(&at)).unwrap(), 1).unwrap();
     assert!(r.modulus > 0.0 && r.strain().abs() < 1e-9, "{r:?}");
