@@ -183,9 +183,9 @@ fn refuses_what_2d_does_not_build() {
     let grading = wave1d.lines().find(|l| l.starts_with("grading")).expect("wave1d's grading");
     let wave1d = wave1d.replace(grading, "");
     let seam1d = wave1d.replace("[peridynamics]", "[coupling]\ninterface = \"seam\"\n\n[peridynamics]");
-    let mass1d = wave1d.replace("[peridynamics]", "[coupling]\nmass_matrix = \"corrected\"\n\n[peridynamics]");
+    let mass1d = wave1d.replace("[peridynamics]", "[coupling]\ndispersion = \"lines\"\n\n[peridynamics]");
     assert!(seam1d != wave1d && mass1d != wave1d);
-    let one_d = [(seam1d, "coupling.interface", "2-D join"), (mass1d, "coupling.mass_matrix", "2-D mesh")];
+    let one_d = [(seam1d, "coupling.interface", "2-D join"), (mass1d, "coupling.dispersion", "2-D mesh")];
     for (k, (text, field, why)) in cases.iter().chain(one_d.iter()).enumerate() {
         let scene = tmp(&format!("bad{k}.toml"));
         std::fs::write(&scene, text).unwrap();

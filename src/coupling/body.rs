@@ -2,6 +2,7 @@
 //! ([`PdBody`]) or, in 2-D, the Cauchy–Born triangle mesh of the super-lattice with lumped
 //! masses ([`MeshBody`], `docs/join2d.md` sections 2, 5 and 6).
 
+use super::dispersion::LineCorrection;
 use super::network::EdgeNetwork;
 use super::seam::CbTriangles;
 use crate::peridynamics::integrate::{guard_state, BlowUp};
@@ -108,6 +109,8 @@ pub struct MeshBody {
     pub mesh: CbTriangles,
     material: CauchyBorn,
     correction: Option<MassCorrection>,
+    /// The per-line dispersion correction (`coupling::dispersion`).
+    lines: Option<LineCorrection>,
     /// The mesh as bonds, where that is exact (`coupling::network`).
     network: Option<EdgeNetwork>,
     /// Scratch of the corrected inverse mass.
@@ -255,6 +258,7 @@ impl MeshBody {
             mesh,
             material,
             correction: None,
+            lines: None,
             network,
             scratch: Default::default(),
         }
@@ -263,6 +267,12 @@ impl MeshBody {
     /// The same body with the dispersion-corrected inverse mass.
     pub fn with_correction(mut self, c: MassCorrection) -> Self {
         self.correction = Some(c);
+        self
+    }
+
+    /// The same body with the per-line dispersion correction.
+    pub fn with_lines(mut self, lines: LineCorrection) -> Self {
+        self.lines = Some(lines);
         self
     }
 
@@ -305,8 +315,12 @@ impl MeshBody {
         }
         // The corrected inverse mass raises each mode's ω² by at most 1 + α + α² (the spectrum of
         // −M_L⁻¹ C lies within [0, 1] by Gershgorin's theorem: its rows sum to at most 12/12).
+        // The line correction adds at most its norm over the smallest mass (the largest
+        // eigenvalue of a sum is at most the sum of the largest).
+        let lines = self.lines.as_ref().map_or(0.0, |l| l.norm_bound() * FTM2V / self.mass.iter().copied().fold(f64::INFINITY, f64::min));
         (1.0 + self.alpha() + self.alpha().powi(2))
             * row.iter().zip(&self.mass).map(|(r, m)| r[0].max(r[1]) * FTM2V / m).fold(0.0, f64::max)
+            + lines
     }
 }
 
@@ -338,12 +352,17 @@ impl MacroBody for MeshBody {
         if fast.is_none() {
             self.mesh.forces(&self.material, &self.u, &mut self.force);
         }
+        if let Some(lines) = &self.lines {
+            lines.accumulate(&self.u, Some(&mut self.force));
+        }
     }
     fn potential_energy_at(&self, u: &[V3]) -> f64 {
-        match self.network.as_ref().and_then(|n| n.accumulate(&self.material, u, None, true)) {
-            Some(e) => e,
-            None => self.mesh.energy(&self.material, u),
-        }
+        let lines = self.lines.as_ref().map_or(0.0, |l| l.accumulate(u, None));
+        lines
+            + match self.network.as_ref().and_then(|n| n.accumulate(&self.material, u, None, true)) {
+                Some(e) => e,
+                None => self.mesh.energy(&self.material, u),
+            }
     }
     fn accelerations(&mut self, out: &mut Vec<V3>) {
         match &self.correction {
@@ -370,7 +389,7 @@ impl MacroBody for MeshBody {
         (
             2.0 / self.omega2_bound().sqrt(),
             "M mesh",
-            "Gershgorin bound on the stiffness over the lumped masses (× 1 + α + α² with the corrected inverse mass), below the true limit",
+            "Gershgorin bound on the stiffness over the lumped masses (× 1 + α + α² with the corrected inverse mass; plus the line correction's norm over the smallest mass), below the true limit",
         )
     }
 }
@@ -378,6 +397,7 @@ impl MacroBody for MeshBody {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::coupling::dispersion::LineCorrection;
     use crate::coupling::seam::macro_mesh;
     use crate::lattice::{Lattice, LatticeKind};
     use crate::material::AnalyticPotential;
@@ -421,6 +441,63 @@ mod tests {
         let num: f64 = acc.iter().zip(&body.u).map(|(a, u)| a[0] * u[0] + a[1] * u[1]).sum();
         let den: f64 = body.u.iter().map(|u| u[0] * u[0]).sum();
         (-num / den, q)
+    }
+
+    /// The line correction (`coupling::dispersion`) against the atoms' own lattice: plane waves on
+    /// a periodic 24 × 24 super-lattice mesh (h = 3 a0), along a row (x) and across (y),
+    /// longitudinal and transverse, qh from 0.26 to 2.36; ω² as the Rayleigh quotient of the
+    /// body's forces (an eigenvector on these mirror lines) against the atoms' m ω² =
+    /// Σ_j φ''(a0) (e_j·p)² 2(1 − cos q·a0 e_j) over the three bond lines (p the polarisation).
+    /// Every line phase stays within X = 2.5, where the fit is within 1.22e-3 in ω², which then
+    /// bounds each 2-D eigenvalue (Courant–Fischer; asserted: 1.3e-3); the lumped mesh errs by up
+    /// to 32 % here (asserted: above 5 % at the largest qh).
+    #[test]
+    fn line_correction_follows_the_lattice_dispersion() {
+        let h = 3.0 * A0;
+        let (nx, ny) = (24usize, 24usize);
+        let dy = h * 3f64.sqrt() / 2.0;
+        let (lx, ly) = (nx as f64 * h, ny as f64 * dy);
+        let points: Vec<V3> =
+            (0..ny).flat_map(|j| (0..nx).map(move |i| [h * (i as f64 + 0.5 * (j % 2) as f64), dy * j as f64, 0.0])).collect();
+        let mesh = macro_mesh(&points, h, [lx, ly]).unwrap();
+        let lattice = Lattice::new(LatticeKind::Triangular, A0);
+        let (m, density) = (26.98, 26.98 / lattice.site_volume());
+        let pot = AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
+        let k = pot.build().d2(A0);
+        let mass: Vec<f64> = mesh.lumped_areas(points.len()).iter().map(|a| density * a).collect();
+        let material = || CauchyBorn::new(pot.build(), &lattice);
+        let lines = LineCorrection::new(&points, &mesh, h, [lx, ly], 3, &material()).unwrap().expect("a fit for 3 × 3 cells");
+        let mut corrected = MeshBody::new(points.clone(), mesh.clone(), material(), mass.clone()).with_lines(lines);
+        let mut lumped = MeshBody::new(points.clone(), mesh, material(), mass);
+        let omega2 = |body: &mut MeshBody, q: [f64; 2], p: [f64; 2]| {
+            body.u = points.iter().map(|x| 1e-6 * (q[0] * x[0] + q[1] * x[1]).cos()).map(|c| [c * p[0], c * p[1], 0.0]).collect();
+            body.compute_forces();
+            let mut acc = Vec::new();
+            body.accelerations(&mut acc);
+            -acc.iter().zip(&body.u).map(|(a, u)| a[0] * u[0] + a[1] * u[1]).sum::<f64>()
+                / body.u.iter().map(|u| u[0] * u[0] + u[1] * u[1]).sum::<f64>()
+        };
+        let mut worst: (f64, f64) = (0.0, 0.0);
+        for (along, length, steps) in [([1.0, 0.0], lx, [1usize, 2, 4, 6, 8, 9]), ([0.0, 1.0], ly, [1, 2, 4, 6, 7, 8])] {
+            for modes in steps {
+                let q = along.map(|c| c * 2.0 * std::f64::consts::PI * modes as f64 / length);
+                for p in [along, [-along[1], along[0]]] {
+                    let atoms: f64 = [0.0f64, 60.0, 120.0]
+                        .iter()
+                        .map(|t| [t.to_radians().cos(), t.to_radians().sin()])
+                        .map(|e| k * (e[0] * p[0] + e[1] * p[1]).powi(2) * 2.0 * (1.0 - (A0 * (q[0] * e[0] + q[1] * e[1])).cos()))
+                        .sum::<f64>()
+                        * FTM2V
+                        / m;
+                    let (c, l) = (omega2(&mut corrected, q, p) / atoms - 1.0, omega2(&mut lumped, q, p) / atoms - 1.0);
+                    let qh = h * (q[0] * q[0] + q[1] * q[1]).sqrt();
+                    eprintln!("q ∥ {along:?}, p {p:?}, qh = {qh:.2}: ω²/ω²_atoms − 1 = {c:+.2e} corrected, {l:+.2e} lumped");
+                    worst = (worst.0.max(c.abs()), worst.1.max(l.abs()));
+                }
+            }
+        }
+        assert!(worst.0 < 1.3e-3, "corrected: {:e}", worst.0);
+        assert!(worst.1 > 0.05, "lumped: {:e}", worst.1);
     }
 
     /// A slab of M between two free close-packed edges, periodic along the rows: its lowest

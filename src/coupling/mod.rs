@@ -6,6 +6,7 @@
 //! LAMMPS forces in the callback, before `fix nve`'s second half kick.
 
 pub mod body;
+pub mod dispersion;
 pub mod interface;
 pub mod macro_side;
 pub mod network;

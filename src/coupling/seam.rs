@@ -177,6 +177,45 @@ impl SiteIndex {
     }
 }
 
+/// A lattice line among a set of sites: its sites in order along bond direction `direction`
+/// (0: e1, 1: e2, 2: e2 − e1), maximal (no site of the set just before the first or after the
+/// last), or `closed` around a periodic axis (the last site's successor is the first).
+pub struct LatticeLine {
+    pub points: Vec<usize>,
+    pub direction: usize,
+    pub closed: bool,
+}
+
+/// The lattice lines among the sites `x` (spacing `spacing`, rows along x; `periodic` as for
+/// [`macro_mesh`]): every site lies on one line per direction.
+pub fn lattice_lines(x: &[V3], spacing: f64, periodic: [f64; 2]) -> Result<Vec<LatticeLine>, SeamError> {
+    let index = SiteIndex::new(x, spacing, periodic)?;
+    let mut out = Vec::new();
+    for (direction, off) in [E1, E2, E3].into_iter().enumerate() {
+        let back = (-off.0, -off.1);
+        let mut seen = vec![false; x.len()];
+        // Open lines from their first sites, then what is left: closed loops.
+        let starts: Vec<usize> = (0..x.len()).filter(|&a| index.get(a, back).is_none()).chain(0..x.len()).collect();
+        for a in starts {
+            if seen[a] {
+                continue;
+            }
+            let (mut points, mut closed) = (vec![a], false);
+            seen[a] = true;
+            while let Some(b) = index.get(*points.last().unwrap(), off) {
+                if b == a {
+                    closed = true;
+                    break;
+                }
+                seen[b] = true;
+                points.push(b);
+            }
+            out.push(LatticeLine { points, direction, closed });
+        }
+    }
+    Ok(out)
+}
+
 /// Counter-clockwise elementary triangles of a triangular lattice of spacing `spacing` (rows
 /// along x) among the sites `x`, each once.
 pub fn lattice_triangles(x: &[V3], spacing: f64, periodic: [f64; 2]) -> Result<Vec<[usize; 3]>, SeamError> {

@@ -15,6 +15,7 @@ use serde_json::json;
 use super::checkpoint::{Checkpoint, Expected, SceneSource, CHECKPOINT_VERSION};
 use super::{check_stable_step, Outcome};
 use crate::coupling::body::{free_edge_masses, MacroBody, MassCorrection, MeshBody};
+use crate::coupling::dispersion::LineCorrection;
 use crate::coupling::interface::{Bonds, InterfaceBond, Join, SeamJoin};
 use crate::coupling::macro_side::{Ghost, MacroSide, Pad};
 use crate::coupling::seam::{macro_mesh, Node, Seam, SeamError, SeamSpec};
@@ -31,7 +32,7 @@ use crate::output::{report, Claim, Reopened, RunDir, RunOptions};
 use crate::peridynamics::grid::{macro_body, spacing};
 use crate::peridynamics::CauchyBorn;
 use crate::peridynamics::PdBody;
-use crate::scene::{CauchyBornSource, FilterKind, Geometry, InterfaceKind, Layout, MassMatrix, Region, Scene, TransitionIntegrator};
+use crate::scene::{CauchyBornSource, Dispersion, FilterKind, Geometry, InterfaceKind, Layout, Region, Scene, TransitionIntegrator};
 use crate::tensor::V3;
 
 fn input(field: &str, message: String) -> anyhow::Error {
@@ -139,7 +140,7 @@ fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
         let field = if pd.stabilization != 1.0 { "peridynamics.stabilization" } else { "peridynamics.influence" };
         return Err(input(
             field,
-            "2-D M is the Cauchy–Born triangle mesh (docs/join2d.md section 6), the local δ = h limit, with no influence function or stabilisation to set: leave the [peridynamics] table out (its dispersion is corrected by coupling.mass_matrix)".into(),
+            "2-D M is the Cauchy–Born triangle mesh (docs/join2d.md section 6), the local δ = h limit, with no influence function or stabilisation to set: leave the [peridynamics] table out (its dispersion is corrected by coupling.dispersion)".into(),
         ));
     }
     if scene.filter.kind == FilterKind::Frozen {
@@ -221,19 +222,26 @@ impl SeamPlan {
             }
         }
         let material = CauchyBorn::new(analytic.build(), &geometry.lattice);
-        let correction = (scene.mass_matrix() == MassMatrix::Corrected).then(|| {
-            let mut fixed = vec![false; points.len()];
-            seam.nodes.iter().for_each(|n| {
-                if let Node::Point(p) = *n {
-                    fixed[p] = true
-                }
-            });
-            MassCorrection::new(&mesh, seam.density, &point_mass, &fixed, MassCorrection::alpha(scene.regions.cell[0]))
-        });
-        let mut body = MeshBody::new(points, mesh, material, point_mass);
-        if let Some(c) = correction {
-            body = body.with_correction(c);
-        }
+        let body = match scene.dispersion() {
+            Dispersion::None => MeshBody::new(points, mesh, material, point_mass),
+            Dispersion::Mass => {
+                let mut fixed = vec![false; points.len()];
+                seam.nodes.iter().for_each(|n| {
+                    if let Node::Point(p) = *n {
+                        fixed[p] = true
+                    }
+                });
+                let c = MassCorrection::new(&mesh, seam.density, &point_mass, &fixed, MassCorrection::alpha(scene.regions.cell[0]));
+                MeshBody::new(points, mesh, material, point_mass).with_correction(c)
+            }
+            Dispersion::Lines => {
+                let n = scene.regions.cell[0];
+                let lines = LineCorrection::new(&points, &mesh, h, periodic, n, &material).map_err(layout)?.ok_or_else(|| {
+                    input("coupling.dispersion", format!("no positive line correction fits cells of {n} atoms: use \"mass\" or \"none\""))
+                })?;
+                MeshBody::new(points, mesh, material, point_mass).with_lines(lines)
+            }
+        };
         let join = SeamJoin::new(seam, cell_atom, cells.len()).map_err(|k| {
             input(
                 "regions.transition_cells",

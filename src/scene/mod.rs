@@ -109,20 +109,24 @@ pub struct CouplingSpec {
     /// They must cover the potential's reach of T's last atom: 1 for nearest-neighbour pairs,
     /// two cutoffs for EAM (the density of a neighbour's neighbours).
     pub pad_atoms: Option<usize>,
-    /// M's mass matrix in 2-D (default `corrected`; 1-D takes `lumped` only).
+    /// How 2-D M puts the atoms' dispersion back (default `lines`; 1-D takes `none` only).
     #[serde(default)]
-    pub mass_matrix: Option<MassMatrix>,
+    pub dispersion: Option<Dispersion>,
 }
 
-/// M's mass matrix in 2-D (`docs/join2d.md` section 12).
+/// How 2-D M's mesh, the super-lattice n times coarser than the atoms' and so with n² times
+/// their dispersion, puts the atoms' own back (`docs/join2d.md` sections 12 and 14).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum MassMatrix {
-    /// Lumped masses ρ Σ A_e / 3: the super-lattice's own dispersion, n² times the lattice's.
-    Lumped,
-    /// The lumped inverse with the consistent mass's correction at weight α, which puts the
-    /// lattice's leading dispersion back.
-    Corrected,
+pub enum Dispersion {
+    /// Lumped masses ρ Σ A_e / 3 and the mesh's stiffness alone.
+    None,
+    /// The lumped inverse mass with the consistent mass's correction at weight α: the
+    /// lattice's (qh)² term of the longitudinal wave along the rows.
+    Mass,
+    /// Lumped masses and a stiffness per lattice line in the differences of orders 2–5
+    /// (`coupling::dispersion`): the atoms' dispersion in every direction and polarisation.
+    Lines,
 }
 
 impl InterfaceKind {
@@ -553,12 +557,8 @@ impl Scene {
 
     /// The T ↔ M join: `coupling.interface`, or the default of the lattice's dimension (the
     /// bond for the chain, the seam otherwise).
-    pub fn mass_matrix(&self) -> MassMatrix {
-        self.coupling.mass_matrix.unwrap_or(if self.lattice.kind == LatticeKind::Chain {
-            MassMatrix::Lumped
-        } else {
-            MassMatrix::Corrected
-        })
+    pub fn dispersion(&self) -> Dispersion {
+        self.coupling.dispersion.unwrap_or(if self.lattice.kind == LatticeKind::Chain { Dispersion::None } else { Dispersion::Lines })
     }
 
     pub fn interface(&self) -> InterfaceKind {

@@ -192,10 +192,10 @@ impl Scene {
     }
 
     fn validate_coupling(&self) -> Check {
-        if self.coupling.mass_matrix == Some(super::MassMatrix::Corrected) && self.lattice.kind == LatticeKind::Chain {
+        if self.coupling.dispersion.is_some_and(|d| d != super::Dispersion::None) && self.lattice.kind == LatticeKind::Chain {
             return Err(SceneError::new(
-                "coupling.mass_matrix",
-                "\"corrected\" is M's 2-D mesh's (the chain's PD body corrects its dispersion with peridynamics.stabilization instead); use \"lumped\" or leave it out",
+                "coupling.dispersion",
+                "\"mass\" and \"lines\" are M's 2-D mesh's (the chain's PD body corrects its dispersion with peridynamics.stabilization instead); use \"none\" or leave it out",
             ));
         }
         let Some(pads) = self.coupling.pad_atoms else { return Ok(()) };
