@@ -125,9 +125,16 @@ fn the_command_writes_the_map_and_refuses_what_it_cannot_map() {
     assert_eq!(steps.len(), 9);
     for r in &steps {
         let ratio: f64 = r[6].parse().unwrap();
-        if r[0].starts_with("MMMD cells multi-rate") {
-            // No theory of their own: the reference is A's MD limit, which bounds them.
-            assert!(ratio > 0.1 && ratio <= 1.0 + 1e-3, "{r:?}");
+        if r[0].starts_with("MMMD cells multi-rate") && r[0].contains("impulse") {
+            // The amplification matrix's edge, √(2/5) of MD's: measured on a grid of 5e-4 of
+            // the MD limit, in the finite zone whose own edge lies 1.4e-4 above the infinite
+            // chain's (docs/stability.md).
+            assert!((ratio - 1.0).abs() < 2e-3, "{r:?}");
+        } else if r[0].starts_with("MMMD cells multi-rate") {
+            // Gear: the period doubling's onset. Its growth is slow near the onset (ln ρ per
+            // macro step 0.014 at 1.008 of it), so 200 macro steps from the zone-edge seed see it
+            // only 3 % above (docs/stability.md): never below, and within 5 %.
+            assert!((0.999..1.05).contains(&ratio), "{r:?}");
         } else if r[0].starts_with("coupled run") {
             // The coupled run's steps are multiples of the MD step (1 % of wave1d's 0.095 ps),
             // and its edge lies above the isolated M body's 2/ω_max, which the refusal uses:
@@ -159,5 +166,53 @@ fn the_command_writes_the_map_and_refuses_what_it_cannot_map() {
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains(message), "{err}");
         assert!(!bad_out.exists());
+    }
+}
+
+/// The multi-rate cells in the coupled run (the map's trials: wave1d, T seeded with the
+/// zone-edge packet, absorber off, 200 macro steps of 2Δt; 1000 for Gear) against the linear theory's growth
+/// per period ln ρ, of the infinite chain and of the finite zone as a free block (40 atoms, T's
+/// 40 cells, 10 atoms; src/stability/multirate.rs): T's energy grows as ρ^{2N} once the unstable
+/// mode dominates, fitted over the last 40 macro steps before it passes 1e-5 eV (still linear: the
+/// packet's 1e-6 Å gives 4e-11 eV). Prints the figures docs/stability.md quotes; about two
+/// minutes (the finite zone's matrices): `cargo test --release --test stability -- --ignored
+/// coupled_run_at --nocapture`.
+#[test]
+#[ignore]
+fn multirate_cells_in_the_coupled_run_at_the_theorys_rate() {
+    use peribridge::output::{read_csv, RunOptions};
+    use peribridge::scene::TransitionIntegrator;
+    use peribridge::stability::coupled::{cell_trial, CELL_SCHEMES};
+    use peribridge::stability::multirate::{chain_springs, Scheme};
+    let s = wave1d();
+    let pot = s.material.analytic.unwrap().build();
+    let springs = chain_springs(pot.as_ref(), R0, MASS);
+    let md = 2.0 / (4.0 * morse_d2(R0) * FTM2V / MASS).sqrt();
+    for (scheme, fractions) in [(CELL_SCHEMES[1], vec![0.6330, 0.6340]), (CELL_SCHEMES[2], vec![0.3900, 0.3950, 0.3985, 0.3990])] {
+        let sc = Scheme { atoms: 5, steps: [2, 2, 1], integrator: scheme.2 };
+        assert_eq!(sc.integrator == TransitionIntegrator::Gear, scheme.0.ends_with("Gear"));
+        for f in fractions {
+            let tmp = tempfile::tempdir().unwrap();
+            let opts = RunOptions { out: Some(tmp.path().join("run")), force: true, progress: false };
+            let mut trial = cell_trial(&s, scheme, f * md, 2.0 * R0, 0.0).unwrap();
+            // Gear: 1000 macro steps, long enough for its slower mode to dominate the packet.
+            if sc.integrator == TransitionIntegrator::Gear {
+                trial.time.duration = 1000.0 * trial.time.macro_step;
+            }
+            let outcome = peribridge::run::run(&trial, &opts).unwrap();
+            let (_, rows) = read_csv(&outcome.dir.join("energy.csv")).unwrap();
+            let e: Vec<f64> = rows.iter().map(|r| r[2]).collect();
+            let end = e.iter().position(|&x| x > 1e-5).unwrap_or(e.len() - 1);
+            let measured = (e[end] / e[end - 40]).ln() / 80.0;
+            let infinite = sc.radius(&springs, f * md).0.ln();
+            let finite = sc.finite(&springs, 40, 40, 10).radius(f * md).ln();
+            eprintln!(
+                "{} at {f} of 2/omega_max: T's energy {:.2e} -> {:.2e} eV; ln rho per period: coupled run {measured:.4} (macro steps {}-{end}), theory {infinite:.4} (infinite chain), {finite:.4} (finite zone)",
+                scheme.0,
+                e[1],
+                e[end],
+                end - 40
+            );
+        }
     }
 }

@@ -3,7 +3,8 @@
 //! the growth of that region's energy:
 //! - the macro step, M seeded, against the limit 2/ω_max the run computes for its PD body;
 //! - the MD step with T's MMMD cells one-rate or multi-rate (impulse or Gear), T seeded and
-//!   the absorber off, against the MD limit 2/ω_max of A's LAMMPS chain.
+//!   the absorber off, against the MD limit 2/ω_max of A's LAMMPS chain (one rate) or the
+//!   cells' own linear theory ([`super::multirate`]).
 //!
 //! A blow-up bisection on the scene's own pulse (docs/sweep.md) lets 0.22 ps pass for wave1d,
 //! and calls it round-off too small to grow; seeding the region makes growth visible at once.
@@ -23,8 +24,10 @@ const COLUMN: [usize; 3] = [1, 2, 3];
 /// `scene` with a Gaussian packet over the whole of `region` and nothing beyond (centred on it,
 /// cut off at its ends, where it is still e⁻² of its peak), modulated at the zone edge of the
 /// region's grid (`wavelength`: 2h for M, whose cell means then alternate point to point; 2a0 for
-/// T), [`TRIAL_STEPS`]/2 macro steps of `set`'s time steps, energies every macro step, nothing else written.
-fn seeded(scene: &Scene, region: Region, wavelength: f64, set: impl FnOnce(&mut Scene)) -> Result<Scene> {
+/// T; the centre moved by `shift` puts the modulation's phase elsewhere on the cells),
+/// [`TRIAL_STEPS`]/2 macro steps of `set`'s time steps, energies every macro step, nothing else
+/// written.
+fn seeded(scene: &Scene, region: Region, wavelength: f64, shift: f64, set: impl FnOnce(&mut Scene)) -> Result<Scene> {
     let geometry = scene.geometry();
     let xs: Vec<f64> = geometry.sites.iter().filter(|s| s.region == region).map(|s| s.x[0]).collect();
     anyhow::ensure!(!xs.is_empty() && geometry.lattice.dim() == 1, "the coupled steps are mapped for chains with a {region:?} region");
@@ -37,7 +40,7 @@ fn seeded(scene: &Scene, region: Region, wavelength: f64, set: impl FnOnce(&mut 
         modulation: 1.0,
         wavelength,
         cutoff: 0.5 * (hi - lo),
-        center: Some(vec![0.5 * (lo + hi)]),
+        center: Some(vec![0.5 * (lo + hi) + shift]),
     };
     set(&mut v);
     v.time.duration = v.time.macro_step * (TRIAL_STEPS / 2) as f64;
@@ -110,7 +113,7 @@ fn bisect(
 pub fn macro_step_limit(scene: &Scene, say: &dyn Fn(String)) -> Result<Row> {
     let md = scene.time.md_step;
     let wavelength = 2.0 * crate::peridynamics::grid::spacing(scene);
-    let variant = |k: i64| seeded(scene, Region::Macro, wavelength, |v| v.time.macro_step = k as f64 * md);
+    let variant = |k: i64| seeded(scene, Region::Macro, wavelength, 0.0, |v| v.time.macro_step = k as f64 * md);
     let own = (scene.time.macro_step / md).round() as i64;
     let theory = match stable(&variant(own)?, Region::Macro)? {
         Ok((true, limit)) => limit,
@@ -145,43 +148,64 @@ pub const CELL_SCHEMES: [(&str, [u32; 3], TransitionIntegrator); 3] = [
 /// Steps of the MD step's bisection per 2/ω_max: a resolution of 1/2000 of the limit.
 const STEP_GRID: f64 = 2000.0;
 
-/// The largest stable MD step Δt of the coupled run with T's cells on `scheme`: T seeded with a
-/// zone-edge packet of the atoms (wavelength 2 a0), the absorber off so that nothing damps
-/// the cells, the macro step 2Δt (a whole number of the cells' steps, and below M's limit up to
-/// Δt = 1.07 × the MD limit on wave1d's graded M, whose 2 a0 points limit it to 0.095 ps), against
-/// A's MD limit `md_limit` = 2/ω_max. A's atoms in LAMMPS and one-rate cells are both exactly MD
-/// at that limit; the multi-rate cells have no linear theory here, so the MD limit is their row's
-/// reference (an upper bound on the coupled run's step, set by A), not their own limit.
-pub fn cell_step_limit(scene: &Scene, md_limit: f64, scheme: (&str, [u32; 3], TransitionIntegrator), say: &dyn Fn(String)) -> Result<Row> {
+/// The coupled scene with T's cells on `scheme` at MD step `dt`, as a stability trial: T seeded
+/// with a Gaussian packet of `wavelength` over the whole of T, the absorber off so that nothing
+/// damps the cells, the macro step 2Δt (a whole number of the cells' steps, and below M's limit
+/// up to Δt = 1.07 × the MD limit on wave1d's graded M, whose 2 a0 points limit it to 0.095 ps);
+/// the packet's centre is T's middle moved by `shift` (Å).
+pub fn cell_trial(scene: &Scene, scheme: (&str, [u32; 3], TransitionIntegrator), dt: f64, wavelength: f64, shift: f64) -> Result<Scene> {
+    let (_, k, integrator) = scheme;
+    seeded(scene, Region::Transition, wavelength, shift, |v| {
+        v.filter.kind = FilterKind::None;
+        v.time.md_step = dt;
+        v.time.macro_step = 2.0 * dt;
+        v.time.transition = Some(TransitionSteps { r: k[0] as f64 * dt, phi: k[1] as f64 * dt, s: k[2] as f64 * dt, integrator });
+    })
+}
+
+/// The measured edge of T's cells on `scheme`: the largest stable and the smallest unstable MD
+/// step of [`cell_trial`] (packet of `wavelength`, centre moved by `shift`) on a grid of
+/// `md_limit`/2000, bisected from [0.5, 1.2] × `md_limit`, and the unstable one's diagnosis.
+pub fn cell_edge(
+    scene: &Scene,
+    md_limit: f64,
+    scheme: (&str, [u32; 3], TransitionIntegrator),
+    wavelength: f64,
+    shift: f64,
+    say: &dyn Fn(String),
+) -> Result<(f64, f64, String)> {
     let unit = md_limit / STEP_GRID;
-    let (name, k, integrator) = scheme;
-    let variant = |n: i64| {
-        let dt = n as f64 * unit;
-        seeded(scene, Region::Transition, 2.0 * scene.lattice.a0, |v| {
-            v.filter.kind = FilterKind::None;
-            v.time.md_step = dt;
-            v.time.macro_step = 2.0 * dt;
-            v.time.transition = Some(TransitionSteps { r: k[0] as f64 * dt, phi: k[1] as f64 * dt, s: k[2] as f64 * dt, integrator });
-        })
-    };
+    let variant = |n: i64| cell_trial(scene, scheme, n as f64 * unit, wavelength, shift);
     let (lo, hi) = ((0.5 * STEP_GRID) as i64, (1.2 * STEP_GRID) as i64);
     let (lo, hi, diagnosis) = bisect(lo, hi, |n| stable(&variant(n)?, Region::Transition), say)?;
-    let (stable_dt, unstable_dt) = (lo as f64 * unit, hi as f64 * unit);
-    say(format!("coupled run, MMMD cells {name}: largest stable MD step {stable_dt:.6} ps (MD limit {md_limit:.6} ps)"));
-    let reference = if k == [1, 1, 1] {
-        "theory: one-rate cells move atom by atom so their limit is MD's 2/omega_max"
-    } else {
-        "no linear theory for the multi-rate cells here: the reference is A's MD limit 2/omega_max (an upper bound set by A; a ratio below 1 is the cells')"
-    };
+    Ok((lo as f64 * unit, hi as f64 * unit, diagnosis))
+}
+
+/// The largest stable MD step Δt of the coupled run with T's cells on `scheme` ([`cell_trial`]
+/// with a zone-edge packet of the atoms, wavelength 2 a0), bisected on a grid of
+/// `md_limit`/2000, against `theory`: (the linear theory's limit, how it was found). One-rate
+/// cells are exactly MD, A's limit 2/ω_max `md_limit`; the multi-rate cells' limit is their
+/// amplification matrix's ([`super::multirate`]).
+pub fn cell_step_limit(
+    scene: &Scene,
+    md_limit: f64,
+    theory: (f64, String),
+    scheme: (&str, [u32; 3], TransitionIntegrator),
+    say: &dyn Fn(String),
+) -> Result<Row> {
+    let name = scheme.0;
+    let (stable_dt, unstable_dt, diagnosis) = cell_edge(scene, md_limit, scheme, 2.0 * scene.lattice.a0, 0.0, say)?;
+    say(format!("coupled run, MMMD cells {name}: largest stable MD step {stable_dt:.6} ps (theory {:.6} ps)", theory.0));
     Ok(Row {
         method: format!("MMMD cells {name} in the coupled run {} (MD step)", scene.name),
         quantity: "largest stable step",
         strain: 0.0,
         unit: "ps",
         measured: Some(stable_dt),
-        theory: Some(md_limit),
+        theory: Some(theory.0),
         diagnosis: format!(
-            "{reference}; steps on a grid of 2/omega_max/{STEP_GRID}; absorber off; T seeded with a {PACKET} A zone-edge packet; unstable at {unstable_dt:.6} ps: {diagnosis}"
+            "theory: {}; steps on a grid of 2/omega_max/{STEP_GRID} (2/omega_max = {md_limit:.6} ps); absorber off; T seeded with a {PACKET} A zone-edge packet; unstable at {unstable_dt:.6} ps: {diagnosis}",
+            theory.1
         ),
     })
 }

@@ -4,7 +4,9 @@
 //! - **the time step**: the largest stable step of LAMMPS's `fix nve` on periodic cells of the
 //!   chain and the triangular lattice (theory 2/ω_max of the harmonic lattice,
 //!   [`crate::md::stability`]) and of the PD engine's Verlet on the periodic PD chain with
-//!   G = 0, 1, 4/3 (theory 2/ω_max of its dispersion relation, [`theory::PdChain`]);
+//!   G = 0, 1, 4/3 (theory 2/ω_max of its dispersion relation, [`theory::PdChain`]); and of
+//!   the coupled run's macro step and T's MMMD cells (theory: the run's own limit, MD's, and
+//!   the multi-rate cells' amplification matrix, [`multirate`]);
 //! - **the strain**: the growth rate of a seeded perturbation under a held uniaxial strain, for
 //!   LAMMPS (the reference) and the PD chain, against √(−ω²_min) of the linearised dynamics at
 //!   that strain, and the strain where growth starts against where the theory loses stability
@@ -15,6 +17,7 @@
 
 pub mod coupled;
 pub mod md_cell;
+pub mod multirate;
 pub mod pd_cell;
 pub mod probe;
 pub mod report;
@@ -29,7 +32,7 @@ use crate::lattice::{Lattice, LatticeKind};
 use crate::material::{AnalyticPotential, PairPotential};
 use crate::md::stability::omega_max;
 use crate::peridynamics::{CauchyBorn, Influence};
-use crate::scene::Scene;
+use crate::scene::{Scene, TransitionIntegrator};
 use md_cell::LammpsCell;
 use pd_cell::{PdChainCell, PdSettings};
 use probe::{growth_rate, largest_stable_step, Growth, Probe};
@@ -221,11 +224,47 @@ fn time_steps(s: &Setup, say: &dyn Fn(String)) -> Result<Vec<Row>> {
     } else {
         rows.push(coupled::macro_step_limit(s.scene, say)?);
         let md_limit = 2.0 / omega_max(&s.chain, pot.as_ref(), s.mass);
+        let springs = multirate::chain_springs(pot.as_ref(), s.chain.a0, s.mass);
         for scheme in coupled::CELL_SCHEMES {
-            rows.push(coupled::cell_step_limit(s.scene, md_limit, scheme, say)?);
+            let theory = cell_theory(s, &springs, md_limit, scheme)?;
+            rows.push(coupled::cell_step_limit(s.scene, md_limit, theory, scheme, say)?);
         }
     }
     Ok(rows)
+}
+
+/// The linear theory of T's cells on `scheme` (`multirate`): one rate, A's MD limit (the cells
+/// then move atom by atom); multi-rate impulse, the edge of ρ ≤ 1 of the amplification matrix
+/// over the infinite chain's wavenumbers; multi-rate Gear, the onset of its period-doubling
+/// instability (Gear's predictor–corrector has ρ > 1 at every step, by a high power of Δt, so that ρ ≤ 1
+/// holds only far below; both are said in the row).
+fn cell_theory(s: &Setup, springs: &[f64], md_limit: f64, scheme: (&str, [u32; 3], TransitionIntegrator)) -> Result<(f64, String)> {
+    let (_, k, integrator) = scheme;
+    if k == [1, 1, 1] {
+        return Ok((md_limit, "one-rate cells move atom by atom so their limit is MD's 2/omega_max".into()));
+    }
+    let sc = multirate::Scheme { atoms: s.cell, steps: k.map(|k| k as usize), integrator };
+    let e = sc.edges(springs);
+    let ratio = |x: f64| x / e.md_limit;
+    match (integrator, e.strict, e.period_doubling) {
+        (TransitionIntegrator::Impulse, Some(strict), pd) => Ok((
+            strict,
+            format!(
+                "the amplification matrix of one period over the infinite chain of cells (multirate.rs): rho <= 1 up to {:.6} of 2/omega_max (period doubling of the cells' affine mode at {})",
+                ratio(strict),
+                pd.map_or("none".into(), |p| format!("{:.6}", ratio(p)))
+            ),
+        )),
+        (TransitionIntegrator::Gear, strict, Some(pd)) => Ok((
+            pd,
+            format!(
+                "the amplification matrix of one period over the infinite chain of cells (multirate.rs): onset of the period doubling of the cells' affine mode at {:.6} of 2/omega_max; below it only Gear's own weak growth (rho - 1 of high order in dt: 5e-3 per period just below; rho <= 1 + 1e-6 only up to {})",
+                ratio(pd),
+                strict.map_or("none".into(), |x| format!("{:.6}", ratio(x)))
+            ),
+        )),
+        _ => anyhow::bail!("no linear limit of the cells' scheme {k:?} {integrator:?} below 1.3 times 2/omega_max"),
+    }
 }
 
 fn lattice_name(l: &Lattice) -> &'static str {

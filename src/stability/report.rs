@@ -83,9 +83,14 @@ pub fn write(out: &Path, scene: &str, rows: &[Row], growth: &[GrowthPanel]) -> R
     write_atomic(&out.join("stability.csv"), &csv(rows))?;
     let steps: Vec<&Row> = rows.iter().filter(|r| r.unit == "ps" && r.measured.is_some()).collect();
     let top = steps.iter().filter_map(|r| r.theory).fold(0.0, f64::max);
-    let step_title = format!("{scene}: largest stable step, measured against 2/ω_max");
+    let step_title = format!("{scene}: largest stable step, measured against its theory");
     let mut figure = vec![Panel {
-        axes: Axes { title: &step_title, x: "theory 2/ω_max (ps)", y: "measured (ps)", marks: &[] },
+        axes: Axes {
+            title: &step_title,
+            x: "theory (ps): 2/ω_max; the multi-rate cells' amplification matrix",
+            y: "measured (ps)",
+            marks: &[],
+        },
         lines: vec![(BLACK_INDEX, Series::new("measured = theory", vec![(0.0, 0.0), (1.05 * top, 1.05 * top)]))],
         points: steps
             .iter()
