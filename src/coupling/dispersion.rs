@@ -111,6 +111,7 @@ impl LineSymbol {
 /// of a bulk bond among the difference's two bonds: 1 inside, √½ along a free edge), K_l, and Q
 /// factored (banded for an open line, dense for a closed one).
 struct Line {
+    /// The line's points in order (a closed line's first two repeated at its end).
     points: Vec<usize>,
     closed: bool,
     weight: Vec<f64>,
@@ -118,40 +119,52 @@ struct Line {
     q: Factor,
 }
 
-/// The Cholesky factor of an SPD matrix whose row i has no entries left of `first[i]`.
+/// The Cholesky factor L (L Lᵀ = A) of an SPD matrix whose row i has no entries left of
+/// `first[i]`, row i stored as L[i][first[i] ..= i] from `offset[i]` on in one array.
 struct Factor {
     first: Vec<usize>,
-    rows: Vec<Vec<f64>>,
+    offset: Vec<usize>,
+    data: Vec<f64>,
 }
 
 impl Factor {
     fn new(n: usize, entry: impl Fn(usize, usize) -> f64, first: Vec<usize>) -> Self {
-        let mut rows: Vec<Vec<f64>> = Vec::with_capacity(n);
+        let mut offset = Vec::with_capacity(n);
+        let mut data: Vec<f64> = Vec::new();
         for i in 0..n {
             let fi = first[i];
-            let mut row = vec![0.0; i - fi + 1];
+            offset.push(data.len());
+            data.resize(data.len() + i - fi + 1, 0.0);
             for j in fi..=i {
                 let k0 = fi.max(first[j]);
-                let s: f64 = (k0..j).map(|k| row[k - fi] * if j == i { row[k - fi] } else { rows[j][k - first[j]] }).sum();
+                let s: f64 = (k0..j).map(|k| data[offset[i] + k - fi] * data[offset[j] + k - first[j]]).sum();
                 let aij = entry(i, j) - s;
-                row[j - fi] = if i == j { aij.sqrt() } else { aij / rows[j][j - first[j]] };
+                data[offset[i] + j - fi] = if i == j { aij.sqrt() } else { aij / data[offset[j] + j - first[j]] };
             }
-            rows.push(row);
         }
-        Factor { first, rows }
+        Factor { first, offset, data }
     }
 
-    fn solve(&self, c: &mut [f64]) {
+    /// Solves A x = c for both components in place.
+    fn solve(&self, c: &mut [[f64; 2]]) {
         for i in 0..c.len() {
-            let (row, fi) = (&self.rows[i], self.first[i]);
-            let s: f64 = (fi..i).map(|j| row[j - fi] * c[j]).sum();
-            c[i] = (c[i] - s) / row[i - fi];
+            let (fi, row) = (self.first[i], &self.data[self.offset[i]..]);
+            let mut s = c[i];
+            for j in fi..i {
+                s[0] -= row[j - fi] * c[j][0];
+                s[1] -= row[j - fi] * c[j][1];
+            }
+            let d = row[i - fi];
+            c[i] = [s[0] / d, s[1] / d];
         }
         for i in (0..c.len()).rev() {
-            let (row, fi) = (&self.rows[i], self.first[i]);
-            c[i] /= row[i - fi];
+            let (fi, row) = (self.first[i], &self.data[self.offset[i]..]);
+            let d = row[i - fi];
+            c[i] = [c[i][0] / d, c[i][1] / d];
+            let ci = c[i];
             for j in fi..i {
-                c[j] -= row[j - fi] * c[i];
+                c[j][0] -= row[j - fi] * ci[0];
+                c[j][1] -= row[j - fi] * ci[1];
             }
         }
     }
@@ -222,7 +235,11 @@ impl LineCorrection {
             };
             let first = (0..m).map(|i| if line.closed { 0 } else { i.saturating_sub(2) }).collect();
             let q = Factor::new(m, q_entry, first);
-            lines.push(Line { points: line.points, closed: line.closed, weight, k: stiffness[line.direction], q });
+            let mut points = line.points;
+            if line.closed {
+                points.extend_from_slice(&[points[0], points[1]]);
+            }
+            lines.push(Line { points, closed: line.closed, weight, k: stiffness[line.direction], q });
         }
         let k_norm = stiffness.iter().map(|k| (0..2).map(|i| k[i][0].abs() + k[i][1].abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
         let norm = 3.0 * 16.0 * symbol.r_max() * k_norm;
@@ -233,45 +250,46 @@ impl LineCorrection {
     pub fn accumulate(&self, u: &[V3], mut force: Option<&mut [V3]>) -> f64 {
         let (alpha, beta) = (self.symbol.alpha, self.symbol.beta);
         let mut energy = 0.0;
-        let (mut d, mut y) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
+        let (mut d, mut y): (Vec<[f64; 2]>, Vec<[f64; 2]>) = (Vec::new(), Vec::new());
         for line in &self.lines {
-            let (np, m) = (line.points.len(), line.weight.len());
-            let at = |j: usize| line.points[j % np];
-            for c in 0..2 {
-                d[c].clear();
-                d[c].extend((0..m).map(|j| line.weight[j] * (u[at(j)][c] - 2.0 * u[at(j + 1)][c] + u[at(j + 2)][c])));
-                // y = Q⁻¹ (α + βL) d.
-                let dc = &d[c];
-                y[c].clear();
-                y[c].extend((0..m).map(|j| {
-                    let prev = if j > 0 {
-                        dc[j - 1]
-                    } else if line.closed {
-                        dc[m - 1]
-                    } else {
-                        0.0
-                    };
-                    let next = if j + 1 < m {
-                        dc[j + 1]
-                    } else if line.closed {
-                        dc[0]
-                    } else {
-                        0.0
-                    };
-                    alpha * dc[j] + beta * (2.0 * dc[j] - prev - next)
-                }));
-                line.q.solve(&mut y[c]);
-            }
+            // Difference j spans points j, j + 1, j + 2 of `points` (a closed line's first two
+            // points repeated at its end).
+            let (p, m, w) = (&line.points, line.weight.len(), &line.weight);
+            d.clear();
+            d.extend((0..m).map(|j| {
+                let (a, b, c) = (u[p[j]], u[p[j + 1]], u[p[j + 2]]);
+                [w[j] * (a[0] - 2.0 * b[0] + c[0]), w[j] * (a[1] - 2.0 * b[1] + c[1])]
+            }));
+            // y = Q⁻¹ (α + βL) d.
+            y.clear();
+            y.extend((0..m).map(|j| {
+                let prev = if j > 0 {
+                    d[j - 1]
+                } else if line.closed {
+                    d[m - 1]
+                } else {
+                    [0.0; 2]
+                };
+                let next = if j + 1 < m {
+                    d[j + 1]
+                } else if line.closed {
+                    d[0]
+                } else {
+                    [0.0; 2]
+                };
+                std::array::from_fn(|c| alpha * d[j][c] + beta * (2.0 * d[j][c] - prev[c] - next[c]))
+            }));
+            line.q.solve(&mut y);
             let k = line.k;
             for j in 0..m {
-                let g = [k[0][0] * y[0][j] + k[0][1] * y[1][j], k[1][0] * y[0][j] + k[1][1] * y[1][j]];
-                energy += 0.5 * (d[0][j] * g[0] + d[1][j] * g[1]);
+                let g = [k[0][0] * y[j][0] + k[0][1] * y[j][1], k[1][0] * y[j][0] + k[1][1] * y[j][1]];
+                energy += 0.5 * (d[j][0] * g[0] + d[j][1] * g[1]);
                 if let Some(f) = force.as_deref_mut() {
-                    let s = line.weight[j];
+                    let s = w[j];
                     for c in 0..2 {
-                        f[at(j)][c] -= s * g[c];
-                        f[at(j + 1)][c] += 2.0 * s * g[c];
-                        f[at(j + 2)][c] -= s * g[c];
+                        f[p[j]][c] -= s * g[c];
+                        f[p[j + 1]][c] += 2.0 * s * g[c];
+                        f[p[j + 2]][c] -= s * g[c];
                     }
                 }
             }
