@@ -177,6 +177,27 @@ fn refuses_what_2d_does_not_build() {
             "time.transition",
             "multi-rate",
         ),
+        // The seam's own refusals, now made before anything is built, so that `check` says them
+        // too (the outside tester's session-9 finding).
+        (
+            t.replace("cell = [3, 3]", "cell = [3, 2]").replace("macro_points = [24, 24]", "macro_points = [24, 35]"),
+            "regions.cell",
+            "2-D cells must be n × n atoms",
+        ),
+        (
+            t.replace("\"morse 4.317\"", "\"morse 6.0\"").replace("cutoff = 4.317", "cutoff = 6.0"),
+            "material.pair_style",
+            "nearest neighbours only",
+        ),
+        (
+            t.replace("[filter]", "[coupling]\ndispersion = \"lines\"\n\n[filter]")
+                .replace("atomistic = [30, 30]", "atomistic = [0, 0]")
+                .replace("transition_cells = 2", "transition_cells = 0")
+                .replace("filter_cells = 2", "filter_cells = 0")
+                .replace("kind = \"absorber\"", "kind = \"none\""),
+            "coupling.dispersion",
+            "pure-PD",
+        ),
     ];
     // wave1d's graded junction is the bond join's: left out, so that the 2-D join is what is refused.
     let wave1d = std::fs::read_to_string("configs/wave1d.toml").unwrap();

@@ -167,6 +167,16 @@ fn the_command_writes_the_map_and_refuses_what_it_cannot_map() {
         assert!(err.contains(message), "{err}");
         assert!(!bad_out.exists());
     }
+    // An --out beneath a regular file is refused before the map's minute of work, naming --out
+    // (the outside tester's session-9 finding: it failed after 22 s, naming nothing).
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, "").unwrap();
+    let started = std::time::Instant::now();
+    let o = Command::new(BIN).args(["stability", "configs/wave1d.toml", "--quiet", "--out"]).arg(file.join("sub")).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--out") && err.contains("not a writable directory"), "{err}");
+    assert!(started.elapsed().as_secs_f64() < 10.0, "refused after {:?}", started.elapsed());
 }
 
 /// The multi-rate cells in the coupled run (the map's trials: wave1d, T seeded with the

@@ -386,11 +386,12 @@ impl MacroBody for MeshBody {
         guard_state(&self.x, &self.u, &self.v, step, bound)
     }
     fn stable_step(&mut self) -> (f64, &'static str, &'static str) {
-        (
-            2.0 / self.omega2_bound().sqrt(),
-            "M mesh",
-            "Gershgorin bound on the stiffness over the lumped masses (× 1 + α + α² with the corrected inverse mass; plus the line correction's norm over the smallest mass), below the true limit",
-        )
+        let how = match (&self.correction, &self.lines) {
+            (Some(_), _) => "Gershgorin bound on the stiffness over the lumped masses, × 1 + α + α² for the corrected inverse mass (coupling.dispersion = \"mass\"), below the true limit",
+            (None, Some(_)) => "Gershgorin bound on the mesh's stiffness over the lumped masses plus the line correction's norm over the smallest mass (coupling.dispersion = \"lines\", which lowers it: \"none\" gives the lumped mesh's), below the true limit",
+            (None, None) => "Gershgorin bound on the stiffness over the lumped masses, below the true limit",
+        };
+        (2.0 / self.omega2_bound().sqrt(), "M mesh", how)
     }
 }
 

@@ -158,10 +158,26 @@ fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
             ));
         }
     }
-    if scene.material.analytic.is_none() || scene.cauchy_born_source() != CauchyBornSource::Analytic {
+    let Some(analytic) = scene.material.analytic.filter(|_| scene.cauchy_born_source() == CauchyBornSource::Analytic) else {
         return Err(input(
             "material.analytic",
             "the 2-D seam and M's mesh need the pair potential in analytic form (and material.cauchy_born = \"analytic\")".into(),
+        ));
+    };
+    let (cutoff, a0) = (analytic.build().cutoff(), scene.lattice.a0);
+    if !(cutoff > a0 * (1.0 + 1e-9) && cutoff < 3f64.sqrt() * a0) {
+        return Err(input(
+            "material.pair_style",
+            format!("{}", crate::coupling::seam::SeamError::NotNearestNeighbour { cutoff, ratio: cutoff / a0 }),
+        ));
+    }
+    if scene.regions.cell[0] != scene.regions.cell[1] {
+        return Err(input(
+            "regions.cell",
+            format!(
+                "{:?}: 2-D cells must be n × n atoms, since M's points form the triangular super-lattice of spacing n a0 that the seam and M's mesh are built on",
+                scene.regions.cell
+            ),
         ));
     }
     if let Some(c) = scene.resolved_pair_coeff().iter().find(|c| !c.trim_start().starts_with("* *")) {
@@ -687,12 +703,19 @@ fn check_reference_forces(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize
             "coupling.pad_atoms",
             format!("{pads}: {what}, so the virtual atoms do not cover the potential's reach: add more (two cutoffs' worth for EAM)"),
         ),
-        kind => input(
+        kind if dim == 1 => input(
             "material.pair_style",
             format!(
                 "{:?}: {what}, so the {} join (exact for nearest-neighbour pair potentials only) would carry a ghost force; use coupling.interface = \"displacement\", whose pad atoms give T's end a bulk environment, or run the scene as pure MD (`peribridge baseline`) or pure PD",
                 scene.material.pair_style,
                 kind.name()
+            ),
+        ),
+        _ => input(
+            "lattice.a0",
+            format!(
+                "{}: {what}: the seam joins M to T's atoms at rest in the potential's equilibrium lattice; give the equilibrium spacing (`peribridge material` names it), or run the scene as pure MD (`peribridge baseline`)",
+                scene.lattice.a0
             ),
         ),
     })
@@ -970,6 +993,10 @@ fn drive(
     let residuals: serde_json::Map<String, serde_json::Value> =
         scene.output.residual_times.iter().map(|&t| (format!("{t}"), json!(diagnostics::residual_at(&samples, t)))).collect();
     metrics["residual_energy_at"] = residuals.into();
+    if c.geometry.lattice.dim() == 2 {
+        // The model M ran with, default or not (the default changed in session 9).
+        metrics["dispersion"] = json!(scene.dispersion());
+    }
     let summary = report::summary("coupled", scene, &c.geometry, json!(c.lmp.build_info()), metrics);
     dir.write_json("summary.json", &summary)?;
     // Complete from here: a kill leaves a finished run that `run --resume` puts in place. The

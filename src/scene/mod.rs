@@ -110,7 +110,9 @@ pub struct CouplingSpec {
     /// two cutoffs for EAM (the density of a neighbour's neighbours).
     pub pad_atoms: Option<usize>,
     /// How 2-D M puts the atoms' dispersion back (default `lines`; 1-D takes `none` only).
-    #[serde(default)]
+    /// Scenes from before session 9 name it `mass_matrix`, with `lumped` for `none` and
+    /// `corrected` for `mass`: both are read.
+    #[serde(default, alias = "mass_matrix")]
     pub dispersion: Option<Dispersion>,
 }
 
@@ -120,9 +122,11 @@ pub struct CouplingSpec {
 #[serde(rename_all = "snake_case")]
 pub enum Dispersion {
     /// Lumped masses ρ Σ A_e / 3 and the mesh's stiffness alone.
+    #[serde(alias = "lumped")]
     None,
     /// The lumped inverse mass with the consistent mass's correction at weight α: the
     /// lattice's (qh)² term of the longitudinal wave along the rows.
+    #[serde(alias = "corrected")]
     Mass,
     /// Lumped masses and a stiffness per lattice line in the differences of orders 2–5
     /// (`coupling::dispersion`): the atoms' dispersion in every direction and polarisation.
@@ -555,12 +559,14 @@ impl Scene {
         })
     }
 
-    /// The T ↔ M join: `coupling.interface`, or the default of the lattice's dimension (the
-    /// bond for the chain, the seam otherwise).
+    /// How 2-D M puts the atoms' dispersion back: `coupling.dispersion`, or the default of the
+    /// lattice's dimension (none for the chain, the lines otherwise).
     pub fn dispersion(&self) -> Dispersion {
         self.coupling.dispersion.unwrap_or(if self.lattice.kind == LatticeKind::Chain { Dispersion::None } else { Dispersion::Lines })
     }
 
+    /// The T ↔ M join: `coupling.interface`, or the default of the lattice's dimension (the
+    /// bond for the chain, the seam otherwise).
     pub fn interface(&self) -> InterfaceKind {
         self.coupling.interface.unwrap_or(if self.lattice.kind == LatticeKind::Chain { InterfaceKind::Bond } else { InterfaceKind::Seam })
     }

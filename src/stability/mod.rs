@@ -149,6 +149,26 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Map> {
     if opts.out.exists() && !opts.out.is_dir() {
         return Err(InputError(format!("--out: {} is not a directory", opts.out.display())).into());
     }
+    // A directory the map could not be written into is refused before the minute of work: the
+    // nearest existing ancestor must be a directory, and writable.
+    let ancestor = opts.out.ancestors().find(|a| a.as_os_str().is_empty() || a.exists()).map(|a| {
+        if a.as_os_str().is_empty() {
+            std::path::Path::new(".")
+        } else {
+            a
+        }
+    });
+    match ancestor {
+        Some(a) if a.is_dir() && !a.metadata().map(|m| m.permissions().readonly()).unwrap_or(true) => {}
+        _ => {
+            return Err(InputError(format!(
+                "--out: {} cannot be created: {} is not a writable directory",
+                opts.out.display(),
+                ancestor.map_or_else(|| "its parent".into(), |a| a.display().to_string())
+            ))
+            .into())
+        }
+    }
     let say = |line: String| {
         if opts.progress {
             eprintln!("stability: {line}");
