@@ -147,8 +147,9 @@ fn a_plane_packet_conserves_the_energy_without_absorber() {
 /// the 1-D chain 2.9e-4), far above the packet's
 /// own tail in pure MD (R_MD ~ 1e-9: the bound tests the join, not the packet); 30° is run as
 /// 90°'s strip and reported with its figures; the energy balance R + T + absorbed closes to
-/// 1e-3 (the absorber's fit is a projection, so it can also add energy: at kh = 0.9, 90° it
-/// gives −6e-3).
+/// 1e-3. The absorber takes at most 1e-3 of this wave, which M carries, and never a negative
+/// amount: it is passive (`mmmd::Absorber2`; session 8's fit took 1.1 % of such waves at 0°
+/// and returned 0.7 % at 30°).
 #[test]
 fn the_strip_reflects_little_of_a_wave_m_carries() {
     // The shortest A and M that hold the kh = 0.6 packet (86 Å wide) at both angles.
@@ -160,6 +161,7 @@ fn the_strip_reflects_little_of_a_wave_m_carries() {
         let md = p.reflected_md.unwrap();
         assert!(p.reflected < 5e-4 && md < 1e-2 * p.reflected, "{p:?}");
         assert!((p.reflected + p.transmitted + p.absorbed - 1.0).abs() < 1e-3, "{p:?}");
+        assert!((0.0..1e-3).contains(&p.absorbed), "{p:?}");
     }
     assert_eq!(points[1].reflected, points[2].reflected);
     assert_ne!(points[0].reflected, points[2].reflected);

@@ -3,9 +3,10 @@
 //! distance d of an atom to M's nearest point, from 0 at `filter_cells` PD spacings inside
 //! T's outermost atoms to γ at them, so a corner, where two sides' ramps meet, takes the
 //! ramp of its distance to the nearer side, without an overlap rule. M's points within
-//! `READ_KNOTS` knots of T's bounding box are data of the fit (never damped): the smooth
-//! field they carry closes the fit on M's side of the interface, which the 1-D absorber has to
-//! taper off instead.
+//! `READ_KNOTS` knots of T's bounding box are data of the fit too, damped at γ (1 − d/reach)²
+//! in their distance d to T's nearest atom: the smooth field they carry closes the fit on M's
+//! side of the interface, which the 1-D absorber has to taper off instead, and being damped
+//! they weigh in the passive fit (`mmmd::Absorber2`).
 
 use crate::mmmd::Absorber2;
 use crate::tensor::{bounding_box, V3};
@@ -16,7 +17,7 @@ const READ_KNOTS: f64 = 3.0;
 
 /// The absorber over T's atoms `x` (masses `mass`) and M's points `points` (masses
 /// `point_mass`), absorbing over the outer `band` Å of T with rate `gamma` (ps⁻¹), knots
-/// `knot_spacing` Å apart; with the indices of the points it reads. On a strip's periodic axis
+/// `knot_spacing` Å apart, applied every `dt` ps; with the indices of the points it reads. On a strip's periodic axis
 /// (`periodic`, lengths as the seam's; 0 free) the distances take the nearest image; the fit
 /// itself is not periodic (the box holds every atom once, and the strip's plane waves are
 /// uniform along it).
@@ -30,6 +31,7 @@ pub fn plane_absorber(
     gamma: f64,
     knot_spacing: f64,
     periodic: [f64; 2],
+    dt: f64,
 ) -> (Absorber2, Vec<usize>) {
     let (lo, hi) = bounding_box(x);
     let reach = READ_KNOTS * knot_spacing;
@@ -57,5 +59,12 @@ pub fn plane_absorber(
         .collect();
     let px: Vec<V3> = read.iter().map(|&a| points[a]).collect();
     let pm: Vec<f64> = read.iter().map(|&a| point_mass[a]).collect();
-    (Absorber2::new(x, mass, rates, &px, &pm, knot_spacing), read)
+    let point_rates = px
+        .iter()
+        .map(|p| {
+            let d = x.iter().map(|q| image(p[0] - q[0], periodic[0]).hypot(image(p[1] - q[1], periodic[1]))).fold(f64::INFINITY, f64::min);
+            gamma * (1.0 - d / reach).clamp(0.0, 1.0).powi(2)
+        })
+        .collect();
+    (Absorber2::new(x, mass, rates, &px, &pm, point_rates, knot_spacing, dt), read)
 }

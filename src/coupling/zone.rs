@@ -79,8 +79,8 @@ pub struct TransitionZone {
     /// MD steps between applications of the absorber.
     pub absorb_every: i64,
     /// The velocities of the absorber's extra data points (2-D: M's points near T), read when
-    /// it is applied.
-    pub absorber_points: Option<Box<PointVelocities>>,
+    /// it is applied and written back damped.
+    pub absorber_points: Option<Box<dyn PointVelocities>>,
     /// Extra forces on the zone's atoms (eV/Å) added to LAMMPS's before each step's update: the
     /// T ↔ M interface. Called with the cells and their current atom positions x^n.
     pub extra_force: Option<Box<ExtraForce>>,
@@ -121,8 +121,12 @@ enum Cells {
     Read,
 }
 
-/// Writes the velocities of an absorber's extra data points into the vector.
-pub type PointVelocities = dyn FnMut(&mut Vec<V3>);
+/// The velocities of an absorber's extra data points (2-D: M's points near T): read into the
+/// vector before the absorber is applied, and written back damped after.
+pub trait PointVelocities {
+    fn read(&mut self, out: &mut Vec<V3>);
+    fn write(&mut self, v: &[V3]);
+}
 
 /// Writes the virtual atoms' positions (the slice) from T's new atom positions (by cell).
 pub type PlacePads = dyn FnMut(&[Vec<V3>], &mut [V3]);
@@ -494,11 +498,14 @@ impl TransitionZone {
             }
         }
         self.absorb_points.clear();
-        if let Some(read) = self.absorber_points.as_mut() {
-            read(&mut self.absorb_points);
+        if let Some(points) = self.absorber_points.as_mut() {
+            points.read(&mut self.absorb_points);
         }
         if let Some(absorber) = self.absorber.as_mut() {
-            absorber.apply(&mut self.absorb_v, &self.absorb_points, self.absorb_every as f64 * self.dt);
+            absorber.apply(&mut self.absorb_v, &mut self.absorb_points, self.absorb_every as f64 * self.dt);
+        }
+        if let Some(points) = self.absorber_points.as_mut() {
+            points.write(&self.absorb_points);
         }
         let mut vs = self.absorb_v.iter();
         for c in 0..self.cells.len() {

@@ -162,9 +162,9 @@ impl Grid {
 
 /// What the zone needs of an absorber: velocities in, damped velocities out.
 pub trait Damper {
-    /// Damps the atoms' velocities `v` over `dt`, given the velocities `points` of the extra
-    /// data points the absorber was built with (none in 1-D).
-    fn apply(&mut self, v: &mut [V3], points: &[V3], dt: f64);
+    /// Damps the atoms' velocities `v` over `dt`, and those of the extra data points
+    /// `points` the absorber was built with (none in 1-D).
+    fn apply(&mut self, v: &mut [V3], points: &mut [V3], dt: f64);
     /// Energy taken out so far (eV), and its setter (checkpoints).
     fn removed(&self) -> f64;
     fn set_removed(&mut self, e: f64);
@@ -265,7 +265,7 @@ impl Absorber {
 
 impl Damper for Absorber {
     /// The chain's velocities are along x: component 0.
-    fn apply(&mut self, v: &mut [V3], _points: &[V3], dt: f64) {
+    fn apply(&mut self, v: &mut [V3], _points: &mut [V3], dt: f64) {
         let mut line = std::mem::take(&mut self.scratch);
         line.clear();
         line.extend(v.iter().map(|v| v[0]));
@@ -374,31 +374,53 @@ impl Grid2 {
     }
 }
 
-/// The 2-D stadium damper: both velocity components of T's atoms, fitted together with the
-/// velocities of M's points near T (data only, never damped), on one knot grid. (A second
-/// grid offset by half a knot, averaged as in 1-D, left wave2d 2.2e-3 of E0 above pure MD in
-/// A at 10 ps against 3.4e-3 with one, e_M the same, at 1.8 s more: 4.95× faster than full MD
-/// instead of 5.4×. docs/coupling.md, "2-D".)
+/// The 2-D stadium damper: both velocity components of T's atoms and of M's points near T,
+/// fitted together on one knot grid, each damped towards the fit at its own rate γ_i. The fit
+/// is weighted by w_i = m_i (1 − e^{−γ_i Δt}), which makes the damper passive: with v̄ the
+/// w-orthogonal projection of v and r = v − v̄, the update v ← v̄ + e r changes the kinetic
+/// energy by −Σ w_i v̄_i·r_i − ½ Σ m_i (1 − e_i²) r_i², and the first sum vanishes by the
+/// projection's orthogonality. (Session 8's fit, weighted by mass over T's atoms and M's
+/// undamped points, has no such sign: it returned up to 1 % of E0 to plane waves at 30°, and
+/// took 1.2 % of the longest, which M carries; docs/coupling.md, "R(k, θ)".) M's points are
+/// damped too, at rates that fall to 0 at the edge of the region the fit reads: the fit is
+/// two-sided at T | M, as the smooth field needs. (A second grid offset by half a knot,
+/// averaged as in 1-D, was tried in session 8 at 1.8 s more; docs/coupling.md, "2-D".)
 pub struct Absorber2 {
     grid: Grid2,
     damping: Damping,
     atoms: usize,
+    /// The Δt the weights were made for (s).
+    dt: f64,
     coefficients: Vec<f64>,
     scratch: Vec<f64>,
 }
 
 impl Absorber2 {
     /// Atoms at reference positions `x` with masses `mass` and damping rates `gamma` (ps⁻¹),
-    /// and the data points `points` with masses `point_mass`; knots `knot_spacing` apart.
-    pub fn new(x: &[V3], mass: &[f64], gamma: Vec<f64>, points: &[V3], point_mass: &[f64], knot_spacing: f64) -> Self {
+    /// and the data points `points` with masses `point_mass` and rates `point_gamma`; knots
+    /// `knot_spacing` apart; applied every `dt` ps.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        x: &[V3],
+        mass: &[f64],
+        gamma: Vec<f64>,
+        points: &[V3],
+        point_mass: &[f64],
+        point_gamma: Vec<f64>,
+        knot_spacing: f64,
+        dt: f64,
+    ) -> Self {
         let all: Vec<V3> = x.iter().chain(points).copied().collect();
-        let weight: Vec<f64> = mass.iter().chain(point_mass).copied().collect();
+        let masses: Vec<f64> = mass.iter().chain(point_mass).copied().collect();
+        let rates: Vec<f64> = gamma.into_iter().chain(point_gamma).collect();
+        let weight: Vec<f64> = masses.iter().zip(&rates).map(|(m, g)| m * (1.0 - (-g * dt).exp())).collect();
         let (lo, hi) = crate::tensor::bounding_box(&all);
         let n = [0, 1].map(|d| ((hi[d] - lo[d]) / knot_spacing).ceil() as usize + SPAN + 1);
         Absorber2 {
             grid: Grid2::new(&all, &weight, [0, 1].map(|d| lo[d] - 2.0 * knot_spacing), knot_spacing, n),
-            damping: Damping::new(gamma, mass),
+            damping: Damping::new(rates, &masses),
             atoms: x.len(),
+            dt,
             coefficients: Vec::new(),
             scratch: Vec::new(),
         }
@@ -406,18 +428,19 @@ impl Absorber2 {
 }
 
 impl Damper for Absorber2 {
-    fn apply(&mut self, v: &mut [V3], points: &[V3], dt: f64) {
+    fn apply(&mut self, v: &mut [V3], points: &mut [V3], dt: f64) {
         assert_eq!(v.len(), self.atoms, "one velocity per atom");
+        assert!((dt - self.dt).abs() <= 1e-12 * self.dt, "the absorber's weights are for Δt = {} ps, not {dt}", self.dt);
         self.damping.prepare(dt);
         let mut removed = 0.0;
         let mut line = std::mem::take(&mut self.scratch);
         for d in 0..2 {
-            self.grid.solve(v.iter().chain(points).map(|v| v[d]), &mut self.coefficients);
             line.clear();
-            line.extend(v.iter().map(|v| v[d]));
+            line.extend(v.iter().chain(points.iter()).map(|v| v[d]));
+            self.grid.solve(line.iter().copied(), &mut self.coefficients);
             let (g, c) = (&self.grid, &self.coefficients);
             removed += self.damping.damp(&mut line, |i| g.at(i, c));
-            v.iter_mut().zip(&line).for_each(|(v, l)| v[d] = *l);
+            v.iter_mut().chain(points.iter_mut()).zip(&line).for_each(|(v, l)| v[d] = *l);
         }
         self.scratch = line;
         self.damping.removed += crate::units::kinetic_energy(1.0, removed);
@@ -481,6 +504,59 @@ mod tests {
         }
     }
 
+    /// The 2-D damper never adds energy: on a frame of atoms and M's points (the layout of the
+    /// next test), 40 velocity fields (a smooth wave of amplitude 1 plus noise of 1e-3: there the
+    /// fit's cross term Σ w v̄·r, which a mass-weighted fit leaves, outweighs Σ r², and the fit
+    /// of session 8 gains energy in most trials), the kinetic energy Σ m v²/2 computed here from the velocities before and after each
+    /// application falls or stays, to round-off (1e-12 of it), and equals the damper's own
+    /// account of what it took to 1e-9.
+    #[test]
+    fn the_plane_damper_is_passive() {
+        let (a0, h) = (2.878, 3.0 * 2.878);
+        let (row, half, thick) = (a0 * 3f64.sqrt() / 2.0, 60.0, 25.0);
+        let x: Vec<V3> = (-40i64..=40)
+            .flat_map(|j| (-40i64..=40).map(move |i| [a0 * (i as f64 + 0.5 * j.rem_euclid(2) as f64), row * j as f64, 0.0]))
+            .filter(|p| (half - thick..=half).contains(&p[0].abs().max(p[1].abs())))
+            .collect();
+        let points: Vec<V3> = (-14i64..=14)
+            .flat_map(|j| {
+                (-14i64..=14).map(move |i| [h * (i as f64 + 0.5 * j.rem_euclid(2) as f64), h * 3f64.sqrt() / 2.0 * j as f64, 0.0])
+            })
+            .filter(|p| (half + 3.0..half + 50.0).contains(&p[0].abs().max(p[1].abs())))
+            .collect();
+        let depth = |p: &V3| (half - p[0].abs().max(p[1].abs())) / thick;
+        let gamma: Vec<f64> = x.iter().map(|p| 20.0 * (1.0 - depth(p)).powi(2)).collect();
+        let point_gamma: Vec<f64> = points.iter().map(|p| 20.0 * (1.0 - (p[0].abs().max(p[1].abs()) - half) / 50.0).powi(2)).collect();
+        let (m, pm) = (vec![26.98; x.len()], vec![9.0 * 26.98; points.len()]);
+        let dt = 0.032;
+        let mut abs = Absorber2::new(&x, &m, gamma, &points, &pm, point_gamma, 1.75 * h, dt);
+        let kinetic = |v: &[V3], pv: &[V3]| {
+            let e: f64 = v.iter().zip(&m).chain(pv.iter().zip(&pm)).map(|(v, m)| m * (v[0] * v[0] + v[1] * v[1])).sum();
+            crate::units::kinetic_energy(1.0, e)
+        };
+        let mut seed = 11u64;
+        let mut rand = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            2.0 * ((seed >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+        };
+        for trial in 0..40 {
+            let k = 0.02 * trial as f64;
+            let wave = |p: &V3| (k * p[0] + 0.5 * k * p[1]).sin();
+            let mut v: Vec<V3> = x.iter().map(|p| [wave(p) + 1e-3 * rand(), 1e-3 * rand(), 0.0]).collect();
+            let mut pv: Vec<V3> = points.iter().map(|p| [wave(p) + 1e-3 * rand(), 1e-3 * rand(), 0.0]).collect();
+            let (before, taken) = (kinetic(&v, &pv), abs.removed());
+            abs.apply(&mut v, &mut pv, dt);
+            let after = kinetic(&v, &pv);
+            assert!(after <= before * (1.0 + 1e-12), "trial {trial}: {before} → {after}");
+            let account = abs.removed() - taken;
+            assert!(
+                (account - (before - after)).abs() <= 1e-9 * before,
+                "trial {trial}: took {account}, the energy fell by {}",
+                before - after
+            );
+        }
+    }
+
     /// The 2-D fit on a frame of triangular-lattice atoms 25 Å thick (a0 = 2.878 Å, h = 3 a0,
     /// knots 1.75 h) with M's points outside it, the damping ramped as in T (0 at the frame's
     /// inner edge, γ = 10 ps⁻¹ at its outer one, quadratically): over 1 ps a plane wave of
@@ -515,15 +591,15 @@ mod tests {
         let gamma: Vec<f64> = x.iter().map(|p| 10.0 * (1.0 - depth(p)).powi(2)).collect();
         let m = vec![26.98; x.len()];
         let pm = vec![9.0 * 26.98; points.len()];
-        let mut abs = Absorber2::new(&x, &m, gamma, &points, &pm, 1.75 * h);
+        let mut abs = Absorber2::new(&x, &m, gamma, &points, &pm, vec![10.0; points.len()], 1.75 * h, 1.0);
         let k = [0.5 / h * 0.6, 0.5 / h * 0.8];
         let wave = |p: &V3| -> V3 {
             let s = (k[0] * p[0] + k[1] * p[1]).sin();
             [s, -0.5 * s, 0.0]
         };
-        let (mut v, pv): (Vec<V3>, Vec<V3>) = (x.iter().map(wave).collect(), points.iter().map(wave).collect());
+        let (mut v, mut pv): (Vec<V3>, Vec<V3>) = (x.iter().map(wave).collect(), points.iter().map(wave).collect());
         let before = v.clone();
-        abs.apply(&mut v, &pv, 1.0);
+        abs.apply(&mut v, &mut pv, 1.0);
         let change = v.iter().zip(&before).map(|(a, b)| (a[0] - b[0]).abs().max((a[1] - b[1]).abs())).fold(0.0, f64::max);
         assert!(change < 1e-4, "a kh = 0.5 wave changed by {change} (amplitude 1)");
         let zig = |p: &V3| -> V3 {
@@ -531,7 +607,7 @@ mod tests {
             [s, s, 0.0]
         };
         let mut v: Vec<V3> = x.iter().map(zig).collect();
-        abs.apply(&mut v, &vec![[0.0; 3]; points.len()], 1.0);
+        abs.apply(&mut v, &mut vec![[0.0; 3]; points.len()], 1.0);
         // Its energy in the outer half (the fit follows it a little along the outermost two
         // rows, to 0.25 of it, where M's points end the data).
         let outer = x.iter().zip(&v).filter(|(p, _)| depth(p) < 0.5);

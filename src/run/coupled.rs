@@ -268,6 +268,33 @@ impl SeamPlan {
     }
 }
 
+/// M's points the 2-D absorber reads and damps: their v^n at a macro step (`MacroSide::v_now`),
+/// and the damping's change added to the body's velocities too, which r-RESPA's slow kick has
+/// already moved half a macro step on.
+struct MeshPoints {
+    side: Rc<RefCell<MacroSide>>,
+    read: Vec<usize>,
+}
+
+impl coupling::zone::PointVelocities for MeshPoints {
+    fn read(&mut self, out: &mut Vec<V3>) {
+        let s = self.side.borrow();
+        out.extend(self.read.iter().map(|&a| s.v_now[a]));
+    }
+    fn write(&mut self, v: &[V3]) {
+        let mut s = self.side.borrow_mut();
+        let s = &mut *s;
+        for (&a, new) in self.read.iter().zip(v) {
+            let change: V3 = std::array::from_fn(|k| new[k] - s.v_now[a][k]);
+            s.v_now[a] = *new;
+            let body_v = &mut s.body.state_mut().1[a];
+            for k in 0..3 {
+                body_v[k] += change[k];
+            }
+        }
+    }
+}
+
 /// The rectangle's cells cut by A's edge hold a few T atoms (the jag), too few for a supercell:
 /// each goes to the nearest whole cell of T (cells of 9–22 atoms on wave2d, `docs/join2d.md` section 8),
 /// and the emptied cells are dropped. Outputs average over the scene's own cells, not these.
@@ -502,6 +529,11 @@ impl Coupled {
             let h = spacing(scene);
             let x: Vec<V3> = zone_ref.iter().flatten().copied().collect();
             let mass: Vec<f64> = zone.cells.iter().flat_map(|c| c.mass.iter().copied()).collect();
+            // At macro steps only, where M's velocities v^n are known (the body's own are then
+            // half a macro step ahead, r-RESPA's slow kick): the fit takes M's points and T's
+            // atoms at one time.
+            let per_macro = scene.md_steps_per_macro() as i64;
+            zone.absorb_every = per_macro * (coupling::zone::ABSORB_EVERY_2D + per_macro - 1).div_euclid(per_macro);
             let (absorber, read) = {
                 let s = side.borrow();
                 let band = filter_cells as f64 * h;
@@ -514,15 +546,11 @@ impl Coupled {
                     scene.filter.gamma,
                     scene.filter.knot_spacing * h,
                     scene.period().map_or([0.0; 2], |p| p.lengths()),
+                    zone.absorb_every as f64 * scene.time.md_step,
                 )
             };
             zone.absorber = Some(Box::new(absorber));
-            zone.absorb_every = coupling::zone::ABSORB_EVERY_2D;
-            let hook = Rc::clone(&side);
-            zone.absorber_points = Some(Box::new(move |out| {
-                let s = hook.borrow();
-                out.extend(read.iter().map(|&a| s.body.v()[a]));
-            }));
+            zone.absorber_points = Some(Box::new(MeshPoints { side: Rc::clone(&side), read }));
         }
         if n_pads > 0 {
             zone.pads = pad_sites.iter().map(|&i| lmp_index[i] as Tag + 1).collect();
