@@ -383,7 +383,7 @@ impl MacroBody for MeshBody {
         &self.material
     }
     fn guard(&self, step: u64, bound: f64) -> Result<(), BlowUp> {
-        guard_state(&self.x, &self.u, &self.v, step, bound)
+        guard_state("M's Cauchy–Born mesh", &self.x, &self.u, &self.v, step, bound)
     }
     fn stable_step(&mut self) -> (f64, &'static str, &'static str) {
         let how = match (&self.correction, &self.lines) {

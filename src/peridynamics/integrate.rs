@@ -8,8 +8,10 @@ use crate::units::FTM2V;
 
 /// A body whose state left the finite or physical range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("peridynamics blew up at step {step}: point {point} (X = {x:?}) has {what} = {value:e} (accepted: finite, |u| ≤ {bound} Å)")]
+#[error("{body} blew up at step {step}: point {point} (X = {x:?}) has {what} = {value:e} (accepted: finite, |u| ≤ {bound} Å)")]
 pub struct BlowUp {
+    /// What blew up: "peridynamics" (the PD body) or "M's Cauchy–Born mesh" (2-D M).
+    pub body: &'static str,
     pub step: u64,
     pub point: usize,
     pub x: V3,
@@ -50,6 +52,7 @@ pub fn guard(body: &PdBody, step: u64, bound: f64) -> Result<(), BlowUp> {
     if body.material().take_out_of_range() {
         let a = (0..body.len()).max_by(|&a, &b| norm_h(body, a).total_cmp(&norm_h(body, b))).unwrap_or(0);
         return Err(BlowUp {
+            body: "peridynamics",
             step,
             point: a,
             x: body.x[a],
@@ -58,17 +61,18 @@ pub fn guard(body: &PdBody, step: u64, bound: f64) -> Result<(), BlowUp> {
             bound,
         });
     }
-    guard_state(&body.x, &body.u, &body.v, step, bound)
+    guard_state("peridynamics", &body.x, &body.u, &body.v, step, bound)
 }
 
-/// The state part of the guard: every u and v finite and |u| ≤ `bound` (points at `x`).
-pub fn guard_state(x: &[V3], u: &[V3], v: &[V3], step: u64, bound: f64) -> Result<(), BlowUp> {
+/// The state part of the guard: every u and v finite and |u| ≤ `bound` (points at `x`) of
+/// the body named `body`.
+pub fn guard_state(body: &'static str, x: &[V3], u: &[V3], v: &[V3], step: u64, bound: f64) -> Result<(), BlowUp> {
     for a in 0..x.len() {
         for (what, vals) in [("u", u[a]), ("v", v[a])] {
             for val in vals {
                 let bad = !val.is_finite() || (what == "u" && val.abs() > bound);
                 if bad {
-                    return Err(BlowUp { step, point: a, x: x[a], what, value: val, bound });
+                    return Err(BlowUp { body, step, point: a, x: x[a], what, value: val, bound });
                 }
             }
         }
