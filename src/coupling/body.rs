@@ -113,6 +113,8 @@ pub struct MeshBody {
     lines: Option<LineCorrection>,
     /// The mesh as bonds, where that is exact (`coupling::network`).
     network: Option<EdgeNetwork>,
+    /// The rim's bonds along M's free edges (`EdgeNetwork::rim`).
+    rim: Option<EdgeNetwork>,
     /// Scratch of the corrected inverse mass.
     scratch: [Vec<V3>; 2],
 }
@@ -260,6 +262,7 @@ impl MeshBody {
             correction: None,
             lines: None,
             network,
+            rim: None,
             scratch: Default::default(),
         }
     }
@@ -267,6 +270,13 @@ impl MeshBody {
     /// The same body with the dispersion-corrected inverse mass.
     pub fn with_correction(mut self, c: MassCorrection) -> Self {
         self.correction = Some(c);
+        self
+    }
+
+    /// The same body with the rim's bonds along its free edges, between the nodes `free`
+    /// (`EdgeNetwork::rim`; none for a material the bond network is not exact for).
+    pub fn with_rim(mut self, free: &[bool]) -> Self {
+        self.rim = EdgeNetwork::rim(&self.mesh, &self.material, free);
         self
     }
 
@@ -315,6 +325,9 @@ impl MeshBody {
         }
         // The corrected inverse mass raises each mode's ω² by at most 1 + α + α² (the spectrum of
         // −M_L⁻¹ C lies within [0, 1] by Gershgorin's theorem: its rows sum to at most 12/12).
+        if let Some(rim) = &self.rim {
+            rim.add_row_bounds(&self.material, &mut row);
+        }
         // The line correction adds at most its norm over the smallest mass (the largest
         // eigenvalue of a sum is at most the sum of the largest).
         let lines = self.lines.as_ref().map_or(0.0, |l| l.norm_bound() * FTM2V / self.mass.iter().copied().fold(f64::INFINITY, f64::min));
@@ -355,10 +368,15 @@ impl MacroBody for MeshBody {
         if let Some(lines) = &self.lines {
             lines.accumulate(&self.u, Some(&mut self.force));
         }
+        if let Some(rim) = &self.rim {
+            rim.accumulate(&self.material, &self.u, Some(&mut self.force), false);
+        }
     }
     fn potential_energy_at(&self, u: &[V3]) -> f64 {
         let lines = self.lines.as_ref().map_or(0.0, |l| l.accumulate(u, None));
+        let rim = self.rim.as_ref().and_then(|r| r.accumulate(&self.material, u, None, true)).unwrap_or(0.0);
         lines
+            + rim
             + match self.network.as_ref().and_then(|n| n.accumulate(&self.material, u, None, true)) {
                 Some(e) => e,
                 None => self.mesh.energy(&self.material, u),
@@ -467,7 +485,9 @@ mod tests {
         let k = pot.build().d2(A0);
         let mass: Vec<f64> = mesh.lumped_areas(points.len()).iter().map(|a| density * a).collect();
         let material = || CauchyBorn::new(pot.build(), &lattice);
-        let lines = LineCorrection::new(&points, &mesh, h, [lx, ly], 3, &material()).unwrap().expect("a fit for 3 × 3 cells");
+        let lines = LineCorrection::new(&points, &mesh, h, [lx, ly], 3, &material(), &vec![false; points.len()])
+            .unwrap()
+            .expect("a fit for 3 × 3 cells");
         let mut corrected = MeshBody::new(points.clone(), mesh.clone(), material(), mass.clone()).with_lines(lines);
         let mut lumped = MeshBody::new(points.clone(), mesh, material(), mass);
         let omega2 = |body: &mut MeshBody, q: [f64; 2], p: [f64; 2]| {
@@ -499,6 +519,51 @@ mod tests {
         }
         assert!(worst.0 < 1.3e-3, "corrected: {:e}", worst.0);
         assert!(worst.1 > 0.05, "lumped: {:e}", worst.1);
+    }
+
+    /// The rim's bonds complete M's free edges: with cells of one atom (h = a0) the mesh is the
+    /// atoms' lattice itself, so with the rim's bonds (and its masses) a free patch of 12 × 10
+    /// sites, close-packed rows above and below and zig-zag sides, must have the energy of the
+    /// atoms' own nearest-neighbour bond sum Σ φ(|x_j − x_i|) − φ(a0), computed here from the
+    /// sites: equal to 1e-12 of it at a random state of up to 0.1 Å. Without the rim, each
+    /// boundary bond counts half (10 % off here; asserted: more than 5 %).
+    #[test]
+    fn rim_bonds_make_the_one_atom_mesh_the_lattice() {
+        let (nx, ny) = (12usize, 10usize);
+        let dy = A0 * 3f64.sqrt() / 2.0;
+        let points: Vec<V3> =
+            (0..ny).flat_map(|j| (0..nx).map(move |i| [A0 * (i as f64 + 0.5 * (j % 2) as f64), dy * j as f64, 0.0])).collect();
+        let mesh = macro_mesh(&points, A0, [0.0; 2]).unwrap();
+        let lattice = Lattice::new(LatticeKind::Triangular, A0);
+        let pot = AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
+        let material = || CauchyBorn::new(pot.build(), &lattice);
+        let edge = mesh.boundary_nodes(points.len());
+        let mass = vec![26.98; points.len()];
+        let with = MeshBody::new(points.clone(), mesh.clone(), material(), mass.clone()).with_rim(&edge);
+        let without = MeshBody::new(points.clone(), mesh, material(), mass);
+        let mut seed = 3u64;
+        let mut rand = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            0.2 * ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+        };
+        let u: Vec<V3> = points.iter().map(|_| [rand(), rand(), 0.0]).collect();
+        let phi = pot.build();
+        let mut bonds = 0.0;
+        for i in 0..points.len() {
+            for j in i + 1..points.len() {
+                let r0 = ((points[j][0] - points[i][0]).powi(2) + (points[j][1] - points[i][1]).powi(2)).sqrt();
+                if (r0 - A0).abs() < 1e-9 {
+                    let r = ((points[j][0] + u[j][0] - points[i][0] - u[i][0]).powi(2)
+                        + (points[j][1] + u[j][1] - points[i][1] - u[i][1]).powi(2))
+                    .sqrt();
+                    bonds += phi.energy(r) - phi.energy(A0);
+                }
+            }
+        }
+        let (e_rim, e_plain) = (with.potential_energy_at(&u), without.potential_energy_at(&u));
+        eprintln!("bond sum {bonds:.6e} eV; mesh with the rim {e_rim:.6e}, without {e_plain:.6e}");
+        assert!((e_rim - bonds).abs() < 1e-12 * bonds.abs().max(1e-30) + 1e-15, "{e_rim} against {bonds}");
+        assert!((e_plain - bonds).abs() > 0.05 * bonds.abs(), "{e_plain} against {bonds}");
     }
 
     /// A slab of M between two free close-packed edges, periodic along the rows: its lowest

@@ -108,7 +108,8 @@ impl LineSymbol {
 }
 
 /// One line's part: its points, the weights s_j of its second differences (√ of the least share
-/// of a bulk bond among the difference's two bonds: 1 inside, √½ along a free edge), K_l, and Q
+/// of a bulk bond among the difference's two bonds: 1 inside and along a free edge with its rim,
+/// √½ along an edge without), K_l, and Q
 /// factored (banded for an open line, dense for a closed one).
 struct Line {
     /// The line's points in order (a closed line's first two repeated at its end).
@@ -182,7 +183,9 @@ pub struct LineCorrection {
 impl LineCorrection {
     /// The corrections of `mesh` over its points `x` (the super-lattice of spacing `spacing`,
     /// periodic along `periodic` where that is non-zero) for cells of `n` × `n` atoms of
-    /// `material`, whose nearest-neighbour bonds give K_l; None if the fit for `n` fails.
+    /// `material`, whose nearest-neighbour bonds give K_l; None if the fit for `n` fails. A
+    /// bond between two `rim` nodes counts whole (the rim's bonds complete it,
+    /// `EdgeNetwork::rim`).
     pub fn new(
         x: &[V3],
         mesh: &CbTriangles,
@@ -190,6 +193,7 @@ impl LineCorrection {
         periodic: [f64; 2],
         n: usize,
         material: &CauchyBorn,
+        rim: &[bool],
     ) -> Result<Option<Self>, SeamError> {
         let Some(symbol) = LineSymbol::fit(n) else { return Ok(None) };
         let (pot, bonds, _) = material.parts();
@@ -208,7 +212,10 @@ impl LineCorrection {
                 *share.entry(key).or_insert(0.0) += t.area / bulk;
             }
         }
-        let bond = |a: usize, b: usize| share.get(&(a.min(b), a.max(b))).copied().unwrap_or(0.0);
+        let bond = |a: usize, b: usize| match share.get(&(a.min(b), a.max(b))) {
+            Some(_) if rim[a] && rim[b] => 1.0,
+            s => s.copied().unwrap_or(0.0),
+        };
         let (b1, b2) = (symbol.b1, symbol.b2);
         // Q = I + b₁L + b₂L² with L = tridiag(−1, 2, −1) (cyclic on a closed line): L² has
         // 6, −4, 1 on its diagonals (less at an open line's ends).

@@ -75,6 +75,44 @@ impl EdgeNetwork {
         Some(EdgeNetwork { edges, triangles, scale: a0 / h, a0, cutoff: pot.cutoff() })
     }
 
+    /// The rim's bonds (`docs/join2d.md` section 15): the edges of `mesh` on its free boundary
+    /// (in one triangle, both nodes `free`), each with the weight of the missing triangle beyond
+    /// it, which for the uniform super-lattice is the one triangle's own. The half cell beyond a
+    /// free edge, whose mass the rim already carries (`body::free_edge_masses`), holds atoms
+    /// bonded along the edge: these bonds are its stiffness along the edge. None as for
+    /// [`new`](Self::new).
+    pub fn rim(mesh: &CbTriangles, material: &CauchyBorn, free: &[bool]) -> Option<Self> {
+        let mut net = Self::new(mesh, material)?;
+        let mut count = std::collections::HashMap::new();
+        for t in &mesh.triangles {
+            for k in 0..3 {
+                let (a, b) = (t.nodes[k], t.nodes[(k + 1) % 3]);
+                *count.entry((a.min(b), a.max(b))).or_insert(0usize) += 1;
+            }
+        }
+        net.edges.retain(|&(a, b, _, _)| count.get(&(a, b)) == Some(&1) && free[a] && free[b]);
+        net.triangles.clear();
+        Some(net)
+    }
+
+    /// Adds a bound on each node's row sums of |stiffness| (per component, eV/Å²) about the
+    /// reference to `row`: 2 c (a0/h)² (|φ''(a0)| + |φ'(a0)|/a0) per bond at both of its nodes.
+    pub fn add_row_bounds(&self, material: &CauchyBorn, row: &mut [[f64; 2]]) {
+        let pot = material.parts().0;
+        let k = self.scale * self.scale * (pot.d2(self.a0).abs() + pot.d1(self.a0).abs() / self.a0);
+        for &(a, b, c, _) in &self.edges {
+            for n in [a, b] {
+                row[n][0] += 2.0 * c * k;
+                row[n][1] += 2.0 * c * k;
+            }
+        }
+    }
+
+    /// The bonds' node pairs.
+    pub fn pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.edges.iter().map(|e| (e.0, e.1))
+    }
+
     /// Deformed edge vectors ℓ = E + u_b − u_a.
     fn deformed(&self, u: &[V3]) -> Vec<[f64; 2]> {
         self.edges.iter().map(|&(a, b, _, e)| [e[0] + u[b][0] - u[a][0], e[1] + u[b][1] - u[a][1]]).collect()

@@ -238,6 +238,14 @@ impl SeamPlan {
             }
         }
         let material = CauchyBorn::new(analytic.build(), &geometry.lattice);
+        // M's free edges (the mesh's boundary less the seam's points) carry the rim: its mass
+        // above, its bonds along the edge here (docs/join2d.md section 15).
+        let mut rim = mesh.boundary_nodes(points.len());
+        seam.nodes.iter().for_each(|n| {
+            if let Node::Point(p) = *n {
+                rim[p] = false
+            }
+        });
         let body = match scene.dispersion() {
             Dispersion::None => MeshBody::new(points, mesh, material, point_mass),
             Dispersion::Mass => {
@@ -252,12 +260,13 @@ impl SeamPlan {
             }
             Dispersion::Lines => {
                 let n = scene.regions.cell[0];
-                let lines = LineCorrection::new(&points, &mesh, h, periodic, n, &material).map_err(layout)?.ok_or_else(|| {
+                let lines = LineCorrection::new(&points, &mesh, h, periodic, n, &material, &rim).map_err(layout)?.ok_or_else(|| {
                     input("coupling.dispersion", format!("no positive line correction fits cells of {n} atoms: use \"mass\" or \"none\""))
                 })?;
                 MeshBody::new(points, mesh, material, point_mass).with_lines(lines)
             }
-        };
+        }
+        .with_rim(&rim);
         let join = SeamJoin::new(seam, cell_atom, cells.len()).map_err(|k| {
             input(
                 "regions.transition_cells",
