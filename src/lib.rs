@@ -18,6 +18,7 @@ pub mod interrupt;
 pub mod lammps;
 pub mod lammps_input;
 pub mod lattice;
+pub mod linalg;
 pub mod material;
 pub mod md;
 pub mod mmmd;

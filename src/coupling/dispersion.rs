@@ -31,6 +31,7 @@
 //! factored once per line, one banded solve per line per force evaluation.
 
 use super::seam::{lattice_lines, CbTriangles, SeamError};
+use crate::linalg::ProfileCholesky;
 use crate::peridynamics::CauchyBorn;
 use crate::tensor::V3;
 
@@ -117,58 +118,7 @@ struct Line {
     closed: bool,
     weight: Vec<f64>,
     k: [[f64; 2]; 2],
-    q: Factor,
-}
-
-/// The Cholesky factor L (L Lᵀ = A) of an SPD matrix whose row i has no entries left of
-/// `first[i]`, row i stored as L[i][first[i] ..= i] from `offset[i]` on in one array.
-struct Factor {
-    first: Vec<usize>,
-    offset: Vec<usize>,
-    data: Vec<f64>,
-}
-
-impl Factor {
-    fn new(n: usize, entry: impl Fn(usize, usize) -> f64, first: Vec<usize>) -> Self {
-        let mut offset = Vec::with_capacity(n);
-        let mut data: Vec<f64> = Vec::new();
-        for i in 0..n {
-            let fi = first[i];
-            offset.push(data.len());
-            data.resize(data.len() + i - fi + 1, 0.0);
-            for j in fi..=i {
-                let k0 = fi.max(first[j]);
-                let s: f64 = (k0..j).map(|k| data[offset[i] + k - fi] * data[offset[j] + k - first[j]]).sum();
-                let aij = entry(i, j) - s;
-                data[offset[i] + j - fi] = if i == j { aij.sqrt() } else { aij / data[offset[j] + j - first[j]] };
-            }
-        }
-        Factor { first, offset, data }
-    }
-
-    /// Solves A x = c for both components in place.
-    fn solve(&self, c: &mut [[f64; 2]]) {
-        for i in 0..c.len() {
-            let (fi, row) = (self.first[i], &self.data[self.offset[i]..]);
-            let mut s = c[i];
-            for j in fi..i {
-                s[0] -= row[j - fi] * c[j][0];
-                s[1] -= row[j - fi] * c[j][1];
-            }
-            let d = row[i - fi];
-            c[i] = [s[0] / d, s[1] / d];
-        }
-        for i in (0..c.len()).rev() {
-            let (fi, row) = (self.first[i], &self.data[self.offset[i]..]);
-            let d = row[i - fi];
-            c[i] = [c[i][0] / d, c[i][1] / d];
-            let ci = c[i];
-            for j in fi..i {
-                c[j][0] -= row[j - fi] * ci[0];
-                c[j][1] -= row[j - fi] * ci[1];
-            }
-        }
-    }
+    q: ProfileCholesky,
 }
 
 /// The per-line corrections of one mesh.
@@ -204,17 +154,12 @@ impl LineCorrection {
             std::array::from_fn(|i| std::array::from_fn(|j| k_par * e[i] * e[j] + k_perp * (if i == j { 1.0 } else { 0.0 } - e[i] * e[j])))
         });
         // Each bond's share of the triangles beside it relative to a bulk bond's two.
-        let mut share = std::collections::HashMap::new();
+        let edges = mesh.edges();
         let bulk = 2.0 * mesh.triangles.iter().map(|t| t.area).fold(0.0, f64::max);
-        for t in &mesh.triangles {
-            for (p, q) in [(0, 1), (1, 2), (0, 2)] {
-                let key = (t.nodes[p].min(t.nodes[q]), t.nodes[p].max(t.nodes[q]));
-                *share.entry(key).or_insert(0.0) += t.area / bulk;
-            }
-        }
-        let bond = |a: usize, b: usize| match share.get(&(a.min(b), a.max(b))) {
+        let bond = |a: usize, b: usize| match edges.get(&(a.min(b), a.max(b))) {
             Some(_) if rim[a] && rim[b] => 1.0,
-            s => s.copied().unwrap_or(0.0),
+            Some(&(_, area)) => area / bulk,
+            None => 0.0,
         };
         let (b1, b2) = (symbol.b1, symbol.b2);
         // Q = I + b₁L + b₂L² with L = tridiag(−1, 2, −1) (cyclic on a closed line): L² has
@@ -241,7 +186,7 @@ impl LineCorrection {
                 }
             };
             let first = (0..m).map(|i| if line.closed { 0 } else { i.saturating_sub(2) }).collect();
-            let q = Factor::new(m, q_entry, first);
+            let q = ProfileCholesky::factor(first, q_entry, 0.0);
             let mut points = line.points;
             if line.closed {
                 points.extend_from_slice(&[points[0], points[1]]);

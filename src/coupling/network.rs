@@ -83,14 +83,8 @@ impl EdgeNetwork {
     /// [`new`](Self::new).
     pub fn rim(mesh: &CbTriangles, material: &CauchyBorn, free: &[bool]) -> Option<Self> {
         let mut net = Self::new(mesh, material)?;
-        let mut count = std::collections::HashMap::new();
-        for t in &mesh.triangles {
-            for k in 0..3 {
-                let (a, b) = (t.nodes[k], t.nodes[(k + 1) % 3]);
-                *count.entry((a.min(b), a.max(b))).or_insert(0usize) += 1;
-            }
-        }
-        net.edges.retain(|&(a, b, _, _)| count.get(&(a, b)) == Some(&1) && free[a] && free[b]);
+        let edges = mesh.edges();
+        net.edges.retain(|&(a, b, _, _)| edges.get(&(a, b)).is_some_and(|e| e.0 == 1) && free[a] && free[b]);
         net.triangles.clear();
         Some(net)
     }

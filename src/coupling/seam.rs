@@ -312,22 +312,28 @@ impl CbTriangles {
         e
     }
 
-    /// Nodes on the mesh's boundary (n nodes): both ends of every edge that only one triangle
-    /// has.
-    pub fn boundary_nodes(&self, n: usize) -> Vec<bool> {
-        let mut count: HashMap<(usize, usize), usize> = HashMap::new();
+    /// Every edge (a, b), a < b, with the number of triangles that have it and their summed
+    /// area.
+    pub fn edges(&self) -> HashMap<(usize, usize), (usize, f64)> {
+        let mut out: HashMap<(usize, usize), (usize, f64)> = HashMap::new();
         for t in &self.triangles {
             for k in 0..3 {
                 let (a, b) = (t.nodes[k], t.nodes[(k + 1) % 3]);
-                *count.entry((a.min(b), a.max(b))).or_default() += 1;
+                let e = out.entry((a.min(b), a.max(b))).or_default();
+                e.0 += 1;
+                e.1 += t.area;
             }
         }
+        out
+    }
+
+    /// Nodes on the mesh's boundary (n nodes): both ends of every edge that only one triangle
+    /// has.
+    pub fn boundary_nodes(&self, n: usize) -> Vec<bool> {
         let mut out = vec![false; n];
-        for (&(a, b), &c) in &count {
-            if c == 1 {
-                out[a] = true;
-                out[b] = true;
-            }
+        for (&(a, b), _) in self.edges().iter().filter(|(_, &(count, _))| count == 1) {
+            out[a] = true;
+            out[b] = true;
         }
         out
     }

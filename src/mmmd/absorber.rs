@@ -18,6 +18,7 @@
 //! interface and needs no taper there); the damping rate ramps in the distance to M, which
 //! makes the corners, where two sides' ramps meet, follow from the distance itself.
 
+use crate::linalg::ProfileCholesky;
 use crate::tensor::V3;
 
 /// Knots between the end of the damping and the T | M interface.
@@ -33,59 +34,11 @@ fn bspline(s: f64) -> f64 {
     (p(3.0 - a) - 6.0 * p(2.0 - a) + 15.0 * p(1.0 - a)) / 120.0
 }
 
-/// The Cholesky factor L (L Lᵀ = A) of a symmetric positive definite matrix whose row i has
-/// no entries left of column `first[i]` (its profile, or skyline: the factor fills within
-/// it), rows stored as L[i][first[i] ..= i], the diagonal's inverse apart (the per-step path
-/// divides nothing).
-struct Band {
-    first: Vec<usize>,
-    rows: Vec<Vec<f64>>,
-    inv_diag: Vec<f64>,
-}
-
-impl Band {
-    /// Factors the matrix whose entries `a(i, j)` in the profile (first[i] ≤ j ≤ i) are
-    /// given, plus a ridge of 1e-9 of the largest diagonal entry, which keeps basis functions
-    /// with little data solvable (their coefficients then stay near zero).
-    fn factor(first: Vec<usize>, a: impl Fn(usize, usize) -> f64) -> Self {
-        let n = first.len();
-        let ridge = 1e-9 * (0..n).map(|i| a(i, i)).fold(0.0, f64::max);
-        let mut rows: Vec<Vec<f64>> = Vec::with_capacity(n);
-        for i in 0..n {
-            let fi = first[i];
-            let mut row = vec![0.0; i - fi + 1];
-            for j in fi..=i {
-                let k0 = fi.max(first[j]);
-                let rj = if j == i { &row[..] } else { &rows[j][..] };
-                let s: f64 = (k0..j).map(|k| row[k - fi] * rj[k - first[j]]).sum();
-                let aij = a(i, j) + if i == j { ridge } else { 0.0 };
-                row[j - fi] = if i == j { (aij - s).sqrt() } else { (aij - s) / rows[j][j - first[j]] };
-            }
-            rows.push(row);
-        }
-        let inv_diag = rows.iter().map(|r| 1.0 / r[r.len() - 1]).collect();
-        Band { first, rows, inv_diag }
-    }
-
-    /// Solves A c = c in place: L y = c, then Lᵀ c = y, within the profile.
-    fn solve(&self, c: &mut [f64]) {
-        for i in 0..c.len() {
-            let (row, fi) = (&self.rows[i], self.first[i]);
-            let mut s = c[i];
-            for j in fi..i {
-                s -= row[j - fi] * c[j];
-            }
-            c[i] = s * self.inv_diag[i];
-        }
-        for i in (0..c.len()).rev() {
-            c[i] *= self.inv_diag[i];
-            let ci = c[i];
-            let (row, fi) = (&self.rows[i], self.first[i]);
-            for j in fi..i {
-                c[j] -= row[j - fi] * ci;
-            }
-        }
-    }
+/// The normal matrix's factor: A plus a ridge of 1e-9 of A's largest diagonal entry, which
+/// keeps basis functions with little data solvable (their coefficients then stay near zero).
+fn factor_normal(first: Vec<usize>, a: impl Fn(usize, usize) -> f64) -> ProfileCholesky {
+    let ridge = 1e-9 * (0..first.len()).map(|i| a(i, i)).fold(0.0, f64::max);
+    ProfileCholesky::factor(first, a, ridge)
 }
 
 /// The SPAN basis functions at knot coordinate `t` (positions over the knot spacing from
@@ -101,7 +54,7 @@ fn basis_at(t: f64, nb: usize) -> (usize, [f64; SPAN]) {
 struct Grid {
     /// Per atom: index of its first basis function and the six values.
     basis: Vec<(usize, [f64; SPAN])>,
-    band: Band,
+    band: ProfileCholesky,
 }
 
 impl Grid {
@@ -115,13 +68,13 @@ impl Grid {
                 }
             }
         }
-        Grid { basis, band: Band::factor((0..nb).map(|i| i.saturating_sub(SPAN - 1)).collect(), |i, j| a[i][j]) }
+        Grid { basis, band: factor_normal((0..nb).map(|i| i.saturating_sub(SPAN - 1)).collect(), |i, j| a[i][j]) }
     }
 
     /// The fit's coefficients of `v` into `c`.
     fn solve(&self, v: &[f64], c: &mut Vec<f64>) {
         c.clear();
-        c.resize(self.band.rows.len(), 0.0);
+        c.resize(self.band.len(), 0.0);
         // Bᵀ v, summed in registers over the runs of atoms that share their first basis
         // function (through memory, each atom waited for the previous one's stores).
         let (mut first, mut acc) = (usize::MAX, [0.0; SPAN]);
@@ -140,7 +93,7 @@ impl Grid {
             }
         }
         flush(c, first, &acc);
-        self.band.solve(c);
+        self.band.solve_one(c);
     }
 
     /// The fitted field at atom `i` from the coefficients `c`.
@@ -288,7 +241,7 @@ impl Damper for Absorber {
 struct Grid2 {
     basis: Vec<([usize; SPAN * SPAN], [f64; SPAN * SPAN])>,
     weight: Vec<f64>,
-    band: Band,
+    band: ProfileCholesky,
 }
 
 impl Grid2 {
@@ -347,13 +300,13 @@ impl Grid2 {
                 }
             }
         }
-        let band = Band::factor(first.clone(), |i, j| a[i][j - first[i]]);
+        let band = factor_normal(first.clone(), |i, j| a[i][j - first[i]]);
         Grid2 { basis, weight: weight.to_vec(), band }
     }
 
     /// The coefficients of the fit to the data `v` (one component, by data point) into `c`.
     fn solve(&self, v: impl Iterator<Item = f64>, c: &mut Vec<f64>) {
-        let kept = self.band.rows.len();
+        let kept = self.band.len();
         c.clear();
         c.resize(kept + 1, 0.0);
         for (((idx, b), w), vi) in self.basis.iter().zip(&self.weight).zip(v) {
@@ -363,7 +316,7 @@ impl Grid2 {
             }
         }
         c[kept] = 0.0;
-        self.band.solve(&mut c[..kept]);
+        self.band.solve_one(&mut c[..kept]);
     }
 
     /// The fitted field at data point `i`.
@@ -473,35 +426,6 @@ mod tests {
         // Three quarters along the ramp γ ≈ 5.6 ps⁻¹: after 1 ps the zig-zag is gone there.
         assert!(zig[150].abs() < 1e-2, "{}", zig[150]);
         assert!(abs.removed() > 0.0);
-    }
-
-    /// The profile Cholesky against the matrix it factors: a symmetric positive definite
-    /// matrix with rows of varying first columns (an arrow-and-band pattern), A c = b solved
-    /// to round-off.
-    #[test]
-    fn profile_cholesky_solves_its_matrix() {
-        let n: usize = 40;
-        let first: Vec<usize> = (0..n).map(|i| if i % 7 == 3 { 0 } else { i.saturating_sub(1 + i % 4) }).collect();
-        let a = |i: usize, j: usize| -> f64 {
-            let (i, j) = (i.max(j), i.min(j));
-            if j < first[i] {
-                0.0
-            } else if i == j {
-                10.0 + i as f64 * 0.1
-            } else {
-                ((i * 31 + j * 17) % 11) as f64 / 11.0 - 0.5
-            }
-        };
-        let band = Band::factor(first.clone(), a);
-        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-        let mut c = b.clone();
-        band.solve(&mut c);
-        // The ridge (1e-9 of the largest diagonal) perturbs A by that much: the residual is
-        // the ridge's, 1e-8 of |b| here.
-        for (i, bi) in b.iter().enumerate() {
-            let ac: f64 = (0..n).map(|j| a(i, j) * c[j]).sum();
-            assert!((ac - bi).abs() < 1e-7, "row {i}: {ac} vs {bi}");
-        }
     }
 
     /// The 2-D damper never adds energy: on a frame of atoms and M's points (the layout of the

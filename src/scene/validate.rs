@@ -192,17 +192,19 @@ impl Scene {
     }
 
     fn validate_coupling(&self) -> Check {
-        if self.coupling.dispersion.is_some_and(|d| d != super::Dispersion::None) && self.is_pure_pd() {
-            return Err(SceneError::new(
-                "coupling.dispersion",
-                "a pure-PD scene moves the state-based PD body, whose dispersion peridynamics.stabilization sets; \"mass\" and \"lines\" are the coupled run's 2-D mesh's: leave it out",
-            ));
-        }
-        if self.coupling.dispersion.is_some_and(|d| d != super::Dispersion::None) && self.lattice.kind == LatticeKind::Chain {
-            return Err(SceneError::new(
-                "coupling.dispersion",
-                "\"mass\" and \"lines\" are M's 2-D mesh's (the chain's PD body corrects its dispersion with peridynamics.stabilization instead); use \"none\" or leave it out",
-            ));
+        if self.coupling.dispersion.is_some_and(|d| d != super::Dispersion::None) {
+            if self.is_pure_pd() {
+                return Err(SceneError::new(
+                    "coupling.dispersion",
+                    "a pure-PD scene moves the state-based PD body, whose dispersion peridynamics.stabilization sets; \"mass\" and \"lines\" are the coupled run's 2-D mesh's: leave it out",
+                ));
+            }
+            if self.lattice.kind == LatticeKind::Chain {
+                return Err(SceneError::new(
+                    "coupling.dispersion",
+                    "\"mass\" and \"lines\" are M's 2-D mesh's (the chain's PD body corrects its dispersion with peridynamics.stabilization instead); use \"none\" or leave it out",
+                ));
+            }
         }
         let Some(pads) = self.coupling.pad_atoms else { return Ok(()) };
         if self.interface() != InterfaceKind::Displacement {

@@ -482,17 +482,7 @@ pub struct Edges {
 /// The first unstable Δt on a scan from md/100 to 1.3 md in steps of md/1000, bisected to
 /// 1e-9 md; None if none is unstable.
 fn first(md: f64, unstable: impl Fn(f64) -> bool) -> Option<f64> {
-    let up = (10..=1300).map(|j| j as f64 * md / 1000.0).find(|&dt| unstable(dt))?;
-    let (mut lo, mut hi) = (up - md / 1000.0, up);
-    while hi - lo > 1e-9 * md {
-        let mid = 0.5 * (lo + hi);
-        if unstable(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    Some(0.5 * (lo + hi))
+    super::theory::first_failure(10..=1300, md / 1000.0, 1e-9 * md, |dt| !unstable(dt))
 }
 
 impl LinearChain {

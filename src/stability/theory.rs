@@ -132,18 +132,18 @@ pub fn uniaxial(axis: Axis, eps: f64) -> M3 {
 /// The first strain in (0, `hi`] at which `stable` turns false: a scan in steps of `hi`/400,
 /// then bisection to 1e-9; `None` if it holds throughout.
 pub fn onset(hi: f64, stable: impl Fn(f64) -> bool) -> Option<f64> {
-    let step = hi / 400.0;
-    let mut lo = 0.0;
-    let mut up = (1..=400).map(|k| k as f64 * step).find(|&e| {
-        let ok = stable(e);
-        if ok {
-            lo = e;
-        }
-        !ok
-    })?;
-    while up - lo > 1e-9 {
+    first_failure(1..=400, hi / 400.0, 1e-9, stable)
+}
+
+/// The first x at which `holds` fails: a scan over x = k `step` for k in `ks`, then bisection
+/// between the scan's last holding point and its first failing one to a width `tol`; `None` if
+/// it holds throughout.
+pub fn first_failure(ks: std::ops::RangeInclusive<usize>, step: f64, tol: f64, holds: impl Fn(f64) -> bool) -> Option<f64> {
+    let k = ks.into_iter().find(|&k| !holds(k as f64 * step))?;
+    let (mut lo, mut up) = ((k - 1) as f64 * step, k as f64 * step);
+    while up - lo > tol {
         let mid = 0.5 * (lo + up);
-        if stable(mid) {
+        if holds(mid) {
             lo = mid;
         } else {
             up = mid;
