@@ -27,6 +27,15 @@ struct Found {
     /// The `lmp` executable, for validating commands in a child process.
     lmp: Option<PathBuf>,
     defines: Vec<String>,
+    /// The MPI that LAMMPS links, for peribridge's own MPI calls (`src/lammps/mpi_shim.c`).
+    mpi: Option<Mpi>,
+}
+
+/// Where an MPI's header and library are.
+struct Mpi {
+    include: Vec<PathBuf>,
+    lib_dirs: Vec<PathBuf>,
+    libs: Vec<String>,
 }
 
 fn main() {
@@ -77,6 +86,7 @@ fn main() {
 
     println!("cargo:rustc-link-search=native={}", found.lib_dir.display());
     println!("cargo:rustc-link-lib=dylib=lammps");
+    build_mpi_shim(found.mpi.as_ref());
     // DT_RPATH (not RUNPATH): it also covers the dependencies of liblammps (libmpi.so.12 of
     // the mpich wheel), which RUNPATH would not.
     let mut rpath = vec![found.lib_dir.clone()];
@@ -103,7 +113,7 @@ fn from_lammps_dir() -> Option<Found> {
     match (include_dir, lib_dir) {
         (Some(include_dir), Some(lib_dir)) => {
             let lmp = ["bin/lmp", "lmp", "build/lmp"].iter().map(|p| root.join(p)).find(|p| p.exists());
-            Some(Found { source: "LAMMPS_DIR", include_dir, lib_dir, extra_rpath: vec![], lmp, defines: bigbig_define() })
+            Some(Found { source: "LAMMPS_DIR", include_dir, lib_dir, extra_rpath: vec![], lmp, defines: bigbig_define(), mpi: mpicc() })
         }
         _ => panic!(
             "\n\nperibridge: LAMMPS_DIR={} has no library.h (looked in include/lammps, include, src) \
@@ -146,7 +156,7 @@ fn from_pkg_config() -> Option<Found> {
         // A stale .pc (the wheel's names its build-time prefix) is skipped, not trusted.
         Some(include_dir) if has_lib(&libdir) => {
             let lmp = ["/usr/bin/lmp", "/usr/bin/lmp_serial"].iter().map(PathBuf::from).find(|p| p.exists());
-            Some(Found { source: "pkg-config", include_dir, lib_dir: libdir, extra_rpath: vec![], lmp, defines })
+            Some(Found { source: "pkg-config", include_dir, lib_dir: libdir, extra_rpath: vec![], lmp, defines, mpi: mpicc() })
         }
         _ => {
             println!("cargo:warning=pkg-config liblammps points at a missing library.h or liblammps.so; ignored");
@@ -185,7 +195,50 @@ fn from_venv(venv: &Path) -> Option<Found> {
         extra_rpath: vec![venv.join("lib")],
         lmp,
         defines: vec!["LAMMPS_SMALLBIG".into()],
+        // The mpich wheel LAMMPS's wheel depends on: its mpi.h and libmpi.so.12.
+        mpi: Some(Mpi { include: vec![venv.join("include")], lib_dirs: vec![venv.join("lib")], libs: vec!["mpi".into()] })
+            .filter(|m| m.include[0].join("mpi.h").exists()),
     })
+}
+
+/// The MPI of `mpicc` (`MPICC` if set), from `mpicc -show`: for a LAMMPS built by the user,
+/// whose MPI is the one its build found. None without one (LAMMPS then runs serially only).
+fn mpicc() -> Option<Mpi> {
+    println!("cargo:rerun-if-env-changed=MPICC");
+    let cc = env::var("MPICC").unwrap_or_else(|_| "mpicc".into());
+    let out = Command::new(&cc).arg("-show").output().ok().filter(|o| o.status.success())?;
+    let mut mpi = Mpi { include: vec![], lib_dirs: vec![], libs: vec![] };
+    for flag in String::from_utf8_lossy(&out.stdout).split_whitespace() {
+        if let Some(d) = flag.strip_prefix("-I") {
+            mpi.include.push(d.into());
+        } else if let Some(d) = flag.strip_prefix("-L") {
+            mpi.lib_dirs.push(d.into());
+        } else if let Some(l) = flag.strip_prefix("-l") {
+            mpi.libs.push(l.into());
+        }
+    }
+    (!mpi.libs.is_empty()).then_some(mpi)
+}
+
+/// Compiles the MPI shim against `mpi` and links its library; cfg `peribridge_mpi` tells the
+/// crate it is there. Without an MPI, the crate's MPI world is a single rank.
+fn build_mpi_shim(mpi: Option<&Mpi>) {
+    println!("cargo::rustc-check-cfg=cfg(peribridge_mpi)");
+    println!("cargo:rerun-if-changed=src/lammps/mpi_shim.c");
+    let Some(mpi) = mpi else { return };
+    let mut build = cc::Build::new();
+    build.file("src/lammps/mpi_shim.c").warnings(true);
+    for d in &mpi.include {
+        build.include(d);
+    }
+    build.compile("peribridge_mpi_shim");
+    for d in &mpi.lib_dirs {
+        println!("cargo:rustc-link-search=native={}", d.display());
+    }
+    for l in &mpi.libs {
+        println!("cargo:rustc-link-lib=dylib={l}");
+    }
+    println!("cargo:rustc-cfg=peribridge_mpi");
 }
 
 fn find_libclang(venv: &Path) -> Option<PathBuf> {

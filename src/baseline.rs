@@ -113,7 +113,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
             profiles.push((step / per_macro, u));
         }
         let Some(&next) = stops.iter().find(|&&s| s > step) else { break };
-        if crate::interrupt::requested() {
+        if crate::interrupt::requested_on_any(&lmp)? {
             bar.finish_and_clear();
             return Err(crate::interrupt::Interrupted(format!(
                 "interrupted at MD step {step}; a baseline is not resumable: its partial directory is removed, run it again"

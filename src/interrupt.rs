@@ -35,6 +35,13 @@ pub fn requested() -> bool {
     flag().load(Ordering::Relaxed)
 }
 
+/// Whether a signal has arrived on any rank of `lmp`'s job: every rank must call it at the
+/// same stop (under `mpirun` the ranks get the signal at different moments, and must stop at
+/// one step together); one rank alone asks nothing of MPI.
+pub fn requested_on_any(lmp: &crate::lammps::Lammps) -> crate::lammps::Result<bool> {
+    lmp.world()?.any(requested())
+}
+
 /// Whether `e` is an [`Interrupted`].
 pub fn is(e: &anyhow::Error) -> bool {
     e.downcast_ref::<Interrupted>().is_some()

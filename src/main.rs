@@ -257,7 +257,6 @@ fn under_mpi(command: &Command) -> anyhow::Result<bool> {
     };
     match command {
         Command::Run { scene: Some(scene), .. } if load(scene)?.is_pure_pd() => Ok(peribridge::parallel::is_writer()),
-        Command::Run { .. } => serial("a coupled run (`peribridge run`)"),
         Command::Rk { .. } => serial("`peribridge rk`"),
         Command::Sweep { .. } => serial("`peribridge sweep`"),
         Command::Stability { .. } => serial("`peribridge stability`"),
@@ -303,10 +302,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                         ))
                         .into());
                     }
+                    if scratch.is_some() {
+                        // Another rank than 0: alongside rank 0, into its scratch directory.
+                        peribridge::run::coupled::resume_alongside(&target, &stand_in(target.clone()), &opts)?;
+                        return Ok(());
+                    }
                     peribridge::run::coupled::resume(&target, &opts)?
                 }
                 (Some(scene), None) => {
                     let s = load(&scene)?;
+                    let mut opts = opts;
+                    if scratch.is_some() {
+                        opts.out = Some(stand_in(opts.out.unwrap_or_else(|| peribridge::run::default_out(&s))));
+                    }
                     peribridge::run::run_from(&s, &opts, peribridge::run::checkpoint::SceneSource::of_file(&scene))?
                 }
                 (None, None) => unreachable!("clap requires a scene or --resume"),
@@ -549,25 +557,37 @@ fn main() -> ExitCode {
         default_hook(info)
     }));
     let cli = Cli::parse();
-    if !peribridge::parallel::is_writer() {
-        // Rank 0 speaks for the job (src/parallel.rs).
-        let _ = peribridge::parallel::silence();
+    let (rank, size) = peribridge::parallel::launcher();
+    if size > 1 {
+        if rank != 0 {
+            // Rank 0 speaks for the job (src/parallel.rs).
+            let _ = peribridge::parallel::silence();
+        }
+        if let Err(e) = peribridge::lammps::start_mpi(rank, size) {
+            eprintln!("peribridge: error: {e}");
+            return ExitCode::from(1);
+        }
     }
-    let result = run(cli);
-    // Every LAMMPS instance is closed by now: end MPI, which removes MPICH's shared-memory
-    // segment (left in /dev/shm by every process otherwise).
-    peribridge::lammps::finalize_mpi();
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
+    let code = match run(cli) {
+        Ok(()) => 0,
         Err(e) => {
             eprintln!("peribridge: error: {e:#}");
             if e.downcast_ref::<InputError>().is_some() {
-                ExitCode::from(2)
+                2
             } else if e.downcast_ref::<peribridge::interrupt::Interrupted>().is_some() {
-                ExitCode::from(130)
+                130
             } else {
-                ExitCode::from(1)
+                1
             }
         }
+    };
+    // Under mpirun every rank ends with the job's code (a rank that stopped alone ends the job).
+    let agreed = peribridge::lammps::finish_mpi_job(code);
+    if agreed != code && code == 0 {
+        eprintln!("peribridge: error: another rank failed (exit {agreed}); its output went to /dev/null: run without mpirun to see it");
     }
+    // Every LAMMPS instance is closed by now: end MPI, which removes MPICH's shared-memory
+    // segment (left in /dev/shm by every process otherwise).
+    peribridge::lammps::finalize_mpi();
+    ExitCode::from(agreed)
 }

@@ -1,12 +1,15 @@
 //! `mpirun -np 2 peribridge …` with the MPICH of the `lammps[mpi]` wheel (src/parallel.rs,
-//! docs/mpi.md): LAMMPS on both ranks, rank 0 alone writing and speaking, the serial run's
-//! figures.
+//! src/coupling/ranks.rs, docs/mpi.md): LAMMPS on both ranks, rank 0 alone writing and
+//! speaking and stepping the coupled run's continuum, the serial run's figures.
 //!
 //! Tolerances: the chain's forces and energies are sums of two terms per atom, which LAMMPS's
 //! decomposition leaves in the same order, so the 1-D baseline must match bit for bit. In 2-D
 //! an atom's six pair terms are summed in another order where its neighbours sit across the
 //! ranks' boundary (ghost atoms): round-off of 1e-16 per term, carried linearly by a small
 //! pulse over 2 ps, measured 5e-11 of E0; the bound is 1e-9 of E0 on every energy sample.
+//! The coupled runs hand T's atoms to rank 0 with their exact bits, so they inherit exactly
+//! these round-offs: bit for bit in 1-D (checked also across an interruption on one rank
+//! count and its resumption on the other), and the same bound in 2-D.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -18,6 +21,13 @@ fn mpirun() -> PathBuf {
     let m = lmp.parent().expect("lmp has a directory").join("mpirun");
     assert!(m.is_file(), "no mpirun next to {} (the wheel's MPICH)", lmp.display());
     m
+}
+
+/// The tests of this file one at a time: each runs two ranks on the machine's cores, and
+/// counts the scratch directories ranks leave in the shared temporary directory.
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|p| p.into_inner())
 }
 
 fn on_two_ranks(args: &[&str]) -> Output {
@@ -43,6 +53,7 @@ fn scratch_left() -> usize {
 
 #[test]
 fn baselines_on_two_ranks_give_the_serial_figures_with_one_writer() {
+    let _one = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let before = scratch_left();
     for (scene, bound) in [("configs/wave1d.toml", 0.0), ("configs/wave2d-small.toml", 1e-9)] {
@@ -69,30 +80,139 @@ fn baselines_on_two_ranks_give_the_serial_figures_with_one_writer() {
     assert_eq!(left.len(), 2, "only the two run directories: {left:?}");
 }
 
-/// Refusals come once, with the serial run's exit code, and leave nothing: bad input, and a
-/// coupled run (serial so far).
+/// Refusals come once, with the serial run's exit code, and leave nothing: bad input, a
+/// command that is serial so far, and a refusal only rank 0 can make (its run directory
+/// exists; the other ranks write elsewhere), which once left rank 1 waiting in LAMMPS's open.
 #[test]
 fn refusals_under_mpirun_come_once_with_nothing_left() {
+    let _one = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
-    for (args, says) in
-        [(vec!["baseline", "tests/bad_scenes/negative_a0.toml"], "lattice.a0"), (vec!["run", "configs/wave1d.toml"], "serial so far")]
-    {
-        let out = tmp.path().join("x");
+    let taken = tmp.path().join("taken");
+    std::fs::create_dir(&taken).unwrap();
+    std::fs::write(taken.join("mine"), "").unwrap();
+    for (args, says, out) in [
+        (vec!["baseline", "tests/bad_scenes/negative_a0.toml"], "lattice.a0", tmp.path().join("x")),
+        (vec!["rk", "configs/wave1d.toml", "--kh", "0.5", "--out"], "serial so far", tmp.path().join("x")),
+        (vec!["baseline", "configs/wave1d.toml"], "exists", taken.clone()),
+        (vec!["run", "configs/wave1d.toml"], "exists", taken.clone()),
+    ] {
         let mut all = args.clone();
-        all.extend(["--quiet", "--out", out.to_str().unwrap()]);
+        if all.last() != Some(&"--out") {
+            all.extend(["--quiet", "--out"]);
+        }
+        all.push(out.to_str().unwrap());
+        let t0 = std::time::Instant::now();
         let o = on_two_ranks(&all);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert_eq!(err.matches("peribridge: error").count(), 1, "{args:?}: {err}");
         assert!(err.contains(says), "{args:?}: {err}");
-        assert!(!out.exists());
+        assert!(t0.elapsed().as_secs_f64() < 15.0, "{args:?}: the ranks did not stop together");
+        assert!(out == taken || !out.exists());
     }
+    assert!(taken.join("mine").exists(), "the existing directory was touched");
+}
+
+/// A scene file in `dir`: `configs/wave1d.toml` with `edit` applied to its text.
+fn wave1d_with(dir: &Path, name: &str, edit: impl Fn(String) -> String) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, edit(std::fs::read_to_string("configs/wave1d.toml").unwrap())).unwrap();
+    path
+}
+
+/// The coupled runs on two ranks: wave1d bit for bit, wave2d-small within the baseline's
+/// round-off bound; one writer, one report, the traffic recorded, nothing left behind.
+#[test]
+fn coupled_runs_on_two_ranks_give_the_serial_figures() {
+    let _one = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let before = scratch_left();
+    for (scene, bound) in [("configs/wave1d.toml", 0.0), ("configs/wave2d-small.toml", 1e-9)] {
+        let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
+        let _ = std::fs::remove_dir_all(&one);
+        let _ = std::fs::remove_dir_all(&two);
+        let o = serial(&["run", scene, "--quiet", "--out", one.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = on_two_ranks(&["run", scene, "--quiet", "--out", two.to_str().unwrap()]);
+        assert!(o.status.success(), "{scene}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(String::from_utf8_lossy(&o.stdout).matches("plots:").count(), 1, "{scene}: one rank reports");
+        let log = std::fs::read_to_string(two.join("log.lammps")).unwrap();
+        assert!(log.contains("on 2 procs"), "{scene}: LAMMPS did not run on both ranks");
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(two.join("summary.json")).unwrap()).unwrap();
+        let mpi = &summary["metrics"]["mpi"];
+        assert_eq!(mpi["ranks"], 2, "{scene}: {mpi}");
+        assert_eq!(mpi["messages_per_step"], 2.0, "{scene}: one message each way per step: {mpi}");
+        let worst = worst_difference(&one, &two);
+        eprintln!("{scene}: coupled, largest energy difference, 2 ranks against 1: {worst:.2e} of E0; traffic {mpi}");
+        assert!(worst <= bound, "{scene}: {worst} of E0 (bound {bound})");
+    }
+    assert_eq!(scratch_left(), before, "a rank's scratch directory was left behind");
+}
+
+fn worst_difference(one: &Path, two: &Path) -> f64 {
+    let (a, b) = (energies(one), energies(two));
+    assert_eq!(a.len(), b.len());
+    let e0 = a[0][4];
+    a.iter().zip(&b).flat_map(|(x, y)| x.iter().zip(y).skip(1).map(|(p, q)| (p - q).abs() / e0)).fold(0.0, f64::max)
+}
+
+/// Interrupted on one rank count and resumed on the other, both ways, the run is the
+/// uninterrupted serial one bit for bit. SIGINT goes to the launcher (which passes it on) once
+/// the first checkpoint is there, so the run is mid-way when it arrives.
+#[test]
+fn a_run_interrupted_on_n_ranks_resumes_on_m() {
+    let _one = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = wave1d_with(tmp.path(), "ck.toml", |t| t.replacen("[output]", "[output]\ncheckpoint_interval = 2.0", 1));
+    let whole = tmp.path().join("whole");
+    assert!(serial(&["run", scene.to_str().unwrap(), "--quiet", "--out", whole.to_str().unwrap()]).status.success());
+    for (start, resume) in [(2, 1), (1, 2)] {
+        let out = tmp.path().join(format!("from{start}"));
+        let mut cmd = if start == 2 { Command::new(mpirun()) } else { Command::new(BIN) };
+        if start == 2 {
+            cmd.args(["-np", "2", BIN]);
+        }
+        let mut child = cmd.args(["run", scene.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()]).spawn().unwrap();
+        let first = tmp.path().join(format!(".from{start}.partial/checkpoint.json"));
+        let t0 = std::time::Instant::now();
+        while !first.exists() && t0.elapsed().as_secs() < 60 {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+        assert_eq!(child.wait().unwrap().code(), Some(130), "from {start} rank(s): not interrupted");
+        let args = ["run", "--resume", out.to_str().unwrap(), "--quiet"];
+        let o = if resume == 2 { on_two_ranks(&args) } else { serial(&args) };
+        assert!(o.status.success(), "resumed on {resume}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(worst_difference(&whole, &out), 0.0, "{start} → {resume} ranks: not the serial run");
+    }
+}
+
+/// A blow-up of M on rank 0 stops every rank at the same step, with the serial diagnosis,
+/// once, and no directory.
+#[test]
+fn a_blow_up_on_rank_0_stops_all_ranks_with_its_diagnosis() {
+    let _one = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = wave1d_with(tmp.path(), "blow.toml", |t| {
+        let t = t.replace("macro_step = 0.006", "macro_step = 0.2");
+        let t = t.replace("profiles = [2250, 5000]", "profiles = [10]");
+        t.replacen("energy_interval = 0.03", "energy_interval = 0.2", 1)
+    });
+    let out = tmp.path().join("b");
+    let o = on_two_ranks(&["run", scene.to_str().unwrap(), "--quiet", "--force", "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.matches("peribridge: error").count(), 1, "{err}");
+    assert!(err.contains("blew up") && err.contains("point 1"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(left.len(), 1, "only the scene file: {left:?}");
 }
 
 /// An `mpirun` of another MPI starts singletons that each see a world of one: refused, not run
 /// twice. Its launcher's environment (Open MPI's) is what tells them apart.
 #[test]
 fn an_mpirun_of_another_mpi_is_caught() {
+    let _one = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x");
     let o = Command::new(BIN)

@@ -10,6 +10,7 @@ pub mod dispersion;
 pub mod interface;
 pub mod macro_side;
 pub mod network;
+pub mod ranks;
 pub mod seam;
 pub mod stadium;
 pub mod zone;
@@ -29,6 +30,8 @@ pub const ZONE_FIX: &str = "transition";
 /// zone's free single-rate cells under `fix nve`, and the zone behind a `fix external
 /// pf/callback`. Configure the zone (steps, filter, join) before: it decides which
 /// cells LAMMPS integrates. The zone stays readable through the returned handle between runs.
+/// On more than one rank, rank 0 steps the zone for all ([`ranks`]); the others' zone is
+/// only the map of which atoms to hand over, and stays as it was made.
 pub fn attach(lmp: &mut Lammps, zone: TransitionZone, atomistic: &[Tag]) -> Result<Rc<RefCell<TransitionZone>>> {
     let t_ids: Vec<Tag> = zone.tags.iter().flatten().copied().collect();
     crate::md::user::define_groups(lmp, atomistic, &t_ids)?;
@@ -41,7 +44,12 @@ pub fn attach(lmp: &mut Lammps, zone: TransitionZone, atomistic: &[Tag]) -> Resu
         lmp.command("fix integrate integrated nve")?;
     }
     let zone = Rc::new(RefCell::new(zone));
-    let shared = Rc::clone(&zone);
-    lmp.callback_fix(ZONE_FIX, "transition", move |step| shared.borrow_mut().callback(step))?;
+    let world = lmp.world()?;
+    if world.size() == 1 {
+        let shared = Rc::clone(&zone);
+        lmp.callback_fix(ZONE_FIX, "transition", move |step| shared.borrow_mut().callback(step))?;
+    } else {
+        lmp.callback_fix(ZONE_FIX, "transition", ranks::callback(&zone, world))?;
+    }
     Ok(zone)
 }

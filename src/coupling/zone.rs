@@ -70,6 +70,8 @@ pub struct TransitionZone {
     pub atomwise: bool,
     /// Wall seconds spent in the callback (the coupler's share of a run).
     pub seconds: f64,
+    /// What crossed between ranks under MPI ([`super::ranks`]).
+    pub traffic: super::ranks::Traffic,
     /// Accelerations a^n of each cell (from the step's finishing kick, reused to start the next).
     acc: Vec<Accelerations>,
     /// Cells frozen as the paper's filter (Eq. 26), with their reference S⁰.
@@ -212,6 +214,7 @@ impl TransitionZone {
             own: Vec::new(),
             joined_lammps: Vec::new(),
             read: Vec::new(),
+            traffic: Default::default(),
         }
     }
 
@@ -292,6 +295,17 @@ impl TransitionZone {
         Ok(())
     }
 
+    /// The LAMMPS ids a call reads, for the ranks that hand the atoms over
+    /// ([`super::ranks`]): those of every call (the cells read each step, and the pads), the
+    /// rest of the zone's, and the period of the MD steps that read every atom (the
+    /// absorber's); the first call of every `run` (its set-up, or the first step) reads all.
+    pub fn reads(&mut self) -> (Vec<Tag>, Vec<Tag>, Option<i64>) {
+        self.plan();
+        let every: Vec<Tag> = self.read.iter().flat_map(|&c| self.tags[c].iter().copied()).chain(self.pads.iter().copied()).collect();
+        let rest = (0..self.cells.len()).filter(|c| !self.read.contains(c)).flat_map(|c| self.tags[c].iter().copied()).collect();
+        (every, rest, self.absorber.is_some().then_some(self.absorb_every))
+    }
+
     /// The `fix external` callback: one velocity-Verlet step of every cell (timed).
     pub fn callback(&mut self, s: &mut ExternalStep<'_>) -> CallbackResult {
         let t0 = std::time::Instant::now();
@@ -368,6 +382,9 @@ impl TransitionZone {
                     }
                 }
                 self.write_pads(s);
+            } else {
+                // Under MPI the ranks' atoms may come in another order than at the last call.
+                self.map_locals(s.ids, Cells::Read)?;
             }
             // A run's set-up (`pre yes`) recomputes the forces: the join's part goes in again.
             for &(c, k, f) in &self.external {

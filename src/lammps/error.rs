@@ -18,6 +18,9 @@ pub enum LammpsError {
     /// The caller passed something LAMMPS cannot take (an interior NUL, a mismatched length…).
     #[error("invalid argument to LAMMPS: {0}")]
     Argument(String),
+    /// peribridge's own MPI calls (src/lammps/mpi.rs) failed, or use another MPI than LAMMPS.
+    #[error("MPI: {0}")]
+    Mpi(String),
     /// Validation of a LAMMPS input in a child `lmp` process failed.
     #[error("LAMMPS (child lmp) rejected the input: {message}")]
     Child { message: String },

@@ -83,6 +83,9 @@ impl Lammps {
             return Err(LammpsError::Open("MPI is finalised in this process: no LAMMPS instance can be opened any more".into()));
         }
         let cargs = std::iter::once("peribridge").chain(args.iter().copied()).map(cstring).collect::<Result<Vec<_>>>()?;
+        if super::mpi::gate(false)? {
+            return Err(LammpsError::Open("another rank stopped before LAMMPS opened (rank 0's message says why)".into()));
+        }
         let mut argv: Vec<*mut c_char> = cargs.iter().map(|s| s.as_ptr() as *mut c_char).collect();
         // SAFETY: argv holds argc pointers to NUL-terminated strings that outlive the call;
         // LAMMPS copies what it keeps. A null communicator pointer is allowed.

@@ -9,6 +9,7 @@
 //! * `fix external … pf/callback` takes a Rust closure ([`Lammps::set_external_callback`]); the
 //!   closure is kept alive as long as the instance, panics are caught in the trampoline and
 //!   reported when the command that ran it returns.
+//! * [`World`]: peribridge's own MPI calls, on LAMMPS's communicator and its MPI.
 //!
 //! (`unsafe` is allowed for this module alone, where `lib.rs` declares it.)
 
@@ -17,6 +18,7 @@ mod child;
 mod error;
 mod external;
 mod handle;
+mod mpi;
 #[allow(non_upper_case_globals, non_camel_case_types, non_snake_case, dead_code, clippy::all)]
 mod sys {
     include!(concat!(env!("OUT_DIR"), "/lammps_bindings.rs"));
@@ -27,6 +29,7 @@ pub use child::validate_in_child;
 pub use error::LammpsError;
 pub use external::{CallbackResult, ExternalStep};
 pub use handle::{finalize_mpi, BuildInfo, Lammps};
+pub use mpi::{finish as finish_mpi_job, start as start_mpi, World};
 
 /// LAMMPS atom id (`tagint`): 32 bit in the default `-DLAMMPS_SMALLBIG` build.
 #[cfg(not(lammps_bigbig))]

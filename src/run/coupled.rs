@@ -761,7 +761,7 @@ fn check_reference_forces(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize
 /// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`);
 /// `source` is the scene file it came from, recorded in its checkpoints.
 pub fn run(scene: &Scene, opts: &RunOptions, source: Option<SceneSource>) -> Result<Outcome> {
-    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
+    let target = opts.out.clone().unwrap_or_else(|| super::default_out(scene));
     // Claimed first: a second run of the target is refused before this one's set-up.
     let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
     let geometry = md::reference_geometry(scene)?;
@@ -773,7 +773,8 @@ pub fn run(scene: &Scene, opts: &RunOptions, source: Option<SceneSource>) -> Res
 }
 
 /// Continues the interrupted coupled run of `target` from its last checkpoint (or puts a run
-/// killed after it had finished in place).
+/// killed after it had finished in place). The checkpoint holds every atom by id, so the run
+/// continues on any number of ranks; [`resume_alongside`] is the other ranks' part.
 pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     let dir = match RunDir::reopen(target).map_err(InputError::from)? {
         Reopened::Resume(dir) => dir,
@@ -786,16 +787,7 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     };
     let path = dir.path(super::checkpoint::FILE);
     let ck = Checkpoint::read(&dir.path(""), target)?;
-    // A run started without --force replaces nothing: whatever is at the target now was put
-    // there after the interruption.
-    if std::fs::symlink_metadata(target).is_ok() && !ck.force {
-        return Err(InputError(format!(
-            "{} exists, and this run was started without --force, so it is not replaced: move it away, then `peribridge run --resume {}` again",
-            target.display(),
-            target.display()
-        ))
-        .into());
-    }
+    refuse_replacing(target, &ck)?;
     match ck.source.as_ref().map(|s| (s, s.changed())) {
         Some((s, Some(true))) => eprintln!(
             "warning: {} has changed since this run started; the run continues with the scene stored in {} (the edit does not apply): to run the edited scene, start over with `peribridge run {} --out {} --force`",
@@ -809,6 +801,44 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
         }
         _ => {}
     }
+    let opts = RunOptions { out: Some(target.to_path_buf()), force: ck.force, ..opts.clone() };
+    continue_from(ck, &path, target, dir, &opts)
+}
+
+/// A rank other than 0 under `mpirun` resuming `target` with rank 0: it reads the same
+/// checkpoint (rank 0 writes none before the ranks' first `run` together) and writes into
+/// `stand_in`. Nothing when there is no checkpoint: rank 0 then only puts a finished run in
+/// place, or refuses.
+pub fn resume_alongside(target: &std::path::Path, stand_in: &std::path::Path, opts: &RunOptions) -> Result<Option<Outcome>> {
+    let partial = crate::output::partial_dir(target).map_err(InputError::from)?;
+    let path = partial.join(super::checkpoint::FILE);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let ck = Checkpoint::read(&partial, target)?;
+    refuse_replacing(target, &ck)?;
+    let dir = RunDir::create_resumable(Claim::new(stand_in, true).map_err(InputError::from)?, None).map_err(InputError::from)?;
+    let opts = RunOptions { out: Some(stand_in.to_path_buf()), force: true, ..opts.clone() };
+    continue_from(ck, &path, target, dir, &opts).map(Some)
+}
+
+/// A run started without --force replaces nothing: whatever is at the target now was put
+/// there after the interruption.
+fn refuse_replacing(target: &std::path::Path, ck: &Checkpoint) -> Result<()> {
+    if std::fs::symlink_metadata(target).is_ok() && !ck.force {
+        return Err(InputError(format!(
+            "{} exists, and this run was started without --force, so it is not replaced: move it away, then `peribridge run --resume {}` again",
+            target.display(),
+            target.display()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// The coupled run of checkpoint `ck` (read from `path`, of the run `target`), continued
+/// into `dir`.
+fn continue_from(ck: Checkpoint, path: &std::path::Path, target: &std::path::Path, dir: RunDir, opts: &RunOptions) -> Result<Outcome> {
     let scene = ck.scene.clone();
     let stored = |e: anyhow::Error| match e.downcast_ref::<InputError>() {
         Some(_) => InputError(format!("{}: the scene it holds: {e:#}", path.display())).into(),
@@ -824,7 +854,7 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
         let points = (0..side.u.len()).filter(|&a| c.side.borrow().free(a)).count();
         let profile_atoms = a_atoms + c.zone.borrow().atoms();
         let expected = Expected { zone: &zone, side: &side, atoms: c.lmp_sites.len(), profile_atoms, profile_points: points };
-        ck.check(&path, target, &expected)?;
+        ck.check(path, target, &expected)?;
     }
     // LAMMPS's atoms as they were at step n: those LAMMPS integrates from LAMMPS, the zone's
     // own cells and the pads at the zone's x^n (LAMMPS had x^{n+1}; the first call of the
@@ -853,9 +883,8 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     c.lmp.command(&format!("reset_timestep {}", ck.step))?;
     c.zone.borrow_mut().restore(ck.zone.clone());
     c.side.borrow_mut().restore(ck.side.clone());
-    let opts = RunOptions { out: Some(target.to_path_buf()), force: ck.force, ..opts.clone() };
     let source = ck.source.clone();
-    drive(&scene, &opts, c, dir, Some(ck), source)
+    drive(&scene, opts, c, dir, Some(ck), source)
 }
 
 /// The run loop of a fresh or resumed coupled run.
@@ -923,7 +952,7 @@ fn drive(
             profiles.push((step / per_macro, atoms, points));
         }
         sample_now = true;
-        let stop_now = crate::interrupt::requested();
+        let stop_now = crate::interrupt::requested_on_any(&c.lmp)?;
         let due = checkpoint_every.is_some_and(|k| step >= last_checkpoint + k);
         if (stop_now || due) && step < total && step % per_macro == 0 {
             let ck = Checkpoint {
@@ -1030,6 +1059,18 @@ fn drive(
     let residuals: serde_json::Map<String, serde_json::Value> =
         scene.output.residual_times.iter().map(|&t| (format!("{t}"), json!(diagnostics::residual_at(&samples, t)))).collect();
     metrics["residual_energy_at"] = residuals.into();
+    let traffic = c.zone.borrow().traffic;
+    if traffic.ranks > 1 {
+        // What crossed between the ranks (coupling::ranks), per call of the callback.
+        let per_call = |n: u64| n as f64 / traffic.calls.max(1) as f64;
+        metrics["mpi"] = json!({
+            "ranks": traffic.ranks,
+            "doubles_per_step": per_call(traffic.doubles),
+            "bytes_per_step": 8.0 * per_call(traffic.doubles),
+            "messages_per_step": per_call(traffic.messages),
+            "exchange_seconds_rank0": traffic.seconds,
+        });
+    }
     if c.geometry.lattice.dim() == 2 {
         // The model M ran with, default or not (the default changed in session 9).
         metrics["dispersion"] = json!(scene.dispersion());

@@ -19,6 +19,11 @@ pub struct Outcome {
     pub summary: serde_json::Value,
 }
 
+/// The coupled run's directory unless `--out` names one.
+pub fn default_out(scene: &Scene) -> std::path::PathBuf {
+    format!("runs/{}-coupled", scene.name).into()
+}
+
 /// Runs `scene` and writes its run directory.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     run_from(scene, opts, None)
