@@ -95,6 +95,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     let mut profiles: Vec<(u64, Vec<[f64; 3]>)> = Vec::new();
     let mut lammps_seconds = 0.0;
     let mut step = 0u64;
+    let looped = Instant::now();
     loop {
         let x = lmp.gather("x", 3)?;
         let v = lmp.gather("v", 3)?;
@@ -129,7 +130,9 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     bar.finish_and_clear();
 
     write_outputs(scene, &geometry, &dir, &samples, &profiles)?;
-    let summary = summary(scene, &geometry, &lmp, &samples, &centroid, wall.elapsed().as_secs_f64(), lammps_seconds);
+    let times =
+        Times { wall: wall.elapsed().as_secs_f64(), lammps: lammps_seconds, sampling: looped.elapsed().as_secs_f64() - lammps_seconds };
+    let summary = summary(scene, &geometry, &lmp, &samples, &centroid, times);
     dir.write_json("summary.json", &summary)?;
     let dir = dir.finish()?;
     Ok(Outcome { dir, summary })
@@ -188,16 +191,24 @@ fn write_outputs(
     Ok(())
 }
 
+/// Wall seconds of the whole command, of LAMMPS's `run`s, and of the loop between them
+/// (gathers, guards, samples: under MPI, gathers of every atom to every rank).
+struct Times {
+    wall: f64,
+    lammps: f64,
+    sampling: f64,
+}
+
 fn summary(
     scene: &Scene,
     geometry: &Geometry,
     lmp: &Lammps,
     samples: &[EnergySample],
     centroid: &[(f64, f64)],
-    wall: f64,
-    lammps_seconds: f64,
+    times: Times,
 ) -> serde_json::Value {
     let md_steps = scene.md_steps();
+    let Times { wall, lammps: lammps_seconds, sampling } = times;
     let mut metrics = json!({
         "residual_energy": diagnostics::residual_at(samples, scene.time.duration),
         "energy_drift": diagnostics::energy_drift(samples),
@@ -207,6 +218,7 @@ fn summary(
         "seconds_per_md_step": lammps_seconds / md_steps.max(1) as f64,
         "lammps_seconds": lammps_seconds,
         "coupler_seconds": 0.0,
+        "sampling_seconds": sampling,
     });
     let residuals: serde_json::Map<String, serde_json::Value> =
         scene.output.residual_times.iter().map(|&t| (format!("{t}"), json!(diagnostics::residual_at(samples, t)))).collect();

@@ -180,6 +180,22 @@ enum BenchKind {
         #[arg(long, default_value_t = 1000)]
         steps: u64,
     },
+    /// The scene's pure-MD baseline and coupled run on 1, 2, … ranks (children under mpirun):
+    /// wall time, speed-ups, traffic, and a projection to 64 ranks.
+    Scaling {
+        /// A 2-D coupled scene (default configs/wave2d.toml).
+        #[arg(long, default_value = "configs/wave2d.toml")]
+        scene: PathBuf,
+        /// Rank counts, from 1 (the yardstick), e.g. 1,2.
+        #[arg(long, default_value = "1,2")]
+        ranks: String,
+        /// Where the runs and scaling.{csv,json,png} go.
+        #[arg(long, default_value = "runs/scaling")]
+        out: PathBuf,
+        /// The launcher of the MPI LAMMPS links (default: the one beside the wheel's lmp).
+        #[arg(long)]
+        mpirun: Option<PathBuf>,
+    },
 }
 
 /// FROM:TO:STEP, inclusive of TO (to 1e-9).
@@ -260,6 +276,9 @@ fn under_mpi(command: &Command) -> anyhow::Result<bool> {
         Command::Rk { .. } => serial("`peribridge rk`"),
         Command::Sweep { .. } => serial("`peribridge sweep`"),
         Command::Stability { .. } => serial("`peribridge stability`"),
+        Command::Bench { what: BenchKind::Scaling { .. } } => {
+            Err(InputError("`peribridge bench scaling` starts mpirun itself: run it without mpirun".into()).into())
+        }
         Command::Compare { .. } | Command::Overlay { .. } => Ok(peribridge::parallel::is_writer()),
         _ => Ok(true),
     }
@@ -456,6 +475,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
+        Command::Bench { what: BenchKind::Scaling { scene, ranks, out, mpirun } } => {
+            load(&scene)?.check_runnable().map_err(InputError::from)?;
+            let ranks = ranks
+                .split(',')
+                .map(|r| r.trim().parse::<usize>().map_err(|_| InputError(format!("--ranks: {r:?} is not a rank count: give e.g. 1,2"))))
+                .collect::<Result<Vec<_>, _>>()?;
+            let mpirun = mpirun.unwrap_or_else(peribridge::bench::scaling::default_mpirun);
+            let measured = peribridge::bench::scaling::measure(&scene, &ranks, &out, &mpirun)?;
+            peribridge::bench::scaling::report(&measured, &out)
+        }
         Command::Material { scene } => {
             let s = load(&scene)?;
             if let Some(warning) = peribridge::material::equilibrium::check_spacing(&s)? {
@@ -567,6 +596,7 @@ fn main() -> ExitCode {
             eprintln!("peribridge: error: {e}");
             return ExitCode::from(1);
         }
+        peribridge::parallel::share_cores();
     }
     let code = match run(cli) {
         Ok(()) => 0,

@@ -58,3 +58,17 @@ pub fn silence() -> std::io::Result<()> {
     rustix::stdio::dup2_stderr(&null)?;
     Ok(())
 }
+
+/// Under a launcher, the threads of this rank's continuum (rayon's pool): the node's cores
+/// shared among the ranks on it (`MPI_LOCALNRANKS` of MPICH's Hydra,
+/// `OMPI_COMM_WORLD_LOCAL_SIZE` of Open MPI), so that rank 0's M does not take the cores
+/// the other ranks' LAMMPS runs on. `RAYON_NUM_THREADS`, if set, decides instead.
+pub fn share_cores() {
+    if std::env::var_os("RAYON_NUM_THREADS").is_some() {
+        return;
+    }
+    let var = |name: &str| std::env::var(name).ok().and_then(|v| v.trim().parse::<usize>().ok());
+    let Some(local) = var("MPI_LOCALNRANKS").or_else(|| var("OMPI_COMM_WORLD_LOCAL_SIZE")) else { return };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let _ = rayon::ThreadPoolBuilder::new().num_threads((cores / local.max(1)).max(1)).build_global();
+}

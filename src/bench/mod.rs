@@ -4,3 +4,4 @@
 pub mod coupling;
 pub mod material;
 pub mod pd;
+pub mod scaling;

@@ -919,6 +919,8 @@ fn drive(
         bar.set_position(step);
     }
     let mut last_checkpoint = step;
+    let looped = Instant::now();
+    let mut run_seconds = 0.0;
     loop {
         let x = c.lmp.gather("x", 3)?;
         let v = c.lmp.gather("v", 3)?;
@@ -1008,10 +1010,13 @@ fn drive(
             format!("coupled run stopped between MD steps {step} and {next}{kept}")
         })?;
         loop_seconds += t0.elapsed().as_secs_f64();
+        run_seconds += t0.elapsed().as_secs_f64();
         step = next;
         bar.set_position(step);
     }
     bar.finish_and_clear();
+    // This process's part of the run (a resumed run's earlier part is not in it).
+    let sampling_seconds = looped.elapsed().as_secs_f64() - run_seconds;
     let coupler_seconds = c.zone.borrow().seconds;
     let (p, p_scale) = c.momentum()?;
 
@@ -1055,6 +1060,7 @@ fn drive(
         "seconds_per_md_step": loop_seconds / md_steps.max(1) as f64,
         "lammps_seconds": loop_seconds - coupler_seconds,
         "coupler_seconds": coupler_seconds,
+        "sampling_seconds": sampling_seconds,
     });
     let residuals: serde_json::Map<String, serde_json::Value> =
         scene.output.residual_times.iter().map(|&t| (format!("{t}"), json!(diagnostics::residual_at(&samples, t)))).collect();
