@@ -262,20 +262,14 @@ fn report(mode: &str, s: &Scene, dir: &Path, summary: &serde_json::Value) {
 
 /// Under `mpirun -np N` (src/parallel.rs): what a command does on ranks other than 0, which
 /// run it alongside rank 0 wherever LAMMPS is involved, write into `scratch`, and say nothing.
-/// Commands without LAMMPS run on rank 0 alone; coupled runs are serial so far (issue 15).
+/// Commands without LAMMPS run on rank 0 alone; `bench scaling` starts mpirun itself.
 fn under_mpi(command: &Command) -> anyhow::Result<bool> {
     let (_, size) = peribridge::parallel::launcher();
     if size == 1 {
         return Ok(true);
     }
-    let serial = |what: &str| -> anyhow::Result<bool> {
-        Err(InputError(format!("{what} is serial so far: start it without mpirun (under mpirun -np N, `baseline`, `export`, `material` and `check` run LAMMPS on N ranks)")).into())
-    };
     match command {
         Command::Run { scene: Some(scene), .. } if load(scene)?.is_pure_pd() => Ok(peribridge::parallel::is_writer()),
-        Command::Rk { .. } => serial("`peribridge rk`"),
-        Command::Sweep { .. } => serial("`peribridge sweep`"),
-        Command::Stability { .. } => serial("`peribridge stability`"),
         Command::Bench { what: BenchKind::Scaling { .. } } => {
             Err(InputError("`peribridge bench scaling` starts mpirun itself: run it without mpirun".into()).into())
         }
@@ -363,7 +357,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-rk", s.name)));
-            peribridge::rk::sweep(&s, &khs, &filters, &angles, baseline, &out, force)?;
+            peribridge::rk::sweep(&s, &khs, &filters, &angles, baseline, &stand_in(out.clone()), force)?;
             println!("R(k) written to {0}/rk.csv and {0}/rk.png", out.display());
             Ok(())
         }
@@ -396,7 +390,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Stability { scene, out, quiet } => {
             let s = load(&scene)?;
-            let map = peribridge::stability::run(&s, &peribridge::stability::Options { out: out.clone(), progress: !quiet })?;
+            let map = peribridge::stability::run(&s, &peribridge::stability::Options { out: stand_in(out.clone()), progress: !quiet })?;
             println!("{} rows: {}, {}", map.rows.len(), out.join("stability.csv").display(), out.join("stability.png").display());
             Ok(())
         }
@@ -415,7 +409,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if keep_domain {
                 peribridge::sweep::keep_domain(&base, &mut variants)?;
             }
-            let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-sweep", base.name)));
+            let out = stand_in(out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-sweep", base.name))));
             let done = peribridge::sweep::run(
                 &variants,
                 &tolerances,

@@ -72,3 +72,12 @@ pub fn share_cores() {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let _ = rayon::ThreadPoolBuilder::new().num_threads((cores / local.max(1)).max(1)).build_global();
 }
+
+/// Rank 0's `value` on every rank of `lmp`'s job (every rank must call it).
+pub fn rank0s(lmp: &crate::lammps::Lammps, value: serde_json::Value) -> anyhow::Result<serde_json::Value> {
+    let world = lmp.world()?;
+    if world.size() == 1 {
+        return Ok(value);
+    }
+    Ok(serde_json::from_slice(&world.broadcast_bytes(serde_json::to_vec(&value)?)?)?)
+}

@@ -81,7 +81,7 @@ fn baselines_on_two_ranks_give_the_serial_figures_with_one_writer() {
 }
 
 /// Refusals come once, with the serial run's exit code, and leave nothing: bad input, a
-/// command that is serial so far, and a refusal only rank 0 can make (its run directory
+/// command that launches mpirun itself, and a refusal only rank 0 can make (its run directory
 /// exists; the other ranks write elsewhere), which once left rank 1 waiting in LAMMPS's open.
 #[test]
 fn refusals_under_mpirun_come_once_with_nothing_left() {
@@ -92,7 +92,7 @@ fn refusals_under_mpirun_come_once_with_nothing_left() {
     std::fs::write(taken.join("mine"), "").unwrap();
     for (args, says, out) in [
         (vec!["baseline", "tests/bad_scenes/negative_a0.toml"], "lattice.a0", tmp.path().join("x")),
-        (vec!["rk", "configs/wave1d.toml", "--kh", "0.5", "--out"], "serial so far", tmp.path().join("x")),
+        (vec!["bench", "scaling", "--scene", "configs/wave1d.toml", "--out"], "starts mpirun itself", tmp.path().join("x")),
         (vec!["baseline", "configs/wave1d.toml"], "exists", taken.clone()),
         (vec!["run", "configs/wave1d.toml"], "exists", taken.clone()),
     ] {

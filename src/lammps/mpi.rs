@@ -25,6 +25,7 @@ mod ffi {
         pub fn pb_mpi_recv(comm: c_int, buf: *mut f64, n: c_int, source: c_int, tag: c_int) -> c_int;
         pub fn pb_mpi_any(comm: c_int, flag: c_int, out: *mut c_int) -> c_int;
         pub fn pb_mpi_bcast(comm: c_int, buf: *mut f64, n: c_int, root: c_int) -> c_int;
+        pub fn pb_mpi_bcast_bytes(comm: c_int, buf: *mut c_char, n: c_int) -> c_int;
         pub fn pb_mpi_library(buf: *mut c_char, len: c_int) -> c_int;
         pub fn pb_mpi_start(control: *mut c_int, rank: *mut c_int, size: *mut c_int) -> c_int;
         pub fn pb_mpi_finish(control: c_int, code: c_int, timeout: f64, agreed: *mut c_int) -> c_int;
@@ -237,6 +238,19 @@ impl World {
         self.broadcast_mpi(data)
     }
 
+    /// Rank 0's `bytes` on every rank (every rank must call it; the others' are replaced).
+    pub fn broadcast_bytes(&self, bytes: Vec<u8>) -> Result<Vec<u8>> {
+        if self.size == 1 {
+            return Ok(bytes);
+        }
+        let mut n = [bytes.len() as f64];
+        self.broadcast_mpi(&mut n)?;
+        let mut buf = bytes;
+        buf.resize(n[0] as usize, 0);
+        self.broadcast_bytes_mpi(&mut buf)?;
+        Ok(buf)
+    }
+
     fn check_peer(&self, peer: usize) -> Result<()> {
         if peer >= self.size || peer == self.rank {
             return Err(LammpsError::Argument(format!("rank {} cannot message rank {peer} of {}", self.rank, self.size)));
@@ -274,6 +288,12 @@ impl World {
         // SAFETY: `data` is writable for n doubles.
         mpi_result("MPI_Bcast", unsafe { ffi::pb_mpi_bcast(self.comm, data.as_mut_ptr(), n, 0) })
     }
+
+    fn broadcast_bytes_mpi(&self, data: &mut [u8]) -> Result<()> {
+        let n = count(data.len())?;
+        // SAFETY: `data` is writable for n bytes.
+        mpi_result("MPI_Bcast", unsafe { ffi::pb_mpi_bcast_bytes(self.comm, data.as_mut_ptr() as *mut _, n) })
+    }
 }
 
 /// A world of more than one rank only exists with the shim (see [`Lammps::world`]).
@@ -289,6 +309,9 @@ impl World {
         unreachable!("a world of several ranks needs the MPI shim")
     }
     fn broadcast_mpi(&self, _: &mut [f64]) -> Result<()> {
+        unreachable!("a world of several ranks needs the MPI shim")
+    }
+    fn broadcast_bytes_mpi(&self, _: &mut [u8]) -> Result<()> {
         unreachable!("a world of several ranks needs the MPI shim")
     }
 }

@@ -103,3 +103,9 @@ int pb_mpi_finish(int control, int code, double timeout, int *agreed) {
         usleep(1000);
     }
 }
+
+/* Rank 0's `n` bytes on every rank. */
+int pb_mpi_bcast_bytes(int comm, char *buf, int n) {
+    if (!ready()) return -1;
+    return MPI_Bcast(buf, n, MPI_BYTE, 0, MPI_Comm_f2c((MPI_Fint)comm));
+}

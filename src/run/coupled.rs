@@ -1082,6 +1082,9 @@ fn drive(
         metrics["dispersion"] = json!(scene.dispersion());
     }
     let summary = report::summary("coupled", scene, &c.geometry, json!(c.lmp.build_info()), metrics);
+    // Only rank 0 stepped M: every rank returns its summary, so that what a sweep or the
+    // stability map decides from it is decided alike on all ranks.
+    let summary = crate::parallel::rank0s(&c.lmp, summary)?;
     dir.write_json("summary.json", &summary)?;
     // Complete from here: a kill leaves a finished run that `run --resume` puts in place. The
     // checkpoint goes only then.
