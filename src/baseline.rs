@@ -56,9 +56,24 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     let every = scene.energy_every();
     lmp.command(&format!("thermo {every}"))?;
     lmp.command("thermo_style custom step pe ke etotal")?;
+    let in_region = |r: Region| -> Vec<Tag> { (0..n).filter(|&i| geometry.sites[i].region == r).map(|i| i as Tag + 1).collect() };
+    md::user::define_groups(&mut lmp, &in_region(Region::Atomistic), &in_region(Region::Transition))?;
     lmp.command("run 0 post no")?;
     let pe_ref = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
     warn_unrelaxed(scene, &lmp.gather("f", 3)?);
+    // On several ranks, the stops reduce inside LAMMPS what one rank would gather
+    // (md::reduced); a chain, whose centroid needs every atom at every sample, gathers.
+    let reduced = if lmp.world()?.size() > 1 && dim > 1 {
+        let has = |r: Region| geometry.sites.iter().any(|s| s.region == r);
+        if has(Region::Macro) {
+            lmp.command("group macro subtract all atomistic transition")?;
+        }
+        let groups = [("atomistic", Region::Atomistic), ("transition", Region::Transition), ("macro", Region::Macro)]
+            .map(|(g, r)| has(r).then_some(g));
+        Some(md::reduced::Reduced::at_reference(&mut lmp, groups, diagnostics::MAX_DISPLACEMENT * geometry.lattice.a0)?)
+    } else {
+        None
+    };
 
     let (u0, v0) = checked_initial_state(scene, &geometry)?;
     let x0: Vec<f64> = geometry.sites.iter().zip(&u0).flat_map(|(s, u)| [0, 1, 2].map(|d| s.x[d] + u[d])).collect();
@@ -79,8 +94,6 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
             lmp.command(&format!("dump_modify ovito element {}", elements.join(" ")))?;
         }
     }
-    let in_region = |r: Region| -> Vec<Tag> { (0..n).filter(|&i| geometry.sites[i].region == r).map(|i| i as Tag + 1).collect() };
-    md::user::define_groups(&mut lmp, &in_region(Region::Atomistic), &in_region(Region::Transition))?;
     md::user::issue(&mut lmp, scene, &dir, false)?;
     lmp.command("run 0 post no")?;
 
@@ -97,20 +110,34 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     let mut step = 0u64;
     let looped = Instant::now();
     loop {
-        let x = lmp.gather("x", 3)?;
-        let v = lmp.gather("v", 3)?;
-        let u = displacements(&x, &geometry);
-        diagnostics::guard_atoms(step, &geometry, &all_sites, &x, &v)?;
         let t = step as f64 * scene.time.md_step;
-        if step.is_multiple_of(every) || step == total {
-            let ke = lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;
-            let pe = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
-            samples.push(EnergySample { t, regions: diagnostics::region_energies(&geometry, &ke, &pe, &pe_ref) });
-            if dim == 1 {
-                centroid.push((t, diagnostics::centroid_x(geometry.sites.iter().zip(&u).map(|(s, u)| (s.x[0], u[0])))));
+        let sample = step.is_multiple_of(every) || step == total;
+        let profile = step.is_multiple_of(per_macro) && scene.output.profiles.contains(&(step / per_macro));
+        // Every atom's x and v: serially at every stop; on several ranks where the reduced
+        // guard flags, and at profiles.
+        let gathered = match &reduced {
+            Some(r) if !(r.flags(&mut lmp)? || profile) => None,
+            _ => {
+                let (x, v) = (lmp.gather("x", 3)?, lmp.gather("v", 3)?);
+                diagnostics::guard_atoms(step, &geometry, &all_sites, &x, &v)?;
+                Some(displacements(&x, &geometry))
+            }
+        };
+        if sample {
+            let regions = match &reduced {
+                Some(r) => r.energies(&mut lmp)?,
+                None => {
+                    let ke = lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;
+                    let pe = lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
+                    diagnostics::region_energies(&geometry, &ke, &pe, &pe_ref)
+                }
+            };
+            samples.push(EnergySample { t, regions });
+            if let (1, Some(u)) = (dim, &gathered) {
+                centroid.push((t, diagnostics::centroid_x(geometry.sites.iter().zip(u).map(|(s, u)| (s.x[0], u[0])))));
             }
         }
-        if step.is_multiple_of(per_macro) && scene.output.profiles.contains(&(step / per_macro)) {
+        if let (true, Some(u)) = (profile, gathered) {
             profiles.push((step / per_macro, u));
         }
         let Some(&next) = stops.iter().find(|&&s| s > step) else { break };

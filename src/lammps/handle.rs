@@ -229,6 +229,26 @@ impl Lammps {
         v.ok_or_else(|| LammpsError::Argument(format!("{expr:?} did not evaluate to a number")))
     }
 
+    /// The global scalar of compute `id` now (LAMMPS invokes it if it is not current: a
+    /// `reduce` over per-atom energies needs them tallied on this step, as at thermo steps).
+    pub fn compute_scalar(&mut self, id: &str) -> Result<f64> {
+        let c = cstring(id)?;
+        // SAFETY: valid handle and id; for a global scalar LAMMPS returns a pointer to its own
+        // double (null if there is none), read at once and not freed.
+        let v = unsafe {
+            let _mpi = mpi_lock();
+            let p = sys::lammps_extract_compute(
+                self.raw(),
+                c.as_ptr(),
+                sys::_LMP_STYLE_CONST::LMP_STYLE_GLOBAL as c_int,
+                sys::_LMP_TYPE_CONST::LMP_TYPE_SCALAR as c_int,
+            );
+            (!p.is_null()).then(|| *(p as *const f64))
+        };
+        self.check(&format!("compute {id} (its scalar)"))?;
+        v.ok_or_else(|| LammpsError::Argument(format!("compute {id} has no global scalar")))
+    }
+
     /// The current time step number.
     pub fn timestep(&self) -> i64 {
         self.extract_global("ntimestep").map_or(0, |v| v as i64)
