@@ -44,9 +44,7 @@ fn chain_run(block: Option<std::ops::Range<usize>>, atomwise: bool, gear: bool, 
                     )
                 })
                 .collect();
-            let mut zone = TransitionZone::new(1, cells, s.time.md_step);
-            zone.atomwise = atomwise;
-            zone.gear = gear;
+            let zone = TransitionZone::builder(1, cells, s.time.md_step).atomwise(atomwise).gear(gear).build().unwrap();
             let a: Vec<Tag> = (0..n).filter(|i| !r.contains(i)).map(|i| i as Tag + 1).collect();
             Some(coupling::attach(&mut lmp, zone, &a).unwrap())
         }

@@ -355,9 +355,7 @@ fn block_run(block: bool, atomwise: bool, steps: [i64; 3], dt: f64, stops: &[u64
                 )
             })
             .collect();
-        let mut zone = TransitionZone::new(2, init, s.time.md_step);
-        zone.atomwise = atomwise;
-        zone.steps = steps;
+        let zone = TransitionZone::builder(2, init, s.time.md_step).atomwise(atomwise).steps(steps).build().unwrap();
         let inside: std::collections::HashSet<usize> = cells.iter().flatten().copied().collect();
         let a: Vec<Tag> = (0..n).filter(|i| !inside.contains(i)).map(|i| i as Tag + 1).collect();
         Some(coupling::attach(&mut lmp, zone, &a).unwrap())

@@ -64,10 +64,10 @@ pub struct TransitionZone {
     /// [`forces`](Self::forces).
     f_now: Vec<Vec<V3>>,
     /// MD steps per step of r, φ and S.
-    pub steps: [i64; 3],
+    steps: [i64; 3],
     /// Leave free single-rate cells to LAMMPS's `fix nve`, atom by atom (the default; false
     /// forces the cell variables' own integration, for tests).
-    pub atomwise: bool,
+    atomwise: bool,
     /// Wall seconds spent in the callback (the coupler's share of a run).
     pub seconds: f64,
     /// Accelerations a^n of each cell (from the step's finishing kick, reused to start the next).
@@ -75,39 +75,41 @@ pub struct TransitionZone {
     /// Cells frozen as the paper's filter (Eq. 26), with their reference S⁰.
     frozen: Vec<Option<Vec<V3>>>,
     /// The stadium absorber over the zone's atoms (cells in order, atoms in order).
-    pub absorber: Option<Box<dyn Damper>>,
+    absorber: Option<Box<dyn Damper>>,
     /// MD steps between applications of the absorber.
-    pub absorb_every: i64,
+    absorb_every: i64,
     /// The velocities of the absorber's extra data points (2-D: M's points near T), read when
     /// it is applied and written back damped.
-    pub absorber_points: Option<Box<dyn PointVelocities>>,
+    absorber_points: Option<Box<dyn PointVelocities>>,
     /// Extra forces on the zone's atoms (eV/Å) added to LAMMPS's before each step's update: the
     /// T ↔ M interface. Called with the cells and their current atom positions x^n.
-    pub extra_force: Option<Box<ExtraForce>>,
+    extra_force: Option<Box<ExtraForce>>,
     /// Virtual atoms beyond T (the displacement join): LAMMPS ids, local indices, and their
     /// positions x^{n+1} as `place_pads` gives them from T's x^{n+1} after every step.
-    pub pads: Vec<Tag>,
+    pads: Vec<Tag>,
     pad_local: Vec<usize>,
-    pub pad_x: Vec<V3>,
+    pad_x: Vec<V3>,
     /// The pads' x^n, where LAMMPS's forces of step n saw them (a resumed run's set-up puts
     /// them back there before recomputing the forces).
-    pub pad_x_now: Vec<V3>,
-    pub place_pads: Option<Box<PlacePads>>,
+    pad_x_now: Vec<V3>,
+    place_pads: Option<Box<PlacePads>>,
     /// Integrate φ and S with Gear's predictor–corrector, and each cell's Nordsieck vectors.
-    pub gear: bool,
+    gear: bool,
     gears: Vec<Option<CellGear>>,
     /// ½ Δt FTM2V / m of every atom.
     half_kick: Vec<Vec<f64>>,
     /// Cells the join reads and loads (T's last): for those LAMMPS integrates, their x^n and
     /// f^n are read and the join's force is added to LAMMPS's.
-    pub joined: Vec<usize>,
+    joined: Vec<usize>,
     /// The join's forces on LAMMPS-integrated atoms at this step (cell, atom, eV/Å), added
     /// again when a run's set-up recomputes LAMMPS's forces.
     external: Vec<(usize, usize, V3)>,
     /// Scratch of the absorber's velocities (atoms, and its data points).
     absorb_v: Vec<V3>,
     absorb_points: Vec<V3>,
-    /// The cells sorted by [`plan`](Self::plan).
+    /// The cells sorted once the zone is configured: the zone's own (`own`), those LAMMPS
+    /// integrates, and of these the ones the join touches (`joined_lammps`); `read` are the
+    /// cells whose atoms each step reads.
     by_lammps: Vec<bool>,
     own: Vec<usize>,
     joined_lammps: Vec<usize>,
@@ -150,61 +152,201 @@ pub struct ZoneState {
     pub external: Vec<(usize, usize, V3)>,
 }
 
-/// One cell as [`TransitionZone::new`] takes it: its atoms' LAMMPS ids, reference positions,
+/// One cell as [`TransitionZone::builder`] takes it: its atoms' LAMMPS ids, reference positions,
 /// masses, and initial positions and velocities.
 pub type CellInit = (Vec<Tag>, Vec<V3>, Vec<f64>, Vec<V3>, Vec<V3>);
 
 /// Adds forces (eV/Å) to `f` (by cell and atom) from the positions `x` at time step `step`.
 pub type ExtraForce = dyn FnMut(i64, &[Vec<V3>], &mut [Vec<V3>]) -> CallbackResult;
 
-impl TransitionZone {
-    /// Cells built from their atoms' ids, reference positions, masses and initial positions and
-    /// velocities; `dt` is the MD step.
-    pub fn new(dim: usize, cells: Vec<CellInit>, dt: f64) -> Self {
-        let mut out = Vec::new();
-        let mut tags = Vec::new();
-        let (mut xs, mut vs) = (Vec::new(), Vec::new());
-        for (t, x_ref, m, x, v) in cells {
-            let mut c = Supercell::new(dim, &x_ref, &m);
-            c.set_from_atoms(&x, &v);
-            out.push(c);
-            tags.push(t);
-            xs.push(x);
-            vs.push(v);
+/// The T ↔ M join as the zone sees it: the force it adds to T's atoms every step, and the cells
+/// it reads and loads.
+pub struct ZoneJoin {
+    pub force: Box<ExtraForce>,
+    pub cells: Vec<usize>,
+}
+
+/// The displacement join's virtual atoms: their LAMMPS ids, initial positions, and how their
+/// positions follow T's.
+pub struct Pads {
+    pub tags: Vec<Tag>,
+    pub x: Vec<V3>,
+    pub place: Box<PlacePads>,
+}
+
+/// A zone being configured ([`TransitionZone::builder`]): every setting is given before the
+/// zone exists, so none depends on the order of the others, and [`build`](Self::build) checks
+/// them together.
+pub struct ZoneBuilder {
+    cells: Vec<Supercell>,
+    tags: Vec<Vec<Tag>>,
+    x: Vec<Vec<V3>>,
+    v: Vec<Vec<V3>>,
+    dt: f64,
+    steps: [i64; 3],
+    gear: bool,
+    atomwise: bool,
+    frozen: Vec<(usize, Vec<V3>)>,
+    absorber: Option<(Box<dyn Damper>, i64, Option<Box<dyn PointVelocities>>)>,
+    join: Option<ZoneJoin>,
+    pads: Option<Pads>,
+}
+
+/// A combination of settings [`ZoneBuilder::build`] refuses.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ZoneError {
+    /// A variable's step is not a positive number of MD steps.
+    Steps([i64; 3]),
+    /// The absorber would act every `0` (or fewer) MD steps.
+    AbsorbEvery(i64),
+    /// A cell index beyond the zone's `cells` cells (frozen or joined).
+    Cell { what: &'static str, cell: usize, cells: usize },
+    /// A frozen cell's reference S⁰ has another number of atoms than the cell.
+    Frozen { cell: usize, atoms: usize, given: usize },
+    /// The pads' ids and positions differ in number.
+    Pads { tags: usize, positions: usize },
+    /// Pads without a join: nothing would hold T's end.
+    PadsWithoutJoin,
+}
+
+impl std::fmt::Display for ZoneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ZoneError::Steps(s) => write!(f, "the steps of r, φ and S must be positive numbers of MD steps, not {s:?}"),
+            ZoneError::AbsorbEvery(k) => write!(f, "the absorber must act every k ≥ 1 MD steps, not {k}"),
+            ZoneError::Cell { what, cell, cells } => write!(f, "{what} cell {cell} is not one of the zone's {cells}"),
+            ZoneError::Frozen { cell, atoms, given } => write!(f, "frozen cell {cell} has {atoms} atoms, its S⁰ {given}"),
+            ZoneError::Pads { tags, positions } => write!(f, "{tags} virtual atoms but {positions} positions"),
+            ZoneError::PadsWithoutJoin => write!(f, "virtual atoms need a join to follow"),
         }
-        let f = xs.iter().map(|x: &Vec<V3>| vec![[0.0; 3]; x.len()]).collect();
-        let frozen = vec![None; out.len()];
-        let n_cells = out.len();
-        let half_kick = out.iter().map(|c| c.mass.iter().map(|m| 0.5 * dt * FTM2V / m).collect()).collect();
-        TransitionZone {
-            cells: out,
-            tags,
+    }
+}
+
+impl std::error::Error for ZoneError {}
+
+impl ZoneBuilder {
+    /// The cells as built from their atoms (for settings that depend on them).
+    pub fn cells(&self) -> &[Supercell] {
+        &self.cells
+    }
+
+    /// MD steps per step of r, φ and S (default one each).
+    pub fn steps(mut self, steps: [i64; 3]) -> Self {
+        self.steps = steps;
+        self
+    }
+
+    /// Gear's predictor–corrector for φ and S (default off: impulse multiple time stepping).
+    pub fn gear(mut self, gear: bool) -> Self {
+        self.gear = gear;
+        self
+    }
+
+    /// Leave free single-rate cells to LAMMPS's `fix nve` (the default; false forces the cell
+    /// variables' own integration, for tests).
+    pub fn atomwise(mut self, atomwise: bool) -> Self {
+        self.atomwise = atomwise;
+        self
+    }
+
+    /// Makes cell `c` a frozen filter cell (the paper's Eq. 26): S_i stays S_i⁰.
+    pub fn freeze(mut self, c: usize, s0: Vec<V3>) -> Self {
+        self.frozen.push((c, s0));
+        self
+    }
+
+    /// The absorber over the zone's atoms (cells in order, atoms in order), applied every
+    /// `every` MD steps, with the velocities of its extra data points if it has any.
+    pub fn absorber(mut self, absorber: Box<dyn Damper>, every: i64, points: Option<Box<dyn PointVelocities>>) -> Self {
+        self.absorber = Some((absorber, every, points));
+        self
+    }
+
+    /// The T ↔ M join.
+    pub fn join(mut self, join: ZoneJoin) -> Self {
+        self.join = Some(join);
+        self
+    }
+
+    /// The displacement join's virtual atoms.
+    pub fn pads(mut self, pads: Pads) -> Self {
+        self.pads = Some(pads);
+        self
+    }
+
+    /// The zone, or the first setting that does not fit the others.
+    pub fn build(self) -> Result<TransitionZone, ZoneError> {
+        let n_cells = self.cells.len();
+        if self.steps.iter().any(|&k| k < 1) {
+            return Err(ZoneError::Steps(self.steps));
+        }
+        if let Some((_, every, _)) = &self.absorber {
+            if *every < 1 {
+                return Err(ZoneError::AbsorbEvery(*every));
+            }
+        }
+        for (c, s0) in &self.frozen {
+            match self.cells.get(*c) {
+                None => return Err(ZoneError::Cell { what: "frozen", cell: *c, cells: n_cells }),
+                Some(cell) if cell.len() != s0.len() => return Err(ZoneError::Frozen { cell: *c, atoms: cell.len(), given: s0.len() }),
+                _ => {}
+            }
+        }
+        if let Some(&cell) = self.join.iter().flat_map(|j| &j.cells).find(|&&c| c >= n_cells) {
+            return Err(ZoneError::Cell { what: "joined", cell, cells: n_cells });
+        }
+        if let Some(p) = &self.pads {
+            if p.tags.len() != p.x.len() {
+                return Err(ZoneError::Pads { tags: p.tags.len(), positions: p.x.len() });
+            }
+            if self.join.is_none() {
+                return Err(ZoneError::PadsWithoutJoin);
+            }
+        }
+        let dt = self.dt;
+        let mut cells = self.cells;
+        let mut frozen = vec![None; n_cells];
+        for (c, s0) in self.frozen {
+            cells[c].freeze(&s0);
+            frozen[c] = Some(s0);
+        }
+        let f = self.x.iter().map(|x| vec![[0.0; 3]; x.len()]).collect();
+        let half_kick = cells.iter().map(|c| c.mass.iter().map(|m| 0.5 * dt * FTM2V / m).collect()).collect();
+        let (absorber, absorb_every, absorber_points) = match self.absorber {
+            Some((a, every, points)) => (Some(a), every, points),
+            None => (None, ABSORB_EVERY, None),
+        };
+        let (extra_force, joined) = self.join.map_or((None, Vec::new()), |j| (Some(j.force), j.cells));
+        let (pads, pad_x, place_pads) = self.pads.map_or((Vec::new(), Vec::new(), None), |p| (p.tags, p.x, Some(p.place)));
+        let mut zone = TransitionZone {
+            acc: (0..n_cells).map(|_| Accelerations { r: [0.0; 3], phi: crate::tensor::ZERO, s: Vec::new() }).collect(),
+            gears: vec![None; n_cells],
+            cells,
+            tags: self.tags,
             dt,
             last_step: None,
             local: Vec::new(),
-            x_now: xs.clone(),
-            x_next: xs.clone(),
+            x_now: self.x.clone(),
+            x_next: self.x,
             rewrite: false,
-            v_now: vs,
+            v_now: self.v,
             f_now: f,
             frozen,
             seconds: 0.0,
-            steps: [1; 3],
-            atomwise: true,
-            acc: (0..n_cells).map(|_| Accelerations { r: [0.0; 3], phi: crate::tensor::ZERO, s: Vec::new() }).collect(),
-            absorber: None,
-            absorb_every: ABSORB_EVERY,
-            absorber_points: None,
-            extra_force: None,
-            pads: Vec::new(),
+            steps: self.steps,
+            atomwise: self.atomwise,
+            absorber,
+            absorb_every,
+            absorber_points,
+            extra_force,
+            pads,
             pad_local: Vec::new(),
-            pad_x: Vec::new(),
+            pad_x,
             pad_x_now: Vec::new(),
-            place_pads: None,
-            gear: false,
-            gears: vec![None; n_cells],
+            place_pads,
+            gear: self.gear,
             half_kick,
-            joined: Vec::new(),
+            joined,
             external: Vec::new(),
             absorb_v: Vec::new(),
             absorb_points: Vec::new(),
@@ -212,13 +354,49 @@ impl TransitionZone {
             own: Vec::new(),
             joined_lammps: Vec::new(),
             read: Vec::new(),
+        };
+        zone.plan();
+        Ok(zone)
+    }
+}
+
+impl TransitionZone {
+    /// A zone of cells built from their atoms' ids, reference positions, masses and initial
+    /// positions and velocities, `dt` the MD step; configured on the builder.
+    pub fn builder(dim: usize, cells: Vec<CellInit>, dt: f64) -> ZoneBuilder {
+        let (mut out, mut tags, mut x, mut v) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (t, x_ref, m, xc, vc) in cells {
+            let mut c = Supercell::new(dim, &x_ref, &m);
+            c.set_from_atoms(&xc, &vc);
+            out.push(c);
+            tags.push(t);
+            x.push(xc);
+            v.push(vc);
+        }
+        ZoneBuilder {
+            cells: out,
+            tags,
+            x,
+            v,
+            dt,
+            steps: [1; 3],
+            gear: false,
+            atomwise: true,
+            frozen: Vec::new(),
+            absorber: None,
+            join: None,
+            pads: None,
         }
     }
 
-    /// Makes cell `c` a frozen filter cell (the paper's Eq. 26): S_i stays S_i⁰ from now on.
-    pub fn freeze(&mut self, c: usize, s0: Vec<V3>) {
-        self.cells[c].freeze(&s0);
-        self.frozen[c] = Some(s0);
+    /// The energy the absorber has taken out (eV), if the zone has one.
+    pub fn absorbed(&self) -> Option<f64> {
+        self.absorber.as_ref().map(|a| a.removed())
+    }
+
+    /// LAMMPS ids of the displacement join's virtual atoms.
+    pub fn pads(&self) -> &[Tag] {
+        &self.pads
     }
 
     /// The state a checkpoint needs.
@@ -344,13 +522,8 @@ impl TransitionZone {
         })
     }
 
-    /// Sorts the cells once the zone is configured: the zone's own (`own`), those LAMMPS
-    /// integrates, and of these the ones the join touches (`joined_lammps`); `read` are the
-    /// cells whose atoms each step reads.
+    /// Sorts the cells (see `by_lammps`), once the zone is configured.
     fn plan(&mut self) {
-        if self.by_lammps.len() == self.cells.len() {
-            return;
-        }
         self.by_lammps = (0..self.cells.len()).map(|c| self.cartesian(c)).collect();
         self.own = (0..self.cells.len()).filter(|&c| !self.by_lammps[c]).collect();
         self.joined_lammps = self.joined.iter().copied().filter(|&c| self.by_lammps[c]).collect();
@@ -358,7 +531,6 @@ impl TransitionZone {
     }
 
     fn advance(&mut self, s: &mut ExternalStep<'_>) -> CallbackResult {
-        self.plan();
         if self.last_step == Some(s.timestep) {
             if std::mem::take(&mut self.rewrite) {
                 self.map_locals(s.ids, Cells::All)?;

@@ -19,7 +19,7 @@ use crate::coupling::dispersion::LineCorrection;
 use crate::coupling::interface::{Bonds, InterfaceBond, Join, SeamJoin};
 use crate::coupling::macro_side::{Ghost, MacroSide, Pad};
 use crate::coupling::seam::{macro_mesh, Node, Seam, SeamError, SeamSpec};
-use crate::coupling::zone::CellInit;
+use crate::coupling::zone::{CellInit, Pads, ZoneJoin};
 use crate::coupling::{self, TransitionZone};
 use crate::diagnostics::{self, EnergySample};
 use crate::error::InputError;
@@ -462,18 +462,20 @@ impl Coupled {
             ));
         }
         let zone_ref: Vec<Vec<V3>> = init.iter().map(|c| c.1.clone()).collect();
-        let mut zone = TransitionZone::new(dim, init, scene.time.md_step);
+        let mut zone = TransitionZone::builder(dim, init, scene.time.md_step);
         if let Some(t) = &scene.time.transition {
-            zone.steps = [t.r, t.phi, t.s].map(|dt| (dt / scene.time.md_step).round() as i64);
-            zone.gear = t.integrator == TransitionIntegrator::Gear;
+            zone = zone
+                .steps([t.r, t.phi, t.s].map(|dt| (dt / scene.time.md_step).round() as i64))
+                .gear(t.integrator == TransitionIntegrator::Gear);
         }
-        let nt = zone.cells.len();
+        let nt = zone.cells().len();
         let filter_cells = scene.regions.filter_cells;
         match scene.filter.kind {
             FilterKind::None => {}
             FilterKind::Frozen => {
                 for c in nt - filter_cells..nt {
-                    zone.freeze(c, zone.cells[c].s.clone());
+                    let s0 = zone.cells()[c].s.clone();
+                    zone = zone.freeze(c, s0);
                 }
             }
             FilterKind::Absorber if filter_cells > 0 && dim == 1 => {
@@ -481,8 +483,8 @@ impl Coupled {
                 let masses = vec![scene.mass(); xs.len()];
                 let start = zone_ref[nt - filter_cells][0][0];
                 let end = *xs.last().expect("T has atoms");
-                zone.absorber =
-                    Some(Box::new(Absorber::new(&xs, &masses, start, end, scene.filter.gamma, scene.filter.knot_spacing * spacing(scene))));
+                let absorber = Absorber::new(&xs, &masses, start, end, scene.filter.gamma, scene.filter.knot_spacing * spacing(scene));
+                zone = zone.absorber(Box::new(absorber), coupling::zone::ABSORB_EVERY, None);
             }
             FilterKind::Absorber => {}
         }
@@ -515,7 +517,8 @@ impl Coupled {
             let body = pd.as_mut().expect("1-D: the PD body");
             let point = body_cells.iter().position(|&c| c == ghost_cell).expect("the ghost is a body point");
             body.set_energy_weight(point, 0.5);
-            let weights = zone.cells[tc].mass.iter().map(|m| m / zone.cells[tc].total_mass).collect();
+            let cell = &zone.cells()[tc];
+            let weights = cell.mass.iter().map(|m| m / cell.total_mass).collect();
             let pads = pad_sites.iter().map(|&i| pad_between(body, geometry.sites[i].x)).collect::<Result<_>>()?;
             ghost = Some(Ghost { point, cell: tc, weights, traction: join == InterfaceKind::Traction, pads });
         }
@@ -532,17 +535,16 @@ impl Coupled {
         let side = Rc::new(RefCell::new(side));
         let hook = Rc::clone(&side);
         let refs = zone_ref.clone();
-        zone.extra_force = Some(Box::new(move |step, x, f| hook.borrow_mut().step(step, x, f, &refs)));
-        zone.joined = joined;
+        zone = zone.join(ZoneJoin { force: Box::new(move |step, x, f| hook.borrow_mut().step(step, x, f, &refs)), cells: joined });
         if dim == 2 && scene.filter.kind == FilterKind::Absorber && filter_cells > 0 {
             let h = spacing(scene);
             let x: Vec<V3> = zone_ref.iter().flatten().copied().collect();
-            let mass: Vec<f64> = zone.cells.iter().flat_map(|c| c.mass.iter().copied()).collect();
+            let mass: Vec<f64> = zone.cells().iter().flat_map(|c| c.mass.iter().copied()).collect();
             // At macro steps only, where M's velocities v^n are known (the body's own are then
             // half a macro step ahead, r-RESPA's slow kick): the fit takes M's points and T's
             // atoms at one time.
             let per_macro = scene.md_steps_per_macro() as i64;
-            zone.absorb_every = per_macro * (coupling::zone::ABSORB_EVERY_2D + per_macro - 1).div_euclid(per_macro);
+            let every = per_macro * (coupling::zone::ABSORB_EVERY_2D + per_macro - 1).div_euclid(per_macro);
             let (absorber, read) = {
                 let s = side.borrow();
                 let band = filter_cells as f64 * h;
@@ -555,17 +557,18 @@ impl Coupled {
                     scene.filter.gamma,
                     scene.filter.knot_spacing * h,
                     scene.period().map_or([0.0; 2], |p| p.lengths()),
-                    zone.absorb_every as f64 * scene.time.md_step,
+                    every as f64 * scene.time.md_step,
                 )
             };
-            zone.absorber = Some(Box::new(absorber));
-            zone.absorber_points = Some(Box::new(MeshPoints { side: Rc::clone(&side), read }));
+            zone = zone.absorber(Box::new(absorber), every, Some(Box::new(MeshPoints { side: Rc::clone(&side), read })));
         }
         if n_pads > 0 {
-            zone.pads = pad_sites.iter().map(|&i| lmp_index[i] as Tag + 1).collect();
-            zone.pad_x = pad_sites.iter().map(|&i| std::array::from_fn(|k| geometry.sites[i].x[k] + u0[i][k])).collect();
             let (hook, refs) = (Rc::clone(&side), zone_ref.clone());
-            zone.place_pads = Some(Box::new(move |x, out| hook.borrow().pad_positions(x, &refs, out)));
+            zone = zone.pads(Pads {
+                tags: pad_sites.iter().map(|&i| lmp_index[i] as Tag + 1).collect(),
+                x: pad_sites.iter().map(|&i| std::array::from_fn(|k| geometry.sites[i].x[k] + u0[i][k])).collect(),
+                place: Box::new(move |x, out| hook.borrow().pad_positions(x, &refs, out)),
+            });
         }
 
         // Initial state of LAMMPS's atoms, then T behind the callback and A under fix nve.
@@ -576,7 +579,7 @@ impl Coupled {
         lmp.scatter_subset("v", 3, &ids, &vv0)?;
         let a_ids: Vec<Tag> =
             lmp_sites.iter().filter(|&&i| geometry.sites[i].region == Region::Atomistic).map(|&i| lmp_index[i] as Tag + 1).collect();
-        let zone = coupling::attach(&mut lmp, zone, &a_ids)?;
+        let zone = coupling::attach(&mut lmp, zone.build()?, &a_ids)?;
         Ok(Coupled { lmp, zone, side, geometry, lmp_sites, pe_ref, zone_ref, stable_step, atom_mass, body_cells, zone_sites })
     }
 
@@ -834,7 +837,7 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     {
         let z = c.zone.borrow();
         // The pads too: LAMMPS's forces of step n saw them at x^n.
-        for (t, xi) in z.pads.iter().zip(&ck.zone.pad_x_now) {
+        for (t, xi) in z.pads().iter().zip(&ck.zone.pad_x_now) {
             let k = 3 * (*t as usize - 1);
             x[k..k + 3].copy_from_slice(xi);
         }
@@ -897,7 +900,7 @@ fn drive(
         diagnostics::guard_atoms(step, &c.geometry, &c.lmp_sites, &x, &v)?;
         if sample_now && (step % every == 0 || step == total) {
             samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: c.energies()? });
-            removed.push(c.zone.borrow().absorber.as_ref().map_or(0.0, |a| a.removed()));
+            removed.push(c.zone.borrow().absorbed().unwrap_or(0.0));
         }
         if sample_now && scene.output.dump_every.is_some_and(|k| step % k == 0) {
             c.write_dump(scene, &dir, step, &x, &v)?;
@@ -994,7 +997,7 @@ fn drive(
         dir.write_csv(&format!("profile_{step}_macro.csv"), &crate::output::PROFILE_HEADER, on_grid.map(|p| vec![p.0, p.1]))?;
     }
     let filter = scene.filter.kind;
-    let absorbed = c.zone.borrow().absorber.is_some().then_some(removed.as_slice());
+    let absorbed = c.zone.borrow().absorbed().is_some().then_some(removed.as_slice());
     report::write_energy(&dir, &format!("{}: region energies (coupled, filter {filter})", scene.name), &samples, absorbed)?;
     let curves: Vec<(u64, Vec<(f64, f64)>)> = profiles.iter().map(|(s, a, p)| (*s, a.iter().chain(p).copied().collect())).collect();
     if c.geometry.lattice.dim() == 1 {

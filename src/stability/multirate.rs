@@ -715,10 +715,12 @@ mod tests {
                 )
             })
             .collect();
-        let mut zone = TransitionZone::new(1, init, dt);
-        zone.steps = sc.steps.map(|k| k as i64);
-        zone.gear = sc.integrator == TransitionIntegrator::Gear;
-        zone.atomwise = false;
+        let mut zone = TransitionZone::builder(1, init, dt)
+            .steps(sc.steps.map(|k| k as i64))
+            .gear(sc.integrator == TransitionIntegrator::Gear)
+            .atomwise(false)
+            .build()
+            .expect("positive steps");
         let ids: Vec<Tag> = (1..=n as Tag).collect();
         let rms = |x: &[[f64; 3]]| (x.iter().zip(&x0).map(|(p, q)| (p[0] - q[0]).powi(2)).sum::<f64>() / n as f64).sqrt();
         let mut out = vec![rms(&x)];
