@@ -7,8 +7,9 @@
 
 use super::body::MacroBody;
 use super::seam::{Node, Seam};
+use crate::lattice::Chain;
 use crate::peridynamics::Material;
-use crate::tensor::{dot, V3, ZERO};
+use crate::tensor::{dot, V3};
 
 /// A T ↔ M join whose forces act every MD step (the fast force of r-RESPA,
 /// [`super::macro_side`]): an energy of T's atom positions and M's point displacements, so
@@ -34,16 +35,17 @@ pub trait Join {
     ) -> f64;
 }
 
-/// Interface bonds, each between a T atom and a PD point.
+/// Interface bonds of the chain, each between a T atom and a PD point.
 pub struct Bonds {
     pub bonds: Vec<InterfaceBond>,
     points: Vec<usize>,
+    chain: Chain,
 }
 
 impl Bonds {
-    pub fn new(bonds: Vec<InterfaceBond>) -> Self {
+    pub fn new(chain: Chain, bonds: Vec<InterfaceBond>) -> Self {
         let points = bonds.iter().map(|b| b.point).collect();
-        Bonds { bonds, points }
+        Bonds { bonds, points, chain }
     }
 }
 
@@ -68,7 +70,7 @@ impl Join for Bonds {
             let up = body.u()[b.point];
             let big_r = [xp[0] - xt0[0], xp[1] - xt0[1], xp[2] - xt0[2]];
             let du = [up[0] - (xt[0] - xt0[0]), up[1] - (xt[1] - xt0[1]), up[2] - (xt[2] - xt0[2])];
-            let (e, f) = b.evaluate(body.material(), big_r, du, with_energy);
+            let (e, f) = b.evaluate(self.chain, body.material(), big_r, du, with_energy);
             energy += e;
             for k in 0..3 {
                 f_t[b.cell][b.atom][k] += f[k];
@@ -97,14 +99,13 @@ impl InterfaceBond {
     /// Cauchy–Born material serves, the LAMMPS-backed one included.
     /// The energy is computed only `with_energy` (else 0): it is a diagnostic, and its
     /// evaluation costs as much as the force's.
-    pub fn evaluate(&self, material: &dyn Material, big_r: V3, du: V3, with_energy: bool) -> (f64, V3) {
+    pub fn evaluate(&self, chain: Chain, material: &dyn Material, big_r: V3, du: V3, with_energy: bool) -> (f64, V3) {
         let r = [big_r[0] + du[0], big_r[1] + du[1], big_r[2] + du[2]];
         let len = dot(r, r).sqrt();
         // λ − 1 = (ℓ − d)/d without cancellation: (|R + Δu|² − |R|²) / ((ℓ + d) d).
-        let mut h = ZERO;
-        h[0][0] = (2.0 * dot(big_r, du) + dot(du, du)) / ((len + self.d) * self.d);
-        let energy = if with_energy { self.d * material.energy(&h) } else { 0.0 };
-        let tension = material.stress_xx(h[0][0]);
+        let stretch = (2.0 * dot(big_r, du) + dot(du, du)) / ((len + self.d) * self.d);
+        let energy = if with_energy { self.d * material.energy(&chain.stretch(stretch)) } else { 0.0 };
+        let tension = material.stress_xx(stretch);
         (energy, r.map(|c| tension * c / len))
     }
 }

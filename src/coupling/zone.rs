@@ -745,3 +745,32 @@ fn accelerations(cell: &Supercell, f: &[V3], frozen: bool, out: &mut Acceleratio
         out.s.iter_mut().for_each(|s| *s = [0.0; 3]);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two cells of three atoms on the chain.
+    fn builder() -> ZoneBuilder {
+        let cell = |c: usize| {
+            let x: Vec<V3> = (0..3).map(|i| [(3 * c + i) as f64 * 2.878, 0.0, 0.0]).collect();
+            ((1..=3).map(|i| (3 * c + i) as Tag).collect(), x.clone(), vec![26.98; 3], x, vec![[0.0; 3]; 3])
+        };
+        TransitionZone::builder(1, vec![cell(0), cell(1)], 0.001)
+    }
+
+    #[test]
+    fn the_builder_refuses_settings_that_do_not_fit_the_zone() {
+        let err = |b: ZoneBuilder| b.build().err().expect("refused");
+        assert_eq!(err(builder().steps([1, 0, 1])), ZoneError::Steps([1, 0, 1]));
+        assert_eq!(err(builder().freeze(2, vec![[0.0; 3]; 3])), ZoneError::Cell { what: "frozen", cell: 2, cells: 2 });
+        assert_eq!(err(builder().freeze(1, vec![[0.0; 3]; 2])), ZoneError::Frozen { cell: 1, atoms: 3, given: 2 });
+        let join = |cells| ZoneJoin { force: Box::new(|_, _, _| Ok(())), cells };
+        assert_eq!(err(builder().join(join(vec![1, 5]))), ZoneError::Cell { what: "joined", cell: 5, cells: 2 });
+        let pads = |n| Pads { tags: vec![7], x: vec![[0.0; 3]; n], place: Box::new(|_, _| {}) };
+        assert_eq!(err(builder().join(join(vec![1])).pads(pads(2))), ZoneError::Pads { tags: 1, positions: 2 });
+        assert_eq!(err(builder().pads(pads(1))), ZoneError::PadsWithoutJoin);
+        let zone = builder().steps([1, 2, 2]).join(join(vec![1])).pads(pads(1)).build().expect("fits");
+        assert!(!zone.cartesian(0) && zone.pads() == [7]);
+    }
+}

@@ -134,6 +134,11 @@ impl Lattice {
         Lattice { kind, a0, basis }
     }
 
+    /// The chain's witness, for a 1-D lattice only.
+    pub fn chain(&self) -> Option<Chain> {
+        (self.dim() == 1).then_some(Chain(()))
+    }
+
     /// Spatial dimension of the lattice.
     pub fn dim(&self) -> usize {
         match self.kind {
@@ -191,6 +196,32 @@ impl Lattice {
             }
         }
         out
+    }
+}
+
+/// A 1-D lattice, the chain along x, as a type: made only by [`Lattice::chain`]. Code that
+/// reads vectors by their one component along the chain (the T ↔ M interface bond, the 1-D
+/// absorber, the chain's pads and profiles) takes it, so that no path for a 2-D or 3-D lattice
+/// can reach that code.
+#[derive(Debug, Clone, Copy)]
+pub struct Chain(());
+
+impl Chain {
+    /// The component of `v` along the chain.
+    pub fn along(self, v: [f64; 3]) -> f64 {
+        v[0]
+    }
+
+    /// Sets the component of `v` along the chain.
+    pub fn set_along(self, v: &mut [f64; 3], c: f64) {
+        v[0] = c;
+    }
+
+    /// The displacement gradient H = e e_x ⊗ e_x of a uniform stretch `e` along the chain.
+    pub fn stretch(self, e: f64) -> [[f64; 3]; 3] {
+        let mut h = [[0.0; 3]; 3];
+        h[0][0] = e;
+        h
     }
 }
 

@@ -18,6 +18,7 @@
 //! interface and needs no taper there); the damping rate ramps in the distance to M, which
 //! makes the corners, where two sides' ramps meet, follow from the distance itself.
 
+use crate::lattice::Chain;
 use crate::linalg::ProfileCholesky;
 use crate::tensor::V3;
 
@@ -167,6 +168,7 @@ impl Damping {
 
 /// The stadium damper over the atoms of the transition zone (1-D).
 pub struct Absorber {
+    chain: Chain,
     grids: [Grid; 2],
     damping: Damping,
     /// Scratch: the two grids' coefficients, and one velocity component.
@@ -177,7 +179,7 @@ pub struct Absorber {
 impl Absorber {
     /// `x`: reference positions of the zone's atoms; the absorbing part is x ≥ `start`, ramping
     /// to `gamma_max` at `end` (the T | M interface).
-    pub fn new(x: &[f64], mass: &[f64], start: f64, end: f64, gamma_max: f64, knot_spacing: f64) -> Self {
+    pub fn new(chain: Chain, x: &[f64], mass: &[f64], start: f64, end: f64, gamma_max: f64, knot_spacing: f64) -> Self {
         let (lo, hi) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
         let nb = ((hi - lo) / knot_spacing).ceil() as usize + SPAN + 1;
         let grid = |shift: f64| Grid::new(x, lo - 2.0 * knot_spacing - shift, knot_spacing, nb);
@@ -196,6 +198,7 @@ impl Absorber {
             })
             .collect();
         Absorber {
+            chain,
             grids: [grid(0.0), grid(0.5 * knot_spacing)],
             damping: Damping::new(gamma, mass),
             coefficients: [Vec::new(), Vec::new()],
@@ -217,13 +220,13 @@ impl Absorber {
 }
 
 impl Damper for Absorber {
-    /// The chain's velocities are along x: component 0.
+    /// The chain's velocities are along it.
     fn apply(&mut self, v: &mut [V3], _points: &mut [V3], dt: f64) {
         let mut line = std::mem::take(&mut self.scratch);
         line.clear();
-        line.extend(v.iter().map(|v| v[0]));
+        line.extend(v.iter().map(|v| self.chain.along(*v)));
         self.apply_line(&mut line, dt);
-        v.iter_mut().zip(&line).for_each(|(v, l)| v[0] = *l);
+        v.iter_mut().zip(&line).for_each(|(v, l)| self.chain.set_along(v, *l));
         self.scratch = line;
     }
     fn removed(&self) -> f64 {
@@ -416,7 +419,8 @@ mod tests {
         // fitted almost exactly; the zone-edge zig-zag (λ = 2 a0) is not fitted at all.
         let x: Vec<f64> = (0..200).map(|i| i as f64 * 2.878).collect();
         let m = vec![26.98; 200];
-        let mut abs = Absorber::new(&x, &m, 0.0, x[199], 10.0, 1.75 * 5.0 * 2.878);
+        let chain = crate::lattice::Lattice::new(crate::lattice::LatticeKind::Chain, 2.878).chain().expect("a chain");
+        let mut abs = Absorber::new(chain, &x, &m, 0.0, x[199], 10.0, 1.75 * 5.0 * 2.878);
         let k = 0.5 / (5.0 * 2.878);
         let smooth: Vec<f64> = x.iter().map(|x| (k * x).sin()).collect();
         let fitted = 0.5 * (abs.grids[0].fit(&smooth)[100] + abs.grids[1].fit(&smooth)[100]);

@@ -1,0 +1,319 @@
+//! The coupled run (DESIGN.md sections 1 and 6): A in LAMMPS under `fix nve`, T as MMMD
+//! supercells and M as the macro body, both advanced by peribridge inside LAMMPS's
+//! `fix external` callback every MD step. The set-up that differs with the dimension — M, its
+//! join to T and T's filter — is the chain's ([`chain`]: the PD body, the interface bond or the
+//! paper's ghost joins, the 1-D absorber) or the plane's ([`plane`]: the Cauchy–Born mesh, the
+//! seam, the 2-D absorber); what they share is in [`setup`]. Region energies use the half-bond
+//! split: LAMMPS's per-atom energies for A and T, M's own energy, and the join's energy half to
+//! T, half to M.
+
+mod chain;
+mod checks;
+mod plane;
+mod setup;
+
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use serde_json::json;
+
+pub use checks::check_coupled;
+pub use setup::Coupled;
+
+use crate::diagnostics::{self, EnergySample};
+use crate::error::InputError;
+use crate::initial::initial_state;
+use crate::interrupt::Interrupted;
+use crate::lammps::Tag;
+use crate::md;
+use crate::output::{report, Claim, Reopened, RunDir, RunOptions};
+use crate::run::checkpoint::{self, Checkpoint, Expected, SceneSource, CHECKPOINT_VERSION};
+use crate::run::Outcome;
+use crate::scene::{Geometry, Region, Scene};
+use crate::tensor::V3;
+use checks::input;
+use setup::mass_types;
+
+impl Coupled {
+    /// Sets up `scene` with the initial displacements and velocities `u0`, `v0` of every site
+    /// (LAMMPS's `run 0` has not run yet: the first call of the callback starts the step).
+    /// `force` accepts a macro step above M's stable limit.
+    pub fn new(scene: &Scene, geometry: Geometry, u0: &[V3], v0: &[V3], force: bool) -> Result<Self> {
+        check_coupled(scene)?;
+        md::check_md_step(scene, force)?;
+        let every = scene.energy_every();
+        if !every.is_multiple_of(scene.md_steps_per_macro()) {
+            return Err(input(
+                "output.energy_interval",
+                format!(
+                    "{} ps is not a multiple of time.macro_step = {} ps: a coupled run samples M's energy at macro steps",
+                    every as f64 * scene.time.md_step,
+                    scene.time.macro_step
+                ),
+            ));
+        }
+        let parts = match geometry.lattice.chain() {
+            Some(chain) => chain::parts(chain, scene, &geometry, u0, v0, force)?,
+            None => plane::parts(scene, &geometry, u0, v0, force)?,
+        };
+        parts.assemble(geometry, u0, v0)
+    }
+}
+
+/// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`);
+/// `source` is the scene file it came from, recorded in its checkpoints.
+pub fn run(scene: &Scene, opts: &RunOptions, source: Option<SceneSource>) -> Result<Outcome> {
+    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-coupled", scene.name).into());
+    // Claimed first: a second run of the target is refused before this one's set-up.
+    let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
+    let geometry = md::reference_geometry(scene)?;
+    let (u0, v0) = crate::initial::checked_initial_state(scene, &geometry)?;
+    let c = Coupled::new(scene, geometry, &u0, &v0, opts.force)?;
+    let dir = RunDir::create_resumable(claim, source.as_ref().map(|s| s.path.as_path())).map_err(InputError::from)?;
+    let opts = RunOptions { out: Some(target), ..opts.clone() };
+    drive(scene, &opts, c, dir, None, source)
+}
+
+/// Continues the interrupted coupled run of `target` from its last checkpoint (or puts a run
+/// killed after it had finished in place).
+pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
+    let dir = match RunDir::reopen(target).map_err(InputError::from)? {
+        Reopened::Resume(dir) => dir,
+        Reopened::Finished(dir) => {
+            let path = dir.join("summary.json");
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+            let summary = serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+            return Ok(Outcome { dir, summary });
+        }
+    };
+    let path = dir.path(checkpoint::FILE);
+    let ck = Checkpoint::read(&dir.path(""), target)?;
+    // A run started without --force replaces nothing: whatever is at the target now was put
+    // there after the interruption.
+    if std::fs::symlink_metadata(target).is_ok() && !ck.force {
+        return Err(InputError(format!(
+            "{} exists, and this run was started without --force, so it is not replaced: move it away, then `peribridge run --resume {}` again",
+            target.display(),
+            target.display()
+        ))
+        .into());
+    }
+    match ck.source.as_ref().map(|s| (s, s.changed())) {
+        Some((s, Some(true))) => eprintln!(
+            "warning: {} has changed since this run started; the run continues with the scene stored in {} (the edit does not apply): to run the edited scene, start over with `peribridge run {} --out {} --force`",
+            s.path.display(),
+            path.display(),
+            s.path.display(),
+            target.display()
+        ),
+        Some((s, None)) => {
+            eprintln!("note: {} is gone or unreadable; the run continues with the scene stored in {}", s.path.display(), path.display())
+        }
+        _ => {}
+    }
+    let scene = ck.scene.clone();
+    let stored = |e: anyhow::Error| match e.downcast_ref::<InputError>() {
+        Some(_) => InputError(format!("{}: the scene it holds: {e:#}", path.display())).into(),
+        None => e,
+    };
+    let geometry = md::reference_geometry(&scene).map_err(stored)?;
+    let (u0, v0) = initial_state(&scene, &geometry);
+    let mut c = Coupled::new(&scene, geometry, &u0, &v0, ck.force).map_err(stored)?;
+    {
+        let (zone, side) = (c.zone.borrow().state(), c.side.borrow().state());
+        let sites = &c.geometry.sites;
+        let a_atoms = c.lmp_sites.iter().filter(|&&i| sites[i].region == Region::Atomistic).count();
+        let points = (0..side.u.len()).filter(|&a| c.side.borrow().free(a)).count();
+        let profile_atoms = a_atoms + c.zone.borrow().atoms();
+        let expected = Expected { zone: &zone, side: &side, atoms: c.lmp_sites.len(), profile_atoms, profile_points: points };
+        ck.check(&path, target, &expected)?;
+    }
+    // LAMMPS's atoms as they were at step n: those LAMMPS integrates from LAMMPS, the zone's
+    // own cells and the pads at the zone's x^n (LAMMPS had x^{n+1}; the first call of the
+    // callback writes that again), so that the forces LAMMPS recomputes at the set-up are the
+    // step's own (a run continued with `pre no` keeps them and does not recompute).
+    let (mut x, mut v) = (ck.atom_x.clone(), ck.atom_v.clone());
+    {
+        let z = c.zone.borrow();
+        // The pads too: LAMMPS's forces of step n saw them at x^n.
+        for (t, xi) in z.pads().iter().zip(&ck.zone.pad_x_now) {
+            let k = 3 * (*t as usize - 1);
+            x[k..k + 3].copy_from_slice(xi);
+        }
+        let own = (0..z.cells.len()).filter(|&cell| !z.cartesian(cell));
+        for (tags, (xs, vs)) in own.map(|cell| (&z.tags[cell], (&ck.zone.x_now[cell], &ck.zone.v_now[cell]))) {
+            for (t, (xi, vi)) in tags.iter().zip(xs.iter().zip(vs)) {
+                let k = 3 * (*t as usize - 1);
+                x[k..k + 3].copy_from_slice(xi);
+                v[k..k + 3].copy_from_slice(vi);
+            }
+        }
+    }
+    let ids: Vec<Tag> = (1..=c.lmp_sites.len() as Tag).collect();
+    c.lmp.scatter_subset("x", 3, &ids, &x)?;
+    c.lmp.scatter_subset("v", 3, &ids, &v)?;
+    c.lmp.command(&format!("reset_timestep {}", ck.step))?;
+    c.zone.borrow_mut().restore(ck.zone.clone());
+    c.side.borrow_mut().restore(ck.side.clone());
+    let opts = RunOptions { out: Some(target.to_path_buf()), force: ck.force, ..opts.clone() };
+    let source = ck.source.clone();
+    drive(&scene, &opts, c, dir, Some(ck), source)
+}
+
+/// The run loop of a fresh or resumed coupled run.
+fn drive(
+    scene: &Scene,
+    opts: &RunOptions,
+    mut c: Coupled,
+    mut dir: RunDir,
+    resumed: Option<Checkpoint>,
+    source: Option<SceneSource>,
+) -> Result<Outcome> {
+    let wall = Instant::now();
+    let per_macro = scene.md_steps_per_macro();
+    let every = scene.energy_every();
+    let checkpoint_every = scene.output.checkpoint_interval.map(|t| ((t / scene.time.md_step).round() as u64).max(1));
+    crate::interrupt::install();
+    // LAMMPS's own log (A ∪ T's thermo output) in the run directory; a resumed run appends.
+    let append = if resumed.is_some() { " append" } else { "" };
+    c.lmp.command(&format!("log {}{append}", crate::output::lammps_file_arg(&dir.path("log.lammps"))?))?;
+    md::user::issue(&mut c.lmp, scene, &dir, resumed.is_some())?;
+    c.lmp.command("run 0 post no")?;
+
+    let total = scene.md_steps();
+    let stops = scene.stops();
+    let mut bar = report::progress_bar(total, opts.progress, format!("{} coupled", scene.name), "MD steps");
+    let (mut samples, mut removed, mut profiles, mut loop_seconds, mut step) = (Vec::new(), Vec::new(), Vec::new(), 0.0, 0u64);
+    let mut sample_now = true;
+    if let Some(ck) = resumed {
+        (samples, removed, profiles, loop_seconds, step) = (ck.samples, ck.removed, ck.profiles, ck.loop_seconds, ck.step);
+        // The checkpoint was taken after this stop's samples.
+        sample_now = false;
+        bar.set_position(step);
+    }
+    let mut last_checkpoint = step;
+    loop {
+        let x = c.lmp.gather("x", 3)?;
+        let v = c.lmp.gather("v", 3)?;
+        // LAMMPS holds x^{n+1} for T's atoms; A's are at x^n. Both are guarded.
+        diagnostics::guard_atoms(step, &c.geometry, &c.lmp_sites, &x, &v)?;
+        if sample_now && (step % every == 0 || step == total) {
+            samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: c.energies()? });
+            removed.push(c.zone.borrow().absorbed().unwrap_or(0.0));
+        }
+        if sample_now && scene.output.dump_every.is_some_and(|k| step % k == 0) {
+            c.write_dump(scene, &dir, step, &x, &v)?;
+        }
+        if sample_now && step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) {
+            match c.geometry.lattice.chain() {
+                Some(chain) => profiles.push(c.profile(chain, step / per_macro, &x)),
+                None => c.write_fields(&dir, step / per_macro, &x)?,
+            }
+        }
+        sample_now = true;
+        let stop_now = crate::interrupt::requested();
+        let due = checkpoint_every.is_some_and(|k| step >= last_checkpoint + k);
+        if (stop_now || due) && step < total && step % per_macro == 0 {
+            let ck = Checkpoint {
+                version: CHECKPOINT_VERSION,
+                scene: scene.clone(),
+                source: source.clone(),
+                force: opts.force,
+                step,
+                atom_x: x,
+                atom_v: v,
+                zone: c.zone.borrow().state(),
+                side: c.side.borrow().state(),
+                samples: samples.clone(),
+                removed: removed.clone(),
+                profiles: profiles.clone(),
+                loop_seconds,
+                digest: String::new(),
+            };
+            let checkpointed = dir.path(checkpoint::FILE).is_file();
+            ck.write(&dir.path("")).with_context(|| {
+                if checkpointed {
+                    format!(
+                        "checkpoint at MD step {step} not written; the last good one (MD step {last_checkpoint}) is kept in {}",
+                        dir.path("").display()
+                    )
+                } else {
+                    format!("checkpoint at MD step {step} not written; the run has no other")
+                }
+            })?;
+            dir.keep_on_failure();
+            last_checkpoint = step;
+            if stop_now {
+                bar.finish_and_clear();
+                let target = opts.out.clone().unwrap_or_default();
+                return Err(Interrupted(format!(
+                    "interrupted at MD step {step}; the run is checkpointed in {}: continue it with `peribridge run --resume {}`",
+                    dir.path("").display(),
+                    target.display()
+                ))
+                .into());
+            }
+        }
+        let Some(&next) = stops.iter().find(|&&s| s > step) else { break };
+        let t0 = Instant::now();
+        let partial = dir.path("");
+        let checkpointed = partial.join(checkpoint::FILE).is_file();
+        md::run_guarded(&mut c.lmp, step, next - step, &c.geometry, &c.lmp_sites).with_context(|| {
+            let kept = if checkpointed {
+                format!("; the last good checkpoint (MD step {last_checkpoint}) is kept in {}", partial.display())
+            } else {
+                String::new()
+            };
+            format!("coupled run stopped between MD steps {step} and {next}{kept}")
+        })?;
+        loop_seconds += t0.elapsed().as_secs_f64();
+        step = next;
+        bar.set_position(step);
+    }
+    bar.finish_and_clear();
+    let coupler_seconds = c.zone.borrow().seconds;
+    let (p, p_scale) = c.momentum()?;
+
+    let filter = scene.filter.kind;
+    let absorbed = c.zone.borrow().absorbed().is_some().then_some(removed.as_slice());
+    report::write_energy(&dir, &format!("{}: region energies (coupled, filter {filter})", scene.name), &samples, absorbed)?;
+    if let Some(chain) = c.geometry.lattice.chain() {
+        c.write_profiles(chain, scene, &dir, &profiles)?;
+    }
+
+    let e0 = samples.first().map_or(1.0, EnergySample::total);
+    let balance = samples.iter().zip(&removed).map(|(s, r)| ((s.total() + r - e0) / e0).abs()).fold(0.0, f64::max);
+    let md_steps = total;
+    let mut metrics = json!({
+        "residual_energy": diagnostics::residual_at(&samples, scene.time.duration),
+        "energy_drift": diagnostics::energy_drift(&samples),
+        "energy_balance": balance,
+        "absorbed_energy": removed.last().copied().unwrap_or(0.0) / e0,
+        // LAMMPS's atom types 1, 2, … (the dumps' `type`): the 2-D seam's atoms carry their lumped masses.
+        "type_masses_g_per_mol": mass_types(&mut c.atom_mass.clone(), scene.mass()).1,
+        "final_energy_fractions": samples.last().map(|s| s.regions.map(|e| e / e0)),
+        "initial_energy_ev": e0,
+        "stable_macro_step": c.stable_step,
+        "momentum_relative": if p_scale > 0.0 { p.iter().map(|c| c * c).sum::<f64>().sqrt() / p_scale } else { 0.0 },
+        "wall_seconds": wall.elapsed().as_secs_f64(),
+        "md_steps": md_steps,
+        "seconds_per_md_step": loop_seconds / md_steps.max(1) as f64,
+        "lammps_seconds": loop_seconds - coupler_seconds,
+        "coupler_seconds": coupler_seconds,
+    });
+    let residuals: serde_json::Map<String, serde_json::Value> =
+        scene.output.residual_times.iter().map(|&t| (format!("{t}"), json!(diagnostics::residual_at(&samples, t)))).collect();
+    metrics["residual_energy_at"] = residuals.into();
+    if c.geometry.lattice.dim() == 2 {
+        // The model M ran with, default or not (the default changed in session 9).
+        metrics["dispersion"] = json!(scene.dispersion());
+    }
+    let summary = report::summary("coupled", scene, &c.geometry, json!(c.lmp.build_info()), metrics);
+    dir.write_json("summary.json", &summary)?;
+    // Complete from here: a kill leaves a finished run that `run --resume` puts in place. The
+    // checkpoint goes only then.
+    dir.mark_complete()?;
+    crate::output::remove_if_present(&dir.path(checkpoint::FILE))?;
+    let dir = dir.finish()?;
+    Ok(Outcome { dir, summary })
+}
