@@ -47,7 +47,7 @@ fn patch_test_through_lammps() {
             atoms = atoms.max(f[3 * k].hypot(f[3 * k + 1]));
         }
         let side = c.side.borrow();
-        let join: Vec<usize> = side.join.as_ref().unwrap().points().to_vec();
+        let join: Vec<usize> = side.join_points().to_vec();
         let outer = macro_mesh(side.body.x(), 3.0 * s.lattice.a0, [0.0; 2]).unwrap().boundary_nodes(side.body.len());
         let mut checked = 0;
         for (p, &rim) in outer.iter().enumerate() {

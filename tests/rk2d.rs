@@ -79,7 +79,7 @@ fn patch_test_across_the_periodic_wrap() {
                 }
             }
             let side = c.side.borrow();
-            let join: Vec<usize> = side.join.as_ref().unwrap().points().to_vec();
+            let join: Vec<usize> = side.join_points().to_vec();
             let outer = macro_mesh(side.body.x(), 3.0 * s.lattice.a0, period.lengths()).unwrap().boundary_nodes(side.body.len());
             let mut points = 0.0f64;
             for (p, &rim) in outer.iter().enumerate() {

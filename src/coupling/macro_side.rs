@@ -69,13 +69,20 @@ impl Ghost {
     }
 }
 
+/// How M is joined to T: by a fast-force [`Join`] (the 1-D bond, the 2-D seam) or by the
+/// paper's [`Ghost`] point.
+pub enum Link {
+    Join(Box<dyn Join>),
+    Ghost(Ghost),
+}
+
 /// The PD side of the coupled step.
 pub struct MacroSide {
     /// The PD body (1-D) or the Cauchy–Born mesh (2-D).
     pub body: Box<dyn MacroBody>,
-    /// The fast-force join (the interface bond), if the scene has one rather than a ghost.
-    pub join: Option<Box<dyn Join>>,
-    pub ghost: Option<Ghost>,
+    /// The [`Link`], as the step reads it: one of the two is set.
+    join: Option<Box<dyn Join>>,
+    ghost: Option<Ghost>,
     /// Δt_a, and MD steps per macro step.
     dt: f64,
     per_macro: u64,
@@ -103,9 +110,13 @@ pub struct MacroSide {
 }
 
 impl MacroSide {
-    /// The macro side of `body` joined to T by `join`, or by `ghost` (whose point the body
-    /// must already weigh at ½).
-    pub fn new(mut body: Box<dyn MacroBody>, join: Option<Box<dyn Join>>, ghost: Option<Ghost>, a0: f64, dt: f64, per_macro: u64) -> Self {
+    /// The macro side of `body` joined to T by `link` (a ghost's point the body must already
+    /// weigh at ½).
+    pub fn new(mut body: Box<dyn MacroBody>, link: Link, a0: f64, dt: f64, per_macro: u64) -> Self {
+        let (join, ghost) = match link {
+            Link::Join(j) => (Some(j), None),
+            Link::Ghost(g) => (None, Some(g)),
+        };
         let join_points: Vec<usize> = join.as_ref().map_or(Vec::new(), |j| j.points().to_vec());
         let n = join_points.len();
         if let Some(g) = &ghost {
@@ -169,10 +180,14 @@ impl MacroSide {
         self.body.potential_energy_at(&self.u_now) + self.body.kinetic_energy_at(&self.v_now)
     }
 
+    /// The PD points the fast-force join loads (none for a ghost).
+    pub fn join_points(&self) -> &[usize] {
+        self.join.as_ref().map_or(&[][..], |j| j.points())
+    }
+
     /// The join's force on PD point `a` at the last step (eV/Å; zero off the join).
     pub fn interface_force(&self, a: usize) -> V3 {
-        let points = self.join.as_ref().map_or(&[][..], |j| j.points());
-        points.iter().zip(&self.fast).filter(|(&p, _)| p == a).fold([0.0; 3], |s, (_, f)| std::array::from_fn(|k| s[k] + f[k]))
+        self.join_points().iter().zip(&self.fast).filter(|(&p, _)| p == a).fold([0.0; 3], |s, (_, f)| std::array::from_fn(|k| s[k] + f[k]))
     }
 
     fn fast_kick(&mut self, dt: f64) {
