@@ -47,7 +47,7 @@ fn patch_test_through_lammps() {
             atoms = atoms.max(f[3 * k].hypot(f[3 * k + 1]));
         }
         let side = c.side.borrow();
-        let join: Vec<usize> = side.join.as_ref().unwrap().points().to_vec();
+        let join: Vec<usize> = side.join_points().to_vec();
         let outer = macro_mesh(side.body.x(), 3.0 * s.lattice.a0, [0.0; 2]).unwrap().boundary_nodes(side.body.len());
         let mut checked = 0;
         for (p, &rim) in outer.iter().enumerate() {
@@ -355,9 +355,7 @@ fn block_run(block: bool, atomwise: bool, steps: [i64; 3], dt: f64, stops: &[u64
                 )
             })
             .collect();
-        let mut zone = TransitionZone::new(2, init, s.time.md_step);
-        zone.atomwise = atomwise;
-        zone.steps = steps;
+        let zone = TransitionZone::builder(2, init, s.time.md_step).atomwise(atomwise).steps(steps).build().unwrap();
         let inside: std::collections::HashSet<usize> = cells.iter().flatten().copied().collect();
         let a: Vec<Tag> = (0..n).filter(|i| !inside.contains(i)).map(|i| i as Tag + 1).collect();
         Some(coupling::attach(&mut lmp, zone, &a).unwrap())

@@ -53,7 +53,7 @@ struct Picker {
 }
 
 impl Picker {
-    fn new(zone: &mut TransitionZone) -> Self {
+    fn new(zone: &TransitionZone) -> Self {
         let (every, rest, absorb_every) = zone.reads();
         let max = every.iter().chain(&rest).copied().max().unwrap_or(0).max(0) as usize;
         let mut kind = vec![0u8; max + 1];
@@ -143,7 +143,7 @@ impl Gathered {
 /// Makes the closure of `fix external` on a rank of `world` (of more than one rank): rank 0
 /// steps `zone` for all, the others hand their atoms over.
 pub fn callback(zone: &Rc<RefCell<TransitionZone>>, world: World) -> impl FnMut(&mut ExternalStep<'_>) -> CallbackResult + 'static {
-    let mut picker = Picker::new(&mut zone.borrow_mut());
+    let mut picker = Picker::new(&zone.borrow());
     let zone = Rc::clone(zone);
     zone.borrow_mut().traffic.ranks = world.size();
     move |s: &mut ExternalStep<'_>| {
