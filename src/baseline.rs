@@ -70,7 +70,9 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
         }
         let groups = [("atomistic", Region::Atomistic), ("transition", Region::Transition), ("macro", Region::Macro)]
             .map(|(g, r)| has(r).then_some(g));
-        Some(md::reduced::Reduced::at_reference(&mut lmp, groups, diagnostics::MAX_DISPLACEMENT * geometry.lattice.a0)?)
+        let mut r = md::reduced::Reduced::at_reference(&mut lmp, diagnostics::MAX_DISPLACEMENT * geometry.lattice.a0)?;
+        r.sum_over(&mut lmp, groups)?;
+        Some(r)
     } else {
         None
     };

@@ -72,11 +72,15 @@ fn the_exported_2d_input_run_by_lmp_gives_the_baselines_figures() {
 }
 
 /// `lammps_inputs/` holds every runnable shipped scene's export as the command writes it now
-/// (a scene of several atom types and a strip, which `export` refuses, aside: tests/elements.rs).
+/// (a scene of several atom types and a strip, which `export` refuses, aside: tests/elements.rs;
+/// and the benchmark scenes of `configs/scaling/`, whose 10⁶ atoms would be 45 MB of data).
 #[test]
 fn the_shipped_lammps_inputs_are_current() {
     for entry in std::fs::read_dir("configs").unwrap() {
         let path = entry.unwrap().path();
+        if path.is_dir() {
+            continue;
+        }
         let scene = Scene::load(&path).unwrap();
         if scene.check_runnable().is_err() || scene.type_count() > 1 || scene.layout() == peribridge::scene::Layout::Strip {
             continue;

@@ -25,10 +25,10 @@ pub struct Reduced {
 }
 
 impl Reduced {
-    /// Makes the computes: call at the reference state (after a `run 0` there, so that pe is
-    /// current), before the initial condition moves the atoms. `groups` are the LAMMPS groups
-    /// of the regions (an empty region: none); `bound` is the guard's displacement bound (Å).
-    pub fn at_reference(lmp: &mut Lammps, groups: [Option<&str>; 3], bound: f64) -> Result<Self> {
+    /// Makes the guard's computes and each atom's energy above its reference: call at the
+    /// reference state (after a `run 0` there, so that pe is current), before the initial
+    /// condition moves the atoms; `bound` is the guard's displacement bound (Å).
+    pub fn at_reference(lmp: &mut Lammps, bound: f64) -> Result<Self> {
         lmp.commands([
             format!("fix pb_pe_ref all store/state 0 c_{PE_COMPUTE}").as_str(),
             // The fix stores at the set-up of the next run, not when it is made.
@@ -41,15 +41,20 @@ impl Reduced {
             "compute pb_usum all reduce sum c_pb_du[4]",
             "compute pb_vsum all reduce sum v_pb_speed",
         ])?;
-        let mut energies: [Option<String>; 3] = Default::default();
+        Ok(Reduced { energies: Default::default(), bound })
+    }
+
+    /// Sums the energies over the LAMMPS groups of the regions A, T, M (none: a region
+    /// without atoms in LAMMPS); the groups must exist.
+    pub fn sum_over(&mut self, lmp: &mut Lammps, groups: [Option<&str>; 3]) -> Result<()> {
         for (r, group) in groups.iter().enumerate() {
             if let Some(g) = group {
                 let id = format!("pb_e{r}");
                 lmp.command(&format!("compute {id} {g} reduce sum v_pb_e"))?;
-                energies[r] = Some(id);
+                self.energies[r] = Some(id);
             }
         }
-        Ok(Reduced { energies, bound })
+        Ok(())
     }
 
     /// E_A, E_T, E_M now (eV).

@@ -96,7 +96,8 @@ pub(super) fn parts(chain: Chain, scene: &Scene, geometry: &Geometry, u0: &[V3],
             place: Box::new(move |x, out| hook.borrow().pad_positions(x, &refs, out)),
         });
     }
-    Ok(Parts { lmp, pe_ref, atoms, atom_mass, zone, joined: vec![tc], zone_ref, side, stable_step, body_cells })
+    // A chain gathers at its stops on any number of ranks (its 1,250 atoms are no cost).
+    Ok(Parts { lmp, pe_ref, reduced: None, atoms, atom_mass, zone, joined: vec![tc], zone_ref, side, stable_step, body_cells })
 }
 
 /// The virtual atom at reference `x` of the displacement join: between the two body points

@@ -224,27 +224,37 @@ fn drive(
     let looped = Instant::now();
     let mut run_seconds = 0.0;
     loop {
-        let x = c.lmp.gather("x", 3)?;
-        let v = c.lmp.gather("v", 3)?;
-        // LAMMPS holds x^{n+1} for T's atoms; A's are at x^n. Both are guarded.
-        diagnostics::guard_atoms(step, &c.geometry, &c.lmp_sites, &x, &v)?;
+        let stop_now = crate::interrupt::requested_on_any(&c.lmp)?;
+        let due = checkpoint_every.is_some_and(|k| step >= last_checkpoint + k);
+        let checkpoint_now = (stop_now || due) && step < total && step % per_macro == 0;
+        let dump = sample_now && scene.output.dump_every.is_some_and(|k| step % k == 0);
+        let profile = sample_now && step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro));
+        // Every atom's x and v: serially at every stop; on several ranks (2-D) only where the
+        // reduced guard flags or an output or checkpoint needs them.
+        let (x, v) = match &c.reduced {
+            Some(r) if !(r.flags(&mut c.lmp)? || dump || profile || checkpoint_now) => (Vec::new(), Vec::new()),
+            _ => {
+                let (x, v) = (c.lmp.gather("x", 3)?, c.lmp.gather("v", 3)?);
+                // LAMMPS holds x^{n+1} for T's atoms; A's are at x^n. Both are guarded.
+                diagnostics::guard_atoms(step, &c.geometry, &c.lmp_sites, &x, &v)?;
+                (x, v)
+            }
+        };
         if sample_now && (step % every == 0 || step == total) {
             samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: c.energies()? });
             removed.push(c.zone.borrow().absorbed().unwrap_or(0.0));
         }
-        if sample_now && scene.output.dump_every.is_some_and(|k| step % k == 0) {
+        if dump {
             c.write_dump(scene, &dir, step, &x, &v)?;
         }
-        if sample_now && step % per_macro == 0 && scene.output.profiles.contains(&(step / per_macro)) {
+        if profile {
             match c.geometry.lattice.chain() {
                 Some(chain) => profiles.push(c.profile(chain, step / per_macro, &x)),
                 None => c.write_fields(&dir, step / per_macro, &x)?,
             }
         }
         sample_now = true;
-        let stop_now = crate::interrupt::requested_on_any(&c.lmp)?;
-        let due = checkpoint_every.is_some_and(|k| step >= last_checkpoint + k);
-        if (stop_now || due) && step < total && step % per_macro == 0 {
+        if checkpoint_now {
             let ck = Checkpoint {
                 version: CHECKPOINT_VERSION,
                 scene: scene.clone(),

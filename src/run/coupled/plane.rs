@@ -29,6 +29,10 @@ pub(super) fn parts(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3], fo
     let SeamPlan { join, cells: body_cells, body: mut mesh, mut atom_mass } =
         SeamPlan::new(scene, geometry, &atoms.lmp_sites, &atoms.cell_atom())?;
     let (mut lmp, pe_ref) = open_lammps(scene, geometry, &atoms, &mut atom_mass)?;
+    // On several ranks the stops reduce what one rank would gather (md::reduced), made here
+    // at the reference state.
+    let bound = diagnostics::MAX_DISPLACEMENT * geometry.lattice.a0;
+    let reduced = if lmp.world()?.size() > 1 { Some(crate::md::reduced::Reduced::at_reference(&mut lmp, bound)?) } else { None };
     // M with the cell means of the initial state.
     let (uc, vc) = (diagnostics::coarse_grain(geometry, u0), diagnostics::coarse_grain(geometry, v0));
     for (a, &c) in body_cells.iter().enumerate() {
@@ -67,7 +71,7 @@ pub(super) fn parts(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3], fo
         };
         zone = zone.absorber(Box::new(absorber), every, Some(Box::new(MeshPoints { side: Rc::clone(&side), read })));
     }
-    Ok(Parts { lmp, pe_ref, atoms, atom_mass, zone, joined, zone_ref, side, stable_step, body_cells })
+    Ok(Parts { lmp, pe_ref, reduced, atoms, atom_mass, zone, joined, zone_ref, side, stable_step, body_cells })
 }
 
 /// The 2-D join and M, built from the reference geometry before LAMMPS (the seam's lumped

@@ -13,6 +13,7 @@ use crate::coupling::macro_side::{Link, MacroSide};
 use crate::coupling::zone::{CellInit, ZoneBuilder, ZoneJoin};
 use crate::coupling::{self, TransitionZone};
 use crate::lammps::{Lammps, Tag};
+use crate::md::reduced::Reduced;
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::output::RunDir;
 use crate::run::check_stable_step;
@@ -30,6 +31,8 @@ pub struct Coupled {
     pub lmp_sites: Vec<usize>,
     /// Per-atom energies of the perfect lattice (LAMMPS order).
     pub pe_ref: Vec<f64>,
+    /// The stops' energies and guard reduced inside LAMMPS (2-D on several ranks).
+    pub reduced: Option<Reduced>,
     /// Reference positions of T's atoms, by cell.
     pub zone_ref: Vec<Vec<V3>>,
     /// M's stable step 2/ω_max.
@@ -173,6 +176,7 @@ pub(super) fn macro_side(scene: &Scene, body: Box<dyn MacroBody>, link: Link) ->
 pub(super) struct Parts {
     pub(super) lmp: Lammps,
     pub(super) pe_ref: Vec<f64>,
+    pub(super) reduced: Option<Reduced>,
     pub(super) atoms: Atoms,
     pub(super) atom_mass: Vec<f64>,
     /// The zone configured but for its join, which `side` makes; the join's cells.
@@ -188,7 +192,7 @@ impl Parts {
     /// The zone joined to M, LAMMPS's atoms at their initial state (the virtual atoms at rest),
     /// and T behind the callback with A under `fix nve`.
     pub(super) fn assemble(self, geometry: Geometry, u0: &[V3], v0: &[V3]) -> Result<Coupled> {
-        let Parts { mut lmp, pe_ref, atoms, atom_mass, zone, joined, zone_ref, side, stable_step, body_cells } = self;
+        let Parts { mut lmp, pe_ref, mut reduced, atoms, atom_mass, zone, joined, zone_ref, side, stable_step, body_cells } = self;
         let (hook, refs) = (Rc::clone(&side), zone_ref.clone());
         let zone = zone.join(ZoneJoin { force: Box::new(move |step, x, f| hook.borrow_mut().step(step, x, f, &refs)), cells: joined });
         let sites = &atoms.lmp_sites;
@@ -199,8 +203,12 @@ impl Parts {
         lmp.scatter_subset("v", 3, &ids, &vv0)?;
         let a_ids: Vec<Tag> = sites.iter().filter(|&&i| geometry.sites[i].region == Region::Atomistic).map(|&i| atoms.tag(i)).collect();
         let zone = coupling::attach(&mut lmp, zone.build()?, &a_ids)?;
+        if let Some(r) = reduced.as_mut() {
+            // attach made the groups.
+            r.sum_over(&mut lmp, [Some("atomistic"), Some("transition"), None])?;
+        }
         let Atoms { lmp_sites, zone_sites, .. } = atoms;
-        Ok(Coupled { lmp, zone, side, geometry, lmp_sites, pe_ref, zone_ref, stable_step, atom_mass, body_cells, zone_sites })
+        Ok(Coupled { lmp, zone, side, geometry, lmp_sites, pe_ref, reduced, zone_ref, stable_step, atom_mass, body_cells, zone_sites })
     }
 }
 
@@ -227,13 +235,17 @@ impl Coupled {
     /// Region energies (A, T, M; eV above the perfect lattice) at the current step, which must
     /// be a multiple of `output.energy_interval`.
     pub fn energies(&mut self) -> Result<[f64; 3]> {
-        let ke = self.lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;
-        let pe = self.lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
         let mut e = [0.0; 3];
-        for (k, &i) in self.lmp_sites.iter().enumerate() {
-            match self.geometry.sites[i].region {
-                Region::Macro => {} // a virtual atom of the displacement join
-                r => e[r as usize] += ke[k] + pe[k] - self.pe_ref[k],
+        if let Some(r) = &self.reduced {
+            e = r.energies(&mut self.lmp)?;
+        } else {
+            let ke = self.lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;
+            let pe = self.lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
+            for (k, &i) in self.lmp_sites.iter().enumerate() {
+                match self.geometry.sites[i].region {
+                    Region::Macro => {} // a virtual atom of the displacement join
+                    r => e[r as usize] += ke[k] + pe[k] - self.pe_ref[k],
+                }
             }
         }
         let s = self.side.borrow();
