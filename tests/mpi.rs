@@ -51,33 +51,48 @@ fn scratch_left() -> usize {
         .count()
 }
 
-#[test]
-fn baselines_on_two_ranks_give_the_serial_figures_with_one_writer() {
-    let _one = one_at_a_time();
+/// `command` (`baseline` or `run`) of each scene serially and on two ranks, both succeeding,
+/// rank 0 alone reporting (`report` once in its output), LAMMPS on both ranks; the energies
+/// within `bound` of E0 of each other, nothing but the run directories left. Returns the
+/// two-rank runs' summaries.
+fn serially_and_on_two_ranks(command: &str, report: &str, scenes: &[(&str, f64)]) -> Vec<serde_json::Value> {
     let tmp = tempfile::tempdir().unwrap();
     let before = scratch_left();
-    for (scene, bound) in [("configs/wave1d.toml", 0.0), ("configs/wave2d-small.toml", 1e-9)] {
+    let mut summaries = Vec::new();
+    for &(scene, bound) in scenes {
         let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
         let _ = std::fs::remove_dir_all(&one);
         let _ = std::fs::remove_dir_all(&two);
-        let o = serial(&["baseline", scene, "--quiet", "--out", one.to_str().unwrap()]);
+        let o = serial(&[command, scene, "--quiet", "--out", one.to_str().unwrap()]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let o = on_two_ranks(&["baseline", scene, "--quiet", "--out", two.to_str().unwrap()]);
+        let o = on_two_ranks(&[command, scene, "--quiet", "--out", two.to_str().unwrap()]);
         let out = String::from_utf8_lossy(&o.stdout);
         assert!(o.status.success(), "{scene}: {}", String::from_utf8_lossy(&o.stderr));
-        assert_eq!(out.matches("baseline run of").count(), 1, "{scene}: one rank reports: {out}");
+        assert_eq!(out.matches(report).count(), 1, "{scene}: one rank reports: {out}");
         let log = std::fs::read_to_string(two.join("log.lammps")).unwrap();
         assert!(log.contains("on 2 procs"), "{scene}: LAMMPS did not run on both ranks");
-        let (a, b) = (energies(&one), energies(&two));
-        assert_eq!(a.len(), b.len());
-        let e0 = a[0][4];
-        let worst = a.iter().zip(&b).flat_map(|(x, y)| x.iter().zip(y).skip(1).map(|(p, q)| (p - q).abs() / e0)).fold(0.0, f64::max);
-        eprintln!("{scene}: largest energy difference, 2 ranks against 1: {worst:.2e} of E0");
+        let worst = worst_difference(&one, &two);
+        eprintln!("{command} {scene}: largest energy difference, 2 ranks against 1: {worst:.2e} of E0");
         assert!(worst <= bound, "{scene}: {worst} of E0 (bound {bound})");
+        summaries.push(serde_json::from_str(&std::fs::read_to_string(two.join("summary.json")).unwrap()).unwrap());
     }
     assert_eq!(scratch_left(), before, "a rank's scratch directory was left behind");
     let left: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(left.len(), 2, "only the two run directories: {left:?}");
+    summaries
+}
+
+fn worst_difference(one: &Path, two: &Path) -> f64 {
+    let (a, b) = (energies(one), energies(two));
+    assert_eq!(a.len(), b.len());
+    let e0 = a[0][4];
+    a.iter().zip(&b).flat_map(|(x, y)| x.iter().zip(y).skip(1).map(|(p, q)| (p - q).abs() / e0)).fold(0.0, f64::max)
+}
+
+#[test]
+fn baselines_on_two_ranks_give_the_serial_figures_with_one_writer() {
+    let _one = one_at_a_time();
+    serially_and_on_two_ranks("baseline", "baseline run of", &[("configs/wave1d.toml", 0.0), ("configs/wave2d-small.toml", 1e-9)]);
 }
 
 /// Refusals come once, with the serial run's exit code, and leave nothing: bad input, a
@@ -125,35 +140,13 @@ fn wave1d_with(dir: &Path, name: &str, edit: impl Fn(String) -> String) -> PathB
 #[test]
 fn coupled_runs_on_two_ranks_give_the_serial_figures() {
     let _one = one_at_a_time();
-    let tmp = tempfile::tempdir().unwrap();
-    let before = scratch_left();
-    for (scene, bound) in [("configs/wave1d.toml", 0.0), ("configs/wave2d-small.toml", 1e-9)] {
-        let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
-        let _ = std::fs::remove_dir_all(&one);
-        let _ = std::fs::remove_dir_all(&two);
-        let o = serial(&["run", scene, "--quiet", "--out", one.to_str().unwrap()]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let o = on_two_ranks(&["run", scene, "--quiet", "--out", two.to_str().unwrap()]);
-        assert!(o.status.success(), "{scene}: {}", String::from_utf8_lossy(&o.stderr));
-        assert_eq!(String::from_utf8_lossy(&o.stdout).matches("plots:").count(), 1, "{scene}: one rank reports");
-        let log = std::fs::read_to_string(two.join("log.lammps")).unwrap();
-        assert!(log.contains("on 2 procs"), "{scene}: LAMMPS did not run on both ranks");
-        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(two.join("summary.json")).unwrap()).unwrap();
+    let summaries = serially_and_on_two_ranks("run", "plots:", &[("configs/wave1d.toml", 0.0), ("configs/wave2d-small.toml", 1e-9)]);
+    for summary in summaries {
         let mpi = &summary["metrics"]["mpi"];
-        assert_eq!(mpi["ranks"], 2, "{scene}: {mpi}");
-        assert_eq!(mpi["messages_per_step"], 2.0, "{scene}: one message each way per step: {mpi}");
-        let worst = worst_difference(&one, &two);
-        eprintln!("{scene}: coupled, largest energy difference, 2 ranks against 1: {worst:.2e} of E0; traffic {mpi}");
-        assert!(worst <= bound, "{scene}: {worst} of E0 (bound {bound})");
+        eprintln!("traffic {mpi}");
+        assert_eq!(mpi["ranks"], 2, "{mpi}");
+        assert_eq!(mpi["messages_per_step"], 2.0, "one message each way per step: {mpi}");
     }
-    assert_eq!(scratch_left(), before, "a rank's scratch directory was left behind");
-}
-
-fn worst_difference(one: &Path, two: &Path) -> f64 {
-    let (a, b) = (energies(one), energies(two));
-    assert_eq!(a.len(), b.len());
-    let e0 = a[0][4];
-    a.iter().zip(&b).flat_map(|(x, y)| x.iter().zip(y).skip(1).map(|(p, q)| (p - q).abs() / e0)).fold(0.0, f64::max)
 }
 
 /// Interrupted on one rank count and resumed on the other, both ways, the run is the
