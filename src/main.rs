@@ -262,17 +262,19 @@ fn report(mode: &str, s: &Scene, dir: &Path, summary: &serde_json::Value) {
 
 /// Under `mpirun -np N` (src/parallel.rs): what a command does on ranks other than 0, which
 /// run it alongside rank 0 wherever LAMMPS is involved, write into `scratch`, and say nothing.
-/// Commands without LAMMPS run on rank 0 alone; `bench scaling` starts mpirun itself.
+/// Commands without LAMMPS run on rank 0 alone; `bench` is refused (it starts its own runs).
 fn under_mpi(command: &Command) -> anyhow::Result<bool> {
     let (_, size) = peribridge::parallel::launcher();
     if size == 1 {
         return Ok(true);
     }
     match command {
-        Command::Run { scene: Some(scene), .. } if load(scene)?.is_pure_pd() => Ok(peribridge::parallel::is_writer()),
-        Command::Bench { what: BenchKind::Scaling { .. } } => {
-            Err(InputError("`peribridge bench scaling` starts mpirun itself: run it without mpirun".into()).into())
-        }
+        // A pure-PD run opens LAMMPS too (its material check, on every rank's world).
+        Command::Bench { .. } => Err(InputError(
+            "`peribridge bench` measures its own runs (`bench scaling` and `bench pd` start mpirun themselves): run it without mpirun"
+                .into(),
+        )
+        .into()),
         Command::Compare { .. } | Command::Overlay { .. } => Ok(peribridge::parallel::is_writer()),
         _ => Ok(true),
     }
@@ -283,7 +285,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         return Ok(());
     }
     // Ranks other than 0 write what rank 0 writes into a scratch directory of their own.
-    let scratch = if peribridge::parallel::is_writer() { None } else { Some(peribridge::parallel::Scratch::new()?) };
+    let scratch = if peribridge::parallel::is_writer() {
+        None
+    } else {
+        let tmp = std::env::temp_dir();
+        Some(peribridge::parallel::Scratch::new().with_context(|| {
+            format!("this rank's scratch directory in {} (TMPDIR): set TMPDIR to a writable directory on every node", tmp.display())
+        })?)
+    };
     let stand_in = |target: PathBuf| scratch.as_ref().map_or(target.clone(), |s| s.stand_in(&target));
     match cli.command {
         Command::Export { scene, out, force } => {
@@ -579,39 +588,61 @@ fn main() -> ExitCode {
         }
         default_hook(info)
     }));
-    let cli = Cli::parse();
     let (rank, size) = peribridge::parallel::launcher();
+    if size > 1 && rank != 0 {
+        // Rank 0 speaks for the job (src/parallel.rs), for the command line too.
+        let _ = peribridge::parallel::silence();
+    }
+    let cli = Cli::parse();
     if size > 1 {
-        if rank != 0 {
-            // Rank 0 speaks for the job (src/parallel.rs).
-            let _ = peribridge::parallel::silence();
-        }
         if let Err(e) = peribridge::lammps::start_mpi(rank, size) {
             eprintln!("peribridge: error: {e}");
+            peribridge::lammps::finalize_mpi();
             return ExitCode::from(1);
         }
         peribridge::parallel::share_cores();
     }
-    let code = match run(cli) {
-        Ok(()) => 0,
+    let (code, message) = match run(cli) {
+        Ok(()) => (0, None),
         Err(e) => {
-            eprintln!("peribridge: error: {e:#}");
-            if e.downcast_ref::<InputError>().is_some() {
+            let code = if e.downcast_ref::<InputError>().is_some() {
                 2
             } else if e.downcast_ref::<peribridge::interrupt::Interrupted>().is_some() {
                 130
             } else {
                 1
-            }
+            };
+            // "Another rank stopped" is no reason of this rank's own: that rank says it.
+            let echo =
+                matches!(e.downcast_ref::<peribridge::lammps::LammpsError>(), Some(peribridge::lammps::LammpsError::OtherRankStopped));
+            (code, (!echo).then(|| format!("{e:#}")))
         }
     };
-    // Under mpirun every rank ends with the job's code (a rank that stopped alone ends the job).
-    let agreed = peribridge::lammps::finish_mpi_job(code);
-    if agreed != code && code == 0 {
-        eprintln!("peribridge: error: another rank failed (exit {agreed}); its output went to /dev/null: run without mpirun to see it");
+    let line = |m: &str| if rank == 0 { format!("peribridge: error: {m}") } else { format!("peribridge: error (rank {rank}): {m}") };
+    if let (0, Some(m)) = (rank, &message) {
+        eprintln!("{}", line(m));
+    }
+    // Under mpirun every rank ends with the job's code; a rank other than 0 says why it failed
+    // where rank 0 has nothing to say (a rank that stopped alone ends the job).
+    let last_words = || {
+        if let (true, Some(m)) = (rank != 0, &message) {
+            peribridge::parallel::say(&line(m));
+        }
+    };
+    let ending = peribridge::lammps::finish_mpi_job(code, message.is_some(), last_words);
+    if rank != 0 && !ending.rank0_speaks {
+        if let Some(m) = &message {
+            peribridge::parallel::say(&line(m));
+        }
+    }
+    if rank == 0 && code == 0 && ending.code != 0 && !ending.others_speak {
+        eprintln!(
+            "peribridge: error: another rank failed (exit {}); its output went to /dev/null: run without mpirun to see it",
+            ending.code
+        );
     }
     // Every LAMMPS instance is closed by now: end MPI, which removes MPICH's shared-memory
     // segment (left in /dev/shm by every process otherwise).
     peribridge::lammps::finalize_mpi();
-    ExitCode::from(agreed)
+    ExitCode::from(ending.code)
 }

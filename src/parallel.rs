@@ -51,12 +51,29 @@ impl Drop for Scratch {
     }
 }
 
-/// Sends this process's standard output and error to /dev/null (ranks other than 0).
+/// This process's standard error as it was before [`silence`].
+static SAVED_STDERR: std::sync::OnceLock<std::fs::File> = std::sync::OnceLock::new();
+
+/// Sends this process's standard output and error to /dev/null (ranks other than 0), keeping
+/// the standard error for [`say`].
 pub fn silence() -> std::io::Result<()> {
     let null = std::fs::OpenOptions::new().write(true).open("/dev/null")?;
+    let _ = SAVED_STDERR.set(std::fs::File::from(rustix::io::dup(std::io::stderr())?));
     rustix::stdio::dup2_stdout(&null)?;
     rustix::stdio::dup2_stderr(&null)?;
     Ok(())
+}
+
+/// Writes `line` to the standard error this process started with, silenced or not: a rank
+/// other than 0 says why it failed when rank 0 cannot.
+pub fn say(line: &str) {
+    use std::io::Write;
+    match SAVED_STDERR.get() {
+        Some(mut f) => {
+            let _ = writeln!(f, "{line}");
+        }
+        None => eprintln!("{line}"),
+    }
 }
 
 /// Under a launcher, the threads of this rank's continuum (rayon's pool): the node's cores
@@ -71,13 +88,4 @@ pub fn share_cores() {
     let Some(local) = var("MPI_LOCALNRANKS").or_else(|| var("OMPI_COMM_WORLD_LOCAL_SIZE")) else { return };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let _ = rayon::ThreadPoolBuilder::new().num_threads((cores / local.max(1)).max(1)).build_global();
-}
-
-/// Rank 0's `value` on every rank of `lmp`'s job (every rank must call it).
-pub fn rank0s(lmp: &crate::lammps::Lammps, value: serde_json::Value) -> anyhow::Result<serde_json::Value> {
-    let world = lmp.world()?;
-    if world.size() == 1 {
-        return Ok(value);
-    }
-    Ok(serde_json::from_slice(&world.broadcast_bytes(serde_json::to_vec(&value)?)?)?)
 }

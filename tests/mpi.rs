@@ -107,7 +107,7 @@ fn refusals_under_mpirun_come_once_with_nothing_left() {
     std::fs::write(taken.join("mine"), "").unwrap();
     for (args, says, out) in [
         (vec!["baseline", "tests/bad_scenes/negative_a0.toml"], "lattice.a0", tmp.path().join("x")),
-        (vec!["bench", "scaling", "--scene", "configs/wave1d.toml", "--out"], "starts mpirun itself", tmp.path().join("x")),
+        (vec!["bench", "scaling", "--scene", "configs/wave1d.toml", "--out"], "measures its own runs", tmp.path().join("x")),
         (vec!["baseline", "configs/wave1d.toml"], "exists", taken.clone()),
         (vec!["run", "configs/wave1d.toml"], "exists", taken.clone()),
     ] {
@@ -201,6 +201,32 @@ fn a_blow_up_on_rank_0_stops_all_ranks_with_its_diagnosis() {
     assert_eq!(left.len(), 1, "only the scene file: {left:?}");
 }
 
+/// A pure-PD run opens LAMMPS (its material check) on every rank's world: every rank runs it,
+/// as the serial run does (it once hung with rank 0 alone in LAMMPS's open). A failure only
+/// rank 1 meets (its scratch directory cannot be made) is said once, by rank 1, with the
+/// reason, where rank 0 has nothing to say.
+#[test]
+fn a_pure_pd_run_and_a_failure_of_rank_1_alone_end_the_job_with_their_message() {
+    let _one = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
+    assert!(serial(&["run", "configs/wave1d-pd.toml", "--quiet", "--out", one.to_str().unwrap()]).status.success());
+    let o = on_two_ranks(&["run", "configs/wave1d-pd.toml", "--quiet", "--out", two.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(worst_difference(&one, &two), 0.0);
+    let out = tmp.path().join("x");
+    let o = Command::new(mpirun())
+        .args(["-np", "2", BIN, "run", "configs/wave2d-small.toml", "--quiet", "--out", out.to_str().unwrap()])
+        .env("TMPDIR", "/proc")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.matches("peribridge: error").count(), 1, "{err}");
+    assert!(err.contains("(rank 1)") && err.contains("TMPDIR"), "{err}");
+    assert!(!out.exists());
+}
+
 /// An `mpirun` of another MPI starts singletons that each see a world of one: refused, not run
 /// twice. Its launcher's environment (Open MPI's) is what tells them apart.
 #[test]
@@ -208,14 +234,20 @@ fn an_mpirun_of_another_mpi_is_caught() {
     let _one = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x");
-    let o = Command::new(BIN)
+    let child = Command::new(BIN)
         .args(["baseline", "configs/wave1d.toml", "--quiet", "--out", out.to_str().unwrap()])
         .env("OMPI_COMM_WORLD_RANK", "0")
         .env("OMPI_COMM_WORLD_SIZE", "2")
-        .output()
+        .stderr(std::process::Stdio::piped())
+        .spawn()
         .unwrap();
+    let segment = format!("mpich_shm_{:x}_", child.id());
+    let o = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
+    let left = std::fs::read_dir("/dev/shm")
+        .map_or(0, |d| d.filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with(&segment)).count());
+    assert_eq!(left, 0, "the singleton left its MPICH segment {segment}* in /dev/shm");
     assert!(err.contains("rank 0 of 2") && err.contains("rank 0 of 1") && err.contains("another MPI"), "{err}");
     assert!(!out.exists());
 }

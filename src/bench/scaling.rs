@@ -60,6 +60,9 @@ pub fn default_mpirun() -> PathBuf {
 
 /// Runs `scene_file`'s baseline and coupled run on each of `ranks` into `out`.
 pub fn measure(scene_file: &Path, ranks: &[usize], out: &Path, mpirun: &Path) -> Result<Vec<Measured>> {
+    if crate::scene::Scene::load(scene_file).map_err(InputError::from)?.is_pure_pd() {
+        bail!(InputError(format!("--scene {}: a pure-PD scene has no atoms to run on ranks: give a coupled scene", scene_file.display())));
+    }
     if ranks.is_empty() || ranks[0] != 1 || ranks.windows(2).any(|w| w[1] <= w[0]) {
         bail!(InputError(format!("--ranks {ranks:?}: give increasing rank counts starting at 1 (the yardstick), e.g. 1,2")));
     }

@@ -10,7 +10,7 @@
 //! Which atoms a step reads is fixed by the step number alone ([`TransitionZone::reads`]): the
 //! cells the join touches and those the zone integrates at every step, and every atom of the
 //! zone at the absorber's steps and at the first call of each `run`. A rank that sent too few
-//! would make rank 0's zone refuse the step ("not a local atom"), not run it wrong.
+//! would make rank 0's zone refuse the step ("not among the atoms LAMMPS handed to the zone"), not run it wrong.
 //!
 //! A failure on rank 0 (the zone's error, a blow-up of M, a panic) is sent with the replies, so
 //! every rank's callback fails at the same step and LAMMPS's timeout, which the ranks check
@@ -169,8 +169,10 @@ pub fn callback(zone: &Rc<RefCell<TransitionZone>>, world: World) -> impl FnMut(
         let mut g = Gathered::of(&messages);
         let t_zone = std::time::Instant::now();
         let mut step = ExternalStep { timestep: s.timestep, ids: &g.ids, x: &mut g.x, v: &mut g.v, f: &mut g.f };
-        let outcome = catch_unwind(AssertUnwindSafe(|| z.callback(&mut step)))
-            .unwrap_or_else(|p| Err(format!("panicked: {}", p.downcast_ref::<&str>().copied().unwrap_or("(no message)")).into()));
+        let outcome = catch_unwind(AssertUnwindSafe(|| z.callback(&mut step))).unwrap_or_else(|p| {
+            let text = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned());
+            Err(format!("panicked: {}", text.as_deref().unwrap_or("(no message)")).into())
+        });
         let zone_seconds = t_zone.elapsed().as_secs_f64();
         let status = if outcome.is_ok() { 0.0 } else { 1.0 };
         let mut doubles = messages.iter().skip(1).map(|m| m.len() as u64).sum::<u64>();

@@ -464,7 +464,7 @@ impl TransitionZone {
             t.iter()
                 .map(|&tag| match index.get(tag as usize) {
                     Some(&i) if i != usize::MAX => Ok(i),
-                    _ => Err(format!("transition atom {tag} is not a local atom of this LAMMPS process")),
+                    _ => Err(format!("transition atom {tag} is not among the atoms LAMMPS handed to the zone (lost from the box, or held by no rank that sent it)")),
                 })
                 .collect()
         };

@@ -67,7 +67,7 @@ pub fn finalize_mpi() -> bool {
 /// killed before [`finalize_mpi`] (SIGKILL, a second signal). MPICH's finalisation does not mind
 /// the name gone (measured with MPICH 5.0.2 of the `lammps[mpi]` wheel). Another MPI, or an
 /// MPICH naming its segments otherwise, has no such file and nothing is removed.
-fn unlink_mpich_segment() {
+pub(super) fn unlink_mpich_segment() {
     let prefix = format!("mpich_shm_{:x}_", std::process::id());
     for entry in std::fs::read_dir("/dev/shm").into_iter().flatten().flatten() {
         if entry.file_name().to_string_lossy().starts_with(&prefix) {
@@ -84,7 +84,7 @@ impl Lammps {
         }
         let cargs = std::iter::once("peribridge").chain(args.iter().copied()).map(cstring).collect::<Result<Vec<_>>>()?;
         if super::mpi::gate(false)? {
-            return Err(LammpsError::Open("another rank stopped before LAMMPS opened (rank 0's message says why)".into()));
+            return Err(LammpsError::OtherRankStopped);
         }
         let mut argv: Vec<*mut c_char> = cargs.iter().map(|s| s.as_ptr() as *mut c_char).collect();
         // SAFETY: argv holds argc pointers to NUL-terminated strings that outlive the call;

@@ -28,7 +28,8 @@ mod ffi {
         pub fn pb_mpi_bcast_bytes(comm: c_int, buf: *mut c_char, n: c_int) -> c_int;
         pub fn pb_mpi_library(buf: *mut c_char, len: c_int) -> c_int;
         pub fn pb_mpi_start(control: *mut c_int, rank: *mut c_int, size: *mut c_int) -> c_int;
-        pub fn pb_mpi_finish(control: c_int, code: c_int, timeout: f64, agreed: *mut c_int) -> c_int;
+        pub fn pb_mpi_finish(control: c_int, input: *const c_int, out: *mut c_int, n: c_int, timeout: f64) -> c_int;
+        pub fn pb_mpi_abort(code: c_int) -> c_int;
     }
 }
 
@@ -36,6 +37,8 @@ mod ffi {
 /// agreements never meet LAMMPS's collectives), and whether this process has passed the gate.
 #[cfg(peribridge_mpi)]
 static CONTROL: std::sync::OnceLock<c_int> = std::sync::OnceLock::new();
+#[cfg(peribridge_mpi)]
+static CONTROL_RANK: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
 static GATED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Seconds a failing rank waits at the end for the others before it ends the job: the others
@@ -53,9 +56,12 @@ pub fn start(rank: usize, size: usize) -> Result<()> {
         // SAFETY: initialises MPI once, on the main thread, before any LAMMPS call.
         mpi_result("MPI_Init_thread", unsafe { ffi::pb_mpi_start(&mut control, &mut r, &mut n) })?;
         let _ = CONTROL.set(control);
+        let _ = CONTROL_RANK.set(r as usize);
+        // A singleton's segment is named by its pid; MPICH leaves it in /dev/shm otherwise.
+        super::handle::unlink_mpich_segment();
         if (r as usize, n as usize) != (rank, size) {
             return Err(LammpsError::Mpi(format!(
-                "the launcher started rank {rank} of {size}, but MPI sees rank {r} of {n}: this mpirun belongs to another MPI than the one LAMMPS links ({}); start peribridge with that MPI's mpirun (for the wheel's LAMMPS, .venv/bin/mpirun)",
+                "the launcher's environment (PMI_RANK/PMI_SIZE, OMPI_COMM_WORLD_*, PMIX_RANK) says rank {rank} of {size}, but MPI sees rank {r} of {n}: this mpirun belongs to another MPI than the one LAMMPS links ({}), or those variables are left from another job; start peribridge with that MPI's mpirun (for the wheel's LAMMPS, .venv/bin/mpirun)",
                 shim_view(control).library
             )));
         }
@@ -85,20 +91,41 @@ pub(super) fn gate(failed: bool) -> Result<bool> {
     Ok(false)
 }
 
-/// The job's exit code, agreed at the end of `main` (the largest over the ranks); a failing
-/// rank whose partners do not come within [`FINISH_TIMEOUT`] ends the job. Without a
-/// launcher, `code` itself.
-pub fn finish(code: u8) -> u8 {
+/// How a job ends, as the ranks agreed at the end of `main`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ending {
+    /// The job's exit code: the largest over the ranks.
+    pub code: u8,
+    /// Whether rank 0 has its own message to say; whether another rank has one.
+    pub rank0_speaks: bool,
+    pub others_speak: bool,
+}
+
+/// Agrees how the job ends: this rank's exit `code`, and whether it has a message of its own
+/// to say (`speaks`: not only "another rank stopped"). A failing rank whose partners do not
+/// come within [`FINISH_TIMEOUT`] calls `last_words` (its message must not be lost) and ends
+/// the job. Without a launcher: `code`, and this rank speaks.
+pub fn finish(code: u8, speaks: bool, last_words: impl FnOnce()) -> Ending {
+    let alone = Ending { code, rank0_speaks: speaks, others_speak: false };
     let _ = gate(code != 0);
     #[cfg(peribridge_mpi)]
     if let Some(&control) = CONTROL.get() {
-        let mut agreed = 0;
-        // SAFETY: one int in, one out, on peribridge's own communicator; MPI is still up.
-        if unsafe { ffi::pb_mpi_finish(control, code as c_int, FINISH_TIMEOUT, &mut agreed) } == 0 {
-            return agreed.clamp(0, 255) as u8;
+        let rank = CONTROL_RANK.get().copied().unwrap_or(0);
+        let input = [code as c_int, (rank == 0 && speaks) as c_int, (rank != 0 && speaks) as c_int];
+        let mut out = [0 as c_int; 3];
+        // SAFETY: three ints in, three out, on peribridge's own communicator; MPI is still up.
+        match unsafe { ffi::pb_mpi_finish(control, input.as_ptr(), out.as_mut_ptr(), 3, FINISH_TIMEOUT) } {
+            0 => return Ending { code: out[0].clamp(0, 255) as u8, rank0_speaks: out[1] != 0, others_speak: out[2] != 0 },
+            1 => {
+                last_words();
+                // SAFETY: ends the whole job; nothing of this process runs after it.
+                unsafe { ffi::pb_mpi_abort(code as c_int) };
+            }
+            _ => {}
         }
     }
-    code
+    let _ = last_words;
+    alone
 }
 
 /// What peribridge's MPI says of itself and of LAMMPS's communicator.
@@ -249,6 +276,15 @@ impl World {
         buf.resize(n[0] as usize, 0);
         self.broadcast_bytes_mpi(&mut buf)?;
         Ok(buf)
+    }
+
+    /// Rank 0's `value` on every rank (every rank must call it).
+    pub fn broadcast_json(&self, value: serde_json::Value) -> Result<serde_json::Value> {
+        if self.size == 1 {
+            return Ok(value);
+        }
+        let bad = |e: serde_json::Error| LammpsError::Argument(format!("a broadcast value: {e}"));
+        serde_json::from_slice(&self.broadcast_bytes(serde_json::to_vec(&value).map_err(bad)?)?).map_err(bad)
     }
 
     fn check_peer(&self, peer: usize) -> Result<()> {

@@ -86,22 +86,27 @@ int pb_mpi_start(int *control, int *rank, int *size) {
     return MPI_Comm_size(c, size);
 }
 
-/* The largest `code` over the ranks. A rank that fails (code != 0) waits at most `timeout`
- * seconds for the others, then ends the job (MPI_Abort): a rank that is inside a collective
- * of LAMMPS's that the failing rank will never enter would otherwise wait for ever. */
-int pb_mpi_finish(int control, int code, double timeout, int *agreed) {
+/* The largest of each of the `n` ints `in` over the ranks into `out`. A rank that fails
+ * (in[0] != 0) waits at most `timeout` seconds for the others and returns 1 (0 when all came):
+ * the others are then inside a collective of LAMMPS's that it will never enter. */
+int pb_mpi_finish(int control, const int *in, int *out, int n, double timeout) {
     if (!ready()) return -1;
     MPI_Request req;
-    int e = MPI_Iallreduce(&code, agreed, 1, MPI_INT, MPI_MAX, MPI_Comm_f2c((MPI_Fint)control), &req);
+    int e = MPI_Iallreduce(in, out, n, MPI_INT, MPI_MAX, MPI_Comm_f2c((MPI_Fint)control), &req);
     if (e) return e;
     double t0 = MPI_Wtime();
     for (;;) {
         int done = 0;
         e = MPI_Test(&req, &done, MPI_STATUS_IGNORE);
         if (e || done) return e;
-        if (code != 0 && MPI_Wtime() - t0 > timeout) MPI_Abort(MPI_COMM_WORLD, code);
+        if (in[0] != 0 && MPI_Wtime() - t0 > timeout) return 1;
         usleep(1000);
     }
+}
+
+/* Ends every rank of the job with `code`. */
+int pb_mpi_abort(int code) {
+    return MPI_Abort(MPI_COMM_WORLD, code);
 }
 
 /* Rank 0's `n` bytes on every rank. */

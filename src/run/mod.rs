@@ -19,9 +19,10 @@ pub struct Outcome {
     pub summary: serde_json::Value,
 }
 
-/// The coupled run's directory unless `--out` names one.
+/// The run's directory unless `--out` names one: `runs/<name>-coupled`, or `-pd` for a
+/// pure-PD scene.
 pub fn default_out(scene: &Scene) -> std::path::PathBuf {
-    format!("runs/{}-coupled", scene.name).into()
+    format!("runs/{}-{}", scene.name, if scene.is_pure_pd() { "pd" } else { "coupled" }).into()
 }
 
 /// Runs `scene` and writes its run directory.

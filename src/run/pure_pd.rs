@@ -26,7 +26,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
         .into());
     }
     let wall = Instant::now();
-    let target = opts.out.clone().unwrap_or_else(|| format!("runs/{}-pd", scene.name).into());
+    let target = opts.out.clone().unwrap_or_else(|| super::default_out(scene));
     let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
     let geometry = scene.geometry();
     let dim = geometry.lattice.dim();

@@ -63,6 +63,8 @@ impl Coupled {
 /// Runs the coupled scene and writes its run directory (default `runs/<scene>-coupled`);
 /// `source` is the scene file it came from, recorded in its checkpoints.
 pub fn run(scene: &Scene, opts: &RunOptions, source: Option<SceneSource>) -> Result<Outcome> {
+    // From here a signal is a checkpoint at the first stop (under mpirun a set-up takes seconds).
+    crate::interrupt::install();
     let target = opts.out.clone().unwrap_or_else(|| super::default_out(scene));
     // Claimed first: a second run of the target is refused before this one's set-up.
     let claim = Claim::new(&target, opts.force).map_err(InputError::from)?;
@@ -78,6 +80,7 @@ pub fn run(scene: &Scene, opts: &RunOptions, source: Option<SceneSource>) -> Res
 /// killed after it had finished in place). The checkpoint holds every atom by id, so the run
 /// continues on any number of ranks; [`resume_alongside`] is the other ranks' part.
 pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
+    crate::interrupt::install();
     let dir = match RunDir::reopen(target).map_err(InputError::from)? {
         Reopened::Resume(dir) => dir,
         Reopened::Finished(dir) => {
@@ -112,6 +115,7 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
 /// `stand_in`. Nothing when there is no checkpoint: rank 0 then only puts a finished run in
 /// place, or refuses.
 pub fn resume_alongside(target: &std::path::Path, stand_in: &std::path::Path, opts: &RunOptions) -> Result<Option<Outcome>> {
+    crate::interrupt::install();
     let partial = crate::output::partial_dir(target).map_err(InputError::from)?;
     let path = partial.join(super::checkpoint::FILE);
     if !path.is_file() {
@@ -368,7 +372,7 @@ fn drive(
     let summary = report::summary("coupled", scene, &c.geometry, json!(c.lmp.build_info()), metrics);
     // Only rank 0 stepped M: every rank returns its summary, so that what a sweep or the
     // stability map decides from it is decided alike on all ranks.
-    let summary = crate::parallel::rank0s(&c.lmp, summary)?;
+    let summary = c.lmp.world()?.broadcast_json(summary)?;
     dir.write_json("summary.json", &summary)?;
     // Complete from here: a kill leaves a finished run that `run --resume` puts in place. The
     // checkpoint goes only then.
