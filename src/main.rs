@@ -195,6 +195,9 @@ enum BenchKind {
         /// The launcher of the MPI LAMMPS links (default: the one beside the wheel's lmp).
         #[arg(long)]
         mpirun: Option<PathBuf>,
+        /// Report (and project) from the runs a previous call left in --out, running none.
+        #[arg(long)]
+        reuse: bool,
     },
 }
 
@@ -478,14 +481,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        Command::Bench { what: BenchKind::Scaling { scene, ranks, out, mpirun } } => {
+        Command::Bench { what: BenchKind::Scaling { scene, ranks, out, mpirun, reuse } } => {
             load(&scene)?.check_runnable().map_err(InputError::from)?;
             let ranks = ranks
                 .split(',')
                 .map(|r| r.trim().parse::<usize>().map_err(|_| InputError(format!("--ranks: {r:?} is not a rank count: give e.g. 1,2"))))
                 .collect::<Result<Vec<_>, _>>()?;
             let mpirun = mpirun.unwrap_or_else(peribridge::bench::scaling::default_mpirun);
-            let measured = peribridge::bench::scaling::measure(&scene, &ranks, &out, &mpirun)?;
+            let measured = peribridge::bench::scaling::measure(&scene, &ranks, &out, &mpirun, reuse)?;
             peribridge::bench::scaling::report(&measured, &out)
         }
         Command::Material { scene } => {

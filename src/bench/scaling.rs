@@ -8,9 +8,10 @@
 //! - LAMMPS: W/N + K·h(N) — W its one-rank time, K what the cut of two ranks added
 //!   (t(2) − W/2: halo exchange and imbalance), h(N) a √N × √N decomposition's halo per rank
 //!   against the 1 × 2 cut's, 4/√N (1 at N = 2, 0 at N = 1);
-//! - sampling (the gathers between `run`s, every atom to every rank): the largest measured
-//!   rank count's per-step time, held (an allreduce of the whole array costs about its size
-//!   over the bandwidth, whatever N);
+//! - sampling (the stops between `run`s: on several ranks 2-D runs reduce their energies and
+//!   guard inside LAMMPS, `md::reduced`, work per atom of each rank): the largest measured
+//!   rank count's per-step time scaled by its rank count over N (the rare gathers of every atom
+//!   for profiles do not shrink so, and are in it);
 //! - coupled only: rank 0's continuum (T's zone, M, the join, the absorber), its one-rank
 //!   time, which does not shrink with N; and the exchange: its measured time at 2 ranks, plus
 //!   2(N − 2) more messages of [`LATENCY`] each, the volume staying the interface's.
@@ -58,8 +59,9 @@ pub fn default_mpirun() -> PathBuf {
     lmp.parent().map(|d| d.join("mpirun")).filter(|m| m.is_file()).unwrap_or_else(|| "mpirun".into())
 }
 
-/// Runs `scene_file`'s baseline and coupled run on each of `ranks` into `out`.
-pub fn measure(scene_file: &Path, ranks: &[usize], out: &Path, mpirun: &Path) -> Result<Vec<Measured>> {
+/// Runs `scene_file`'s baseline and coupled run on each of `ranks` into `out` (with `reuse`,
+/// reads the runs a previous call left there instead).
+pub fn measure(scene_file: &Path, ranks: &[usize], out: &Path, mpirun: &Path, reuse: bool) -> Result<Vec<Measured>> {
     if crate::scene::Scene::load(scene_file).map_err(InputError::from)?.is_pure_pd() {
         bail!(InputError(format!("--scene {}: a pure-PD scene has no atoms to run on ranks: give a coupled scene", scene_file.display())));
     }
@@ -76,6 +78,10 @@ pub fn measure(scene_file: &Path, ranks: &[usize], out: &Path, mpirun: &Path) ->
     for &n in ranks {
         for (kind, command) in [("full MD", "baseline"), ("coupled", "run")] {
             let dir = out.join(format!("{}-{n}ranks", if command == "run" { "coupled" } else { "baseline" }));
+            if reuse {
+                measured.push(read(kind, n, &dir)?);
+                continue;
+            }
             let mut cmd = if n == 1 { Command::new(&exe) } else { Command::new(mpirun) };
             if n > 1 {
                 cmd.arg("-np").arg(n.to_string()).arg(&exe);
@@ -137,7 +143,7 @@ impl Projected {
         [
             ("LAMMPS's work per rank", self.work),
             ("LAMMPS's halo exchange and imbalance", self.halo),
-            ("the gathers of every atom between runs (sampling)", self.sampling),
+            ("the stops between runs (sampling)", self.sampling),
             ("rank 0's continuum (T's zone, M, join, absorber) on one core", self.continuum),
             ("the T-atom exchange with rank 0", self.exchange),
         ]
@@ -166,7 +172,7 @@ pub fn project(measured: &[Measured], kind: &str, n: usize) -> Option<Projected>
         ranks: n,
         work: one.lammps / n as f64,
         halo: k * halo(n),
-        sampling: if n == 1 { one.sampling } else { last.sampling },
+        sampling: if n == 1 { one.sampling } else { last.sampling * last.ranks as f64 / n as f64 },
         continuum: one.coupler,
         exchange,
     })
@@ -203,7 +209,7 @@ pub fn report(measured: &[Measured], out: &Path) -> Result<()> {
         }
     }
     println!(
-        "projection (ms per MD step; LAMMPS W/N + K·4/√N, sampling held, rank 0's continuum serial, {LATENCY:.0e} s per extra message):"
+        "projection (ms per MD step; LAMMPS W/N + K·4/√N, sampling per rank's atoms, rank 0's continuum serial, {LATENCY:.0e} s per extra message):"
     );
     let mut rows = Vec::new();
     for n in PROJECTED {
