@@ -91,6 +91,8 @@ fn main() {
     // the mpich wheel), which RUNPATH would not.
     let mut rpath = vec![found.lib_dir.clone()];
     rpath.extend(found.extra_rpath.iter().cloned());
+    // The MPI's own library directory (mpicc's -L), which a user's LAMMPS links as well.
+    rpath.extend(found.mpi.iter().flat_map(|m| m.lib_dirs.iter().cloned()).filter(|d| !found.extra_rpath.contains(d)));
     let rpath: Vec<String> = rpath.iter().map(|p| p.display().to_string()).collect();
     println!("cargo:rustc-link-arg=-Wl,--disable-new-dtags,-rpath,{}", rpath.join(":"));
     println!("cargo:rustc-env=PERIBRIDGE_LAMMPS_SOURCE={}", found.source);
