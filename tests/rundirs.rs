@@ -462,6 +462,8 @@ fn small_refusals_exit_2_with_the_reason() {
         &["--out file: exists and is not a directory"],
         "overlay --out file",
     );
+    // overlay of something that is not a run: refused, and the --out it would have made is gone.
+    assert_exit(&peribridge(dir, &["overlay", "--out", "ovx", "scene.toml"]), 2, &["scene.toml"], "overlay of no run");
     assert_eq!(entries(dir), ["file", "scene.toml"]);
 }
 
