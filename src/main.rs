@@ -271,8 +271,9 @@ fn under_mpi(command: &Command) -> anyhow::Result<bool> {
     if size == 1 {
         return Ok(true);
     }
+    // Every other command runs on every rank: a pure-PD run too, which opens LAMMPS for its
+    // material check.
     match command {
-        // A pure-PD run opens LAMMPS too (its material check, on every rank's world).
         Command::Bench { .. } => Err(InputError(
             "`peribridge bench` measures its own runs (`bench scaling` and `bench pd` start mpirun themselves): run it without mpirun"
                 .into(),
@@ -482,13 +483,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Bench { what: BenchKind::Scaling { scene, ranks, out, mpirun, reuse } } => {
-            load(&scene)?.check_runnable().map_err(InputError::from)?;
+            let s = load(&scene)?;
+            s.check_runnable().map_err(InputError::from)?;
             let ranks = ranks
                 .split(',')
                 .map(|r| r.trim().parse::<usize>().map_err(|_| InputError(format!("--ranks: {r:?} is not a rank count: give e.g. 1,2"))))
                 .collect::<Result<Vec<_>, _>>()?;
             let mpirun = mpirun.unwrap_or_else(peribridge::bench::scaling::default_mpirun);
-            let measured = peribridge::bench::scaling::measure(&scene, &ranks, &out, &mpirun, reuse)?;
+            let measured = peribridge::bench::scaling::measure(&s, &scene, &ranks, &out, &mpirun, reuse)?;
             peribridge::bench::scaling::report(&measured, &out)
         }
         Command::Material { scene } => {
@@ -607,6 +609,13 @@ fn main() -> ExitCode {
     }
     let (code, message) = match run(cli) {
         Ok(()) => (0, None),
+        // "Another rank ended" is no failure of this rank's own: that rank's code and message
+        // stand for it. Rank 0, the writer, has failed then all the same.
+        Err(e)
+            if matches!(e.downcast_ref::<peribridge::lammps::LammpsError>(), Some(peribridge::lammps::LammpsError::OtherRankStopped)) =>
+        {
+            (if rank == 0 { 1 } else { 0 }, None)
+        }
         Err(e) => {
             let code = if e.downcast_ref::<InputError>().is_some() {
                 2
@@ -615,10 +624,7 @@ fn main() -> ExitCode {
             } else {
                 1
             };
-            // "Another rank stopped" is no reason of this rank's own: that rank says it.
-            let echo =
-                matches!(e.downcast_ref::<peribridge::lammps::LammpsError>(), Some(peribridge::lammps::LammpsError::OtherRankStopped));
-            (code, (!echo).then(|| format!("{e:#}")))
+            (code, Some(format!("{e:#}")))
         }
     };
     let line = |m: &str| if rank == 0 { format!("peribridge: error: {m}") } else { format!("peribridge: error (rank {rank}): {m}") };
@@ -626,21 +632,19 @@ fn main() -> ExitCode {
         eprintln!("{}", line(m));
     }
     // Under mpirun every rank ends with the job's code; a rank other than 0 says why it failed
-    // where rank 0 has nothing to say (a rank that stopped alone ends the job).
-    let last_words = || {
+    // where rank 0 has nothing to say, or before it ends a job it stopped alone.
+    let say_own = || {
         if let (true, Some(m)) = (rank != 0, &message) {
             peribridge::parallel::say(&line(m));
         }
     };
-    let ending = peribridge::lammps::finish_mpi_job(code, message.is_some(), last_words);
-    if rank != 0 && !ending.rank0_speaks {
-        if let Some(m) = &message {
-            peribridge::parallel::say(&line(m));
-        }
+    let ending = peribridge::lammps::finish_mpi_job(code, message.is_some(), say_own);
+    if !ending.rank0_speaks {
+        say_own();
     }
-    if rank == 0 && code == 0 && ending.code != 0 && !ending.others_speak {
+    if rank == 0 && message.is_none() && ending.code != 0 && !ending.others_speak {
         eprintln!(
-            "peribridge: error: another rank failed (exit {}); its output went to /dev/null: run without mpirun to see it",
+            "peribridge: error: another rank failed or ended early (exit {}); its output went to /dev/null: run without mpirun to see it",
             ending.code
         );
     }

@@ -150,7 +150,7 @@ fn coupled_runs_on_two_ranks_give_the_serial_figures() {
 }
 
 /// Interrupted on one rank count and resumed on the other, both ways, the run is the
-/// uninterrupted serial one bit for bit. SIGINT goes to the launcher (which passes it on) once
+/// uninterrupted serial one bit for bit; one killed once complete is put in place. SIGINT goes to the launcher (which passes it on) once
 /// the first checkpoint is there, so the run is mid-way when it arrives.
 #[test]
 fn a_run_interrupted_on_n_ranks_resumes_on_m() {
@@ -173,11 +173,28 @@ fn a_run_interrupted_on_n_ranks_resumes_on_m() {
         }
         Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
         assert_eq!(child.wait().unwrap().code(), Some(130), "from {start} rank(s): not interrupted");
+        std::fs::copy(&first, tmp.path().join("checkpoint.json")).unwrap();
         let args = ["run", "--resume", out.to_str().unwrap(), "--quiet"];
         let o = if resume == 2 { on_two_ranks(&args) } else { serial(&args) };
         assert!(o.status.success(), "resumed on {resume}: {}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(worst_difference(&whole, &out), 0.0, "{start} → {resume} ranks: not the serial run");
     }
+    // Killed once complete, its checkpoint not yet removed: rank 0 puts the run in place, and
+    // the other ranks, which follow rank 0's verdict, continue nothing (they used to look for
+    // themselves, and refused the target rank 0 had just put there: exit 2).
+    let (done, partial) = (tmp.path().join("done"), tmp.path().join(".done.partial"));
+    std::fs::create_dir(&partial).unwrap();
+    for e in std::fs::read_dir(&whole).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), partial.join(e.file_name())).unwrap();
+    }
+    std::fs::copy(tmp.path().join("checkpoint.json"), partial.join("checkpoint.json")).unwrap();
+    let o = on_two_ranks(&["run", "--resume", done.to_str().unwrap(), "--quiet"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(err.matches("put in place").count(), 1, "{err}");
+    assert!(!partial.exists() && !done.join("checkpoint.json").exists());
+    assert_eq!(worst_difference(&whole, &done), 0.0);
 }
 
 /// A blow-up of M on rank 0 stops every rank at the same step, with the serial diagnosis,

@@ -24,6 +24,7 @@ use serde_json::{json, Value};
 
 use crate::error::InputError;
 use crate::output::plot::{line_plot, Axes, Series};
+use crate::scene::Scene;
 
 /// Assumed latency of one message between nodes (s), the only figure not measured here.
 pub const LATENCY: f64 = 2e-6;
@@ -59,10 +60,10 @@ pub fn default_mpirun() -> PathBuf {
     lmp.parent().map(|d| d.join("mpirun")).filter(|m| m.is_file()).unwrap_or_else(|| "mpirun".into())
 }
 
-/// Runs `scene_file`'s baseline and coupled run on each of `ranks` into `out` (with `reuse`,
-/// reads the runs a previous call left there instead).
-pub fn measure(scene_file: &Path, ranks: &[usize], out: &Path, mpirun: &Path, reuse: bool) -> Result<Vec<Measured>> {
-    if crate::scene::Scene::load(scene_file).map_err(InputError::from)?.is_pure_pd() {
+/// Runs the baseline and coupled run of `scene` (read from `scene_file`) on each of `ranks`
+/// into `out` (with `reuse`, reads the runs a previous call left there instead).
+pub fn measure(scene: &Scene, scene_file: &Path, ranks: &[usize], out: &Path, mpirun: &Path, reuse: bool) -> Result<Vec<Measured>> {
+    if scene.is_pure_pd() {
         bail!(InputError(format!("--scene {}: a pure-PD scene has no atoms to run on ranks: give a coupled scene", scene_file.display())));
     }
     if ranks.is_empty() || ranks[0] != 1 || ranks.windows(2).any(|w| w[1] <= w[0]) {

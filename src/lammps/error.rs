@@ -18,8 +18,9 @@ pub enum LammpsError {
     /// The caller passed something LAMMPS cannot take (an interior NUL, a mismatched length…).
     #[error("invalid argument to LAMMPS: {0}")]
     Argument(String),
-    /// Under mpirun: another rank stopped before this one's LAMMPS opened (that rank says why).
-    #[error("another rank stopped before LAMMPS opened")]
+    /// Under mpirun: another rank stopped (failed, or ended without LAMMPS) before this one's
+    /// LAMMPS opened; that rank says why, if it failed.
+    #[error("another rank ended before LAMMPS opened")]
     OtherRankStopped,
     /// peribridge's own MPI calls (src/lammps/mpi.rs) failed, or use another MPI than LAMMPS.
     #[error("MPI: {0}")]

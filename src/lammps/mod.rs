@@ -29,7 +29,7 @@ pub use child::validate_in_child;
 pub use error::LammpsError;
 pub use external::{CallbackResult, ExternalStep};
 pub use handle::{finalize_mpi, BuildInfo, Lammps};
-pub use mpi::{finish as finish_mpi_job, start as start_mpi, Ending, World};
+pub use mpi::{finish as finish_mpi_job, rank0s_verdict, start as start_mpi, Ending, World};
 
 /// LAMMPS atom id (`tagint`): 32 bit in the default `-DLAMMPS_SMALLBIG` build.
 #[cfg(not(lammps_bigbig))]

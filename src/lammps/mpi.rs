@@ -24,7 +24,6 @@ mod ffi {
         pub fn pb_mpi_probe(comm: c_int, source: c_int, tag: c_int, n: *mut c_int) -> c_int;
         pub fn pb_mpi_recv(comm: c_int, buf: *mut f64, n: c_int, source: c_int, tag: c_int) -> c_int;
         pub fn pb_mpi_any(comm: c_int, flag: c_int, out: *mut c_int) -> c_int;
-        pub fn pb_mpi_bcast(comm: c_int, buf: *mut f64, n: c_int, root: c_int) -> c_int;
         pub fn pb_mpi_bcast_bytes(comm: c_int, buf: *mut c_char, n: c_int) -> c_int;
         pub fn pb_mpi_library(buf: *mut c_char, len: c_int) -> c_int;
         pub fn pb_mpi_start(control: *mut c_int, rank: *mut c_int, size: *mut c_int) -> c_int;
@@ -36,9 +35,7 @@ mod ffi {
 /// peribridge's own communicator under a launcher (a duplicate of MPI_COMM_WORLD: its
 /// agreements never meet LAMMPS's collectives), and whether this process has passed the gate.
 #[cfg(peribridge_mpi)]
-static CONTROL: std::sync::OnceLock<c_int> = std::sync::OnceLock::new();
-#[cfg(peribridge_mpi)]
-static CONTROL_RANK: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+static CONTROL: std::sync::OnceLock<(c_int, usize)> = std::sync::OnceLock::new();
 static GATED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Seconds a failing rank waits at the end for the others before it ends the job: the others
@@ -55,8 +52,7 @@ pub fn start(rank: usize, size: usize) -> Result<()> {
         let (mut control, mut r, mut n) = (0, 0, 0);
         // SAFETY: initialises MPI once, on the main thread, before any LAMMPS call.
         mpi_result("MPI_Init_thread", unsafe { ffi::pb_mpi_start(&mut control, &mut r, &mut n) })?;
-        let _ = CONTROL.set(control);
-        let _ = CONTROL_RANK.set(r as usize);
+        let _ = CONTROL.set((control, r as usize));
         // A singleton's segment is named by its pid; MPICH leaves it in /dev/shm otherwise.
         super::handle::unlink_mpich_segment();
         if (r as usize, n as usize) != (rank, size) {
@@ -74,21 +70,37 @@ pub fn start(rank: usize, size: usize) -> Result<()> {
 }
 
 /// The ranks' agreement before the first LAMMPS instance opens (or at the end, for a process
-/// that opened none): whether any rank had `failed` by then. Every process passes it once, so
-/// a rank that stops early (a refusal only rank 0 can make: its run directory) stops the
-/// others at their LAMMPS open instead of leaving them in it.
-pub(super) fn gate(failed: bool) -> Result<bool> {
+/// that opened none): whether any rank has `left` by then — failed, or ended without LAMMPS.
+/// Every process passes it once, so a rank that stops early (a refusal only rank 0 can make:
+/// its run directory; a resume rank 0 only puts in place) stops the others at their LAMMPS
+/// open instead of leaving them in its collectives.
+pub(super) fn gate(left: bool) -> Result<bool> {
     if GATED.swap(true, std::sync::atomic::Ordering::SeqCst) {
         return Ok(false);
     }
     #[cfg(peribridge_mpi)]
-    if let Some(&control) = CONTROL.get() {
+    if let Some(&(control, _)) = CONTROL.get() {
         let mut out = 0;
         // SAFETY: one int in, one out, on peribridge's own communicator.
-        mpi_result("MPI_Allreduce", unsafe { ffi::pb_mpi_any(control, failed as c_int, &mut out) })?;
+        mpi_result("MPI_Allreduce", unsafe { ffi::pb_mpi_any(control, left as c_int, &mut out) })?;
         return Ok(out != 0);
     }
     Ok(false)
+}
+
+/// Rank 0's `verdict` on every rank, before any LAMMPS opens (every process of a launched job
+/// must call it at the same point; without a launcher, `verdict`): the other ranks follow a
+/// decision only rank 0 can make from the file system, instead of making it again later and
+/// racing rank 0's own moves (a resume rank 0 puts in place rather than continues).
+pub fn rank0s_verdict(verdict: bool) -> Result<bool> {
+    #[cfg(peribridge_mpi)]
+    if let Some(&(control, _)) = CONTROL.get() {
+        let mut byte = [verdict as u8];
+        // SAFETY: one byte, on peribridge's own communicator.
+        mpi_result("MPI_Bcast", unsafe { ffi::pb_mpi_bcast_bytes(control, byte.as_mut_ptr() as *mut _, 1) })?;
+        return Ok(byte[0] != 0);
+    }
+    Ok(verdict)
 }
 
 /// How a job ends, as the ranks agreed at the end of `main`.
@@ -107,10 +119,10 @@ pub struct Ending {
 /// the job. Without a launcher: `code`, and this rank speaks.
 pub fn finish(code: u8, speaks: bool, last_words: impl FnOnce()) -> Ending {
     let alone = Ending { code, rank0_speaks: speaks, others_speak: false };
-    let _ = gate(code != 0);
+    // A process that gets here without having opened LAMMPS will not open it with the others.
+    let _ = gate(true);
     #[cfg(peribridge_mpi)]
-    if let Some(&control) = CONTROL.get() {
-        let rank = CONTROL_RANK.get().copied().unwrap_or(0);
+    if let Some(&(control, rank)) = CONTROL.get() {
         let input = [code as c_int, (rank == 0 && speaks) as c_int, (rank != 0 && speaks) as c_int];
         let mut out = [0 as c_int; 3];
         // SAFETY: three ints in, three out, on peribridge's own communicator; MPI is still up.
@@ -224,10 +236,6 @@ impl Lammps {
 }
 
 impl World {
-    pub fn rank(&self) -> usize {
-        self.rank
-    }
-
     pub fn size(&self) -> usize {
         self.size
     }
@@ -257,34 +265,18 @@ impl World {
         self.receive_mpi(from, tag)
     }
 
-    /// Rank 0's `data` on every rank (every rank must call it with the same length).
-    pub fn broadcast(&self, data: &mut [f64]) -> Result<()> {
-        if self.size == 1 {
-            return Ok(());
-        }
-        self.broadcast_mpi(data)
-    }
-
-    /// Rank 0's `bytes` on every rank (every rank must call it; the others' are replaced).
-    pub fn broadcast_bytes(&self, bytes: Vec<u8>) -> Result<Vec<u8>> {
-        if self.size == 1 {
-            return Ok(bytes);
-        }
-        let mut n = [bytes.len() as f64];
-        self.broadcast_mpi(&mut n)?;
-        let mut buf = bytes;
-        buf.resize(n[0] as usize, 0);
-        self.broadcast_bytes_mpi(&mut buf)?;
-        Ok(buf)
-    }
-
-    /// Rank 0's `value` on every rank (every rank must call it).
+    /// Rank 0's `value` on every rank (every rank must call it): its length, then its JSON.
     pub fn broadcast_json(&self, value: serde_json::Value) -> Result<serde_json::Value> {
         if self.size == 1 {
             return Ok(value);
         }
         let bad = |e: serde_json::Error| LammpsError::Argument(format!("a broadcast value: {e}"));
-        serde_json::from_slice(&self.broadcast_bytes(serde_json::to_vec(&value).map_err(bad)?)?).map_err(bad)
+        let mut bytes = serde_json::to_vec(&value).map_err(bad)?;
+        let mut n = (bytes.len() as u64).to_le_bytes();
+        self.broadcast_mpi(&mut n)?;
+        bytes.resize(u64::from_le_bytes(n) as usize, 0);
+        self.broadcast_mpi(&mut bytes)?;
+        serde_json::from_slice(&bytes).map_err(bad)
     }
 
     fn check_peer(&self, peer: usize) -> Result<()> {
@@ -319,13 +311,7 @@ impl World {
         Ok(buf)
     }
 
-    fn broadcast_mpi(&self, data: &mut [f64]) -> Result<()> {
-        let n = count(data.len())?;
-        // SAFETY: `data` is writable for n doubles.
-        mpi_result("MPI_Bcast", unsafe { ffi::pb_mpi_bcast(self.comm, data.as_mut_ptr(), n, 0) })
-    }
-
-    fn broadcast_bytes_mpi(&self, data: &mut [u8]) -> Result<()> {
+    fn broadcast_mpi(&self, data: &mut [u8]) -> Result<()> {
         let n = count(data.len())?;
         // SAFETY: `data` is writable for n bytes.
         mpi_result("MPI_Bcast", unsafe { ffi::pb_mpi_bcast_bytes(self.comm, data.as_mut_ptr() as *mut _, n) })
@@ -344,10 +330,7 @@ impl World {
     fn receive_mpi(&self, _: usize, _: i32) -> Result<Vec<f64>> {
         unreachable!("a world of several ranks needs the MPI shim")
     }
-    fn broadcast_mpi(&self, _: &mut [f64]) -> Result<()> {
-        unreachable!("a world of several ranks needs the MPI shim")
-    }
-    fn broadcast_bytes_mpi(&self, _: &mut [u8]) -> Result<()> {
+    fn broadcast_mpi(&self, _: &mut [u8]) -> Result<()> {
         unreachable!("a world of several ranks needs the MPI shim")
     }
 }

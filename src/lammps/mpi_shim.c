@@ -51,12 +51,6 @@ int pb_mpi_any(int comm, int flag, int *out) {
     return MPI_Allreduce(&flag, out, 1, MPI_INT, MPI_LOR, MPI_Comm_f2c((MPI_Fint)comm));
 }
 
-/* Rank `root`'s `n` doubles on every rank. */
-int pb_mpi_bcast(int comm, double *buf, int n, int root) {
-    if (!ready()) return -1;
-    return MPI_Bcast(buf, n, MPI_DOUBLE, root, MPI_Comm_f2c((MPI_Fint)comm));
-}
-
 int pb_mpi_library(char *buf, int len) {
     char v[MPI_MAX_LIBRARY_VERSION_STRING];
     int n = 0;

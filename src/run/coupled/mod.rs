@@ -81,7 +81,10 @@ pub fn run(scene: &Scene, opts: &RunOptions, source: Option<SceneSource>) -> Res
 /// continues on any number of ranks; [`resume_alongside`] is the other ranks' part.
 pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     crate::interrupt::install();
-    let dir = match RunDir::reopen(target).map_err(InputError::from)? {
+    let reopened = RunDir::reopen(target).map_err(InputError::from);
+    // Under mpirun the other ranks continue only if this rank does (resume_alongside).
+    crate::lammps::rank0s_verdict(matches!(reopened, Ok(Reopened::Resume(_))))?;
+    let dir = match reopened? {
         Reopened::Resume(dir) => dir,
         Reopened::Finished(dir) => {
             let path = dir.join("summary.json");
@@ -110,17 +113,17 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     continue_from(ck, &path, target, dir, &opts)
 }
 
-/// A rank other than 0 under `mpirun` resuming `target` with rank 0: it reads the same
-/// checkpoint (rank 0 writes none before the ranks' first `run` together) and writes into
-/// `stand_in`. Nothing when there is no checkpoint: rank 0 then only puts a finished run in
-/// place, or refuses.
+/// A rank other than 0 under `mpirun` resuming `target` with rank 0: once rank 0 has found a
+/// run to continue, it reads the same checkpoint (rank 0 moves and writes nothing before the
+/// ranks' first `run` together) and writes into `stand_in`. Nothing when rank 0 only puts a
+/// finished run in place, or refuses.
 pub fn resume_alongside(target: &std::path::Path, stand_in: &std::path::Path, opts: &RunOptions) -> Result<Option<Outcome>> {
     crate::interrupt::install();
-    let partial = crate::output::partial_dir(target).map_err(InputError::from)?;
-    let path = partial.join(super::checkpoint::FILE);
-    if !path.is_file() {
+    if !crate::lammps::rank0s_verdict(false)? {
         return Ok(None);
     }
+    let partial = crate::output::partial_dir(target).map_err(InputError::from)?;
+    let path = partial.join(super::checkpoint::FILE);
     let ck = Checkpoint::read(&partial, target)?;
     refuse_replacing(target, &ck)?;
     let dir = RunDir::create_resumable(Claim::new(stand_in, true).map_err(InputError::from)?, None).map_err(InputError::from)?;
