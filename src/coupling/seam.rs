@@ -66,7 +66,7 @@ pub enum SeamError {
 
 /// Nearest image of `d` on the periodic axes (`periodic[k]` = 0: free).
 #[inline]
-fn wrap(periodic: [f64; 2], mut d: V3) -> V3 {
+pub(crate) fn wrap(periodic: [f64; 2], mut d: V3) -> V3 {
     for k in 0..2 {
         let l = periodic[k];
         if l > 0.0 {
