@@ -11,28 +11,54 @@ use crate::lattice::Chain;
 use crate::peridynamics::Material;
 use crate::tensor::{dot, V3};
 
-/// A T ↔ M join whose forces act every MD step (the fast force of r-RESPA,
-/// [`super::macro_side`]): an energy of T's atom positions and M's point displacements, so
-/// that its forces are −∂E/∂x and the coupled run conserves energy. The 1-D interface bond is
-/// one ([`Bonds`]); the paper's ghost-point joins are not (their forces come from the PD body
-/// at macro steps).
+/// A T ↔ M join, as the coupled step ([`super::macro_side`]) drives it. Each join does some
+/// of the following, and the defaults do nothing:
+/// - a fast force every MD step ([`forces`](Join::forces) on [`points`](Join::points)): an
+///   energy of T's atom positions and M's point displacements, so that its forces are −∂E/∂x
+///   and the coupled run conserves energy — the 1-D interface bond ([`Bonds`]), the 2-D seam
+///   ([`SeamJoin`]);
+/// - a held body point, never integrated, whose displacement comes from T's atoms: the ghost
+///   of the paper's joins (Sec. 2.4, [`super::ghost`]);
+/// - a slow impulse on T's atoms at macro steps: the traction join's (Eq. 14);
+/// - virtual atoms that follow the PD field: the displacement join's.
 pub trait Join {
-    /// The PD points the join loads, in the order of [`forces`](Join::forces)'s `f_points`: they
-    /// drift every MD step.
-    fn points(&self) -> &[usize];
-    /// The join's energy above the perfect lattice (eV; computed only `with_energy`, else 0) at
-    /// T's atom positions `x_t` (by cell, references `x_ref_t`) and the body's displacements;
-    /// adds its forces on T's atoms to `f_t` and writes those on `points()[j]` to `f_points[j]`
-    /// (eV/Å).
+    /// The PD points the fast force loads, in the order of [`forces`](Join::forces)'s
+    /// `f_points`.
+    fn points(&self) -> &[usize] {
+        &[]
+    }
+    /// The fast force: the join's energy above the perfect lattice (eV; computed only
+    /// `with_energy`, else 0) at T's atom positions `x_t` (by cell, references `x_ref_t`) and
+    /// the body's displacements; adds its forces on T's atoms to `f_t` and writes those on
+    /// `points()[j]` to `f_points[j]` (eV/Å).
     fn forces(
         &self,
-        body: &dyn MacroBody,
-        x_t: &[Vec<V3>],
-        x_ref_t: &[Vec<V3>],
-        f_t: &mut [Vec<V3>],
-        f_points: &mut [V3],
-        with_energy: bool,
-    ) -> f64;
+        _body: &dyn MacroBody,
+        _x_t: &[Vec<V3>],
+        _x_ref_t: &[Vec<V3>],
+        _f_t: &mut [Vec<V3>],
+        _f_points: &mut [V3],
+        _with_energy: bool,
+    ) -> f64 {
+        0.0
+    }
+    /// The body points the join holds: not integrated, at rest, placed by [`hold`](Join::hold).
+    fn held(&self) -> &[usize] {
+        &[]
+    }
+    /// Sets the held points' displacements from T's atoms at x^n (before the fast force).
+    fn hold(&self, _body: &mut dyn MacroBody, _x_t: &[Vec<V3>], _x_ref_t: &[Vec<V3>]) {}
+    /// The points that must drift every MD step (the held ones aside): those T reads between
+    /// macro steps.
+    fn drifting(&self) -> Vec<usize> {
+        self.points().to_vec()
+    }
+    /// At each macro step, after the slow half kicks: adds the join's slow force on T's atoms,
+    /// as the impulse of `k` = Δt_m / Δt_a MD steps, to `f_t`.
+    fn slow_impulse(&self, _body: &dyn MacroBody, _k: f64, _f_t: &mut [Vec<V3>]) {}
+    /// Positions of the join's virtual atoms after a step, given T's new atom positions `x_t`
+    /// (by cell) and references.
+    fn pad_positions(&self, _body: &dyn MacroBody, _x_t: &[Vec<V3>], _x_ref_t: &[Vec<V3>], _out: &mut [V3]) {}
 }
 
 /// Interface bonds of the chain, each between a T atom and a PD point.

@@ -1,17 +1,12 @@
 //! The macro region M in the coupled step: M's body ([`MacroBody`]: the PD body, or the 2-D
-//! Cauchy–Born mesh), the fast-force join to T (the 1-D bond, the 2-D seam), and the
-//! multiple time stepping between them — r-RESPA: the PD forces are the slow force (one
-//! evaluation per macro step Δt_m, half kicks at its ends), the interface bonds the fast one
-//! (every MD step Δt_a, on their PD points), and every point drifts each MD step. The scheme is
-//! symplectic and time-reversible for any Δt_m = k Δt_a, and is plain velocity Verlet for k = 1.
+//! Cauchy–Born mesh), its [`Join`] to T, and the multiple time stepping between them —
+//! r-RESPA: the PD forces are the slow force (one evaluation per macro step Δt_m, half kicks at
+//! its ends), the join's (the interface bonds, the seam) the fast one (every MD step Δt_a, on
+//! their PD points), and every point drifts each MD step. The scheme is symplectic and
+//! time-reversible for any Δt_m = k Δt_a, and is plain velocity Verlet for k = 1.
 //!
-//! The paper's two joins (Sec. 2.4) use a [`Ghost`] instead of the bond: T's last cell centre
-//! as a PD point of the body at half energy weight (the weight that leaves M's end without a
-//! ghost force, as for the bond), placed at the cell's centre of mass and never integrated.
-//! *Traction*: the ghost's PD force is the traction on the cell's r_α (Eq. 14), given to its
-//! atoms in proportion to their masses, which moves r_α alone (Σ m S = 0); it is a slow force,
-//! so it comes as an impulse k f at macro steps. *Displacement*: the ghost's force is dropped,
-//! and virtual atoms beyond T follow the PD field ([`Pad`]).
+//! The paper's two joins (Sec. 2.4, [`super::ghost`]) have no fast force: they hold a ghost
+//! point of the body, never integrated, and the traction join's force on T is a slow impulse.
 
 use super::body::MacroBody;
 use super::interface::Join;
@@ -34,55 +29,12 @@ pub struct MacroState {
     pub lag: u64,
 }
 
-/// A virtual atom of the displacement join at reference position `x_ref`, moved with the PD
-/// field interpolated linearly between body points `a` and `b`: u = (1 − w) u_a + w u_b.
-#[derive(Debug, Clone, Copy)]
-pub struct Pad {
-    pub x_ref: V3,
-    pub a: usize,
-    pub b: usize,
-    pub w: f64,
-}
-
-/// The ghost point of the paper's joins: body point `point` at the centre of T's cell `cell`,
-/// whose atoms weigh `weights` (m_i / M_α).
-#[derive(Debug, Clone)]
-pub struct Ghost {
-    pub point: usize,
-    pub cell: usize,
-    pub weights: Vec<f64>,
-    /// The traction join (else the displacement join).
-    pub traction: bool,
-    pub pads: Vec<Pad>,
-}
-
-impl Ghost {
-    /// Centre-of-mass displacement of the cell from its atoms' positions `x` and references.
-    fn displacement(&self, x: &[V3], x_ref: &[V3]) -> V3 {
-        let mut u = [0.0; 3];
-        for ((xa, xr), w) in x.iter().zip(x_ref).zip(&self.weights) {
-            for k in 0..3 {
-                u[k] += w * (xa[k] - xr[k]);
-            }
-        }
-        u
-    }
-}
-
-/// How M is joined to T: by a fast-force [`Join`] (the 1-D bond, the 2-D seam) or by the
-/// paper's [`Ghost`] point.
-pub enum Link {
-    Join(Box<dyn Join>),
-    Ghost(Ghost),
-}
-
 /// The PD side of the coupled step.
 pub struct MacroSide {
     /// The PD body (1-D) or the Cauchy–Born mesh (2-D).
     pub body: Box<dyn MacroBody>,
-    /// The [`Link`], as the step reads it: one of the two is set.
-    join: Option<Box<dyn Join>>,
-    ghost: Option<Ghost>,
+    /// The join to T.
+    join: Box<dyn Join>,
     /// Δt_a, and MD steps per macro step.
     dt: f64,
     per_macro: u64,
@@ -98,10 +50,10 @@ pub struct MacroSide {
     pub bound: f64,
     /// MD steps between evaluations of `interface_energy` (a multiple of the macro step).
     pub energy_every: u64,
-    /// Points drifted every MD step (the join's: the bond's PD point, the pads' nodes) and the
-    /// others, whose velocity changes at macro steps only and which drift there in one go by
-    /// `lag` MD steps — the same positions wherever they are read (macro steps), at a fraction
-    /// of the cost.
+    /// Points drifted every MD step (the join's [`drifting`](Join::drifting): the bond's PD
+    /// point, the pads' nodes) and the others but the held ones, whose velocity changes at
+    /// macro steps only and which drift there in one go by `lag` MD steps — the same positions
+    /// wherever they are read (macro steps), at a fraction of the cost.
     eager: Vec<usize>,
     lazy: Vec<usize>,
     lag: u64,
@@ -110,31 +62,22 @@ pub struct MacroSide {
 }
 
 impl MacroSide {
-    /// The macro side of `body` joined to T by `link` (a ghost's point the body must already
+    /// The macro side of `body` joined to T by `join` (a ghost's point the body must already
     /// weigh at ½).
-    pub fn new(mut body: Box<dyn MacroBody>, link: Link, a0: f64, dt: f64, per_macro: u64) -> Self {
-        let (join, ghost) = match link {
-            Link::Join(j) => (Some(j), None),
-            Link::Ghost(g) => (None, Some(g)),
-        };
-        let join_points: Vec<usize> = join.as_ref().map_or(Vec::new(), |j| j.points().to_vec());
-        let n = join_points.len();
-        if let Some(g) = &ghost {
-            body.state_mut().1[g.point] = [0.0; 3];
+    pub fn new(mut body: Box<dyn MacroBody>, join: Box<dyn Join>, a0: f64, dt: f64, per_macro: u64) -> Self {
+        let held = join.held();
+        for &a in held {
+            body.state_mut().1[a] = [0.0; 3];
         }
         let (u, v) = (body.u().to_vec(), body.v().to_vec());
-        let mut eager = join_points;
-        if let Some(g) = &ghost {
-            eager.extend(g.pads.iter().flat_map(|p| [p.a, p.b]).filter(|&a| a != g.point));
-        }
+        let mut eager: Vec<usize> = join.drifting().into_iter().filter(|a| !held.contains(a)).collect();
         eager.sort_unstable();
         eager.dedup();
-        let ghost_point = ghost.as_ref().map(|g| g.point);
-        let lazy = (0..body.len()).filter(|a| !eager.contains(a) && Some(*a) != ghost_point).collect();
+        let lazy = (0..body.len()).filter(|a| !eager.contains(a) && !held.contains(a)).collect();
+        let n = join.points().len();
         MacroSide {
             body,
             join,
-            ghost,
             dt,
             per_macro,
             fast: vec![[0.0; 3]; n],
@@ -180,9 +123,9 @@ impl MacroSide {
         self.body.potential_energy_at(&self.u_now) + self.body.kinetic_energy_at(&self.v_now)
     }
 
-    /// The PD points the fast-force join loads (none for a ghost).
+    /// The PD points the join's fast force loads (none for a ghost).
     pub fn join_points(&self) -> &[usize] {
-        self.join.as_ref().map_or(&[][..], |j| j.points())
+        self.join.points()
     }
 
     /// The join's force on PD point `a` at the last step (eV/Å; zero off the join).
@@ -191,8 +134,7 @@ impl MacroSide {
     }
 
     fn fast_kick(&mut self, dt: f64) {
-        let Some(join) = &self.join else { return };
-        for (&a, f) in join.points().iter().zip(&self.fast) {
+        for (&a, f) in self.join.points().iter().zip(&self.fast) {
             let c = dt * FTM2V / self.body.mass()[a];
             let v = &mut self.body.state_mut().1[a];
             for k in 0..3 {
@@ -201,9 +143,9 @@ impl MacroSide {
         }
     }
 
-    /// Whether point `a` is integrated (every point but the ghost).
+    /// Whether point `a` is integrated (every point but the join's held ones: the ghost).
     pub fn free(&self, a: usize) -> bool {
-        self.ghost.as_ref().is_none_or(|g| g.point != a)
+        !self.join.held().contains(&a)
     }
 
     fn slow_kick(&mut self, dt: f64) {
@@ -224,14 +166,9 @@ impl MacroSide {
     /// One MD step `step` of M, given the transition atoms' positions x^n (by cell): adds the
     /// interface forces to the atoms' forces `f` and advances the body to x^{n+1}.
     pub fn step(&mut self, step: i64, x_t: &[Vec<V3>], f_t: &mut [Vec<V3>], x_ref_t: &[Vec<V3>]) -> CallbackResult {
-        if let Some(g) = &self.ghost {
-            self.body.state_mut().0[g.point] = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
-        }
+        self.join.hold(self.body.as_mut(), x_t, x_ref_t);
         let with_energy = (step as u64).is_multiple_of(self.energy_every);
-        let energy = match &self.join {
-            Some(join) => join.forces(self.body.as_ref(), x_t, x_ref_t, f_t, &mut self.fast, with_energy),
-            None => 0.0,
-        };
+        let energy = self.join.forces(self.body.as_ref(), x_t, x_ref_t, f_t, &mut self.fast, with_energy);
         if with_energy {
             self.interface_energy = energy;
         }
@@ -252,15 +189,8 @@ impl MacroSide {
             self.v_now.clear();
             self.v_now.extend_from_slice(self.body.v());
             self.slow_kick(0.5 * dt_m);
-            if let Some(g) = self.ghost.as_ref().filter(|g| g.traction) {
-                // The traction on r_α as the slow force's impulse: k f, k = Δt_m / Δt_a.
-                let f = self.body.force()[g.point];
-                for (fa, w) in f_t[g.cell].iter_mut().zip(&g.weights) {
-                    for k in 0..3 {
-                        fa[k] += self.per_macro as f64 * w * f[k];
-                    }
-                }
-            }
+            // The join's slow force on T (the traction on r_α) as its impulse: k f, k = Δt_m / Δt_a.
+            self.join.slow_impulse(self.body.as_ref(), self.per_macro as f64, f_t);
         }
         self.started = true;
         self.fast_kick(half);
@@ -286,16 +216,9 @@ impl MacroSide {
         self.lag = 0;
     }
 
-    /// Positions of the displacement join's virtual atoms after a step, given T's new atom
-    /// positions `x_t` (by cell) and references: the PD field at x^{n+1}, the ghost at its
-    /// cell's new centre of mass.
+    /// Positions of the join's virtual atoms after a step (the displacement join's), given T's
+    /// new atom positions `x_t` (by cell) and references.
     pub fn pad_positions(&self, x_t: &[Vec<V3>], x_ref_t: &[Vec<V3>], out: &mut [V3]) {
-        let Some(g) = &self.ghost else { return };
-        let ug = g.displacement(&x_t[g.cell], &x_ref_t[g.cell]);
-        let u = |a: usize| if a == g.point { ug } else { self.body.u()[a] };
-        for (p, x) in g.pads.iter().zip(out) {
-            let (ua, ub) = (u(p.a), u(p.b));
-            *x = std::array::from_fn(|k| p.x_ref[k] + (1.0 - p.w) * ua[k] + p.w * ub[k]);
-        }
+        self.join.pad_positions(self.body.as_ref(), x_t, x_ref_t, out)
     }
 }

@@ -7,6 +7,7 @@
 
 pub mod body;
 pub mod dispersion;
+pub mod ghost;
 pub mod interface;
 pub mod macro_side;
 pub mod network;

@@ -7,8 +7,8 @@ use anyhow::Result;
 
 use super::checks::input;
 use super::setup::{check_macro, macro_side, open_lammps, zone_builder, Atoms, Coupled, Parts};
-use crate::coupling::interface::{Bonds, InterfaceBond};
-use crate::coupling::macro_side::{Ghost, Link, Pad};
+use crate::coupling::ghost::{Displacement, Ghost, Pad, Traction};
+use crate::coupling::interface::{Bonds, InterfaceBond, Join};
 use crate::coupling::zone::{Pads, ABSORB_EVERY};
 use crate::error::InputError;
 use crate::lattice::Chain;
@@ -65,7 +65,7 @@ pub(super) fn parts(chain: Chain, scene: &Scene, geometry: &Geometry, u0: &[V3],
     // energy at half weight. The paper's joins: the ghost (T's last cell centre) at half weight.
     let (tc, ta) = (nt - 1, zone_ref[nt - 1].len() - 1);
     let x = |a: usize| chain.along(body.x[a]);
-    let link = if join == InterfaceKind::Bond {
+    let link: Box<dyn Join> = if join == InterfaceKind::Bond {
         let p0 = (0..body.len()).min_by(|&a, &b| x(a).total_cmp(&x(b))).expect("M has points");
         let bond = InterfaceBond { cell: tc, atom: ta, point: p0, d: x(p0) - chain.along(zone_ref[tc][ta]) };
         // ½ on a uniform chain (DESIGN.md); on a graded one, its first points' weights.
@@ -77,14 +77,19 @@ pub(super) fn parts(chain: Chain, scene: &Scene, geometry: &Geometry, u0: &[V3],
         for (a, w) in weights {
             body.set_energy_weight(a, w);
         }
-        Link::Join(Box::new(Bonds::new(chain, vec![bond])))
+        Box::new(Bonds::new(chain, vec![bond]))
     } else {
         let point = body_cells.iter().position(|&c| c == ghost_cell).expect("the ghost is a body point");
         body.set_energy_weight(point, 0.5);
         let cell = &zone.cells()[tc];
         let weights = cell.mass.iter().map(|m| m / cell.total_mass).collect();
-        let pads = atoms.pad_sites.iter().map(|&i| pad_between(chain, &body, geometry.sites[i].x)).collect::<Result<_>>()?;
-        Link::Ghost(Ghost { point, cell: tc, weights, traction: join == InterfaceKind::Traction, pads })
+        let ghost = Ghost { point, cell: tc, weights };
+        if join == InterfaceKind::Traction {
+            Box::new(Traction(ghost))
+        } else {
+            let pads = atoms.pad_sites.iter().map(|&i| pad_between(chain, &body, geometry.sites[i].x)).collect::<Result<_>>()?;
+            Box::new(Displacement { ghost, pads })
+        }
     };
     body.compute_forces();
     let side = macro_side(scene, Box::new(body), link);

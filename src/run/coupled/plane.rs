@@ -12,7 +12,7 @@ use super::setup::{check_macro, macro_side, open_lammps, zone_builder, Atoms, Co
 use crate::coupling::body::{free_edge_masses, MacroBody, MassCorrection, MeshBody};
 use crate::coupling::dispersion::LineCorrection;
 use crate::coupling::interface::SeamJoin;
-use crate::coupling::macro_side::{Link, MacroSide};
+use crate::coupling::macro_side::MacroSide;
 use crate::coupling::seam::{macro_mesh, Node, Seam, SeamError, SeamSpec};
 use crate::coupling::stadium::plane_absorber;
 use crate::coupling::zone::{PointVelocities, ABSORB_EVERY_2D};
@@ -43,7 +43,7 @@ pub(super) fn parts(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3], fo
     let (mut zone, zone_ref) = zone_builder(scene, geometry, &atoms, &atom_mass, u0, v0);
     // T's cells that hold the seam's atoms are read every step.
     let joined = join.cells();
-    let side = macro_side(scene, Box::new(mesh), Link::Join(Box::new(join)));
+    let side = macro_side(scene, Box::new(mesh), Box::new(join));
     let filter_cells = scene.regions.filter_cells;
     if scene.filter.kind == FilterKind::Absorber && filter_cells > 0 {
         let h = spacing(scene);

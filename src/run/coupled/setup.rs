@@ -9,7 +9,8 @@ use anyhow::Result;
 
 use super::checks::check_reference_forces;
 use crate::coupling::body::MacroBody;
-use crate::coupling::macro_side::{Link, MacroSide};
+use crate::coupling::interface::Join;
+use crate::coupling::macro_side::MacroSide;
 use crate::coupling::zone::{CellInit, ZoneBuilder, ZoneJoin};
 use crate::coupling::{self, TransitionZone};
 use crate::lammps::{Lammps, Tag};
@@ -165,9 +166,9 @@ pub(super) fn zone_builder(
     (zone, zone_ref)
 }
 
-/// M's side: `body` joined to T by `link`, M's energy sampled with the scene's.
-pub(super) fn macro_side(scene: &Scene, body: Box<dyn MacroBody>, link: Link) -> Rc<RefCell<MacroSide>> {
-    let mut side = MacroSide::new(body, link, scene.lattice.a0, scene.time.md_step, scene.md_steps_per_macro());
+/// M's side: `body` joined to T by `join`, M's energy sampled with the scene's.
+pub(super) fn macro_side(scene: &Scene, body: Box<dyn MacroBody>, join: Box<dyn Join>) -> Rc<RefCell<MacroSide>> {
+    let mut side = MacroSide::new(body, join, scene.lattice.a0, scene.time.md_step, scene.md_steps_per_macro());
     side.energy_every = scene.energy_every();
     Rc::new(RefCell::new(side))
 }
