@@ -521,6 +521,66 @@ mod tests {
         assert!(worst.1 > 0.05, "lumped: {:e}", worst.1);
     }
 
+    /// The line correction with free edges (docs/join2d.md section 16) on a free 14 × 12 patch of
+    /// the super-lattice, its whole boundary a rim: the energy is a positive semi-definite
+    /// quadratic form whose forces are its gradient (central differences at a random state, exact
+    /// for a quadratic but for rounding: 2e-12 of the largest force; bound 1e-9), and every affine field u = c + H x,
+    /// H random, has no force at any point, the boundary included, to 1e-12 of the bond-force
+    /// scale φ''(a0) a0 |H| — the affine fit at each free end takes the mirror's kink out.
+    #[test]
+    fn free_line_ends_are_variational_and_affine_exact() {
+        let h = 3.0 * A0;
+        let (nx, ny) = (14usize, 12usize);
+        let dy = h * 3f64.sqrt() / 2.0;
+        let points: Vec<V3> =
+            (0..ny).flat_map(|j| (0..nx).map(move |i| [h * (i as f64 + 0.5 * (j % 2) as f64), dy * j as f64, 0.0])).collect();
+        let mesh = macro_mesh(&points, h, [0.0; 2]).unwrap();
+        let lattice = Lattice::new(LatticeKind::Triangular, A0);
+        let pot = AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
+        let rim = mesh.boundary_nodes(points.len());
+        let lines = LineCorrection::new(&points, &mesh, h, [0.0; 2], 3, &CauchyBorn::new(pot.build(), &lattice), &rim)
+            .unwrap()
+            .expect("a fit for 3 × 3 cells");
+        let mut seed = 7u64;
+        let mut rand = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let forces = |u: &[V3]| {
+            let mut f = vec![[0.0; 3]; u.len()];
+            let e = lines.accumulate(u, Some(&mut f));
+            (e, f)
+        };
+        let u: Vec<V3> = points.iter().map(|_| [1e-3 * rand(), 1e-3 * rand(), 0.0]).collect();
+        let (e, f) = forces(&u);
+        let fmax = f.iter().flat_map(|v| [v[0].abs(), v[1].abs()]).fold(0.0, f64::max);
+        assert!(e > 0.0 && fmax > 0.0);
+        let mut worst = 0.0f64;
+        for a in (0..points.len()).step_by(7) {
+            for k in 0..2 {
+                let step = 1e-6;
+                let (mut up, mut down) = (u.clone(), u.clone());
+                up[a][k] += step;
+                down[a][k] -= step;
+                let numeric = -(forces(&up).0 - forces(&down).0) / (2.0 * step);
+                worst = worst.max((numeric - f[a][k]).abs() / fmax);
+            }
+        }
+        eprintln!("free line ends: −∂E/∂u against the forces, worst {worst:.1e} of the largest force");
+        assert!(worst < 1e-9, "{worst:e}");
+        let scale_of = |hm: [[f64; 2]; 2]| pot.build().d2(A0) * A0 * hm.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+        for _ in 0..3 {
+            let hm = [[1e-3 * rand(), 1e-3 * rand()], [1e-3 * rand(), 1e-3 * rand()]];
+            let c = [rand(), rand()];
+            let affine: Vec<V3> =
+                points.iter().map(|x| [c[0] + hm[0][0] * x[0] + hm[0][1] * x[1], c[1] + hm[1][0] * x[0] + hm[1][1] * x[1], 0.0]).collect();
+            let (_, f) = forces(&affine);
+            let worst = f.iter().flat_map(|v| [v[0].abs(), v[1].abs()]).fold(0.0, f64::max) / scale_of(hm);
+            eprintln!("free line ends, affine field: largest force {worst:.1e} of the bond-force scale");
+            assert!(worst < 1e-12, "{worst:e}");
+        }
+    }
+
     /// The rim's bonds complete M's free edges: with cells of one atom (h = a0) the mesh is the
     /// atoms' lattice itself, so with the rim's bonds (and its masses) a free patch of 12 × 10
     /// sites, close-packed rows above and below and zig-zag sides, must have the energy of the
