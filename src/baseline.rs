@@ -96,7 +96,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
             lmp.command(&format!("dump_modify ovito element {}", elements.join(" ")))?;
         }
     }
-    md::user::issue(&mut lmp, scene, &dir, false)?;
+    md::user::issue(&mut lmp, scene, &dir, None)?;
     lmp.command("run 0 post no")?;
 
     let total = scene.md_steps();

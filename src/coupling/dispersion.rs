@@ -120,7 +120,7 @@ impl LineSymbol {
 /// L's end entry is 1). The atoms' free chain is mirror-symmetric about its last atom's half
 /// spacing, so its cell means are about the same half point h/2 beyond M's last point; mirrored,
 /// a free-ended line carries exactly the infinite line's operator on even fields, with the same
-/// reflection. The mirror of an affine field has a kink, though, which would load a free edge
+/// reflection phase. The mirror of an affine field has a kink, though, which would load a free edge
 /// under a uniform strain that leaves the atoms' surface force-free; so the end's difference is
 /// u₁ − u₀ − F·(x₁ − x₀), F the gradient of a least-squares affine fit over the points near the
 /// end ([`END_FIT_RADIUS`]): zero on every affine field (the patch test), and the mirror's for

@@ -213,7 +213,7 @@ fn drive(
     // LAMMPS's own log (A ∪ T's thermo output) in the run directory; a resumed run appends.
     let append = if resumed.is_some() { " append" } else { "" };
     c.lmp.command(&format!("log {}{append}", crate::output::lammps_file_arg(&dir.path("log.lammps"))?))?;
-    md::user::issue(&mut c.lmp, scene, &dir, resumed.is_some())?;
+    md::user::issue(&mut c.lmp, scene, &dir, resumed.as_ref().map(|ck| ck.step))?;
     c.lmp.command("run 0 post no")?;
 
     let total = scene.md_steps();
