@@ -386,13 +386,16 @@ fn block_run(block: bool, atomwise: bool, steps: [i64; 3], dt: f64, stops: &[u64
 /// - atom by atom through LAMMPS (what a coupled run does with free single-rate cells): 0, MD
 ///   itself;
 /// - in the cells' own variables r, φ, S with one step for all (the 2-D gauge Σ m Ṡ ⊗ S = 0 in
-///   use): 1.0e-6, 2.3e-6, 2.7e-6, halved by halving Δt. First order, not Verlet's second: the
-///   kicks take the velocity-dependent terms (φ Σ m Ṡ ⊗ Ṡ, φ̇ Ṡ) at v^{n−½} (`coupling::zone`,
-///   `finish_cells`); in 1-D, where those terms are smaller, the same test gives 7e-9. Bound
-///   1e-5, and the ratio 1.8–2.2;
-/// - φ and S every 4 MD steps (impulse multiple time stepping): 6.5e-4, 1.5e-3, 6.5e-3 — not
-///   MD, and not the 1e-6 (the 2-D coupled run refuses multi-rate T for now); bound
-///   1e-2 as a guard.
+///   use): 6.5e-9, 2.3e-8, 2.7e-8, divided by 4.0–4.1 by halving Δt: second order, as Verlet
+///   is, since the half kick to v^n takes the velocity-dependent terms (φ Σ m Ṡ ⊗ Ṡ, φ̇ Ṡ) at
+///   v^n by one fixed-point pass (`coupling::zone`, `finish_cells`; taken at v^{n−½} they made
+///   it first order, 1.0e-6, 2.3e-6, 2.7e-6). Bound 1e-6 (the issue's), ratio 3.6–4.4;
+/// - φ and S every k MD steps (impulse multiple time stepping): k = 2: 1.4e-4, 3.0e-4, 1.3e-3;
+///   k = 4: 6.5e-4, 1.5e-3, 6.5e-3. The ratio is 4.6, 5.0, 5.0, impulse MTS's (k² − 1) law
+///   (5): a second-order error in the slow step, so no k > 1 is MD to the 1e-6, for
+///   which (k² − 1) Δt² would have to be a thousandth of Δt² (the 2-D coupled run refuses
+///   multi-rate T: LAMMPS computes every atom's force at every MD step anyway, so it would save
+///   nothing). Asserted: k = 4 over k = 2 in 4–6, both above 1e-5.
 #[test]
 fn a_free_2d_mmmd_block_moves_as_the_atoms_would() {
     let worst = |atomwise: bool, steps: [i64; 3], dt: f64| -> Vec<f64> {
@@ -417,12 +420,16 @@ fn a_free_2d_mmmd_block_moves_as_the_atoms_would() {
     show("own variables, 1 fs", &own);
     show("own variables, 0.5 fs", &half);
     for (e, h) in own.iter().zip(&half) {
-        assert!(*e < 1e-5, "own variables: {e:e}");
-        assert!((1.8..2.2).contains(&(e / h)), "halving Δt divided the difference by {} (first order: 2)", e / h);
+        assert!(*e < 1e-6, "own variables: {e:e}");
+        assert!((3.6..4.4).contains(&(e / h)), "halving Δt divided the difference by {} (second order: 4)", e / h);
     }
-    let multi = worst(false, [1, 4, 4], 0.001);
-    show("φ and S every 4 MD steps", &multi);
-    assert!(multi.iter().all(|&e| e < 1e-2), "multi-rate: {multi:?}");
+    let (multi2, multi4) = (worst(false, [1, 2, 2], 0.001), worst(false, [1, 4, 4], 0.001));
+    show("φ and S every 2 MD steps", &multi2);
+    show("φ and S every 4 MD steps", &multi4);
+    for (e2, e4) in multi2.iter().zip(&multi4) {
+        let ratio = e4 / e2;
+        assert!(*e2 > 1e-5 && (4.0..6.0).contains(&ratio), "multi-rate: k = 2 {e2:e}, k = 4 {e4:e}, ratio {ratio} ((k² − 1): 5)");
+    }
 }
 
 /// (g) `output.dump_every` in a coupled run: one LAMMPS text dump per frame of A ∪ T's atoms

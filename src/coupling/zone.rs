@@ -108,6 +108,8 @@ pub struct TransitionZone {
     external: Vec<(usize, usize, V3)>,
     /// Scratch of the absorber's velocities (atoms, and its data points).
     absorb_v: Vec<V3>,
+    /// Scratch: a cell's Ṡ before the trial half kick ([`finish_cells`](Self::finish_cells)).
+    s_dot_before: Vec<V3>,
     absorb_points: Vec<V3>,
     /// The cells sorted once the zone is configured: the zone's own (`own`), those LAMMPS
     /// integrates, and of these the ones the join touches (`joined_lammps`); `read` are the
@@ -351,6 +353,7 @@ impl ZoneBuilder {
             joined,
             external: Vec::new(),
             absorb_v: Vec::new(),
+            s_dot_before: Vec::new(),
             absorb_points: Vec::new(),
             by_lammps: Vec::new(),
             own: Vec::new(),
@@ -640,10 +643,11 @@ impl TransitionZone {
         for j in 0..self.own.len() {
             let c = self.own[j];
             let cell = &mut self.cells[c];
-            // v^n = v^{n−½} + ½Δt a^n. a^n depends on the rates only through the small
-            // φ Σ m Ṡ⊗Ṡ and φ̇ Ṡ terms; they are taken at v^{n−½} for both half kicks
-            // (the free-block test bounds the effect: 1e-8 of the pulse over 30 ps).
-            // Gear: the cell sits at its predicted φ, S and rates, where a^n is evaluated.
+            // v^n = v^{n−½} + ½Δt a(x^n, v^n): a^n depends on the rates through the
+            // φ Σ m Ṡ⊗Ṡ and φ̇ Ṡ terms, so the half kick is implicit; one fixed-point pass (a at
+            // v^{n−½}, then at the v^n that gives) makes the step second order, and the same a^n
+            // starts the next step. Gear: the cell sits at its predicted φ, S and rates, where
+            // a^n is evaluated.
             accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc[c]);
             match self.gears[c].as_mut() {
                 Some(g) => {
@@ -656,7 +660,15 @@ impl TransitionZone {
                         g.place(cell, [1, 2].map(|j| (n % self.steps[j]) as f64 / self.steps[j] as f64));
                     }
                 }
-                None => cell.kick(&self.acc[c], half),
+                None => {
+                    let (r_dot, phi_dot) = (cell.r_dot, cell.phi_dot);
+                    self.s_dot_before.clone_from(&cell.s_dot);
+                    cell.kick(&self.acc[c], half);
+                    accelerations(cell, &self.f_now[c], self.frozen[c].is_some(), &mut self.acc[c]);
+                    (cell.r_dot, cell.phi_dot) = (r_dot, phi_dot);
+                    cell.s_dot.clone_from(&self.s_dot_before);
+                    cell.kick(&self.acc[c], half);
+                }
             }
             let at_corrected = self.gears[c].is_none() || (n % self.steps[1] == 0 && n % self.steps[2] == 0);
             match &self.frozen[c] {
