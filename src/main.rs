@@ -179,6 +179,10 @@ enum BenchKind {
         /// MD steps of the callback-cost runs.
         #[arg(long, default_value_t = 1000)]
         steps: u64,
+        /// Also full MD of the whole domain (the pure-MD baseline's atoms), interleaved with the
+        /// other two in one pass: the coupled run's speed-up, measured under the same machine.
+        #[arg(long)]
+        full_md: bool,
     },
     /// The scene's pure-MD baseline and coupled run on 1, 2, … ranks (children under mpirun):
     /// wall time, speed-ups, traffic, and a projection to 64 ranks.
@@ -456,20 +460,29 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Bench { what: BenchKind::Coupling { scene, steps } } => {
+        Command::Bench { what: BenchKind::Coupling { scene, steps, full_md } } => {
             let s = load(&scene)?;
-            let (coupled, alone, coupler, mut ratios) = peribridge::bench::coupling::coupled_vs_lammps(&s)?;
+            let mut cost = peribridge::bench::coupling::coupled_vs_lammps(&s, full_md)?;
+            let (coupled, alone) = (&cost.coupled, &cost.alone);
             println!("{:<72} {:>9.2} µs/step", coupled.label, coupled.seconds_per_step * 1e6);
-            println!("  of which the callback (T, M, interface, absorber)                        {:>9.2} µs/step", coupler * 1e6);
+            println!("  of which the callback (T, M, interface, absorber)                        {:>9.2} µs/step", cost.callback * 1e6);
             println!("{:<72} {:>9.2} µs/step", alone.label, alone.seconds_per_step * 1e6);
-            let listed: Vec<String> = ratios.iter().map(|r| format!("{r:.3}")).collect();
+            let listed: Vec<String> = cost.ratios.iter().map(|r| format!("{r:.3}")).collect();
+            let n = cost.ratios.len();
             println!(
-                "  ratio coupled / LAMMPS alone: {:.3} (median of {} interleaved runs: {}); the callback alone: {:.3}",
-                peribridge::bench::coupling::median(&mut ratios),
-                ratios.len(),
+                "  ratio coupled / LAMMPS alone: {:.3} (median of {n} interleaved runs: {}); the callback alone: {:.3}",
+                peribridge::bench::coupling::median(&mut cost.ratios),
                 listed.join(", "),
-                coupler / alone.seconds_per_step
+                cost.callback / alone.seconds_per_step
             );
+            if let Some(full) = &cost.full {
+                println!("{:<72} {:>9.2} µs/step", full.label, full.seconds_per_step * 1e6);
+                println!(
+                    "  speed-up full MD / coupled: {:.2}× (one pass, the three interleaved; at equal cost per atom the ceiling is {:.2}×)",
+                    peribridge::bench::coupling::median(&mut cost.speedups),
+                    cost.atoms[1] as f64 / cost.atoms[0] as f64
+                );
+            }
             let (without, with, inside) = peribridge::bench::coupling::callback_cost(steps)?;
             println!("{:<72} {:>9.2} µs/step", without.label, without.seconds_per_step * 1e6);
             println!("{:<72} {:>9.2} µs/step", with.label, with.seconds_per_step * 1e6);

@@ -26,35 +26,64 @@ pub struct Line {
     pub seconds_per_step: f64,
 }
 
-/// Repeats of the interleaved measurement in [`coupled_vs_lammps`].
+/// Repeats of the interleaved measurement in [`coupled_vs_lammps`] (one with full MD: it takes
+/// seven times as long as the other two together).
 const REPEATS: usize = 3;
 
-/// The coupled run of `scene` against LAMMPS alone on its A ∪ T atoms, interleaved: both are
-/// set up side by side in this process and advance in turns, one of the coupled run's chunks
-/// (its stops between samples, `run N pre no post no`) at a time, which goes first alternating.
-/// So the machine's drift, ±15 % between runs a minute apart on this VM, falls on both alike;
-/// whole runs one after the other gave paired ratios of 1.06–1.50 for the same code.
-/// Only the `run` commands are timed, in both; between them the coupled run gathers and
-/// guards its atoms and samples its energies as `peribridge run` does (outputs aside), and
-/// LAMMPS alone gathers the same per-atom energies. Returns the two seconds per MD step and
-/// the callback's over all repeats, and each repeat's ratio.
-pub fn coupled_vs_lammps(scene: &Scene) -> Result<(Line, Line, f64, Vec<f64>)> {
-    let (mut coupled, mut alone, mut callback, mut ratios) = (0.0, 0.0, 0.0, Vec::new());
-    let mut steps = 0;
-    for _ in 0..REPEATS {
-        let (c, a, cb) = interleaved(scene)?;
+/// What [`coupled_vs_lammps`] measured: seconds per MD step of the coupled run, of LAMMPS alone
+/// on its A ∪ T atoms, of full MD of the whole domain when asked, and of the coupled run's
+/// callback; each pass's ratios coupled / LAMMPS alone and full MD / coupled.
+pub struct CouplingCost {
+    pub coupled: Line,
+    pub alone: Line,
+    pub full: Option<Line>,
+    pub callback: f64,
+    pub ratios: Vec<f64>,
+    pub speedups: Vec<f64>,
+    /// A ∪ T's atoms and the whole domain's.
+    pub atoms: [usize; 2],
+}
+
+/// The coupled run of `scene` against LAMMPS alone on its A ∪ T atoms (and, with `full_md`,
+/// against full MD of the whole domain, the pure-MD baseline's atoms), interleaved: all are set
+/// up side by side in this process and advance in turns, one of the coupled run's chunks (its
+/// stops between samples, `run N pre no post no`) at a time, which goes first rotating. So the
+/// machine's drift, ±15 % between runs a minute apart on this VM (whole wave2d baselines of
+/// 169 and 210 s back to back), falls on all alike; whole runs one after the other gave paired
+/// ratios of 1.06–1.50 for the same code. Only the `run` commands are timed; between them the
+/// coupled run gathers and guards its atoms and samples its energies as `peribridge run` does
+/// (outputs aside), and the others gather the same per-atom energies.
+pub fn coupled_vs_lammps(scene: &Scene, full_md: bool) -> Result<CouplingCost> {
+    let (mut coupled, mut alone, mut full, mut callback) = (0.0, 0.0, 0.0, 0.0);
+    let (mut ratios, mut speedups, mut steps) = (Vec::new(), Vec::new(), 0);
+    for _ in 0..if full_md { 1 } else { REPEATS } {
+        let (c, a, f, cb) = interleaved(scene, full_md)?;
         ratios.push(c / a);
+        if let Some(f) = f {
+            speedups.push(f / c);
+            full += f;
+        }
         (coupled, alone, callback) = (coupled + c, alone + a, callback + cb);
         steps += scene.md_steps();
     }
-    let atoms = scene.geometry().sites.iter().filter(|s| s.region != Region::Macro).count();
+    let g = scene.geometry();
+    let atoms = g.sites.iter().filter(|s| s.region != Region::Macro).count();
     let per_step = |t: f64| t / steps as f64;
-    Ok((
-        Line { label: format!("coupled {} (A ∪ T in LAMMPS, T and M in the callback)", scene.name), seconds_per_step: per_step(coupled) },
-        Line { label: format!("LAMMPS alone, the same {atoms} atoms, fix nve"), seconds_per_step: per_step(alone) },
-        per_step(callback),
+    Ok(CouplingCost {
+        coupled: Line {
+            label: format!("coupled {} (A ∪ T in LAMMPS, T and M in the callback)", scene.name),
+            seconds_per_step: per_step(coupled),
+        },
+        alone: Line { label: format!("LAMMPS alone, the same {atoms} atoms, fix nve"), seconds_per_step: per_step(alone) },
+        full: full_md.then(|| Line {
+            label: format!("full MD of the whole domain, {} atoms, fix nve", g.sites.len()),
+            seconds_per_step: per_step(full),
+        }),
+        callback: per_step(callback),
         ratios,
-    ))
+        speedups,
+        atoms: [atoms, g.sites.len()],
+    })
 }
 
 pub fn median(v: &mut [f64]) -> f64 {
@@ -68,22 +97,31 @@ pub fn median(v: &mut [f64]) -> f64 {
 }
 
 /// One interleaved pass over the scene's steps: seconds in the coupled run's `run` commands,
-/// in LAMMPS alone's, and in the coupled run's callback.
-fn interleaved(scene: &Scene) -> Result<(f64, f64, f64)> {
+/// in LAMMPS alone's, in full MD's (when asked), and in the coupled run's callback.
+fn interleaved(scene: &Scene, full_md: bool) -> Result<(f64, f64, Option<f64>, f64)> {
     let geometry = md::reference_geometry(scene)?;
     let (u0, v0) = initial_state(scene, &geometry);
-    let mut alone = lammps_alone(scene, &geometry, &u0, &v0)?;
+    let mut alone = plain_md(scene, &geometry, &u0, &v0, false)?;
+    let mut full = if full_md { Some(plain_md(scene, &geometry, &u0, &v0, true)?) } else { None };
     let mut c = Coupled::new(scene, geometry, &u0, &v0, false)?;
     c.lmp.command("run 0 post no")?;
     let (every, mut step) = (scene.energy_every(), 0);
-    let (mut t_coupled, mut t_alone) = (0.0, 0.0);
+    let mut seconds = [0.0; 3];
     for (k, next) in scene.stops().into_iter().enumerate() {
         let run = format!("run {} pre no post no", next - step);
-        for coupled_turn in if k % 2 == 0 { [true, false] } else { [false, true] } {
-            let (lmp, seconds) = if coupled_turn { (&mut c.lmp, &mut t_coupled) } else { (&mut alone, &mut t_alone) };
+        for turn in 0..3 {
+            let which = (turn + k) % 3;
+            let lmp = match which {
+                0 => &mut c.lmp,
+                1 => &mut alone,
+                _ => match full.as_mut() {
+                    Some(f) => f,
+                    None => continue,
+                },
+            };
             let t0 = Instant::now();
             lmp.command(&run)?;
-            *seconds += t0.elapsed().as_secs_f64();
+            seconds[which] += t0.elapsed().as_secs_f64();
         }
         step = next;
         let (x, v) = (c.lmp.gather("x", 3)?, c.lmp.gather("v", 3)?);
@@ -91,16 +129,19 @@ fn interleaved(scene: &Scene) -> Result<(f64, f64, f64)> {
         if step % every == 0 {
             c.energies()?;
         }
-        alone.gather(&format!("c_{}", md::PE_COMPUTE), 1)?;
-        alone.gather(&format!("c_{}", md::KE_COMPUTE), 1)?;
+        for lmp in std::iter::once(&mut alone).chain(full.as_mut()) {
+            lmp.gather(&format!("c_{}", md::PE_COMPUTE), 1)?;
+            lmp.gather(&format!("c_{}", md::KE_COMPUTE), 1)?;
+        }
     }
     let callback = c.zone.borrow().seconds;
-    Ok((t_coupled, t_alone, callback))
+    Ok((seconds[0], seconds[1], full_md.then_some(seconds[2]), callback))
 }
 
-/// LAMMPS alone on the scene's A ∪ T atoms from the same initial state, under `fix nve`, set up.
-fn lammps_alone(scene: &Scene, g: &Geometry, u0: &[V3], v0: &[V3]) -> Result<Lammps> {
-    let sites: Vec<usize> = (0..g.sites.len()).filter(|&i| g.sites[i].region != Region::Macro).collect();
+/// Plain LAMMPS under `fix nve` from the scene's initial state, set up: on its A ∪ T atoms, or
+/// with `whole` on every site of the domain (the pure-MD baseline's atoms).
+fn plain_md(scene: &Scene, g: &Geometry, u0: &[V3], v0: &[V3], whole: bool) -> Result<Lammps> {
+    let sites: Vec<usize> = (0..g.sites.len()).filter(|&i| whole || g.sites[i].region != Region::Macro).collect();
     let x_ref: Vec<[f64; 3]> = sites.iter().map(|&i| g.sites[i].x).collect();
     let mut lmp = md::open_scene(scene, &x_ref, g.lattice.dim())?;
     let ids: Vec<Tag> = (1..=sites.len() as Tag).collect();

@@ -416,6 +416,12 @@ impl MacroBody for MeshBody {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An nx × ny patch of the triangular lattice of spacing `h`, rows along x.
+    fn patch(nx: usize, ny: usize, h: f64) -> Vec<V3> {
+        let dy = h * 3f64.sqrt() / 2.0;
+        (0..ny).flat_map(|j| (0..nx).map(move |i| [h * (i as f64 + 0.5 * (j % 2) as f64), dy * j as f64, 0.0])).collect()
+    }
     use crate::coupling::dispersion::LineCorrection;
     use crate::coupling::seam::macro_mesh;
     use crate::lattice::{Lattice, LatticeKind};
@@ -476,8 +482,7 @@ mod tests {
         let (nx, ny) = (24usize, 24usize);
         let dy = h * 3f64.sqrt() / 2.0;
         let (lx, ly) = (nx as f64 * h, ny as f64 * dy);
-        let points: Vec<V3> =
-            (0..ny).flat_map(|j| (0..nx).map(move |i| [h * (i as f64 + 0.5 * (j % 2) as f64), dy * j as f64, 0.0])).collect();
+        let points = patch(nx, ny, h);
         let mesh = macro_mesh(&points, h, [lx, ly]).unwrap();
         let lattice = Lattice::new(LatticeKind::Triangular, A0);
         let (m, density) = (26.98, 26.98 / lattice.site_volume());
@@ -531,9 +536,7 @@ mod tests {
     fn free_line_ends_are_variational_and_affine_exact() {
         let h = 3.0 * A0;
         let (nx, ny) = (14usize, 12usize);
-        let dy = h * 3f64.sqrt() / 2.0;
-        let points: Vec<V3> =
-            (0..ny).flat_map(|j| (0..nx).map(move |i| [h * (i as f64 + 0.5 * (j % 2) as f64), dy * j as f64, 0.0])).collect();
+        let points = patch(nx, ny, h);
         let mesh = macro_mesh(&points, h, [0.0; 2]).unwrap();
         let lattice = Lattice::new(LatticeKind::Triangular, A0);
         let pot = AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
@@ -590,9 +593,7 @@ mod tests {
     #[test]
     fn rim_bonds_make_the_one_atom_mesh_the_lattice() {
         let (nx, ny) = (12usize, 10usize);
-        let dy = A0 * 3f64.sqrt() / 2.0;
-        let points: Vec<V3> =
-            (0..ny).flat_map(|j| (0..nx).map(move |i| [A0 * (i as f64 + 0.5 * (j % 2) as f64), dy * j as f64, 0.0])).collect();
+        let points = patch(nx, ny, A0);
         let mesh = macro_mesh(&points, A0, [0.0; 2]).unwrap();
         let lattice = Lattice::new(LatticeKind::Triangular, A0);
         let pot = AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
@@ -640,8 +641,7 @@ mod tests {
         let h = 3.0 * A0;
         let (nx, ny) = (12usize, 10usize);
         let dy = h * 3f64.sqrt() / 2.0;
-        let points: Vec<V3> =
-            (0..ny).flat_map(|j| (0..nx).map(move |i| [h * (i as f64 + 0.5 * (j % 2) as f64), dy * j as f64, 0.0])).collect();
+        let points = patch(nx, ny, h);
         let mesh = macro_mesh(&points, h, [nx as f64 * h, 0.0]).unwrap();
         let lattice = Lattice::new(LatticeKind::Triangular, A0);
         let (m, density) = (26.98, 26.98 / lattice.site_volume());

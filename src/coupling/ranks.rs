@@ -20,7 +20,7 @@ use std::cell::RefCell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::rc::Rc;
 
-use super::TransitionZone;
+use super::zone::TransitionZone;
 use crate::lammps::{CallbackResult, ExternalStep, Tag, World};
 use crate::tensor::V3;
 
@@ -30,19 +30,6 @@ const REPLY: i32 = 7102;
 /// Doubles per atom sent (id, x, v, f) and returned (x, v, f).
 const SENT: usize = 10;
 const RETURNED: usize = 9;
-
-/// What the exchange moved, for the run's summary: per step on average, the doubles that
-/// crossed between ranks and the messages.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
-pub struct Traffic {
-    pub ranks: usize,
-    pub calls: u64,
-    /// Doubles sent to rank 0 and back, all ranks together.
-    pub doubles: u64,
-    pub messages: u64,
-    /// Wall seconds this rank spent in the exchange, rank 0's zone step excluded.
-    pub seconds: f64,
-}
 
 /// Which zone atoms a rank reads at a call.
 struct Picker {

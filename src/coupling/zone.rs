@@ -71,7 +71,7 @@ pub struct TransitionZone {
     /// Wall seconds spent in the callback (the coupler's share of a run).
     pub seconds: f64,
     /// What crossed between ranks under MPI ([`super::ranks`]).
-    pub traffic: super::ranks::Traffic,
+    pub traffic: Traffic,
     /// Accelerations a^n of each cell (from the step's finishing kick, reused to start the next).
     acc: Vec<Accelerations>,
     /// Cells frozen as the paper's filter (Eq. 26), with their reference S⁰.
@@ -136,6 +136,19 @@ pub trait PointVelocities {
 
 /// Writes the virtual atoms' positions (the slice) from T's new atom positions (by cell).
 pub type PlacePads = dyn FnMut(&[Vec<V3>], &mut [V3]);
+
+/// What the exchange between ranks (`coupling::ranks`) moved, for the run's summary: per step
+/// on average, the doubles that crossed between ranks and the messages.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct Traffic {
+    pub ranks: usize,
+    pub calls: u64,
+    /// Doubles sent to rank 0 and back, all ranks together.
+    pub doubles: u64,
+    pub messages: u64,
+    /// Wall seconds this rank spent in the exchange, rank 0's zone step excluded.
+    pub seconds: f64,
+}
 
 /// The part of a zone that changes during a run: what a checkpoint stores to continue it bit
 /// for bit.
