@@ -135,12 +135,14 @@ fn energy_is_conserved_like_pure_md() {
 }
 
 /// (c) e_M against the run's own baseline. At 0.8 and 1.2 ps the pulse's ring (radius ≈ c t =
-/// 50–80 Å) is still inside A ∪ T (±90 Å) and M holds its leading tail: e_M 1.17 %, 1.03 %
+/// 50–80 Å) is still inside A ∪ T (±90 Å) and M holds its leading tail: e_M 0.66 %, 1.13 %
 /// (bound 3 %, the for wave2d; 1.45 % with the lumped mass). At 2.4 ps the ring has
 /// crossed the seam into M (radius ≈ 153 Å) and its front has met the free edge (259 Å):
-/// e_M 10.4 % (16.4 % with the lumped mass and no rim mass). That is M's resolution of this
+/// e_M 4.74 % (10.4 % with the lines cut at the free edge, 16.4 % with the lumped mass and no
+/// rim mass; docs/join2d.md sections 13–16). That is M's resolution of this
 /// σ = 4.6 h pulse and the free edge (docs/coupling.md, "What is left of e_M"), NOT the issue's
-/// 3 %: asserted only as a guard against it getting worse (bound 0.15).
+/// 3 %: asserted only as a guard against it getting worse (bound 0.08, which the cut line ends
+/// failed).
 #[test]
 fn macro_error_against_the_baseline() {
     let (run, base) = run_both(&resolved_text(2.4, "[0, 100, 150, 300]"), "em");
@@ -149,7 +151,7 @@ fn macro_error_against_the_baseline() {
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
     let e = &summary["metrics"]["macro_error"];
     eprintln!("e_M: {e}");
-    for (step, bound) in [("100", 0.03), ("150", 0.03), ("300", 0.15)] {
+    for (step, bound) in [("100", 0.03), ("150", 0.03), ("300", 0.08)] {
         let v = e[step].as_f64().unwrap();
         assert!(v < bound, "e_M at {step} Δt_m = {v} (bound {bound})");
     }
