@@ -263,7 +263,8 @@ const END_FIT_RADIUS: f64 = 4.0;
 /// point `at` such that Σ_p c_p u_p = F·`step`, F the gradient of the least-squares affine fit
 /// u ≈ a + F y there (y the nearest-image offsets from `at`): c_p = y'_pᵀ M⁻¹ step, y' = y − ȳ,
 /// M = Σ y' y'ᵀ. Σ c_p = 0 and Σ c_p y_p = step, so every affine field gives F·step exactly.
-fn end_fit(x: &[V3], near: &[usize], at: usize, step: [f64; 2], periodic: [f64; 2]) -> Vec<(usize, f64)> {
+/// None if the points near `at` lie on one line (M singular): that end stays cut.
+fn end_fit(x: &[V3], near: &[usize], at: usize, step: [f64; 2], periodic: [f64; 2]) -> Option<Vec<(usize, f64)>> {
     let y: Vec<[f64; 2]> = near
         .iter()
         .map(|&p| {
@@ -283,8 +284,12 @@ fn end_fit(x: &[V3], near: &[usize], at: usize, step: [f64; 2], periodic: [f64; 
         }
     }
     let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    let trace = m[0][0] + m[1][1];
+    if !(det > 1e-9 * trace * trace) {
+        return None;
+    }
     let t = [(m[1][1] * step[0] - m[0][1] * step[1]) / det, (m[0][0] * step[1] - m[1][0] * step[0]) / det];
-    near.iter().zip(&centred).map(|(&p, v)| (p, v[0] * t[0] + v[1] * t[1])).collect()
+    Some(near.iter().zip(&centred).map(|(&p, v)| (p, v[0] * t[0] + v[1] * t[1])).collect())
 }
 
 /// The per-line corrections of one mesh.
@@ -357,7 +362,22 @@ impl LineCorrection {
             let np = line.points.len();
             // A free end (a rim node: a free edge or corner) mirrors the line; a cut end (at the
             // seam) stops it ([`Line`]).
-            let free = [!line.closed && rim[line.points[0]], !line.closed && rim[line.points[np - 1]]];
+            // A free end's difference u₁ − u₀ less the affine fit's F·(x₁ − x₀); an end whose
+            // neighbourhood has no 2-D fit (its points in one line) stays cut.
+            let fit = |e: usize| {
+                let p = &line.points;
+                let (a, b) = if e == 0 { (p[0], p[1]) } else { (p[np - 1], p[np - 2]) };
+                let step = wrap(periodic, [x[b][0] - x[a][0], x[b][1] - x[a][1], 0.0]);
+                end_fit(x, &near(a), a, [step[0], step[1]], periodic)
+            };
+            let ends = [0, 1].map(|e| {
+                let at = if e == 0 { line.points[0] } else { line.points[np - 1] };
+                if line.closed || np < 2 || !rim[at] {
+                    return None;
+                }
+                fit(e)
+            });
+            let free = [ends[0].is_some(), ends[1].is_some()];
             let mut points = line.points;
             if free[0] {
                 points.insert(0, points[0]);
@@ -371,16 +391,7 @@ impl LineCorrection {
             }
             let at = |j: usize| points[j % points.len()];
             let weight = (0..m).map(|j| bond(at(j), at(j + 1)).min(bond(at(j + 1), at(j + 2))).sqrt()).collect();
-            // A free end's difference u₁ − u₀ less the affine fit's F·(x₁ − x₀).
-            let ends = [0, 1].map(|e| {
-                if !free[e] {
-                    return Vec::new();
-                }
-                let np = points.len();
-                let (a, b) = if e == 0 { (points[0], points[2]) } else { (points[np - 1], points[np - 3]) };
-                let step = wrap(periodic, [x[b][0] - x[a][0], x[b][1] - x[a][1], 0.0]);
-                end_fit(x, &near(a), a, [step[0], step[1]], periodic)
-            });
+            let ends = ends.map(Option::unwrap_or_default);
             let line_part = Line::new(points, line.closed, free, ends, weight, stiffness[line.direction], &symbol);
             line_part.sum_entries(&mut rows[line.direction], &mut cols[line.direction]);
             lines.push(line_part);
