@@ -462,17 +462,30 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Bench { what: BenchKind::Coupling { scene, steps, full_md } } => {
             let s = load(&scene)?;
+            if s.is_pure_pd() {
+                return Err(InputError(format!(
+                    "--scene {}: a pure-PD scene (regions.atomistic has no atoms) has no coupled run to measure: `peribridge bench pd` measures the PD engine",
+                    scene.display()
+                ))
+                .into());
+            }
+            if !(1..=10_000_000).contains(&steps) {
+                return Err(InputError(format!("--steps {steps}: the callback-cost runs take 1 to 10,000,000 MD steps")).into());
+            }
             let mut cost = peribridge::bench::coupling::coupled_vs_lammps(&s, full_md)?;
             let (coupled, alone) = (&cost.coupled, &cost.alone);
             println!("{:<72} {:>9.2} µs/step", coupled.label, coupled.seconds_per_step * 1e6);
             println!("  of which the callback (T, M, interface, absorber)                        {:>9.2} µs/step", cost.callback * 1e6);
             println!("{:<72} {:>9.2} µs/step", alone.label, alone.seconds_per_step * 1e6);
             let listed: Vec<String> = cost.ratios.iter().map(|r| format!("{r:.3}")).collect();
-            let n = cost.ratios.len();
+            let runs = if cost.ratios.len() == 1 {
+                "one interleaved pass".to_string()
+            } else {
+                format!("median of {} interleaved passes: {}", cost.ratios.len(), listed.join(", "))
+            };
             println!(
-                "  ratio coupled / LAMMPS alone: {:.3} (median of {n} interleaved runs: {}); the callback alone: {:.3}",
+                "  ratio coupled / LAMMPS alone: {:.3} ({runs}); the callback alone: {:.3}",
                 peribridge::bench::coupling::median(&mut cost.ratios),
-                listed.join(", "),
                 cost.callback / alone.seconds_per_step
             );
             if let Some(full) = &cost.full {

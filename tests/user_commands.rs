@@ -133,39 +133,58 @@ fn frame_steps(path: &Path) -> Vec<u64> {
 /// A run killed after a checkpoint and resumed writes the scene's one-file dump as the
 /// uninterrupted run does: the frames the first run wrote after its checkpoint are cut before
 /// LAMMPS writes them again, so every frame of the uninterrupted run is there once, in order
-/// (before this, they repeated). The test kills the run only once the dump holds frames beyond
-/// the last checkpoint, so that the cut has something to do.
+/// (before this, they repeated), with a plain dump and with one whose frames carry `ITEM: TIME`
+/// and which writes its first frame off its cadence (`time yes first yes`: before the fix the
+/// first went uncut, the second gained a frame at the checkpoint's step). The test kills the run
+/// only once the dump holds frames beyond the last checkpoint, so that the cut has something
+/// to do.
 #[test]
 fn a_resumed_run_cuts_its_one_file_dump_at_the_checkpoint() {
-    let tmp = tempfile::tempdir().unwrap();
-    let text =
-        std::fs::read_to_string(variant(tmp.path(), "dumped", &["dump own atomistic custom 500 own.lammpstrj id type x vx"])).unwrap();
-    let scene = tmp.path().join("dumped.toml");
-    std::fs::write(&scene, text.replace("[output]", "[output]\ncheckpoint_interval = 6.0")).unwrap();
-    let (full, killed) = (tmp.path().join("full"), tmp.path().join("killed"));
-    assert!(peribridge(&["run", scene.to_str().unwrap()], &full).status.success());
-    let expected = frame_steps(&full.join("own.lammpstrj"));
-    assert_eq!(expected, (0..=30000).step_by(500).collect::<Vec<u64>>(), "the uninterrupted run's frames");
-    let partial = tmp.path().join(".killed.partial");
-    let checkpoint_step = || -> Option<u64> {
-        let text = std::fs::read_to_string(partial.join("checkpoint.json")).ok()?;
-        serde_json::from_str::<serde_json::Value>(&text).ok()?["step"].as_u64()
-    };
-    let mut child = Command::new(BIN).args(["run", "--quiet", scene.to_str().unwrap(), "--out", killed.to_str().unwrap()]).spawn().unwrap();
-    let t0 = std::time::Instant::now();
-    loop {
-        assert!(t0.elapsed().as_secs() < 120, "no checkpoint followed by frames after 120 s");
-        let dumped = frame_steps(&partial.join("own.lammpstrj"));
-        if checkpoint_step().is_some_and(|s| dumped.last().is_some_and(|&last| last >= s + 1500)) {
-            break;
+    for (name, modify) in [("plain", None), ("timed", Some("dump_modify own time yes first yes"))] {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut commands = vec!["dump own atomistic custom 500 own.lammpstrj id type x vx"];
+        commands.extend(modify);
+        let text = std::fs::read_to_string(variant(tmp.path(), "dumped", &commands)).unwrap();
+        let scene = tmp.path().join("dumped.toml");
+        std::fs::write(&scene, text.replace("[output]", "[output]\ncheckpoint_interval = 6.0")).unwrap();
+        let (full, killed) = (tmp.path().join("full"), tmp.path().join("killed"));
+        assert!(peribridge(&["run", scene.to_str().unwrap()], &full).status.success());
+        let expected = frame_steps(&full.join("own.lammpstrj"));
+        assert_eq!(expected, (0..=30000).step_by(500).collect::<Vec<u64>>(), "{name}: the uninterrupted run's frames");
+        let partial = tmp.path().join(".killed.partial");
+        let checkpoint_step = || -> Option<u64> {
+            let text = std::fs::read_to_string(partial.join("checkpoint.json")).ok()?;
+            serde_json::from_str::<serde_json::Value>(&text).ok()?["step"].as_u64()
+        };
+        let mut child =
+            Command::new(BIN).args(["run", "--quiet", scene.to_str().unwrap(), "--out", killed.to_str().unwrap()]).spawn().unwrap();
+        let t0 = std::time::Instant::now();
+        loop {
+            assert!(t0.elapsed().as_secs() < 120, "{name}: no checkpoint followed by frames after 120 s");
+            let dumped = frame_steps(&partial.join("own.lammpstrj"));
+            if checkpoint_step().is_some_and(|s| dumped.last().is_some_and(|&last| last >= s + 1500)) {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
         }
-        std::thread::sleep(std::time::Duration::from_millis(5));
+        child.kill().unwrap();
+        assert!(!child.wait().unwrap().success(), "{name}: the run finished before it was killed");
+        let (at, before) = (checkpoint_step().unwrap(), frame_steps(&partial.join("own.lammpstrj")));
+        assert!(before.last().is_some_and(|&last| last > at), "{name}: frames after the checkpoint at step {at}: {before:?}");
+        let out = Command::new(BIN).args(["run", "--quiet", "--resume", killed.to_str().unwrap()]).output().unwrap();
+        assert!(out.status.success(), "{name}: resume: {}", String::from_utf8_lossy(&out.stderr));
+        let resumed = std::fs::read_to_string(killed.join("own.lammpstrj")).unwrap();
+        assert_eq!(
+            frame_steps(&killed.join("own.lammpstrj")),
+            expected,
+            "{name}: killed after step {at} with frames to {:?}",
+            before.last()
+        );
+        let headings = |t: &str| t.lines().filter(|l| *l == "ITEM: TIME").count();
+        assert_eq!(
+            headings(&resumed),
+            headings(&std::fs::read_to_string(full.join("own.lammpstrj")).unwrap()),
+            "{name}: ITEM: TIME headings"
+        );
     }
-    child.kill().unwrap();
-    assert!(!child.wait().unwrap().success(), "the run finished before it was killed");
-    let (at, before) = (checkpoint_step().unwrap(), frame_steps(&partial.join("own.lammpstrj")));
-    assert!(before.last().is_some_and(|&last| last > at), "frames after the checkpoint at step {at}: {before:?}");
-    let out = Command::new(BIN).args(["run", "--quiet", "--resume", killed.to_str().unwrap()]).output().unwrap();
-    assert!(out.status.success(), "resume: {}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(frame_steps(&killed.join("own.lammpstrj")), expected, "killed after step {at} with frames to {:?}", before.last());
 }

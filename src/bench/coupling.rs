@@ -52,7 +52,8 @@ pub struct CouplingCost {
 /// 169 and 210 s back to back), falls on all alike; whole runs one after the other gave paired
 /// ratios of 1.06–1.50 for the same code. Only the `run` commands are timed; between them the
 /// coupled run gathers and guards its atoms and samples its energies as `peribridge run` does
-/// (outputs aside), and the others gather the same per-atom energies.
+/// (outputs aside), and the others gather the same per-atom energies. The scene's own
+/// `[lammps] commands` are not issued in any of them: the bench measures the coupling.
 pub fn coupled_vs_lammps(scene: &Scene, full_md: bool) -> Result<CouplingCost> {
     let (mut coupled, mut alone, mut full, mut callback) = (0.0, 0.0, 0.0, 0.0);
     let (mut ratios, mut speedups, mut steps) = (Vec::new(), Vec::new(), 0);

@@ -26,11 +26,14 @@ pub fn define_groups(lmp: &mut Lammps, atomistic: &[Tag], transition: &[Tag]) ->
 /// checked to hold atoms of A only. In 1-D such a fix's kicks across the chain (a Langevin
 /// bath's random force has y and z parts) are zeroed by a `setforce NULL 0 0` after it, as the
 /// chain's own forces are. On a run resumed at MD step `resumed_at`, averages written to a file
-/// append to it (`append` for `file`; rows after the checkpoint repeat), and a dump of one file
-/// appends after its text frames from that step on are cut ([`cut_frames`]: LAMMPS writes that
-/// step's frame again).
+/// append to it (`append` for `file`; rows after the checkpoint repeat), and once every command
+/// is accepted each dump gets `first no` (its first frame was written by the original run) and
+/// a dump of one file `append yes`, after its text frames from that step on are cut
+/// ([`plan_cut`]: LAMMPS writes that step's frame again).
 pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed_at: Option<u64>) -> anyhow::Result<()> {
     let commands = scene.lammps.read().map_err(InputError::from)?;
+    // The dumps defined once every command is issued: id, and the file of a one-file dump.
+    let mut dumps: Vec<(String, Option<String>)> = Vec::new();
     for (k, c) in commands.iter().enumerate() {
         let field = format!("lammps.commands[{k}]");
         let mut words = c.words.clone();
@@ -40,14 +43,13 @@ pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed_at: Option<u
                 words[w - 1] = "append".into();
             }
         }
-        let one_file = c.dump_id().is_some() && !c.words[5].contains('*');
-        if let (Some(step), true) = (resumed_at, one_file) {
-            cut_frames(&dir.path(&c.words[5]), step)?;
-        }
         let line = words.join(" ");
         lmp.command(&line).map_err(|e| InputError(format!("{field}: LAMMPS refused {:?}: {e}", scene.lammps.commands[k])))?;
-        if resumed_at.is_some() && one_file {
-            lmp.command(&format!("dump_modify {} append yes", c.words[1]))?;
+        if let Some(id) = c.dump_id() {
+            dumps.retain(|(d, _)| d != id);
+            dumps.push((id.to_string(), (!c.words[5].contains('*')).then(|| c.words[5].clone())));
+        } else if c.words[0] == "undump" && c.words.len() > 1 {
+            dumps.retain(|(d, _)| d != &c.words[1]);
         }
     }
     for (k, c) in commands.iter().enumerate() {
@@ -64,7 +66,113 @@ pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed_at: Option<u
     if scene.lattice.kind == LatticeKind::Chain && commands.iter().any(|c| c.acts_on.is_some()) {
         lmp.command("fix chain1d all setforce NULL 0.0 0.0")?;
     }
+    if let Some(step) = resumed_at {
+        // Every file checked before any is cut: a refused resume changes none.
+        let plans = dumps
+            .iter()
+            .filter_map(|(_, file)| file.as_ref())
+            .map(|f| Ok((dir.path(f), plan_cut(&dir.path(f), step)?)))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        for (path, plan) in plans {
+            if let Some(warning) = &plan.warning {
+                eprintln!("warning: {warning}");
+            }
+            if let Some(at) = plan.at {
+                let file = std::fs::OpenOptions::new().write(true).open(&path)?;
+                file.set_len(at).map_err(|e| anyhow::anyhow!("cutting the dump {} at step {step} to resume: {e}", path.display()))?;
+            }
+        }
+        for (id, file) in &dumps {
+            lmp.command(&format!("dump_modify {id} first no{}", if file.is_some() { " append yes" } else { "" }))?;
+        }
+    }
     Ok(())
+}
+
+/// Where to cut a one-file dump to resume at MD step `step`, and what to tell the user.
+struct Cut {
+    at: Option<u64>,
+    warning: Option<String>,
+}
+
+/// The cut of a LAMMPS text dump (frames of `ITEM:` lines, a frame's `ITEM: UNITS` and `ITEM:
+/// TIME` heading its `ITEM: TIMESTEP`): before its first frame at `step` or later, or before an
+/// incomplete frame (the run was killed while LAMMPS wrote it, or the file was truncated:
+/// dropped, with a warning). A missing file gets a warning (its frames before `step` are not
+/// written again); a file that is not a text dump (compressed, binary, xyz, yaml, `header no`)
+/// is left as it is, and its frames after the checkpoint then repeat. A frame without a
+/// readable MD step refuses the resume, naming the file.
+fn plan_cut(path: &std::path::Path, step: u64) -> anyhow::Result<Cut> {
+    use std::io::BufRead;
+    let Ok(file) = std::fs::File::open(path) else {
+        return Ok(Cut {
+            at: None,
+            warning: Some(format!("the dump {} is missing: its frames before step {step} are not written again", path.display())),
+        });
+    };
+    let mut lines = std::io::BufReader::new(file);
+    let mut line = Vec::new();
+    let mut next = |line: &mut Vec<u8>| -> std::io::Result<u64> {
+        line.clear();
+        lines.read_until(b'\n', line).map(|n| n as u64)
+    };
+    let mut offset = 0u64;
+    // The frame being read: its start, its step, the body lines it still owes, and whether its
+    // last line ended.
+    let (mut start, mut at_step, mut owed, mut whole) = (None::<u64>, 0u64, 0u64, true);
+    let (mut heading, mut count) = (None::<u64>, 0u64);
+    loop {
+        let n = next(&mut line)?;
+        if n == 0 {
+            break;
+        }
+        whole = line.ends_with(b"\n");
+        let text = String::from_utf8_lossy(&line).trim_end().to_string();
+        if offset == 0 && !text.starts_with("ITEM: ") {
+            return Ok(Cut { at: None, warning: None });
+        }
+        let here = offset;
+        offset += n;
+        if owed > 0 && !text.starts_with("ITEM: ") {
+            owed -= 1;
+            continue;
+        }
+        match text.as_str() {
+            "ITEM: UNITS" | "ITEM: TIME" => {
+                heading.get_or_insert(here);
+                offset += next(&mut line)?;
+            }
+            "ITEM: TIMESTEP" => {
+                let frame = heading.take().unwrap_or(here);
+                if let Some(s) = start.filter(|_| owed > 0 || !whole) {
+                    let warning = format!("the dump {}'s frame at step {at_step} is incomplete (the run was killed while LAMMPS wrote it, or the file was cut): dropped", path.display());
+                    return Ok(Cut { at: Some(s), warning: Some(warning) });
+                }
+                offset += next(&mut line)?;
+                let value = String::from_utf8_lossy(&line).trim().to_string();
+                at_step = value.parse().map_err(|_| {
+                    InputError(format!("the dump {} has a frame at byte {frame} without an MD step ({value:?} after ITEM: TIMESTEP): repair or remove it to resume", path.display()))
+                })?;
+                if at_step >= step {
+                    return Ok(Cut { at: Some(frame), warning: None });
+                }
+                (start, owed) = (Some(frame), 0);
+            }
+            t if t.starts_with("ITEM: NUMBER OF") => {
+                offset += next(&mut line)?;
+                count = String::from_utf8_lossy(&line).trim().parse().unwrap_or(0);
+            }
+            t if t.starts_with("ITEM: ATOMS") || t.starts_with("ITEM: ENTRIES") => owed = count,
+            _ => {}
+        }
+    }
+    match start.filter(|_| owed > 0 || !whole) {
+        Some(s) => Ok(Cut {
+            at: Some(s),
+            warning: Some(format!("the dump {}'s last frame, at step {at_step}, is incomplete (the run was killed while LAMMPS wrote it, or the file was cut): dropped", path.display())),
+        }),
+        None => Ok(Cut { at: None, warning: None }),
+    }
 }
 
 /// How many atoms of `group` are not in `atomistic`.
@@ -76,41 +184,47 @@ fn outside_a(lmp: &mut Lammps, group: &str) -> anyhow::Result<usize> {
     Ok(n.round() as usize)
 }
 
-/// Cuts a LAMMPS text dump (frames headed `ITEM: TIMESTEP`) before its first frame at MD step
-/// `step` or later. A file that is missing or not such a dump (compressed, binary, xyz, yaml) is
-/// left as it is, and its frames after the checkpoint then repeat.
-fn cut_frames(path: &std::path::Path, step: u64) -> anyhow::Result<()> {
-    use std::io::BufRead;
-    let Ok(file) = std::fs::File::open(path) else { return Ok(()) };
-    let mut lines = std::io::BufReader::new(file);
-    let (mut line, mut offset, mut cut) = (Vec::new(), 0u64, None);
-    loop {
-        line.clear();
-        let n = lines.read_until(b'\n', &mut line)? as u64;
-        if n == 0 {
-            break;
-        }
-        let head = line == b"ITEM: TIMESTEP\n";
-        if offset == 0 && !head {
-            return Ok(());
-        }
-        if head {
-            let at = offset;
-            offset += n;
-            line.clear();
-            offset += lines.read_until(b'\n', &mut line)? as u64;
-            let t: Option<u64> = std::str::from_utf8(&line).ok().and_then(|l| l.trim().parse().ok());
-            if t.is_none_or(|t| t >= step) {
-                cut = Some(at);
-                break;
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A text dump of `frames` (MD step, atom lines) with `time yes`'s heading, the last frame
+    /// cut after `cut_last` of its atom lines when given.
+    fn dump(frames: &[u64], cut_last: Option<usize>) -> String {
+        let mut text = String::new();
+        for (k, &t) in frames.iter().enumerate() {
+            text += &format!("ITEM: TIME\n{:.3}\nITEM: TIMESTEP\n{t}\nITEM: NUMBER OF ATOMS\n3\nITEM: BOX BOUNDS ss pp pp\n0 1\n0 1\n0 1\nITEM: ATOMS id x\n", t as f64 * 1e-3);
+            let rows = if k + 1 == frames.len() { cut_last.unwrap_or(3) } else { 3 };
+            for i in 0..rows {
+                text += &format!("{} 0.{i}\n", i + 1);
             }
-        } else {
-            offset += n;
         }
+        text
     }
-    if let Some(at) = cut {
-        let file = std::fs::OpenOptions::new().write(true).open(path)?;
-        file.set_len(at).map_err(|e| anyhow::anyhow!("cutting the dump {} at step {step} to resume: {e}", path.display()))?;
+
+    fn cut(text: &str, step: u64) -> anyhow::Result<(Option<String>, bool)> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("d.lammpstrj");
+        std::fs::write(&path, text).unwrap();
+        let plan = plan_cut(&path, step)?;
+        Ok((plan.at.map(|at| text[..at as usize].to_string()), plan.warning.is_some()))
     }
-    Ok(())
+
+    /// The cut keeps every whole frame before the checkpoint's step with its `ITEM: TIME`
+    /// heading, drops an incomplete last frame with a warning, refuses a frame without a step,
+    /// and leaves a file that is not a text dump alone.
+    #[test]
+    fn a_resumed_dump_is_cut_before_the_checkpoints_step() {
+        let whole = dump(&[0, 500, 1000, 1500], None);
+        assert_eq!(cut(&whole, 1000).unwrap(), (Some(dump(&[0, 500], None)), false));
+        assert_eq!(cut(&whole, 2000).unwrap(), (None, false), "nothing at or after the step");
+        let torn = dump(&[0, 500, 1000], Some(1));
+        assert_eq!(cut(&torn, 2000).unwrap(), (Some(dump(&[0, 500], None)), true), "the torn last frame");
+        let torn_line = &torn[..torn.len() - 3];
+        assert_eq!(cut(torn_line, 2000).unwrap(), (Some(dump(&[0, 500], None)), true), "a line cut short");
+        let bad = whole.replacen("\n500\n", "\n5e2\n", 1);
+        let err = cut(&bad, 1000).unwrap_err().to_string();
+        assert!(err.contains("without an MD step") && err.contains("5e2"), "{err}");
+        assert_eq!(cut("1 0.0 0.0\n2 0.1 0.0\n", 10).unwrap(), (None, false), "not a text dump");
+    }
 }
