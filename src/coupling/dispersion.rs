@@ -130,10 +130,9 @@ struct Line {
     /// point repeated beyond it).
     points: Vec<usize>,
     closed: bool,
-    free: [bool; 2],
-    /// At each free end, the smooth gradient's share of the end's difference: points and
-    /// weights c_p, Σ c_p u_p = F·(x₁ − x₀) of the least-squares affine fit near the end.
-    ends: [Vec<(usize, f64)>; 2],
+    /// Each end: cut (None) or free, with the smooth gradient's share of the end's difference:
+    /// points and weights c_p, Σ c_p u_p = F·(x₁ − x₀) of the least-squares affine fit near it.
+    ends: [Option<Vec<(usize, f64)>>; 2],
     weight: Vec<f64>,
     k: [[f64; 2]; 2],
     q: ProfileCholesky,
@@ -146,14 +145,14 @@ impl Line {
     fn new(
         mut points: Vec<usize>,
         closed: bool,
-        free: [bool; 2],
-        ends: [Vec<(usize, f64)>; 2],
+        ends: [Option<Vec<(usize, f64)>>; 2],
         weight: Vec<f64>,
         k: [[f64; 2]; 2],
         symbol: &LineSymbol,
     ) -> Self {
         let m = weight.len();
         let (b1, b2) = (symbol.b1, symbol.b2);
+        let free = ends.each_ref().map(Option::is_some);
         let l = |i: usize| if (i == 0 && free[0]) || (i + 1 == m && free[1]) { 1.0 } else { 2.0 };
         let q_entry = |i: usize, j: usize| {
             let d = if closed { (i + m - j) % m } else { i - j };
@@ -172,7 +171,7 @@ impl Line {
         if closed {
             points.extend_from_slice(&[points[0], points[1]]);
         }
-        Line { points, closed, free, ends, weight, k, q }
+        Line { points, closed, ends, weight, k, q }
     }
 
     /// The largest absolute row sum of the line's differences into `row`, and each point's
@@ -182,7 +181,7 @@ impl Line {
         let m = self.weight.len();
         for (j, &w) in self.weight.iter().enumerate() {
             let at_end = [j == 0, j + 1 == m];
-            let fit = || (0..2).filter(move |&e| at_end[e]).flat_map(|e| &self.ends[e]);
+            let fit = || (0..2).filter(move |&e| at_end[e]).flat_map(|e| self.ends[e].iter().flatten());
             let p = &self.points;
             let stencil = [(p[j], w), (p[j + 1], 2.0 * w), (p[j + 2], w)];
             let entries = || stencil.into_iter().chain(fit().map(|&(q, c)| (q, w * c.abs())));
@@ -202,7 +201,7 @@ impl Line {
             [w[j] * (a[0] - 2.0 * b[0] + c[0]), w[j] * (a[1] - 2.0 * b[1] + c[1])]
         }));
         for (e, j) in [(0, 0), (1, m - 1)] {
-            for &(q, c) in &self.ends[e] {
+            for &(q, c) in self.ends[e].iter().flatten() {
                 for k in 0..2 {
                     d[j][k] -= w[j] * c * u[q][k];
                 }
@@ -221,26 +220,26 @@ impl Line {
         };
         y.clear();
         y.extend((0..m).map(|j| {
-            let prev = if j > 0 { d[j - 1] } else { beyond(j, m - 1, self.free[0]) };
-            let next = if j + 1 < m { d[j + 1] } else { beyond(j, 0, self.free[1]) };
+            let prev = if j > 0 { d[j - 1] } else { beyond(j, m - 1, self.ends[0].is_some()) };
+            let next = if j + 1 < m { d[j + 1] } else { beyond(j, 0, self.ends[1].is_some()) };
             std::array::from_fn(|c| symbol.alpha * d[j][c] + symbol.beta * (2.0 * d[j][c] - prev[c] - next[c]))
         }));
         self.q.solve(y);
         let k = self.k;
-        let mut energy = 0.0;
-        let mut force = force;
+        let g = |j: usize| [k[0][0] * y[j][0] + k[0][1] * y[j][1], k[1][0] * y[j][0] + k[1][1] * y[j][1]];
+        let (mut energy, mut force) = (0.0, force);
         for j in 0..m {
-            let g = [k[0][0] * y[j][0] + k[0][1] * y[j][1], k[1][0] * y[j][0] + k[1][1] * y[j][1]];
+            let (s, g) = (w[j], g(j));
             energy += 0.5 * (d[j][0] * g[0] + d[j][1] * g[1]);
             if let Some(f) = force.as_deref_mut() {
-                let s = w[j];
                 for c in 0..2 {
                     f[p[j]][c] -= s * g[c];
                     f[p[j + 1]][c] += 2.0 * s * g[c];
                     f[p[j + 2]][c] -= s * g[c];
                 }
-                for (e, _) in [(0, 0), (1, m - 1)].into_iter().filter(|&(_, at)| at == j) {
-                    for &(q, c) in &self.ends[e] {
+                // A free end's difference also holds its fit's points.
+                for e in (0..2).filter(|&e| j == [0, m - 1][e]) {
+                    for &(q, c) in self.ends[e].iter().flatten() {
                         for k in 0..2 {
                             f[q][k] += s * c * g[k];
                         }
@@ -360,10 +359,9 @@ impl LineCorrection {
         let (mut rows, mut cols) = ([0.0f64; 3], [vec![0.0f64; x.len()], vec![0.0; x.len()], vec![0.0; x.len()]]);
         for line in lattice_lines(x, spacing, periodic)? {
             let np = line.points.len();
-            // A free end (a rim node: a free edge or corner) mirrors the line; a cut end (at the
-            // seam) stops it ([`Line`]).
-            // A free end's difference u₁ − u₀ less the affine fit's F·(x₁ − x₀); an end whose
-            // neighbourhood has no 2-D fit (its points in one line) stays cut.
+            // A free end (a rim node: a free edge or corner) mirrors the line, its difference
+            // u₁ − u₀ less the affine fit's F·(x₁ − x₀); a cut end (at the seam, or where the
+            // points near the end lie on one line: no 2-D fit) stops it ([`Line`]).
             let fit = |e: usize| {
                 let p = &line.points;
                 let (a, b) = if e == 0 { (p[0], p[1]) } else { (p[np - 1], p[np - 2]) };
@@ -377,12 +375,11 @@ impl LineCorrection {
                 }
                 fit(e)
             });
-            let free = [ends[0].is_some(), ends[1].is_some()];
             let mut points = line.points;
-            if free[0] {
+            if ends[0].is_some() {
                 points.insert(0, points[0]);
             }
-            if free[1] {
+            if ends[1].is_some() {
                 points.push(points[points.len() - 1]);
             }
             let m = if line.closed { np } else { points.len().saturating_sub(2) };
@@ -391,8 +388,7 @@ impl LineCorrection {
             }
             let at = |j: usize| points[j % points.len()];
             let weight = (0..m).map(|j| bond(at(j), at(j + 1)).min(bond(at(j + 1), at(j + 2))).sqrt()).collect();
-            let ends = ends.map(Option::unwrap_or_default);
-            let line_part = Line::new(points, line.closed, free, ends, weight, stiffness[line.direction], &symbol);
+            let line_part = Line::new(points, line.closed, ends, weight, stiffness[line.direction], &symbol);
             line_part.sum_entries(&mut rows[line.direction], &mut cols[line.direction]);
             lines.push(line_part);
         }
@@ -440,9 +436,9 @@ mod tests {
     /// ([`Line`]): the atoms' free chain's modes, seen through the cell means, u_j =
     /// cos(πq(j + ½)/N), are eigenvectors of the correction with the symbol's own eigenvalue
     /// K w²(α + βw)/Q(w), w = 2(1 − cos(πq/N)), to rounding (1e-9 of the eigenvalue: the
-    /// longest mode's is 1e-5 of the shortest's, and its differences 1e-3 of the field). Cut ends (the seam's closure) are
-    /// not: there the modes are off by a share of the eigenvalue near the ends, which is what a
-    /// free edge used to reflect.
+    /// longest mode's is 1e-5 of the shortest's, and its differences 1e-3 of the field). Cut
+    /// ends (the seam's closure) are not: there the modes are off by a share of the eigenvalue
+    /// near the ends, which is what a free edge used to reflect.
     #[test]
     fn a_free_line_has_the_free_chains_modes() {
         let symbol = LineSymbol::fit(3).expect("a positive correction");
@@ -455,7 +451,9 @@ mod tests {
                 points.push(n - 1);
             }
             let m = points.len() - 2;
-            Line::new(points, false, [free; 2], [Vec::new(), Vec::new()], vec![1.0; m], k, &symbol)
+            // Free ends without a fit: the plain mirror.
+            let ends = [0, 1].map(|_| free.then(Vec::new));
+            Line::new(points, false, ends, vec![1.0; m], k, &symbol)
         };
         let worst = |line: &Line| {
             (1..n)
