@@ -112,22 +112,30 @@ fn plan_cut(path: &std::path::Path, step: u64) -> anyhow::Result<Cut> {
     };
     let mut lines = std::io::BufReader::new(file);
     let mut line = Vec::new();
-    let mut next = |line: &mut Vec<u8>| -> std::io::Result<u64> {
+    // The next line and its length; None at the end of the file or for a last line cut short.
+    let mut next = |line: &mut Vec<u8>| -> std::io::Result<Option<u64>> {
         line.clear();
-        lines.read_until(b'\n', line).map(|n| n as u64)
+        let n = lines.read_until(b'\n', line)? as u64;
+        Ok((n > 0 && line.ends_with(b"\n")).then_some(n))
+    };
+    let value = |line: &[u8]| String::from_utf8_lossy(line).trim().to_string();
+    let incomplete = |start: u64, at: Option<u64>| Cut {
+        at: Some(start),
+        warning: Some(format!(
+            "the dump {}'s frame {} is incomplete (the run was killed while LAMMPS wrote it, or the file was cut): dropped",
+            path.display(),
+            at.map_or("whose step was cut".to_string(), |t| format!("at step {t}"))
+        )),
     };
     let mut offset = 0u64;
-    // The frame being read: its start, its step, the body lines it still owes, and whether its
-    // last line ended.
-    let (mut start, mut at_step, mut owed, mut whole) = (None::<u64>, 0u64, 0u64, true);
+    // The frame being read: its start and step, and what it still owes: body lines, or a body
+    // announced by its `ITEM: NUMBER OF` line.
+    let (mut start, mut at_step, mut owed, mut announced) = (None::<u64>, None::<u64>, 0u64, false);
     let (mut heading, mut count) = (None::<u64>, 0u64);
+    let owes = |owed: u64, announced: bool| owed > 0 || announced;
     loop {
-        let n = next(&mut line)?;
-        if n == 0 {
-            break;
-        }
-        whole = line.ends_with(b"\n");
-        let text = String::from_utf8_lossy(&line).trim_end().to_string();
+        let Some(n) = next(&mut line)? else { break };
+        let text = value(&line);
         if offset == 0 && !text.starts_with("ITEM: ") {
             return Ok(Cut { at: None, warning: None });
         }
@@ -140,38 +148,47 @@ fn plan_cut(path: &std::path::Path, step: u64) -> anyhow::Result<Cut> {
         match text.as_str() {
             "ITEM: UNITS" | "ITEM: TIME" => {
                 heading.get_or_insert(here);
-                offset += next(&mut line)?;
+                let Some(n) = next(&mut line)? else { break };
+                offset += n;
             }
             "ITEM: TIMESTEP" => {
                 let frame = heading.take().unwrap_or(here);
-                if let Some(s) = start.filter(|_| owed > 0 || !whole) {
-                    let warning = format!("the dump {}'s frame at step {at_step} is incomplete (the run was killed while LAMMPS wrote it, or the file was cut): dropped", path.display());
-                    return Ok(Cut { at: Some(s), warning: Some(warning) });
+                if let Some(s) = start.filter(|_| owes(owed, announced)) {
+                    return Ok(incomplete(s, at_step));
                 }
-                offset += next(&mut line)?;
-                let value = String::from_utf8_lossy(&line).trim().to_string();
-                at_step = value.parse().map_err(|_| {
-                    InputError(format!("the dump {} has a frame at byte {frame} without an MD step ({value:?} after ITEM: TIMESTEP): repair or remove it to resume", path.display()))
+                (start, at_step, owed, announced) = (Some(frame), None, 0, false);
+                let Some(n) = next(&mut line)? else { break };
+                offset += n;
+                let v = value(&line);
+                let t: u64 = v.parse().map_err(|_| {
+                    InputError(format!(
+                        "the dump {} has a frame at byte {frame} without an MD step ({v:?} after ITEM: TIMESTEP): repair or remove it to resume",
+                        path.display()
+                    ))
                 })?;
-                if at_step >= step {
+                if t >= step {
                     return Ok(Cut { at: Some(frame), warning: None });
                 }
-                (start, owed) = (Some(frame), 0);
+                at_step = Some(t);
             }
             t if t.starts_with("ITEM: NUMBER OF") => {
-                offset += next(&mut line)?;
-                count = String::from_utf8_lossy(&line).trim().parse().unwrap_or(0);
+                announced = true;
+                let Some(n) = next(&mut line)? else { break };
+                offset += n;
+                (count, announced) = (value(&line).parse().unwrap_or(0), true);
             }
-            t if t.starts_with("ITEM: ATOMS") || t.starts_with("ITEM: ENTRIES") => owed = count,
+            t if t.starts_with("ITEM: ATOMS") || t.starts_with("ITEM: ENTRIES") => (owed, announced) = (count, false),
             _ => {}
         }
     }
-    match start.filter(|_| owed > 0 || !whole) {
-        Some(s) => Ok(Cut {
-            at: Some(s),
-            warning: Some(format!("the dump {}'s last frame, at step {at_step}, is incomplete (the run was killed while LAMMPS wrote it, or the file was cut): dropped", path.display())),
-        }),
-        None => Ok(Cut { at: None, warning: None }),
+    // The end of the file, or a line cut short: a heading without its frame, a frame whose
+    // step is missing or which still owes lines, or one ending in a cut line, is incomplete.
+    let torn = !line.is_empty();
+    match (heading, start) {
+        (Some(h), _) => Ok(incomplete(h, None)),
+        (None, Some(s)) if torn || at_step.is_none() || owes(owed, announced) => Ok(incomplete(s, at_step)),
+        (None, None) if torn && line.starts_with(b"ITEM: ") => Ok(incomplete(0, None)),
+        _ => Ok(Cut { at: None, warning: None }),
     }
 }
 
@@ -211,8 +228,9 @@ mod tests {
     }
 
     /// The cut keeps every whole frame before the checkpoint's step with its `ITEM: TIME`
-    /// heading, drops an incomplete last frame with a warning, refuses a frame without a step,
-    /// and leaves a file that is not a text dump alone.
+    /// heading, drops an incomplete last frame with a warning (cut in its atoms, in a line, or
+    /// anywhere in its heading), refuses a frame without a step, and leaves a file that is not a
+    /// text dump alone.
     #[test]
     fn a_resumed_dump_is_cut_before_the_checkpoints_step() {
         let whole = dump(&[0, 500, 1000, 1500], None);
@@ -222,6 +240,20 @@ mod tests {
         assert_eq!(cut(&torn, 2000).unwrap(), (Some(dump(&[0, 500], None)), true), "the torn last frame");
         let torn_line = &torn[..torn.len() - 3];
         assert_eq!(cut(torn_line, 2000).unwrap(), (Some(dump(&[0, 500], None)), true), "a line cut short");
+        // Cut in the third frame's heading: after ITEM: TIME's value, after ITEM: TIMESTEP, after
+        // ITEM: NUMBER OF ATOMS's count, and in the first frame's first line.
+        let third = dump(&[0, 500], None).len();
+        let heading = &dump(&[0, 500, 1000], Some(0))[third..];
+        for keep in [
+            "ITEM: TIME\n1.000\n",
+            "ITEM: TIME\n1.000\nITEM: TIMESTEP\n",
+            "ITEM: TIME\n1.000\nITEM: TIMESTEP\n1000\nITEM: NUMBER OF ATOMS\n3\n",
+        ] {
+            assert!(heading.starts_with(keep));
+            let text = format!("{}{keep}", dump(&[0, 500], None));
+            assert_eq!(cut(&text, 2000).unwrap(), (Some(dump(&[0, 500], None)), true), "cut after {keep:?}");
+        }
+        assert_eq!(cut("ITEM: TIMES", 10).unwrap(), (Some(String::new()), true), "a first line cut short");
         let bad = whole.replacen("\n500\n", "\n5e2\n", 1);
         let err = cut(&bad, 1000).unwrap_err().to_string();
         assert!(err.contains("without an MD step") && err.contains("5e2"), "{err}");
