@@ -492,7 +492,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("{:<72} {:>9.2} µs/step", full.label, full.seconds_per_step * 1e6);
                 println!(
                     "  speed-up full MD / coupled: {:.2}× (one pass, the three interleaved; at equal cost per atom the ceiling is {:.2}×)",
-                    peribridge::bench::coupling::median(&mut cost.speedups),
+                    full.seconds_per_step / coupled.seconds_per_step,
                     cost.atoms[1] as f64 / cost.atoms[0] as f64
                 );
             }

@@ -32,14 +32,13 @@ const REPEATS: usize = 3;
 
 /// What [`coupled_vs_lammps`] measured: seconds per MD step of the coupled run, of LAMMPS alone
 /// on its A ∪ T atoms, of full MD of the whole domain when asked, and of the coupled run's
-/// callback; each pass's ratios coupled / LAMMPS alone and full MD / coupled.
+/// callback; each pass's ratio coupled / LAMMPS alone.
 pub struct CouplingCost {
     pub coupled: Line,
     pub alone: Line,
     pub full: Option<Line>,
     pub callback: f64,
     pub ratios: Vec<f64>,
-    pub speedups: Vec<f64>,
     /// A ∪ T's atoms and the whole domain's.
     pub atoms: [usize; 2],
 }
@@ -56,14 +55,11 @@ pub struct CouplingCost {
 /// `[lammps] commands` are not issued in any of them: the bench measures the coupling.
 pub fn coupled_vs_lammps(scene: &Scene, full_md: bool) -> Result<CouplingCost> {
     let (mut coupled, mut alone, mut full, mut callback) = (0.0, 0.0, 0.0, 0.0);
-    let (mut ratios, mut speedups, mut steps) = (Vec::new(), Vec::new(), 0);
+    let (mut ratios, mut steps) = (Vec::new(), 0);
     for _ in 0..if full_md { 1 } else { REPEATS } {
         let (c, a, f, cb) = interleaved(scene, full_md)?;
         ratios.push(c / a);
-        if let Some(f) = f {
-            speedups.push(f / c);
-            full += f;
-        }
+        full += f.unwrap_or(0.0);
         (coupled, alone, callback) = (coupled + c, alone + a, callback + cb);
         steps += scene.md_steps();
     }
@@ -82,7 +78,6 @@ pub fn coupled_vs_lammps(scene: &Scene, full_md: bool) -> Result<CouplingCost> {
         }),
         callback: per_step(callback),
         ratios,
-        speedups,
         atoms: [atoms, g.sites.len()],
     })
 }
