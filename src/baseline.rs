@@ -126,7 +126,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
             }
         };
         if sample {
-            let regions = match &reduced {
+            let (regions, kinetic_atomistic) = match &reduced {
                 Some(r) => r.energies(&mut lmp)?,
                 None => {
                     let ke = lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;
@@ -134,7 +134,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
                     diagnostics::region_energies(&geometry, &ke, &pe, &pe_ref)
                 }
             };
-            samples.push(EnergySample { t, regions });
+            samples.push(EnergySample { t, regions, kinetic_atomistic });
             if let (1, Some(u)) = (dim, &gathered) {
                 centroid.push((t, diagnostics::centroid_x(geometry.sites.iter().zip(u).map(|(s, u)| (s.x[0], u[0])))));
             }
@@ -239,7 +239,6 @@ fn summary(
     let md_steps = scene.md_steps();
     let Times { wall, lammps: lammps_seconds, sampling } = times;
     let mut metrics = json!({
-        "residual_energy": diagnostics::residual_at(samples, scene.time.duration),
         "energy_drift": diagnostics::energy_drift(samples),
         "initial_energy_ev": samples.first().map(EnergySample::total),
         "wall_seconds": wall,
@@ -249,9 +248,7 @@ fn summary(
         "coupler_seconds": 0.0,
         "sampling_seconds": sampling,
     });
-    let residuals: serde_json::Map<String, serde_json::Value> =
-        scene.output.residual_times.iter().map(|&t| (format!("{t}"), json!(diagnostics::residual_at(samples, t)))).collect();
-    metrics["residual_energy_at"] = residuals.into();
+    diagnostics::record_residuals(&mut metrics, scene, samples);
     if geometry.lattice.dim() == 1 {
         if let Some(c) = diagnostics::wave_speed(scene, centroid) {
             metrics["wave_speed"] = json!(c);

@@ -25,7 +25,7 @@ struct RunArgs {
     /// Replace an existing run directory, and run even with a macro step above the stable limit.
     #[arg(long)]
     force: bool,
-    /// No progress bar.
+    /// No progress bar and no summary on standard output: errors and warnings only.
     #[arg(long)]
     quiet: bool,
 }
@@ -251,6 +251,7 @@ fn report(mode: &str, s: &Scene, dir: &Path, summary: &serde_json::Value) {
     println!("{mode} run of {} written to {}", s.name, dir.display());
     let keys = [
         "residual_energy",
+        "residual_kinetic_energy",
         "energy_drift",
         "wave_speed",
         "wave_speed_analytic",
@@ -260,8 +261,13 @@ fn report(mode: &str, s: &Scene, dir: &Path, summary: &serde_json::Value) {
     ];
     for key in keys {
         if !m[key].is_null() {
-            println!("  {key:<22} {}", m[key]);
+            println!("  {key:<24} {}", m[key]);
         }
+    }
+    if m["residual_energy"].as_f64().is_some_and(|r| r < 0.0) {
+        println!(
+            "  (E_A < 0: this potential's per-atom energies carry terms linear in the displacements, which cancel over the whole body only; residual_kinetic_energy, 2 KE_A / E(0), is the residual in a gauge that cannot)"
+        );
     }
     let chain = s.lattice.kind == peribridge::lattice::LatticeKind::Chain;
     println!("  plots: {0}/energy.png{1}", dir.display(), if chain { format!(", {}/profiles.png", dir.display()) } else { String::new() });
@@ -317,7 +323,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 opts.out = Some(stand_in(opts.out.unwrap_or_else(|| peribridge::baseline::default_out(&s))));
             }
             let outcome = peribridge::baseline::run(&s, &opts)?;
-            report("baseline", &s, &outcome.dir, &outcome.summary);
+            if !args.quiet {
+                report("baseline", &s, &outcome.dir, &outcome.summary);
+            }
             Ok(())
         }
         Command::Run { scene, resume, args } => {
@@ -350,7 +358,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 (None, None) => unreachable!("clap requires a scene or --resume"),
             };
             let s: Scene = serde_json::from_value(outcome.summary["scene"].clone())?;
-            report(outcome.summary["mode"].as_str().unwrap_or("run"), &s, &outcome.dir, &outcome.summary);
+            if !args.quiet {
+                report(outcome.summary["mode"].as_str().unwrap_or("run"), &s, &outcome.dir, &outcome.summary);
+            }
             Ok(())
         }
         Command::Compare { run, baseline } => {

@@ -123,7 +123,7 @@ fn interleaved(scene: &Scene, full_md: bool) -> Result<(f64, f64, Option<f64>, f
         let (x, v) = (c.lmp.gather("x", 3)?, c.lmp.gather("v", 3)?);
         crate::diagnostics::guard_atoms(step, &c.geometry, &c.lmp_sites, &x, &v)?;
         if step % every == 0 {
-            c.energies()?;
+            c.energies(0.0)?;
         }
         for lmp in std::iter::once(&mut alone).chain(full.as_mut()) {
             lmp.gather(&format!("c_{}", md::PE_COMPUTE), 1)?;

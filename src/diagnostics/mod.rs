@@ -8,11 +8,23 @@ use crate::scene::{Geometry, InitialCondition, Region, Scene};
 
 pub use crate::scene::MAX_DISPLACEMENT;
 
-/// Energies (eV, kinetic + potential above the perfect lattice) of A, T and M at one time.
+/// Energies (eV, kinetic + potential above the perfect lattice) of A, T and M at one time, and
+/// A's kinetic energy alone.
 #[derive(Debug, Clone, Copy, Serialize, serde::Deserialize)]
 pub struct EnergySample {
     pub t: f64,
     pub regions: [f64; 3],
+    /// KE_A (eV): the gauge of what is left in A that is quadratic in the motion. A per-atom
+    /// potential energy is not: a many-body (EAM) or longer-range potential's pe/atom has terms
+    /// linear in the displacements (φ′ ≠ 0 at the neighbour shells) that cancel over the whole
+    /// body only, so E_A of a region can be negative. NaN in samples of checkpoints that
+    /// predate it.
+    #[serde(default = "not_recorded")]
+    pub kinetic_atomistic: f64,
+}
+
+fn not_recorded() -> f64 {
+    f64::NAN
 }
 
 impl EnergySample {
@@ -62,12 +74,15 @@ pub fn runaway_among(n: usize, place: impl Fn(usize) -> ([f64; 3], String), boun
 /// Sums per-site energies by region. `pe` and `pe_ref` are LAMMPS's per-atom energies
 /// (pair energies split half and half between the two atoms of a bond) now and in the
 /// perfect lattice.
-pub fn region_energies(geometry: &Geometry, ke: &[f64], pe: &[f64], pe_ref: &[f64]) -> [f64; 3] {
-    let mut e = [0.0; 3];
+pub fn region_energies(geometry: &Geometry, ke: &[f64], pe: &[f64], pe_ref: &[f64]) -> ([f64; 3], f64) {
+    let (mut e, mut ke_a) = ([0.0; 3], 0.0);
     for (i, s) in geometry.sites.iter().enumerate() {
         e[s.region as usize] += ke[i] + (pe[i] - pe_ref[i]);
+        if s.region == Region::Atomistic {
+            ke_a += ke[i];
+        }
     }
-    e
+    (e, ke_a)
 }
 
 /// Mean displacement of the sites of each PD cell.
@@ -104,6 +119,34 @@ pub fn residual_at(samples: &[EnergySample], t: f64) -> Option<f64> {
     let e0 = samples.first()?.total();
     let s = samples.iter().min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))?;
     Some(s.regions[Region::Atomistic as usize] / e0)
+}
+
+/// 2 KE_A / E(0) at time `t`: the residual in a gauge quadratic in the motion, ε_res's mean
+/// over an oscillation for a harmonic lattice (the virial theorem), ≥ 0 for any potential
+/// ([`EnergySample`]); `None` where the samples do not hold KE_A.
+pub fn kinetic_residual_at(samples: &[EnergySample], t: f64) -> Option<f64> {
+    let e0 = samples.first()?.total();
+    let s = samples.iter().min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))?;
+    Some(2.0 * s.kinetic_atomistic / e0).filter(|r| r.is_finite())
+}
+
+/// The residuals into a summary's `metrics`: ε_res (`residual_energy`) and 2 KE_A / E(0)
+/// (`residual_kinetic_energy`) at the end of the run, and each at `output.residual_times`
+/// (`…_at`, keyed by the time in ps).
+pub fn record_residuals(metrics: &mut serde_json::Value, scene: &Scene, samples: &[EnergySample]) {
+    let at = |f: fn(&[EnergySample], f64) -> Option<f64>| -> serde_json::Value {
+        scene
+            .output
+            .residual_times
+            .iter()
+            .map(|&t| (format!("{t}"), serde_json::json!(f(samples, t))))
+            .collect::<serde_json::Map<_, _>>()
+            .into()
+    };
+    metrics["residual_energy"] = serde_json::json!(residual_at(samples, scene.time.duration));
+    metrics["residual_energy_at"] = at(residual_at);
+    metrics["residual_kinetic_energy"] = serde_json::json!(kinetic_residual_at(samples, scene.time.duration));
+    metrics["residual_kinetic_energy_at"] = at(kinetic_residual_at);
 }
 
 /// Largest |E(t) − E(0)| / E(0) over the samples.

@@ -72,9 +72,17 @@ pub fn equilibrium_stretch(cell: &mut LammpsCell, dim: usize) -> Result<Option<f
     Ok(Some(0.5 * (a + b)))
 }
 
+/// The potential's equilibrium nearest-neighbour distance for the scene's lattice (Å), measured
+/// in LAMMPS ([`equilibrium_stretch`]); `None` if the lattice has none near its spacing.
+pub fn equilibrium_a0(scene: &Scene) -> anyhow::Result<Option<f64>> {
+    let dim = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0).dim();
+    let mut cell = LammpsCell::new(scene, LammpsCell::reach(scene)).map_err(InputError::from)?;
+    Ok(equilibrium_stretch(&mut cell, dim).map_err(InputError::from)?.map(|l| l * scene.lattice.a0))
+}
+
 /// What a run's start says of the scene's spacing: nothing within [`WARN_STRAIN`], a warning
 /// (returned) up to [`REFUSE_STRAIN`], an [`InputError`] beyond it or where the lattice is
-/// unstable under dilation, naming `lattice.a0` and the equilibrium found.
+/// unstable under dilation, naming the spacing as the scene wrote it and the equilibrium found.
 pub fn check_spacing(scene: &Scene) -> anyhow::Result<Option<String>> {
     let lattice = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0);
     let dim = lattice.dim();
@@ -91,18 +99,7 @@ pub fn check_spacing(scene: &Scene) -> anyhow::Result<Option<String>> {
     // Past the linear range p/K misjudges the distance: the equilibrium found says it.
     let off = stretch.map_or(strain.abs(), |l| (1.0 / l - 1.0).abs());
     let found = match stretch {
-        Some(l) => {
-            let eq = l * a0;
-            let c = scene.lattice.kind.lammps_constant(eq);
-            let convention =
-                if (c - eq).abs() > 1e-9 * eq { format!(" (lattice.constant = {c:.6}, LAMMPS's own scale)") } else { String::new() };
-            let hint = if !convention.is_empty() && (a0 / c - 1.0).abs() < REFUSE_STRAIN {
-                format!("; {a0} Å is that lattice's LAMMPS constant: lattice.a0 is the nearest-neighbour distance, write lattice.constant = {a0}")
-            } else {
-                String::new()
-            };
-            format!("the potential's equilibrium is a0 = {eq:.6} Å{convention}{hint}")
-        }
+        Some(l) => equilibrium_named(&scene.lattice, l * a0),
         None => format!("no equilibrium found within a0 × [{}, {}]", SEARCH.0, SEARCH.1),
     };
     let state = if r.modulus <= 0.0 {
@@ -110,13 +107,40 @@ pub fn check_spacing(scene: &Scene) -> anyhow::Result<Option<String>> {
     } else {
         format!("its residual stress at F = I puts it {:.2} % off the potential's equilibrium", 100.0 * off)
     };
-    let message = format!(
-        "lattice.a0 = {a0} Å (LAMMPS's `lattice {}` constant {:.6} Å): {state}; {found}",
-        scene.lattice.kind,
-        scene.lattice.kind.lammps_constant(a0)
-    );
+    let message = format!("{}: {state}; {found}", scene.lattice.spacing_as_written());
     if r.modulus <= 0.0 || off > REFUSE_STRAIN {
         return Err(InputError(format!("{message} (refused beyond {} % of a0 or where unstable)", 100.0 * REFUSE_STRAIN)).into());
     }
     Ok(Some(message))
+}
+
+/// The equilibrium spacing `eq` (nearest-neighbour distance, Å) in the key the scene wrote its
+/// spacing in, the other form beside it, and the hint when the scene's value is the equilibrium
+/// in the other convention (fcc's cube edge written as `a0`, or its a0 written as `constant`).
+fn equilibrium_named(lattice: &crate::scene::LatticeSpec, eq: f64) -> String {
+    let kind = lattice.kind;
+    let c = kind.lammps_constant(eq);
+    if (c - eq).abs() <= 1e-9 * eq {
+        return format!("the potential's equilibrium is {} = {eq:.9} Å", lattice.spacing_key());
+    }
+    let near = |given: f64, want: f64| (given / want - 1.0).abs() < REFUSE_STRAIN;
+    if lattice.written_as_constant {
+        let given = kind.lammps_constant(lattice.a0);
+        let hint = if near(given, eq) {
+            format!("; {given} Å is that lattice's nearest-neighbour distance: lattice.constant is LAMMPS's `lattice {kind}` scale, write lattice.a0 = {given}")
+        } else {
+            String::new()
+        };
+        format!("the potential's equilibrium is lattice.constant = {c:.9} Å (a0 = {eq:.9} Å){hint}")
+    } else {
+        let hint = if near(lattice.a0, c) {
+            format!(
+                "; {} Å is that lattice's LAMMPS constant: lattice.a0 is the nearest-neighbour distance, write lattice.constant = {}",
+                lattice.a0, lattice.a0
+            )
+        } else {
+            String::new()
+        };
+        format!("the potential's equilibrium is a0 = {eq:.9} Å (lattice.constant = {c:.9}, LAMMPS's `lattice {kind}` scale){hint}")
+    }
 }

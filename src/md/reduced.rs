@@ -21,6 +21,8 @@ use super::{KE_COMPUTE, PE_COMPUTE};
 pub struct Reduced {
     /// The compute of each region's energy (A, T, M), if the region has atoms.
     energies: [Option<String>; 3],
+    /// The compute of A's kinetic energy, if A has atoms.
+    kinetic_atomistic: Option<String>,
     bound: f64,
 }
 
@@ -41,7 +43,7 @@ impl Reduced {
             "compute pb_usum all reduce sum c_pb_du[4]",
             "compute pb_vsum all reduce sum v_pb_speed",
         ])?;
-        Ok(Reduced { energies: Default::default(), bound })
+        Ok(Reduced { energies: Default::default(), kinetic_atomistic: None, bound })
     }
 
     /// Sums the energies over the LAMMPS groups of the regions A, T, M (none: a region
@@ -54,18 +56,26 @@ impl Reduced {
                 self.energies[r] = Some(id);
             }
         }
+        if let Some(g) = groups[Region::Atomistic as usize] {
+            lmp.command(&format!("compute pb_ke_a {g} reduce sum c_{KE_COMPUTE}"))?;
+            self.kinetic_atomistic = Some("pb_ke_a".into());
+        }
         Ok(())
     }
 
-    /// E_A, E_T, E_M now (eV).
-    pub fn energies(&self, lmp: &mut Lammps) -> Result<[f64; 3]> {
+    /// E_A, E_T, E_M and KE_A now (eV).
+    pub fn energies(&self, lmp: &mut Lammps) -> Result<([f64; 3], f64)> {
         let mut e = [0.0; 3];
         for r in [Region::Atomistic, Region::Transition, Region::Macro] {
             if let Some(id) = &self.energies[r as usize] {
                 e[r as usize] = lmp.compute_scalar(id)?;
             }
         }
-        Ok(e)
+        let ke_a = match &self.kinetic_atomistic {
+            Some(id) => lmp.compute_scalar(id)?,
+            None => 0.0,
+        };
+        Ok((e, ke_a))
     }
 
     /// Whether some atom may have run away (not finite, or beyond the bound): then gather.

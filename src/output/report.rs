@@ -11,7 +11,9 @@ use crate::scene::{Geometry, Region, Scene};
 
 /// `energy.csv` and `energy.png`: the region energies against time, their total, and with an
 /// absorber the energy it has taken out (`absorbed`, cumulative at each sample: then the CSV
-/// gains `E_absorbed_eV`, and E_total + E_absorbed is the balance that must stay at E(0)).
+/// gains `E_absorbed_eV`, and E_total + E_absorbed is the balance that must stay at E(0)); the
+/// CSV's last column is A's kinetic energy `KE_atomistic_eV` (the quadratic gauge of
+/// [`EnergySample::kinetic_atomistic`]).
 /// Regions with no energy at any sample (a pure-PD run has no A or T) are left out of the plot,
 /// not drawn as a line at zero.
 pub fn write_energy(dir: &RunDir, title: &str, samples: &[EnergySample], absorbed: Option<&[f64]>) -> Result<()> {
@@ -19,12 +21,14 @@ pub fn write_energy(dir: &RunDir, title: &str, samples: &[EnergySample], absorbe
     if absorbed.is_some() {
         header.push("E_absorbed_eV");
     }
+    header.push("KE_atomistic_eV");
     dir.write_csv(
         "energy.csv",
         &header,
         samples.iter().enumerate().map(|(k, s)| {
             let mut row = vec![s.t, s.regions[0], s.regions[1], s.regions[2], s.total()];
             row.extend(absorbed.map(|a| a[k]));
+            row.push(s.kinetic_atomistic);
             row
         }),
     )?;

@@ -53,7 +53,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
         }
         let t = step as f64 * dt;
         if step % every == 0 || step == total {
-            samples.push(EnergySample { t, regions: [0.0, 0.0, body.potential_energy() + body.kinetic_energy()] });
+            samples.push(EnergySample { t, regions: [0.0, 0.0, body.potential_energy() + body.kinetic_energy()], kinetic_atomistic: 0.0 });
             if dim == 1 {
                 centroid.push((t, diagnostics::centroid_x(body.x.iter().zip(&body.u).map(|(x, u)| (x[0], u[0])))));
             }

@@ -174,6 +174,20 @@ pub(super) fn check_reference_forces(
             ),
         ));
     }
+    if !scene.lattice.relax {
+        if let Some(eq) = crate::material::equilibrium::equilibrium_a0(scene)?.filter(|eq| (eq / scene.lattice.a0 - 1.0).abs() > 1e-10) {
+            let want = if scene.lattice.written_as_constant { scene.lattice.kind.lammps_constant(eq) } else { eq };
+            return Err(input(
+                scene.lattice.spacing_key(),
+                format!(
+                    "{}: {what}: the lattice is {:.1e} off the potential's equilibrium, whose stress the free surfaces carry, and the join needs T's atoms at rest to the force of a 1e-9 strain: give the equilibrium to 10 significant digits or more, {} = {want:.12} Å",
+                    scene.lattice.spacing_as_written(),
+                    eq / scene.lattice.a0 - 1.0,
+                    scene.lattice.spacing_key(),
+                ),
+            ));
+        }
+    }
     Err(match scene.interface() {
         InterfaceKind::Displacement => input(
             "coupling.pad_atoms",

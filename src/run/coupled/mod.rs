@@ -248,7 +248,7 @@ fn drive(
             }
         };
         if sample_now && (step % every == 0 || step == total) {
-            samples.push(EnergySample { t: step as f64 * scene.time.md_step, regions: c.energies()? });
+            samples.push(c.energies(step as f64 * scene.time.md_step)?);
             removed.push(c.zone.borrow().absorbed().unwrap_or(0.0));
         }
         if dump {
@@ -336,7 +336,6 @@ fn drive(
     let balance = samples.iter().zip(&removed).map(|(s, r)| ((s.total() + r - e0) / e0).abs()).fold(0.0, f64::max);
     let md_steps = total;
     let mut metrics = json!({
-        "residual_energy": diagnostics::residual_at(&samples, scene.time.duration),
         "energy_drift": diagnostics::energy_drift(&samples),
         "energy_balance": balance,
         "absorbed_energy": removed.last().copied().unwrap_or(0.0) / e0,
@@ -353,9 +352,7 @@ fn drive(
         "coupler_seconds": coupler_seconds,
         "sampling_seconds": sampling_seconds,
     });
-    let residuals: serde_json::Map<String, serde_json::Value> =
-        scene.output.residual_times.iter().map(|&t| (format!("{t}"), json!(diagnostics::residual_at(&samples, t)))).collect();
-    metrics["residual_energy_at"] = residuals.into();
+    diagnostics::record_residuals(&mut metrics, scene, &samples);
     let traffic = c.zone.borrow().traffic;
     if traffic.ranks > 1 {
         // What crossed between the ranks (coupling::ranks), per call of the callback.

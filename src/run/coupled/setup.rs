@@ -13,6 +13,7 @@ use crate::coupling::interface::Join;
 use crate::coupling::macro_side::MacroSide;
 use crate::coupling::zone::{CellInit, ZoneBuilder, ZoneJoin};
 use crate::coupling::{self, TransitionZone};
+use crate::diagnostics::EnergySample;
 use crate::lammps::{Lammps, Tag};
 use crate::md::reduced::Reduced;
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
@@ -233,26 +234,31 @@ pub(super) fn mass_types(mass: &mut [f64], m: f64) -> (Vec<i32>, Vec<f64>) {
 }
 
 impl Coupled {
-    /// Region energies (A, T, M; eV above the perfect lattice) at the current step, which must
-    /// be a multiple of `output.energy_interval`.
-    pub fn energies(&mut self) -> Result<[f64; 3]> {
-        let mut e = [0.0; 3];
+    /// The energy sample at the current step, which must be a multiple of
+    /// `output.energy_interval`: region energies (A, T, M; eV above the perfect lattice) and KE_A.
+    pub fn energies(&mut self, t: f64) -> Result<EnergySample> {
+        let (mut e, mut ke_a) = ([0.0; 3], 0.0);
         if let Some(r) = &self.reduced {
-            e = r.energies(&mut self.lmp)?;
+            (e, ke_a) = r.energies(&mut self.lmp)?;
         } else {
             let ke = self.lmp.gather(&format!("c_{KE_COMPUTE}"), 1)?;
             let pe = self.lmp.gather(&format!("c_{PE_COMPUTE}"), 1)?;
             for (k, &i) in self.lmp_sites.iter().enumerate() {
                 match self.geometry.sites[i].region {
                     Region::Macro => {} // a virtual atom of the displacement join
-                    r => e[r as usize] += ke[k] + pe[k] - self.pe_ref[k],
+                    r => {
+                        e[r as usize] += ke[k] + pe[k] - self.pe_ref[k];
+                        if r == Region::Atomistic {
+                            ke_a += ke[k];
+                        }
+                    }
                 }
             }
         }
         let s = self.side.borrow();
         e[Region::Transition as usize] += 0.5 * s.interface_energy;
         e[Region::Macro as usize] = s.energy() + 0.5 * s.interface_energy;
-        Ok(e)
+        Ok(EnergySample { t, regions: e, kinetic_atomistic: ke_a })
     }
 
     /// Total momentum of atoms and M's points (g/mol·Å/ps, every component of the lattice's

@@ -1,0 +1,116 @@
+//! What a LAMMPS user's trial of the command line tripped on: a spacing written one way and
+//! refused in the other's terms, a lattice a few digits off its equilibrium refused without
+//! saying which digits, `--quiet` that printed the summary, and a negative residual on a
+//! many-body potential with nothing to read instead.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_peribridge");
+
+fn peribridge(dir: &Path, args: &[&str]) -> Output {
+    Command::new(BIN).current_dir(dir).args(args).env("CARGO_MANIFEST_DIR", env!("CARGO_MANIFEST_DIR")).output().unwrap()
+}
+
+fn config(name: &str) -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name)).unwrap()
+}
+
+/// `old` replaced by `new` in `text`, which must hold it.
+fn with(text: &str, old: &str, new: &str) -> String {
+    assert!(text.contains(old), "{old:?} not in the scene");
+    text.replacen(old, new, 1)
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// fcc's cube edge given as `lattice.constant` is refused in the key the scene used, with the
+/// potential's equilibrium in that key: not in terms of an `a0` the user never wrote.
+#[test]
+fn a_spacing_given_as_constant_is_refused_as_constant() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = with(&config("ni3al-l12.toml"), "a0 = 2.522711790773923", "constant = 4.40");
+    std::fs::write(tmp.path().join("scene.toml"), scene).unwrap();
+    let out = peribridge(tmp.path(), &["check", "scene.toml"]);
+    let e = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert!(e.contains("lattice.constant = 4.4 Å"), "{e}");
+    // LAMMPS's zero-pressure L1₂ cube edge (box/relax), the scene's own comment: 3.567653228 Å.
+    assert!(e.contains("lattice.constant = 3.56765"), "{e}");
+    assert!(!e.contains("lattice.a0 ="), "{e}");
+}
+
+/// A Lennard-Jones chain written to four digits of its equilibrium 2^(1/6) σ is refused naming
+/// `lattice.a0`, how far off it is and the equilibrium to the digits the join needs; the value
+/// the message gives runs.
+#[test]
+fn a_lattice_off_its_equilibrium_is_refused_with_the_digits_it_needs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = config("wave1d.toml");
+    let base = with(&base, "pair_style = \"morse 4.317\"", "pair_style = \"lj/cut 5.0\"");
+    let base = with(&base, "pair_coeff = [\"* * 0.0965 2.71 2.878\"]", "pair_coeff = [\"* * 0.0104 3.4\"]");
+    let base = with(
+        &base,
+        "analytic = { kind = \"morse\", d = 0.0965, a = 2.71, r0 = 2.878, cutoff = 4.317 }",
+        "analytic = { kind = \"lennard_jones\", epsilon = 0.0104, sigma = 3.4, cutoff = 5.0 }",
+    );
+    let base = with(&base, "duration = 50.0", "duration = 0.06");
+    let base = with(&base, "profiles = [2250, 5000]", "profiles = [0]");
+    let base = with(&base, "residual_times = [30.0, 50.0]", "residual_times = [0.06]");
+    let scene = |a0: &str| with(&base, "a0 = 2.878", &format!("a0 = {a0}"));
+    std::fs::write(tmp.path().join("scene.toml"), scene("3.816")).unwrap();
+    let out = peribridge(tmp.path(), &["run", "scene.toml", "--quiet", "--out", "off"]);
+    let e = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert!(e.contains("`lattice.a0`") && e.contains("9.7e-5 off the potential's equilibrium"), "{e}");
+    let given = e.split("lattice.a0 = ").last().unwrap().split(' ').next().unwrap().to_string();
+    let exact = 2f64.powf(1.0 / 6.0) * 3.4;
+    // LAMMPS's equilibrium, bisected to 1e-12 in the stretch, against the analytic minimum.
+    assert!((given.parse::<f64>().unwrap() / exact - 1.0).abs() < 1e-11, "{given} against {exact}");
+    assert!(!std::path::Path::new(&tmp.path().join("off")).exists());
+    std::fs::write(tmp.path().join("scene.toml"), scene(&given)).unwrap();
+    let out = peribridge(tmp.path(), &["run", "scene.toml", "--quiet", "--out", "at"]);
+    assert!(out.status.success(), "a0 = {given}: {}", stderr(&out));
+}
+
+/// `--quiet` prints nothing on standard output (no summary); the run directory is complete.
+/// On the Ni₃Al EAM, whose per-atom energies have terms linear in the displacements, ε_res is
+/// negative; KE_A, the column and `residual_kinetic_energy` beside it, is LAMMPS's own `compute
+/// ke` of A (written by a user fix, to its 6 printed digits).
+#[test]
+fn quiet_prints_nothing_and_ke_a_is_lammps_own() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = config("ni3al-l12.toml")
+        + "\n[lammps]\ncommands = [\"compute kea atomistic ke\", \"fix kea all ave/time 50 1 50 c_kea file kea.txt\"]\n";
+    std::fs::write(tmp.path().join("scene.toml"), scene).unwrap();
+    let out = peribridge(tmp.path(), &["baseline", "scene.toml", "--quiet", "--out", "r"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(out.stdout.is_empty(), "--quiet printed {:?}", String::from_utf8_lossy(&out.stdout));
+    let dir = tmp.path().join("r");
+    let (header, rows) = peribridge::output::read_csv(&dir.join("energy.csv")).unwrap();
+    assert_eq!(header.last().map(String::as_str), Some("KE_atomistic_eV"));
+    let lammps: Vec<(f64, f64)> = std::fs::read_to_string(dir.join("kea.txt"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let w: Vec<f64> = l.split_whitespace().map(|v| v.parse().unwrap()).collect();
+            (w[0] * 0.001, w[1])
+        })
+        .collect();
+    assert_eq!(lammps.len(), rows.len());
+    let scale = rows.iter().map(|r| r[5]).fold(0.0, f64::max);
+    assert!(scale > 0.0);
+    for ((t, ke), r) in lammps.iter().zip(&rows) {
+        assert!((t - r[0]).abs() < 1e-9 && (ke - r[5]).abs() <= 1e-5 * scale, "t = {t}: LAMMPS {ke}, energy.csv {}", r[5]);
+    }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let m = &summary["metrics"];
+    let e0 = rows[0][4];
+    assert!(m["residual_energy"].as_f64().unwrap() < 0.0, "{m}");
+    let kinetic = m["residual_kinetic_energy"].as_f64().unwrap();
+    assert!((kinetic - 2.0 * rows.last().unwrap()[5] / e0).abs() < 1e-12 * kinetic.abs(), "{kinetic}");
+    assert!(kinetic > 0.0);
+}
