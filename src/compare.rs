@@ -204,10 +204,44 @@ pub fn compare(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)>> {
     Ok(errors)
 }
 
+/// A time in ps as a figure states it: to 1e-6 ps, without trailing zeros.
+fn ps(t: f64) -> String {
+    format!("{:.6}", t).trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// Each run's name in a legend, said in the terms of the method: `pure MD`, `peridynamics
+/// alone`, `coupled: absorber`; runs that would read alike get their scene's name too.
+fn run_labels(summaries: &[serde_json::Value]) -> Vec<String> {
+    let say = |s: &serde_json::Value| -> String {
+        match (s["mode"].as_str(), s["scene"]["filter"]["kind"].as_str()) {
+            (Some("baseline"), _) => "pure MD".into(),
+            (Some("pure_pd"), _) => "peridynamics alone".into(),
+            (_, Some("absorber")) => "coupled: absorber".into(),
+            (_, Some("frozen")) => "coupled: frozen filter".into(),
+            _ => "coupled: no filter".into(),
+        }
+    };
+    let plain: Vec<String> = summaries.iter().map(say).collect();
+    plain
+        .iter()
+        .zip(summaries)
+        .map(|(l, s)| match plain.iter().filter(|m| *m == l).count() {
+            1 => l.clone(),
+            _ => format!("{l} ({})", s["scene"]["name"].as_str().unwrap_or("?")),
+        })
+        .collect()
+}
+
 /// The paper's Fig. 12 for 2-D runs: at each common field step, |u| of every run on the coarse
 /// points side by side, and (for two runs) |u₁ − u₂|, on one colour scale, with A's and A ∪ T's
 /// rectangles drawn over; `field_<step>.png`.
-fn field_overlays(out: &Path, runs: &[std::path::PathBuf], steps: &[u64], summary: &serde_json::Value) -> Result<Vec<std::path::PathBuf>> {
+fn field_overlays(
+    out: &Path,
+    runs: &[std::path::PathBuf],
+    labels: &[String],
+    steps: &[u64],
+    summary: &serde_json::Value,
+) -> Result<Vec<std::path::PathBuf>> {
     use crate::output::plot::{field_maps, FieldMap};
     let scene: crate::scene::Scene = serde_json::from_value(summary["scene"].clone()).context("the run's summary holds no scene")?;
     let g = scene.geometry();
@@ -226,14 +260,10 @@ fn field_overlays(out: &Path, runs: &[std::path::PathBuf], steps: &[u64], summar
     let mut written = Vec::new();
     for &step in steps {
         let mut fields = Vec::new();
-        for dir in runs {
+        for (k, dir) in runs.iter().enumerate() {
             let path = dir.join(format!("field_{step}.csv"));
             if path.exists() {
-                let s = read_summary(dir)?;
-                fields.push((
-                    format!("{} ({})", s["scene"]["name"].as_str().unwrap_or("?"), s["mode"].as_str().unwrap_or("?")),
-                    read_csv(&path)?.1,
-                ));
+                fields.push((labels[k].clone(), read_csv(&path)?.1));
             }
         }
         let mut maps: Vec<FieldMap> = fields
@@ -244,14 +274,14 @@ fn field_overlays(out: &Path, runs: &[std::path::PathBuf], steps: &[u64], summar
                 own_scale: false,
             })
             .collect();
-        if let [(_, a), (_, b)] = &fields[..] {
+        if let [(l1, a), (l2, b)] = &fields[..] {
             if a.len() == b.len() {
                 let diff = a.iter().zip(b).map(|(p, q)| (p[0], p[1], (p[2] - q[2]).hypot(p[3] - q[3]))).collect();
-                maps.push(FieldMap { title: "|u₁ − u₂|".into(), points: diff, own_scale: true });
+                maps.push(FieldMap { title: format!("|u({l1}) − u({l2})|"), points: diff, own_scale: true });
             }
         }
         let file = out.join(format!("field_{step}.png"));
-        field_maps(&file, &format!("displacement at {:.2} ps ({step} Δt_m; Fig. 12)", step as f64 * dt), &maps, cell, &frames)?;
+        field_maps(&file, &format!("displacement |u| at t = {} ps", ps(step as f64 * dt)), &maps, cell, &frames)?;
         written.push(file);
     }
     Ok(written)
@@ -280,11 +310,8 @@ pub fn overlay(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::path:
 
 fn draw_overlays(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBuf>> {
     use crate::output::plot::{line_plot, Axes, Series};
-    let label = |dir: &Path| -> Result<String> {
-        let s = read_summary(dir)?;
-        Ok(format!("{} ({})", s["scene"]["name"].as_str().unwrap_or("?"), s["mode"].as_str().unwrap_or("?")))
-    };
     let summary = read_summary(&runs[0])?;
+    let labels = run_labels(&runs.iter().map(|d| read_summary(d)).collect::<Result<Vec<_>>>()?);
     // One figure per step across runs of one lattice: a chain's profiles and a 2-D field do
     // not share axes.
     let kind = |s: &serde_json::Value| s["scene"]["lattice"]["kind"].clone();
@@ -305,32 +332,48 @@ fn draw_overlays(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::pat
     let mut written = Vec::new();
     let two_d = runs.iter().all(|d| d.join(format!("field_{}.csv", steps.first().copied().unwrap_or(0))).exists());
     if two_d {
-        written.extend(field_overlays(out, runs, &steps, &summary)?);
+        written.extend(field_overlays(out, runs, &labels, &steps, &summary)?);
     }
+    let dt = summary["scene"]["time"]["macro_step"].as_f64().unwrap_or(f64::NAN);
     for step in steps.iter().copied().filter(|_| !two_d) {
         let mut series = Vec::new();
-        for dir in runs {
+        for (dir, label) in runs.iter().zip(&labels) {
             let path = dir.join(format!("profile_{step}.csv"));
             if path.exists() {
-                series.push(Series::new(label(dir)?, read_csv(&path)?.1.iter().map(|r| (r[0], r[1])).collect()));
+                series.push(Series::new(label.clone(), read_csv(&path)?.1.iter().map(|r| (r[0], r[1])).collect()));
             }
         }
         let file = out.join(format!("profiles_{step}.png"));
-        line_plot(
-            &file,
-            &Axes { title: &format!("displacement at {step} Δt_m (Figs. 7, 8)"), x: "x (Å)", y: "u (Å)", marks: &[] },
-            &series,
-        )?;
+        let title = format!("displacement u(x) at t = {} ps", ps(step as f64 * dt));
+        line_plot(&file, &Axes { title: &title, x: "x (Å)", y: "u (Å)", marks: &[] }, &series)?;
         written.push(file);
     }
     let mut series = Vec::new();
-    for dir in runs {
+    for (dir, label) in runs.iter().zip(&labels) {
         let rows = read_csv(&dir.join("energy.csv"))?.1;
         let e0 = rows.first().map_or(1.0, |r| r[4]);
-        series.push(Series::new(label(dir)?, rows.iter().filter(|r| r[1] > 0.0).map(|r| (r[0], (r[1] / e0).log10())).collect()));
+        series.push(Series::new(label.clone(), rows.iter().filter(|r| r[1] > 0.0).map(|r| (r[0], (r[1] / e0).log10())).collect()));
     }
     let file = out.join("residual.png");
-    line_plot(&file, &Axes { title: "energy left in A (Fig. 9)", x: "t (ps)", y: "log10 E_A / E(0)", marks: &[] }, &series)?;
+    line_plot(&file, &Axes { title: "energy left in the atomistic region A", x: "t (ps)", y: "log10 E_A / E(0)", marks: &[] }, &series)?;
     written.push(file);
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::run_labels;
+    use serde_json::json;
+
+    #[test]
+    fn legends_name_the_method_and_tell_alike_runs_apart_by_scene() {
+        let run = |mode: &str, filter: &str, name: &str| json!({ "mode": mode, "scene": { "name": name, "filter": { "kind": filter } } });
+        let labels = run_labels(&[
+            run("baseline", "absorber", "wave1d"),
+            run("coupled", "none", "wave1d-nofilter"),
+            run("coupled", "absorber", "wave1d"),
+            run("coupled", "absorber", "wave1d-long"),
+        ]);
+        assert_eq!(labels, ["pure MD", "coupled: no filter", "coupled: absorber (wave1d)", "coupled: absorber (wave1d-long)"]);
+    }
 }

@@ -365,7 +365,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Compare { run, baseline } => {
             for (step, e) in peribridge::compare::compare(&run, &baseline)? {
-                println!("macro_error at {step} Δt_m: {e}");
+                println!("macro_error at macro step {step}: {e}");
             }
             println!("recorded in {}/summary.json", run.display());
             Ok(())

@@ -97,8 +97,10 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// A tick label on an axis spanning `span`: plain decimals in the ordinary range, with digits
-/// enough to tell ticks a tenth of the span apart; scientific otherwise.
+/// enough to tell ticks a tenth of the span apart; scientific otherwise. A tick within 1e-9 of
+/// the span of zero is zero (the axis's arithmetic leaves it at −2.2e-16).
 fn tick(v: f64, span: f64) -> String {
+    let v = if v.abs() <= 1e-9 * span.abs() { 0.0 } else { v };
     if v == 0.0 || (1e-2..1e5).contains(&v.abs()) {
         let digits = (1.0 - (span / 10.0).log10().floor()).clamp(3.0, 12.0) as usize;
         format!("{v:.digits$}").trim_end_matches('0').trim_end_matches('.').to_string()
@@ -128,6 +130,7 @@ fn chart<'a>(
         .x_desc(axes.x)
         .y_desc(axes.y)
         .label_style(("sans-serif", 16))
+        .x_label_formatter(&|v| tick(*v, x1 - x0))
         .y_label_formatter(&|v| tick(*v, y1 - y0))
         .draw()?;
     for (m, label) in axes.marks {
@@ -286,17 +289,16 @@ fn colour_scale(t: f64) -> RGBColor {
 
 /// Draws `maps` side by side into a PNG at `path`, each point a square of side `cell` (Å),
 /// coloured on one scale from 0 to the largest value of the maps (so they compare at a glance;
-/// a map with `own_scale` on its own),
-/// with `frames` (rectangles x0, y0, x1, y1: the region boundaries) drawn over each.
+/// a map with `own_scale` on its own), each panel with its colour bar below it, and `frames`
+/// (rectangles x0, y0, x1, y1: the region boundaries) drawn over each.
 pub fn field_maps(path: &Path, title: &str, maps: &[FieldMap], cell: f64, frames: &[[f64; 4]]) -> Result<()> {
     register_font();
     let err = |e: &dyn std::fmt::Display| anyhow!("plot {}: {e}", path.display());
-    let panel = 520u32;
-    let root = BitMapBackend::new(path, (panel * maps.len() as u32, panel + 90)).into_drawing_area();
+    let (panel, bar) = (540u32, 56u32);
+    let root = BitMapBackend::new(path, (panel * maps.len() as u32, 40 + panel + bar)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let (head, body) = root.split_vertically(40);
     head.draw(&Text::new(title.to_string(), (10, 10), ("sans-serif", 20))).map_err(|e| err(&e))?;
-    let (body, legend) = body.split_vertically(panel);
     let largest = |m: &FieldMap| m.points.iter().map(|p| p.2).filter(|v| v.is_finite()).fold(0.0f64, f64::max).max(1e-300);
     let top = maps.iter().filter(|m| !m.own_scale).map(largest).fold(1e-300, f64::max);
     // One span for both axes, so that the square panels keep the domain's proportions.
@@ -305,14 +307,15 @@ pub fn field_maps(path: &Path, title: &str, maps: &[FieldMap], cell: f64, frames
     let span = 0.5 * (x1 - x0).max(y1 - y0);
     let (xm, ym) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
     let ((x0, x1), (y0, y1)) = ((xm - span, xm + span), (ym - span, ym + span));
-    for (area, map) in body.split_evenly((1, maps.len())).iter().zip(maps) {
+    for (column, map) in body.split_evenly((1, maps.len())).iter().zip(maps) {
+        let (area, legend) = column.split_vertically(panel);
         let scale = if map.own_scale { largest(map) } else { top };
-        let caption = if map.own_scale { format!("{} (own scale: 0 to {scale:.2e} Å)", map.title) } else { map.title.clone() };
-        let mut chart = ChartBuilder::on(area)
+        let caption = if map.own_scale { format!("{} (own scale)", map.title) } else { map.title.clone() };
+        let mut chart = ChartBuilder::on(&area)
             .caption(caption, ("sans-serif", 17))
             .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(45)
+            .x_label_area_size(42)
+            .y_label_area_size(62)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| err(&e))?;
         chart
@@ -321,6 +324,8 @@ pub fn field_maps(path: &Path, title: &str, maps: &[FieldMap], cell: f64, frames
             .x_desc("X (Å)")
             .y_desc("Y (Å)")
             .label_style(("sans-serif", 13))
+            .x_label_formatter(&|v| tick(*v, x1 - x0))
+            .y_label_formatter(&|v| tick(*v, y1 - y0))
             .draw()
             .map_err(|e| err(&e))?;
         let half = 0.5 * cell;
@@ -333,15 +338,15 @@ pub fn field_maps(path: &Path, title: &str, maps: &[FieldMap], cell: f64, frames
             let corners = [(f[0], f[1]), (f[2], f[1]), (f[2], f[3]), (f[0], f[3]), (f[0], f[1])];
             chart.draw_series([PathElement::new(corners, WHITE.stroke_width(1))]).map_err(|e| err(&e))?;
         }
+        // This panel's colour scale, 0 to `scale`.
+        let (left, width) = (70, panel as i32 - 140);
+        for i in 0..width {
+            let c = colour_scale(i as f64 / width as f64);
+            legend.draw(&plotters::element::Rectangle::new([(left + i, 6), (left + i + 1, 24)], c.filled())).map_err(|e| err(&e))?;
+        }
+        legend.draw(&Text::new("0".to_string(), (left - 4, 28), ("sans-serif", 14))).map_err(|e| err(&e))?;
+        legend.draw(&Text::new(format!("{scale:.3e} Å"), (left + width - 40, 28), ("sans-serif", 14))).map_err(|e| err(&e))?;
     }
-    // The colour scale.
-    let width = (panel * maps.len() as u32).saturating_sub(200) as i32;
-    for i in 0..width {
-        let c = colour_scale(i as f64 / width as f64);
-        legend.draw(&plotters::element::Rectangle::new([(100 + i, 10), (101 + i, 30)], c.filled())).map_err(|e| err(&e))?;
-    }
-    legend.draw(&Text::new("0".to_string(), (90, 32), ("sans-serif", 14))).map_err(|e| err(&e))?;
-    legend.draw(&Text::new(format!("{top:.3e} Å"), (100 + width - 40, 32), ("sans-serif", 14))).map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }
@@ -358,5 +363,8 @@ mod tests {
         assert_eq!(tick(1000.0, 3500.0), "1000");
         assert_eq!(tick(0.25, 1.0), "0.25");
         assert_eq!(tick(5e-3, 1e-2), "5.00e-3");
+        // A zero tick computed as the sum of ticks.
+        assert_eq!(tick(-2.220446049250313e-16, 6e-3), "0");
+        assert_eq!(tick(1e-12, 1e-9), "1.00e-12");
     }
 }

@@ -53,7 +53,7 @@ pub fn plot_profiles(dir: &RunDir, title: &str, geometry: &Geometry, macro_step:
     }
     let series: Vec<Series> = profiles
         .iter()
-        .map(|(step, p)| Series::new(format!("t = {} ps ({step} Δt_m)", (*step as f64 * macro_step * 1e6).round() / 1e6), p.clone()))
+        .map(|(step, p)| Series::new(format!("t = {} ps", (*step as f64 * macro_step * 1e6).round() / 1e6), p.clone()))
         .collect();
     let marks = region_marks(geometry);
     line_plot(&dir.path("profiles.png"), &Axes { title, x: "x (Å)", y: "u (Å)", marks: &marks }, &series)
