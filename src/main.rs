@@ -266,7 +266,7 @@ fn report(mode: &str, s: &Scene, dir: &Path, summary: &serde_json::Value) {
     }
     if m["residual_energy"].as_f64().is_some_and(|r| r < 0.0) {
         println!(
-            "  (E_A < 0: this potential's per-atom energies carry terms linear in the displacements, which cancel over the whole body only; residual_kinetic_energy, 2 KE_A / E(0), is the residual in a gauge that cannot)"
+            "  (E_A < 0: the per-atom energies carry terms linear in the displacements, which cancel over the whole body only: a many-body or longer-range potential's, or a reference not at rest; residual_kinetic_energy, 2 KE_A / E(0), is the residual in a gauge without them)"
         );
     }
     let chain = s.lattice.kind == peribridge::lattice::LatticeKind::Chain;

@@ -114,3 +114,58 @@ fn quiet_prints_nothing_and_ke_a_is_lammps_own() {
     assert!((kinetic - 2.0 * rows.last().unwrap()[5] / e0).abs() < 1e-12 * kinetic.abs(), "{kinetic}");
     assert!(kinetic > 0.0);
 }
+
+/// A 2-D coupled scene whose `read_data` structure moves an atom of A off its site (a defect
+/// in A) runs: the seam is built on the lattice's sites, not on the structure's positions (it
+/// was refused as "the seam between T and M cannot be built"). The same move on an atom of T
+/// is refused naming `lattice.read_data`.
+#[test]
+fn an_atom_off_its_site_in_a_couples_and_in_t_is_refused() {
+    use peribridge::scene::{Region, Scene};
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = with(&config("wave2d-small.toml"), "duration = 2.0", "duration = 0.2");
+    let scene = with(&scene, "profiles = [0, 125, 250]", "profiles = [0, 25]");
+    std::fs::write(tmp.path().join("base.toml"), &scene).unwrap();
+    let out = peribridge(tmp.path(), &["export", "base.toml", "--out", "ex"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let data = std::fs::read_to_string(tmp.path().join("ex/reference.data")).unwrap();
+    let geometry = Scene::load(&tmp.path().join("base.toml")).unwrap().geometry();
+    let centre = geometry.sites.iter().filter(|s| s.region == Region::Atomistic).fold([0.0; 2], |c, s| [c[0] + s.x[0], c[1] + s.x[1]]);
+    let count = geometry.sites.iter().filter(|s| s.region == Region::Atomistic).count() as f64;
+    let nearest = |region: Region, to: [f64; 2]| {
+        (0..geometry.sites.len())
+            .filter(|&i| geometry.sites[i].region == region)
+            .min_by(|&a, &b| {
+                let d = |i: usize| (geometry.sites[i].x[0] - to[0]).hypot(geometry.sites[i].x[1] - to[1]);
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap()
+    };
+    let in_a = nearest(Region::Atomistic, [centre[0] / count, centre[1] / count]);
+    let in_t = nearest(Region::Transition, [0.0, 0.0]);
+    for (name, site, ok) in [("a", in_a, true), ("t", in_t, false)] {
+        // The atom's x moved by 0.3 Å (0.10 a0, within read_data's 0.25 a0).
+        let moved: String = data
+            .lines()
+            .map(|l| {
+                let w: Vec<&str> = l.split_whitespace().collect();
+                if w.len() == 5 && w[0] == (site + 1).to_string() {
+                    format!("{} {} {} {} {}\n", w[0], w[1], w[2].parse::<f64>().unwrap() + 0.3, w[3], w[4])
+                } else {
+                    format!("{l}\n")
+                }
+            })
+            .collect();
+        assert_ne!(moved, data.clone() + "\n");
+        std::fs::write(tmp.path().join(format!("{name}.data")), moved).unwrap();
+        let own = with(&scene, "a0 = 2.878", &format!("a0 = 2.878\nread_data = \"{name}.data\""));
+        std::fs::write(tmp.path().join(format!("{name}.toml")), own).unwrap();
+        let out = peribridge(tmp.path(), &["run", &format!("{name}.toml"), "--quiet", "--out", &format!("run-{name}")]);
+        if ok {
+            assert!(out.status.success(), "an off-site atom in A: {}", stderr(&out));
+        } else {
+            assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+            assert!(stderr(&out).contains("lattice.read_data") && stderr(&out).contains("T's atom"), "{}", stderr(&out));
+        }
+    }
+}

@@ -92,7 +92,9 @@ impl SeamPlan {
         let h = spacing(scene);
         let cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Macro).collect();
         let points: Vec<V3> = cells.iter().map(|&c| geometry.cell_centres[c]).collect();
-        let atoms: Vec<V3> = lmp_sites.iter().map(|&i| geometry.sites[i].x).collect();
+        // The seam is built on the lattice's sites, not on a read_data structure's positions: A
+        // may hold a defect; T's atoms must be at rest on their sites (the reference-force check).
+        let atoms: Vec<V3> = lmp_sites.iter().map(|&i| geometry.lattice.position(geometry.sites[i].n)).collect();
         let periodic = scene.period().map_or([0.0; 2], |p| p.lengths());
         let layout = |e: SeamError| match e {
             SeamError::NotNearestNeighbour { .. } => input("material.pair_style", format!("{e}")),
