@@ -116,8 +116,8 @@ enum Command {
         #[arg(long)]
         force: bool,
         /// Runs timed per variant and baseline, the least time kept: single runs of wave1d
-        /// spread over ±25 % on a shared machine.
-        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
+        /// spread over ±25 % on a shared machine. At most 100, and variants × repeats at most 2000.
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
         repeats: u32,
         /// No line per variant.
         #[arg(long)]
@@ -205,17 +205,44 @@ enum BenchKind {
     },
 }
 
-/// FROM:TO:STEP, inclusive of TO (to 1e-9).
+/// At most this many values in `rk --kh`'s range.
+const MAX_KH: usize = 1000;
+/// At most this many runs of `rk`: k h values × filters × angles.
+const MAX_RK_RUNS: usize = 3000;
+
+/// FROM:TO:STEP, inclusive of TO (to 1e-9): finite, at most [`MAX_KH`] values.
 fn parse_range(text: &str) -> anyhow::Result<Vec<f64>> {
-    let bad = || InputError(format!("--kh: {text:?} is not accepted: FROM:TO:STEP with 0 < FROM ≤ TO and STEP > 0, e.g. 0.1:3.0:0.1"));
+    let bad = || {
+        InputError(format!(
+            "--kh: {text:?} is not accepted: FROM:TO:STEP of finite numbers with 0 < FROM ≤ TO and STEP > 0 (at most {MAX_KH} values), e.g. 0.1:3.0:0.1"
+        ))
+    };
     let parts: Vec<f64> = text.split(':').map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    if parts.iter().any(|v| !v.is_finite()) {
+        return Err(bad().into());
+    }
     match parts[..] {
         [from, to, step] if from > 0.0 && to >= from && step > 0.0 => {
-            let n = ((to - from) / step + 1e-9).floor() as usize;
-            Ok((0..=n).map(|i| from + i as f64 * step).collect())
+            let n = (to - from) / step + 1e-9;
+            if n >= MAX_KH as f64 {
+                return Err(InputError(format!(
+                    "--kh: {text:?} is {:.0} values; at most {MAX_KH} values are accepted: take a larger STEP",
+                    n.floor() + 1.0
+                ))
+                .into());
+            }
+            Ok((0..=n.floor() as usize).map(|i| from + i as f64 * step).collect())
         }
         [single] if single > 0.0 => Ok(vec![single]),
         _ => Err(bad().into()),
+    }
+}
+
+/// Refuses a value `flag` lists twice (each would be run again, for nothing).
+fn distinct<T: PartialEq + std::fmt::Display>(flag: &str, values: &[T]) -> anyhow::Result<()> {
+    match values.iter().enumerate().find(|(i, v)| values[..*i].contains(v)) {
+        Some((_, v)) => Err(InputError(format!("{flag}: {v} is given twice: list each value once")).into()),
+        None => Ok(()),
     }
 }
 
@@ -373,6 +400,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     other => Err(InputError(format!("--filters: {other:?} is not accepted: none, frozen or absorber"))),
                 })
                 .collect::<Result<Vec<_>, _>>()?;
+            distinct("--angles", &angles)?;
+            distinct("--filters", &filters)?;
+            let runs = khs.len() * filters.len() * angles.len().max(1);
+            if runs > MAX_RK_RUNS {
+                return Err(InputError(format!(
+                    "--kh, --filters, --angles: {} k h values × {} filters × {} angles are {runs} runs; at most {MAX_RK_RUNS} are accepted",
+                    khs.len(),
+                    filters.len(),
+                    angles.len().max(1)
+                ))
+                .into());
+            }
             let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-rk", s.name)));
             peribridge::rk::sweep(&s, &khs, &filters, &angles, baseline, &stand_in(out.clone()), force)?;
             println!("R(k) written to {0}/rk.csv and {0}/rk.png", out.display());
@@ -421,6 +460,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let base = load(&scene)?;
             let text = std::fs::read_to_string(&scene).with_context(|| format!("reading {}", scene.display()))?;
             let vary = vary.iter().map(|v| v.parse()).collect::<Result<Vec<peribridge::sweep::Variation>, _>>()?;
+            peribridge::sweep::check_counts(&vary, repeats as usize)?;
             let tolerances = tolerance.iter().map(|t| t.parse()).collect::<Result<Vec<peribridge::sweep::Tolerance>, _>>()?;
             let mut variants = peribridge::sweep::variants(&text, &vary)?;
             if keep_domain {

@@ -127,6 +127,27 @@ pub struct Variant {
     pub scene: Scene,
 }
 
+/// At most this many variants (the product of every `--vary`'s count of values).
+pub const MAX_VARIANTS: usize = 1000;
+/// At most this many timed runs of variants (variants × `--repeats`; as many again of baselines).
+pub const MAX_TIMED_RUNS: usize = 2000;
+
+/// Refuses `variations` of more than [`MAX_VARIANTS`] variants, and more than
+/// [`MAX_TIMED_RUNS`] variants × `repeats`, before any variant is made.
+pub fn check_counts(variations: &[Variation], repeats: usize) -> Result<(), InputError> {
+    let variants = variations.iter().fold(1usize, |n, v| n.saturating_mul(v.values.len()));
+    if variants > MAX_VARIANTS {
+        return Err(InputError(format!("--vary: its combinations are {variants} variants; at most {MAX_VARIANTS} are accepted")));
+    }
+    if variants * repeats > MAX_TIMED_RUNS {
+        return Err(InputError(format!(
+            "--repeats: {variants} variants × {repeats} repeats are {} timed runs; at most {MAX_TIMED_RUNS} are accepted: fewer repeats or variants",
+            variants * repeats
+        )));
+    }
+    Ok(())
+}
+
 /// Every combination of `variations` applied to the scene text `base` (the first key varies
 /// slowest), each parsed and validated. A bad key or value is refused here, naming the variant,
 /// before anything runs.
