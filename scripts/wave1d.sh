@@ -11,7 +11,7 @@ for s in wave1d wave1d-nofilter wave1d-paperfilter; do
   $pb run configs/$s.toml --force --quiet
   $pb compare runs/$s-coupled runs/wave1d-baseline > /dev/null
 done
-$pb overlay --out runs/wave1d-figures runs/wave1d-baseline runs/wave1d-coupled runs/wave1d-nofilter-coupled runs/wave1d-paperfilter-coupled > /dev/null
+$pb overlay --force --out runs/wave1d-figures runs/wave1d-baseline runs/wave1d-coupled runs/wave1d-nofilter-coupled runs/wave1d-paperfilter-coupled > /dev/null
 python3 - <<'PY'
 import json
 rows = [("pure MD baseline", "runs/wave1d-baseline"), ("absorber (wave1d)", "runs/wave1d-coupled"),

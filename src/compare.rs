@@ -260,15 +260,21 @@ fn field_overlays(out: &Path, runs: &[std::path::PathBuf], steps: &[u64], summar
 /// `peribridge overlay OUT RUN…`: the paper's Figs. 7–9 across runs of one scene —
 /// `profiles_<step>.png` (u(x) of every run at each common profile step; for a baseline its
 /// per-atom profile) and `residual.png` (log10 E_A/E(0) against t, the energy left in A).
-pub fn overlay(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBuf>> {
+pub fn overlay(out: &Path, runs: &[std::path::PathBuf], force: bool) -> Result<Vec<std::path::PathBuf>> {
     if runs.is_empty() {
         bail!(crate::error::InputError("overlay: name at least one run directory".into()));
     }
     if out.exists() && !out.is_dir() {
         bail!(crate::error::InputError(format!("--out {}: exists and is not a directory: choose another --out", out.display())));
     }
-    // A figure directory is rewritten in place (scripts/wave1d.sh redraws its own); one this
-    // call made goes again if the overlay fails, so a refusal leaves nothing.
+    if out.exists() && !force {
+        bail!(crate::error::InputError(format!(
+            "--out {} exists: choose another --out, or pass --force to write the figures into it",
+            out.display()
+        )));
+    }
+    // With --force a figure directory is rewritten in place (scripts/wave1d.sh redraws its
+    // own); one this call made goes again if the overlay fails, so a refusal leaves nothing.
     let made = !out.exists();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let drawn = draw_overlays(out, runs);

@@ -146,6 +146,9 @@ enum Command {
         /// Directory for the figures.
         #[arg(long)]
         out: PathBuf,
+        /// Write into an existing --out directory (its figures of the same names replaced).
+        #[arg(long)]
+        force: bool,
         /// Run directories (at least one).
         #[arg(required = true)]
         runs: Vec<PathBuf>,
@@ -266,6 +269,20 @@ fn parse_angles(scene: &Scene, text: Option<&str>) -> anyhow::Result<Vec<f64>> {
             .into()),
         })
         .collect()
+}
+
+/// Refuses a file `path` that `flag` names for output, before any work: a directory, a
+/// symbolic link, or a place whose directory does not exist.
+fn writable_file(flag: &str, path: &Path) -> anyhow::Result<()> {
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let why = match std::fs::symlink_metadata(path) {
+        Ok(m) if m.is_dir() => "is a directory: name a file in it",
+        Ok(m) if m.file_type().is_symlink() => "is a symbolic link: name a file",
+        Ok(_) => return Ok(()),
+        Err(_) if !parent.is_dir() => "is in no directory: its directory does not exist",
+        Err(_) => return Ok(()),
+    };
+    Err(InputError(format!("{flag} {}: {why}", path.display())).into())
 }
 
 fn load(path: &Path) -> anyhow::Result<Scene> {
@@ -421,6 +438,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if !(scale > 0.0 && scale <= 1.0) {
                 return Err(InputError(format!("--scale: {scale} is not accepted: a number in (0, 1]")).into());
             }
+            if let Some(path) = &json {
+                writable_file("--json", path)?;
+            }
             let threads = rayon::current_num_threads();
             println!("PD engine vs LAMMPS peri/lps ({threads} cores; peribridge uses rayon on all of them)");
             let cases = peribridge::bench::pd::run(scale, threads)?;
@@ -450,8 +470,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{} rows: {}, {}", map.rows.len(), out.join("stability.csv").display(), out.join("stability.png").display());
             Ok(())
         }
-        Command::Overlay { out, runs } => {
-            for f in peribridge::compare::overlay(&out, &runs)? {
+        Command::Overlay { out, force, runs } => {
+            for f in peribridge::compare::overlay(&out, &runs, force)? {
                 println!("{}", f.display());
             }
             Ok(())

@@ -336,9 +336,10 @@ fn a_second_run_or_resume_of_one_target_is_refused_at_once_naming_the_first() {
     assert!(first.try_wait().unwrap().is_none(), "the first run goes on");
     first.kill().unwrap();
     first.wait().unwrap();
-    // The lock ends with its process, however it ends (its file stays, and is taken again).
+    // The lock ends with its process, however it ends (its file stays, and is taken again; the
+    // first run's checkpoint waits, so only with --force).
     assert!(dir.join(".r.lock").exists());
-    let out = peribridge(dir, &["baseline", "--quiet", "--out", "r", "scene.toml"]);
+    let out = peribridge(dir, &["baseline", "--quiet", "--force", "--out", "r", "scene.toml"]);
     assert_exit(&out, 0, &[], "a run after the first was killed");
     assert!(!dir.join(".r.lock").exists(), "the lock file goes with the lock");
 }
@@ -478,8 +479,14 @@ fn resume_replaces_nothing_it_was_not_asked_to_and_trusts_no_edited_marker() {
     let long = scene(dir, "long.toml", 60.0, "checkpoint_interval = 0.5");
     let short = scene(dir, "short.toml", 3.0, "");
     killed_after_checkpoint(dir, &long, "r", 1000);
-    // A finished baseline at the target, made after the interruption.
-    assert_exit(&peribridge(dir, &["baseline", "--quiet", "--out", "r", short.to_str().unwrap()]), 0, &[], "baseline at the target");
+    // A baseline at the target is refused while the checkpoint waits (it used to go ahead) ...
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "r", short.to_str().unwrap()]);
+    let waiting = ["an interrupted run is waiting in ./.r.partial", "`peribridge run --resume r`", "--force"];
+    assert_exit(&out, 2, &waiting, "baseline over a waiting checkpoint");
+    assert!(!dir.join("r").exists() && dir.join(".r.partial/checkpoint.json").is_file());
+    // ... and made with --force, after the interruption, leaving the checkpoint.
+    let out = peribridge(dir, &["baseline", "--quiet", "--force", "--out", "r", short.to_str().unwrap()]);
+    assert_exit(&out, 0, &[], "baseline --force at the target");
     let before = std::fs::read(dir.join("r/summary.json")).unwrap();
     let out = peribridge(dir, &["run", "--quiet", "--resume", "r"]);
     assert_exit(&out, 2, &["r exists, and this run was started without --force", "move it away"], "resume over a newer run");
@@ -505,4 +512,118 @@ fn resume_replaces_nothing_it_was_not_asked_to_and_trusts_no_edited_marker() {
     let out = peribridge(dir, &["baseline", "--quiet", "--force", "--out", "r/.", short.to_str().unwrap()]);
     assert_exit(&out, 2, &["name the run directory itself"], "--out r/.");
     assert!(dir.join("r/summary.json").is_file());
+}
+
+/// The hardening issue, item 2: a link planted where peribridge keeps its lock, a replaced run
+/// or a partial directory is not followed: not written through, not moved into place, not
+/// deleted through.
+#[test]
+fn nothing_peribridge_creates_moves_or_deletes_follows_a_planted_link() {
+    use std::os::unix::fs::symlink;
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let s = scene(dir, "scene.toml", 3.0, "");
+    std::fs::write(dir.join("victim"), "mine").unwrap();
+    for d in ["keep_old", "keep_partial", "keep_resumable"] {
+        std::fs::create_dir(dir.join(d)).unwrap();
+        std::fs::write(dir.join(d).join("data"), "mine").unwrap();
+    }
+    let intact = || {
+        assert_eq!(std::fs::read_to_string(dir.join("victim")).unwrap(), "mine", "the victim file was written");
+        for d in ["keep_old", "keep_partial", "keep_resumable"] {
+            assert_eq!(std::fs::read_to_string(dir.join(d).join("data")).unwrap(), "mine", "{d} was changed");
+        }
+    };
+    let is_link = |name: &str| std::fs::symlink_metadata(dir.join(name)).is_ok_and(|m| m.file_type().is_symlink());
+
+    // The lock: used to be truncated and given peribridge's PID.
+    symlink("victim", dir.join(".r.lock")).unwrap();
+    let out = peribridge(dir, &["export", "scene.toml", "--out", "r"]);
+    assert_exit(&out, 2, &["./.r.lock", "symbolic link", "remove it"], "a linked lock");
+    intact();
+    assert!(is_link(".r.lock") && !dir.join("r").exists());
+    std::fs::remove_file(dir.join(".r.lock")).unwrap();
+
+    // A replaced run aside, of a dead process: used to be moved into place as the run directory.
+    let old = format!(".r.old-{DEAD}");
+    symlink("keep_old", dir.join(&old)).unwrap();
+    let out = peribridge(dir, &["export", "scene.toml", "--out", "r"]);
+    assert_exit(&out, 0, &[&format!("left ./{old} alone"), "symbolic link"], "a linked old run");
+    intact();
+    assert!(is_link(&old) && !is_link("r") && dir.join("r/in.lammps").is_file());
+
+    // A partial directory of a dead process: left alone, its link's target untouched.
+    let partial = format!(".q.partial-{DEAD}");
+    symlink("keep_partial", dir.join(&partial)).unwrap();
+    let out = peribridge(dir, &["export", "scene.toml", "--out", "q"]);
+    assert_exit(&out, 0, &[&format!("left ./{partial} alone")], "a linked partial directory");
+    intact();
+    assert!(is_link(&partial));
+
+    // The resumable run's partial directory: refused by a run and a resume, not removed.
+    symlink("keep_resumable", dir.join(".p.partial")).unwrap();
+    for args in [&["run", "--quiet", "--out", "p", s.to_str().unwrap()][..], &["run", "--quiet", "--resume", "p"]] {
+        let out = peribridge(dir, args);
+        assert_exit(&out, 2, &["./.p.partial", "symbolic link", "remove it"], &args.join(" "));
+        intact();
+        assert!(is_link(".p.partial") && !dir.join("p").exists());
+    }
+}
+
+/// The hardening issue, item 3: `%` and `*` in a run directory's path are LAMMPS's rank and
+/// step in its file names; refused before anything is written.
+#[test]
+fn out_paths_with_characters_lammps_reads_as_rank_or_step_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    scene(dir, "scene.toml", 3.0, "");
+    for c in ["%", "*"] {
+        let target = format!("x/r{c}");
+        for cmd in
+            [&["baseline", "--quiet"][..], &["run", "--quiet"], &["rk", "--kh", "0.9"], &["sweep", "--quiet", "--vary", "filter.kind=none"]]
+        {
+            let what = format!("{} --out {target}", cmd.join(" "));
+            let t0 = Instant::now();
+            let out = peribridge(dir, &[cmd, &["scene.toml", "--out", &target]].concat());
+            assert_exit(&out, 2, &["--out", &format!("'{c}'")], &what);
+            assert!(t0.elapsed() < Duration::from_secs(5), "{what}: refused late");
+            assert_eq!(entries(dir), ["scene.toml"], "{what}");
+        }
+    }
+}
+
+/// The hardening issue, item 9: bad input exits 2 and writes nothing, and nothing is written
+/// into an existing directory without --force.
+#[test]
+fn bad_input_exits_2_and_overlay_needs_force_for_an_existing_directory() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let s = scene(dir, "scene.toml", 3.0, "");
+    // LAMMPS's own thermo computes are not the user's to remove (it used to fail at run time, exit 1).
+    for (k, command) in ["uncompute thermo_pe", "uncompute thermo_temp", "compute thermo_press all pressure thermo_temp"].iter().enumerate()
+    {
+        let text = std::fs::read_to_string(&s).unwrap() + &format!("\n[lammps]\ncommands = [\"{command}\"]\n");
+        std::fs::write(dir.join("bad.toml"), text).unwrap();
+        let out = peribridge(dir, &["baseline", "--quiet", "--out", &format!("b{k}"), "bad.toml"]);
+        assert_exit(&out, 2, &["lammps.commands[0]", command.split(' ').nth(1).unwrap(), "LAMMPS's own"], command);
+        std::fs::remove_file(dir.join("bad.toml")).unwrap();
+        assert_eq!(entries(dir), ["scene.toml"], "{command}");
+    }
+    // bench pd --json onto a directory: refused before the benchmark (it used to run it first).
+    std::fs::create_dir(dir.join("j")).unwrap();
+    let t0 = Instant::now();
+    assert_exit(&peribridge(dir, &["bench", "pd", "--scale", "0.05", "--json", "j"]), 2, &["--json j", "directory"], "--json DIR");
+    assert_exit(&peribridge(dir, &["bench", "pd", "--scale", "0.05", "--json", "no/f.json"]), 2, &["--json no/f.json"], "--json in no dir");
+    assert!(t0.elapsed() < Duration::from_secs(5), "--json refused late");
+    std::fs::remove_dir(dir.join("j")).unwrap();
+
+    // overlay into an existing directory, e.g. a run's: only with --force.
+    assert_exit(&peribridge(dir, &["baseline", "--quiet", "--out", "b", "scene.toml"]), 0, &[], "baseline");
+    let before = entries(&dir.join("b"));
+    let out = peribridge(dir, &["overlay", "--out", "b", "b"]);
+    assert_exit(&out, 2, &["--out b exists", "--force"], "overlay onto a run");
+    assert_eq!(entries(&dir.join("b")), before, "overlay wrote into an existing directory");
+    assert_exit(&peribridge(dir, &["overlay", "--out", "figs", "b"]), 0, &[], "overlay into a new directory");
+    assert_exit(&peribridge(dir, &["overlay", "--out", "figs", "b"]), 2, &["--out figs exists"], "overlay again");
+    assert_exit(&peribridge(dir, &["overlay", "--force", "--out", "figs", "b"]), 0, &[], "overlay --force");
 }

@@ -11,12 +11,16 @@ use super::{LammpsError, Result};
 
 /// Runs `script` in the `lmp` executable and returns LAMMPS's `ERROR` line if it fails.
 pub fn validate_in_child(lmp: &Path, script: &str) -> Result<()> {
-    let dir = std::env::temp_dir().join(format!("peribridge-validate-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|e| LammpsError::Child { message: format!("temporary dir: {e}") })?;
+    // A new directory of an unguessable name: a fixed one in /tmp could be a planted link.
+    let tmp = tempfile::Builder::new()
+        .prefix("peribridge-validate-")
+        .tempdir()
+        .map_err(|e| LammpsError::Child { message: format!("temporary dir: {e}") })?;
+    let dir = tmp.path();
     let input = dir.join("in.validate");
     std::fs::write(&input, script).map_err(|e| LammpsError::Child { message: format!("write {}: {e}", input.display()) })?;
-    let out = Command::new(lmp).args(["-log", "none", "-nocite", "-echo", "none", "-in"]).arg(&input).current_dir(&dir).output();
-    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(lmp).args(["-log", "none", "-nocite", "-echo", "none", "-in"]).arg(&input).current_dir(dir).output();
+    drop(tmp);
     let out = out.map_err(|e| LammpsError::Child { message: format!("cannot run {}: {e}", lmp.display()) })?;
     let text = String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
     match text.lines().find(|l| l.trim_start().starts_with("ERROR")) {

@@ -78,7 +78,7 @@ pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed_at: Option<u
                 eprintln!("warning: {warning}");
             }
             if let Some(at) = plan.at {
-                let file = std::fs::OpenOptions::new().write(true).open(&path)?;
+                let file = crate::output::open_nofollow(std::fs::OpenOptions::new().write(true), &path)?;
                 file.set_len(at).map_err(|e| anyhow::anyhow!("cutting the dump {} at step {step} to resume: {e}", path.display()))?;
             }
         }

@@ -68,7 +68,24 @@ fn alive(pid: u32) -> bool {
     pid == std::process::id() || Path::new("/proc").join(pid.to_string()).exists()
 }
 
-/// Entries `<parent>/.<name>.<kind>-PID` whose process is no longer alive.
+/// Whether `path` is a symbolic link (which peribridge never makes beside a target).
+fn is_link(path: &Path) -> bool {
+    std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink())
+}
+
+/// Opens `options` at `path` without following a final symbolic link.
+pub fn open_nofollow(options: &mut std::fs::OpenOptions, path: &Path) -> std::io::Result<File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    options.custom_flags(libc::O_NOFOLLOW).open(path)
+}
+
+/// Creates or truncates the file `path` for writing, refusing a symbolic link there.
+fn create_file(path: &Path) -> std::io::Result<File> {
+    open_nofollow(std::fs::OpenOptions::new().write(true).create(true).truncate(true), path)
+}
+
+/// Entries `<parent>/.<name>.<kind>-PID` whose process is no longer alive. A symbolic link
+/// with such a name is not peribridge's: it is left alone, saying so.
 fn stale(target: &Path, kind: &str) -> Result<Vec<(PathBuf, u32)>> {
     let (parent, name) = split(target)?;
     let prefix = format!(".{name}.{kind}-");
@@ -77,7 +94,9 @@ fn stale(target: &Path, kind: &str) -> Result<Vec<(PathBuf, u32)>> {
     for entry in entries.flatten() {
         let file = entry.file_name().to_string_lossy().into_owned();
         let Some(pid) = file.strip_prefix(&prefix).and_then(|p| p.parse::<u32>().ok()) else { continue };
-        if !alive(pid) {
+        if entry.file_type().is_ok_and(|t| t.is_symlink()) {
+            note(format!("left {} alone: a symbolic link, which peribridge did not make", entry.path().display()));
+        } else if !alive(pid) {
             found.push((entry.path(), pid));
         }
     }
@@ -165,13 +184,18 @@ impl RunLock {
         std::fs::create_dir_all(&parent).with_context(|| format!("creating {}", parent.display()))?;
         let mut lock = RunLock { path: path.clone(), file: None, created };
         loop {
-            let mut file = std::fs::OpenOptions::new()
-                .read(true)
-                .write(true)
-                .create(true)
-                .truncate(false)
-                .open(&path)
-                .with_context(|| format!("opening the lock file {}", path.display()))?;
+            let mut file = match open_nofollow(std::fs::OpenOptions::new().read(true).write(true).create(true).truncate(false), &path) {
+                Err(e) if e.raw_os_error() == Some(libc::ELOOP) => {
+                    lock.created.clear();
+                    return Err(InputError(format!(
+                        "{}: a symbolic link where the lock file of {} belongs, which peribridge did not make and does not follow: remove it",
+                        path.display(),
+                        target.display()
+                    ))
+                    .into());
+                }
+                opened => opened.with_context(|| format!("opening the lock file {}", path.display()))?,
+            };
             match file.try_lock() {
                 Ok(()) => {}
                 Err(std::fs::TryLockError::WouldBlock) => {
@@ -196,8 +220,10 @@ impl RunLock {
             }
             // The holder before us may have removed the file between our open and our lock: the
             // lock must be on the file the path names now.
-            let same =
-                std::fs::metadata(&path).ok().zip(file.metadata().ok()).is_some_and(|(a, b)| a.ino() == b.ino() && a.dev() == b.dev());
+            let same = std::fs::symlink_metadata(&path)
+                .ok()
+                .zip(file.metadata().ok())
+                .is_some_and(|(a, b)| a.ino() == b.ino() && a.dev() == b.dev());
             if !same {
                 continue;
             }
@@ -251,6 +277,21 @@ impl Claim {
         recover(target)?;
         // A replacement cut short may have put a run back in place.
         check_target(target, force)?;
+        // Whatever the mode: a run there would strand what waits (`run --force` discards it).
+        let partial = partial_dir(target)?;
+        match partial_state(&partial) {
+            PartialState::Checkpoint if !force => bail!(InputError(format!(
+                "an interrupted run is waiting in {}: continue it with `peribridge run --resume {}`, or pass --force to start over (a coupled run with --force discards the checkpoint)",
+                partial.display(),
+                target.display()
+            ))),
+            PartialState::Complete if !force => bail!(InputError(format!(
+                "a finished run is waiting in {} (it was killed before it was put in place): `peribridge run --resume {}` puts it in place, or pass --force to start over",
+                partial.display(),
+                target.display()
+            ))),
+            _ => {}
+        }
         Ok(Claim { target: target.to_path_buf(), force, lock })
     }
 
@@ -268,13 +309,20 @@ fn note(message: String) {
 /// directory it moved into place), and removes stale partial directories of runs that cannot
 /// be resumed.
 fn recover(target: &Path) -> Result<Option<PathBuf>> {
+    let partial = partial_dir(target)?;
+    if is_link(&partial) {
+        bail!(InputError(format!(
+            "{}: a symbolic link where the partial directory of {} belongs, which peribridge did not make and does not follow: remove it",
+            partial.display(),
+            target.display()
+        )));
+    }
     let mut moved = None;
-    let old = stale(target, "old")?;
+    let (old, partials) = (stale(target, "old")?, stale(target, "partial")?);
     let exists = std::fs::symlink_metadata(target).is_ok();
     if !exists && !old.is_empty() {
         // Killed between moving the previous run aside and moving the new one in.
-        let partial = partial_dir(target)?;
-        let candidates = std::iter::once(partial).chain(stale(target, "partial")?.into_iter().map(|(p, _)| p));
+        let candidates = std::iter::once(partial).chain(partials.iter().map(|(p, _)| p.clone()));
         let new = candidates.into_iter().find(|p| is_complete(p));
         let (from, what) = match new {
             Some(p) => (p, "put the finished run that was replacing it in place"),
@@ -284,7 +332,8 @@ fn recover(target: &Path) -> Result<Option<PathBuf>> {
         note(format!("{} was left empty by a replacement a kill interrupted: {what}, from {}", target.display(), from.display()));
         moved = Some(from);
     }
-    for (dir, pid) in stale(target, "old")? {
+    let left = |entries: Vec<(PathBuf, u32)>| entries.into_iter().filter(|(d, _)| moved.as_ref() != Some(d)).collect::<Vec<_>>();
+    for (dir, pid) in left(old) {
         std::fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
         note(format!(
             "removed {}, the run {} held before process {pid} replaced it (killed before it removed it)",
@@ -292,7 +341,7 @@ fn recover(target: &Path) -> Result<Option<PathBuf>> {
             target.display()
         ));
     }
-    for (dir, pid) in stale(target, "partial")? {
+    for (dir, pid) in left(partials) {
         std::fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
         note(format!("removed {}, the partial directory of process {pid}, which is no longer running", dir.display()));
     }
@@ -334,12 +383,16 @@ pub enum Reopened {
 /// A file path as one word of a LAMMPS command (`log`, `dump`): quoted if it holds blanks, and
 /// refused if it holds what LAMMPS would read as something else — a line break or other
 /// control character (the end of the command), `$` (a variable), `#` (a comment), `&` (a
-/// continuation) or a quote.
+/// continuation) or a quote — or, in its directory, `*` or `%`, which a dump's file name reads
+/// as the step and the rank (the file's own name may use them).
 pub fn lammps_file_arg(path: &Path) -> std::result::Result<String, InputError> {
     let s = path.display().to_string();
-    match s.chars().find(|&c| c.is_control() || !c.is_ascii() || "$#&\"'".contains(c)) {
+    let dir = path.parent().map_or(String::new(), |p| p.display().to_string());
+    let refused =
+        s.chars().find(|&c| c.is_control() || !c.is_ascii() || "$#&\"'".contains(c)).or_else(|| dir.chars().find(|&c| "*%".contains(c)));
+    match refused {
         Some(c) => Err(InputError(format!(
-            "--out: {s:?} holds {c:?}, which LAMMPS would not read as part of a file name (its log and dumps are written there; it rewrites non-ASCII characters): choose a run directory of ASCII characters without control characters, $, #, &, or quotes"
+            "--out: {s:?} holds {c:?}, which LAMMPS would not read as part of a file name (its log and dumps are written there; it rewrites non-ASCII characters, and reads * and % in a dump's path as the step and the rank): choose a run directory of ASCII characters without control characters, $, #, &, quotes, * or %"
         ))),
         None if s.chars().any(char::is_whitespace) => Ok(format!("\"{s}\"")),
         None => Ok(s),
@@ -368,7 +421,7 @@ impl RunDir {
     pub fn create(claim: Claim, mode: &str) -> Result<Self> {
         let (parent, name) = split(&claim.target)?;
         let tmp = parent.join(format!(".{name}.partial-{}", std::process::id()));
-        if tmp.exists() {
+        if std::fs::symlink_metadata(&tmp).is_ok() {
             std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
         }
         std::fs::create_dir(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
@@ -377,24 +430,13 @@ impl RunDir {
 
     /// Starts a run that can be checkpointed: its partial directory has a fixed name, so that
     /// `peribridge run --resume` finds it after a kill. One that holds a checkpoint or a
-    /// finished run is refused unless `force`; one that holds neither (killed before its first
-    /// checkpoint) is removed, saying so.
+    /// finished run ([`Claim::new`] refused it without `force`), or neither (killed before its
+    /// first checkpoint) is removed, saying so for the latter.
     pub fn create_resumable(claim: Claim, scene_file: Option<&Path>) -> Result<Self> {
-        let target = claim.target.clone();
-        let tmp = partial_dir(&target)?;
+        let tmp = partial_dir(&claim.target)?;
         let state = partial_state(&tmp);
         match state {
             PartialState::Missing => {}
-            PartialState::Checkpoint if !claim.force => bail!(InputError(format!(
-                "an interrupted run is waiting in {}: continue it with `peribridge run --resume {}`, or pass --force to start over",
-                tmp.display(),
-                target.display()
-            ))),
-            PartialState::Complete if !claim.force => bail!(InputError(format!(
-                "a finished run is waiting in {} (it was killed before it was put in place): `peribridge run --resume {}` puts it in place, or pass --force to start over",
-                tmp.display(),
-                target.display()
-            ))),
             _ => {
                 std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
                 if state == PartialState::Nothing {
@@ -486,7 +528,7 @@ impl RunDir {
             let cells: Vec<String> = row.iter().map(|v| format!("{v:.10e}")).collect();
             let _ = writeln!(s, "{}", cells.join(","));
         }
-        std::fs::write(self.path(name), s).with_context(|| format!("writing {name}"))
+        self.write_text(name, &s)
     }
 
     /// Writes `field_*.csv`: reference coordinates and displacements of coarse points (Å).
@@ -495,13 +537,14 @@ impl RunDir {
         self.write_csv(name, header, points.map(|(x, u)| x[..dim].iter().chain(&u[..dim]).copied().collect()))
     }
 
+    /// Writes `name`; a symbolic link there (planted in a kept partial directory) is refused.
     pub fn write_text(&self, name: &str, text: &str) -> Result<()> {
-        std::fs::write(self.path(name), text).with_context(|| format!("writing {name}"))
+        use std::io::Write;
+        create_file(&self.path(name)).and_then(|mut f| f.write_all(text.as_bytes())).with_context(|| format!("writing {name}"))
     }
 
     pub fn write_json(&self, name: &str, value: &impl serde::Serialize) -> Result<()> {
-        let text = serde_json::to_string_pretty(value)?;
-        std::fs::write(self.path(name), text + "\n").with_context(|| format!("writing {name}"))
+        self.write_text(name, &(serde_json::to_string_pretty(value)? + "\n"))
     }
 
     /// Marks the run complete: from here on a kill leaves a finished run, which the next
@@ -572,7 +615,11 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
     static COUNT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let tmp = path.with_extension(format!("tmp-{}-{n}", std::process::id()));
-    let written = std::fs::write(&tmp, text)
+    let written = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&tmp)
+        .and_then(|mut f| std::io::Write::write_all(&mut f, text.as_bytes()))
         .with_context(|| format!("writing {}", tmp.display()))
         .and_then(|()| std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display())));
     if written.is_err() {

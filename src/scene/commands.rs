@@ -156,6 +156,24 @@ fn check_file(field: &str, s: &str, name: &str) -> Result<(), SceneError> {
     Ok(())
 }
 
+/// The computes LAMMPS defines itself for thermo output: its every `run` needs them.
+const LAMMPS_COMPUTES: [&str; 3] = ["thermo_temp", "thermo_press", "thermo_pe"];
+
+/// Refuses a `compute` or `uncompute` of one of [`LAMMPS_COMPUTES`].
+fn check_compute_id(field: &str, s: &str, id: &str) -> Result<(), SceneError> {
+    if LAMMPS_COMPUTES.contains(&id) {
+        return Err(refuse(
+            field,
+            s,
+            format!(
+                "the compute {id:?} is LAMMPS's own ({}), which its thermo output needs: it may be used (c_{id}), not redefined or removed",
+                LAMMPS_COMPUTES.join(", ")
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn check_id(field: &str, s: &str, id: &str) -> Result<(), SceneError> {
     if RESERVED_IDS.contains(&id) {
         return Err(refuse(field, s, format!("the id {id:?} is peribridge's own ({}); choose another", RESERVED_IDS.join(", "))));
@@ -198,6 +216,7 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
         "compute" => {
             at_least(4, "compute ID group style args")?;
             check_id(field, s, &words[1])?;
+            check_compute_id(field, s, &words[1])?;
         }
         "fix" => {
             at_least(4, "fix ID group style args")?;
@@ -247,6 +266,9 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
         "dump_modify" | "compute_modify" | "fix_modify" | "unfix" | "uncompute" | "undump" => {
             at_least(2, &format!("{first} ID"))?;
             check_id(field, s, &words[1])?;
+            if first == "uncompute" {
+                check_compute_id(field, s, &words[1])?;
+            }
             no_format(field, s, &words)?;
             if first == "dump_modify" && words.iter().any(|w| ["file", "fileper", "nfile"].contains(&w.as_str())) {
                 return Err(refuse(
