@@ -627,3 +627,58 @@ fn bad_input_exits_2_and_overlay_needs_force_for_an_existing_directory() {
     assert_exit(&peribridge(dir, &["overlay", "--out", "figs", "b"]), 2, &["--out figs exists"], "overlay again");
     assert_exit(&peribridge(dir, &["overlay", "--force", "--out", "figs", "b"]), 0, &[], "overlay --force");
 }
+
+/// The pids of peribridge processes running in `dir`.
+fn ranks_in(dir: &Path) -> Vec<u32> {
+    let dir = std::fs::canonicalize(dir).unwrap();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| {
+            let exe = std::fs::read_link(format!("/proc/{pid}/exe")).ok();
+            exe.is_some_and(|e| e == std::fs::canonicalize(BIN).unwrap())
+                && std::fs::read_link(format!("/proc/{pid}/cwd")).is_ok_and(|c| c == dir)
+        })
+        .collect()
+}
+
+/// The hardening issue, item 9: a job of 2 ranks under mpirun killed with SIGKILL used to leave
+/// its node's 2 MiB `/dev/shm/mpich_shm_*` (named by MPICH, not by a pid).
+#[test]
+fn no_mpich_segment_outlives_a_killed_job_of_two_ranks() {
+    let mpiexec = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.venv/bin/mpiexec"));
+    if !mpiexec.exists() || !Path::new("/dev/shm").is_dir() {
+        eprintln!("no .venv/bin/mpiexec or /dev/shm: skipped");
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    scene(dir, "long.toml", 200.0, "checkpoint_interval = 1.0");
+    let mut job = Command::new(mpiexec)
+        .current_dir(dir)
+        .args(["-np", "2", BIN, "run", "--quiet", "--out", "k", "long.toml"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for("a checkpoint", || checkpoint_step(&dir.join(".k.partial/checkpoint.json")).is_some());
+    let ranks = ranks_in(dir);
+    assert_eq!(ranks.len(), 2, "two ranks");
+    let segments: Vec<String> = ranks
+        .iter()
+        .flat_map(|pid| {
+            std::fs::read_to_string(format!("/proc/{pid}/maps")).unwrap_or_default().lines().map(str::to_string).collect::<Vec<_>>()
+        })
+        .filter_map(|l| l.split_whitespace().nth(5).filter(|p| p.starts_with("/dev/shm/mpich_shm_")).map(str::to_string))
+        .collect();
+    assert!(!segments.is_empty(), "the ranks map no MPICH segment");
+    for pid in &ranks {
+        assert!(Command::new("kill").args(["-KILL", &pid.to_string()]).status().unwrap().success());
+    }
+    let _ = job.kill();
+    job.wait().unwrap();
+    for s in segments {
+        assert!(!Path::new(&s).exists(), "{s} outlived the killed job");
+    }
+}

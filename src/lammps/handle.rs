@@ -61,11 +61,13 @@ pub fn finalize_mpi() -> bool {
     true
 }
 
-/// Removes the name of this process's MPICH shared-memory segment, `/dev/shm/mpich_shm_<pid in
-/// hex>_<n>`, once the first `lammps_open_no_mpi` has initialised MPI: a singleton process is
-/// the segment's only user and keeps its mapping, and the name can no longer outlive a process
+/// Removes the names of this process's MPICH shared-memory segments once every process using
+/// them has attached: `/dev/shm/mpich_shm_<pid in hex>_<n>` of a singleton (after the first
+/// `lammps_open_no_mpi` has initialised MPI; the process is the segment's only user), and any
+/// `/dev/shm/mpich_shm_*` it maps (a job's node segment, whose name MPICH chooses; called by
+/// every rank once all are past `MPI_Init`). The mappings stay, and no name outlives a process
 /// killed before [`finalize_mpi`] (SIGKILL, a second signal). MPICH's finalisation does not mind
-/// the name gone (measured with MPICH 5.0.2 of the `lammps[mpi]` wheel). Another MPI, or an
+/// the names gone (measured with MPICH 5.0.2 of the `lammps[mpi]` wheel). Another MPI, or an
 /// MPICH naming its segments otherwise, has no such file and nothing is removed.
 pub(super) fn unlink_mpich_segment() {
     let prefix = format!("mpich_shm_{:x}_", std::process::id());
@@ -73,6 +75,10 @@ pub(super) fn unlink_mpich_segment() {
         if entry.file_name().to_string_lossy().starts_with(&prefix) {
             let _ = std::fs::remove_file(entry.path());
         }
+    }
+    let maps = std::fs::read_to_string("/proc/self/maps").unwrap_or_default();
+    for path in maps.lines().filter_map(|l| l.split_whitespace().nth(5)).filter(|p| p.starts_with("/dev/shm/mpich_shm_")) {
+        let _ = std::fs::remove_file(path);
     }
 }
 

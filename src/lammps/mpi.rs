@@ -53,7 +53,11 @@ pub fn start(rank: usize, size: usize) -> Result<()> {
         // SAFETY: initialises MPI once, on the main thread, before any LAMMPS call.
         mpi_result("MPI_Init_thread", unsafe { ffi::pb_mpi_start(&mut control, &mut r, &mut n) })?;
         let _ = CONTROL.set((control, r as usize));
-        // A singleton's segment is named by its pid; MPICH leaves it in /dev/shm otherwise.
+        // Every rank past MPI_Init has attached to its node's segment, whose name can then go
+        // (MPICH leaves it in /dev/shm otherwise, after a kill too).
+        let mut any = 0;
+        // SAFETY: one int in, one out, on peribridge's own communicator.
+        mpi_result("MPI_Allreduce", unsafe { ffi::pb_mpi_any(control, 0, &mut any) })?;
         super::handle::unlink_mpich_segment();
         if (r as usize, n as usize) != (rank, size) {
             return Err(LammpsError::Mpi(format!(
