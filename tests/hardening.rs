@@ -215,3 +215,43 @@ fn an_initial_condition_that_moves_nothing_is_refused() {
         assert_nothing_written(tmp.path(), &[], args[0]);
     }
 }
+
+/// A format string (`%s` reads memory, `%n` writes it; LAMMPS crashed with SIGSEGV) and an id
+/// of peribridge's own (`variable pb_e atom 0.0` zeroed every energy under mpirun) in
+/// `[lammps] commands` are refused by every mode, and by a resume from a checkpoint whose
+/// stored scene carries them.
+#[test]
+fn format_strings_and_peribridge_ids_in_user_commands_are_refused() {
+    let commands = [
+        "fix a all ave/time 1 1 1 c_thermo_temp format %s",
+        "fix a all ave/time 1 1 1 c_thermo_temp title1 %n",
+        "variable f format v %n",
+        "thermo_modify format line %s",
+        "variable pb_e atom 0.0",
+        "variable pb_speed atom 0",
+        "compute pb_umax all reduce max x",
+        "region pb_x block 0 1 0 1 0 1",
+    ];
+    for command in commands {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(tmp.path().join("scene.toml"), format!("{}\n[lammps]\ncommands = [{command:?}]\n", short_wave1d(0.6, &[]))).unwrap();
+        for args in [
+            &["check", "scene.toml"][..],
+            &["baseline", "scene.toml", "--quiet"],
+            &["run", "scene.toml", "--quiet"],
+            &["export", "scene.toml", "--out", "x"],
+        ] {
+            let what = format!("{} with {command:?}", args[0]);
+            assert_refused(&peribridge(tmp.path(), args), "lammps.commands[0]", &what);
+            assert_nothing_written(tmp.path(), &[], &what);
+        }
+        let partial = tmp.path().join(".run.partial");
+        std::fs::create_dir(&partial).unwrap();
+        let scene = peribridge::scene::Scene::parse(&short_wave1d(0.6, &[])).unwrap();
+        let mut value = serde_json::json!({ "version": peribridge::run::checkpoint::CHECKPOINT_VERSION, "scene": scene });
+        value["scene"]["lammps"] = serde_json::json!({ "commands": [command] });
+        std::fs::write(partial.join("checkpoint.json"), value.to_string()).unwrap();
+        assert_refused(&peribridge(tmp.path(), &["run", "--resume", "run", "--quiet"]), "lammps.commands[0]", "run --resume");
+        assert!(!tmp.path().join("run").exists());
+    }
+}

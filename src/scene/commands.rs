@@ -15,8 +15,14 @@ use super::validate::{one_command, SceneError};
 /// baseline, the sites the coupled run gives to T). They may be used, not redefined.
 pub const RESERVED_GROUPS: [&str; 4] = ["all", "atomistic", "transition", "integrated"];
 
-/// Ids of peribridge's own fixes, computes, dumps and variables (the run's and `export`'s).
-const RESERVED_IDS: [&str; 17] = [
+/// Ids and names peribridge itself gives fixes, computes, dumps, variables, regions and groups
+/// in any of its LAMMPS instances (the runs', `export`'s, under `mpirun` too), besides every
+/// one starting with [`RESERVED_PREFIXES`]. One list for every kind: a user's `variable pb_e`
+/// would replace the 2-D energies' atom variable, a `compute pb_umax` the blow-up guard's.
+/// The test `every_id_peribridge_issues_is_reserved` reads them off the sources.
+const RESERVED_IDS: [&str; 26] = [
+    "nve",
+    "b",
     "integrate",
     "transition",
     "ovito",
@@ -32,9 +38,19 @@ const RESERVED_IDS: [&str; 17] = [
     "dy",
     "vx",
     "r",
+    "xi",
     "mag",
     "env",
+    "domain",
+    "macro",
+    "bulk",
+    "boundary",
+    "box",
+    "cell",
 ];
+
+/// Prefixes of ids peribridge makes (`pb_e0`, `peribridge_eval`, …): reserved whole.
+const RESERVED_PREFIXES: [&str; 2] = ["pb_", "peribridge"];
 
 /// LAMMPS's accelerated variants of a style (`langevin/omp`) are the style.
 fn base_style(style: &str) -> &str {
@@ -53,7 +69,11 @@ const ACTING_FIXES: [&str; 10] =
     ["langevin", "temp/berendsen", "temp/rescale", "temp/csvr", "temp/csld", "viscous", "addforce", "momentum", "spring/self", "heat"];
 
 /// `variable` styles with no reach outside LAMMPS (`python`, `getenv`, `file` … are refused).
-const VARIABLE_STYLES: [&str; 8] = ["equal", "vector", "atom", "string", "internal", "format", "index", "delete"];
+/// `format` takes a printf string (refused with every other one, [`no_format`]).
+const VARIABLE_STYLES: [&str; 7] = ["equal", "vector", "atom", "string", "internal", "index", "delete"];
+
+/// `variable` styles whose argument is a formula, in which `%` is the modulo operator.
+const FORMULA_STYLES: [&str; 3] = ["equal", "vector", "atom"];
 
 /// Command words accepted, for the refusal's list.
 const ACCEPTED: &str = "compute, fix, group, region, variable, dump, dump_modify, compute_modify, fix_modify, thermo, thermo_style, thermo_modify, unfix, uncompute, undump";
@@ -157,19 +177,35 @@ fn check_file(field: &str, s: &str, name: &str) -> Result<(), SceneError> {
 }
 
 fn check_id(field: &str, s: &str, id: &str) -> Result<(), SceneError> {
-    if RESERVED_IDS.contains(&id) {
-        return Err(refuse(field, s, format!("the id {id:?} is peribridge's own ({}); choose another", RESERVED_IDS.join(", "))));
+    if RESERVED_IDS.contains(&id) || RESERVED_PREFIXES.iter().any(|p| id.starts_with(p)) {
+        return Err(refuse(
+            field,
+            s,
+            format!(
+                "the id {id:?} is peribridge's own ({}, and every id starting with {}); choose another",
+                RESERVED_IDS.join(", "),
+                RESERVED_PREFIXES.join(" or ")
+            ),
+        ));
     }
     Ok(())
 }
 
-/// `format` strings go to C's printf unchecked (`%s` reads anything, `%n` writes): refused.
+/// LAMMPS hands format strings to C's printf unchecked, where `%s` reads any memory and `%n`
+/// writes it (a SIGSEGV at best): the `format` keyword of fix ave/time, ave/chunk, ave/histo,
+/// ave/correlate, dump_modify and thermo_modify, the `format` style of `variable`. Refused
+/// are the keyword `format` in any command and a `%` in any word, which also covers what
+/// could become a format elsewhere (titles, string variables, a dump's `%` file name). The one
+/// exception is the formula of an `equal`, `vector` or `atom` variable, where `%` is LAMMPS's
+/// modulo operator: the formula is parsed and evaluated, never printed.
 fn no_format(field: &str, s: &str, words: &[String]) -> Result<(), SceneError> {
-    if words.iter().any(|w| w == "format") {
+    let formula = words[0] == "variable" && words.len() > 3 && FORMULA_STYLES.contains(&words[2].as_str());
+    let checked = if formula { &words[..3] } else { words };
+    if checked.iter().any(|w| w == "format" || w.contains('%')) {
         return Err(refuse(
             field,
             s,
-            "format strings are not accepted: LAMMPS hands them to printf unchecked, where a wrong conversion crashes or hangs the run",
+            "format strings and '%' are not accepted (outside an equal, vector or atom variable's formula, where '%' is the modulo): LAMMPS hands them to printf unchecked, where a wrong conversion crashes the run or writes memory",
         ));
     }
     Ok(())
@@ -193,15 +229,17 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
         }
         Ok(())
     };
+    no_format(field, s, &words)?;
+    if words.len() > 1 && ["compute", "fix", "region", "variable", "dump"].contains(&first.as_str()) {
+        check_id(field, s, &words[1])?;
+    }
     let mut cmd = UserCommand { words: words.clone(), acts_on: None, files: Vec::new() };
     match first.as_str() {
         "compute" => {
             at_least(4, "compute ID group style args")?;
-            check_id(field, s, &words[1])?;
         }
         "fix" => {
             at_least(4, "fix ID group style args")?;
-            check_id(field, s, &words[1])?;
             let style = base_style(&words[3]);
             if OBSERVING_FIXES.contains(&style) {
                 for (k, w) in words.iter().enumerate().skip(4) {
@@ -225,6 +263,7 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
                     format!("the group {:?} is peribridge's own ({}): use it, define others", words[1], RESERVED_GROUPS.join(", ")),
                 ));
             }
+            check_id(field, s, &words[1])?;
             if words[2] == "dynamic" {
                 return Err(refuse(field, s, "dynamic groups are not accepted: a fix on one could reach T's atoms after the check"));
             }
@@ -237,7 +276,6 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
         }
         "dump" => {
             at_least(6, "dump ID group style N file args")?;
-            check_id(field, s, &words[1])?;
             if ["image", "movie", "molfile", "h5md", "netcdf", "vtk"].contains(&base_style(&words[3])) {
                 return Err(refuse(field, s, format!("dump style {:?}: text dumps only here (atom, custom, xyz, local, cfg and their gz forms); this one loads a plugin or runs a program", words[3])));
             }
@@ -247,7 +285,6 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
         "dump_modify" | "compute_modify" | "fix_modify" | "unfix" | "uncompute" | "undump" => {
             at_least(2, &format!("{first} ID"))?;
             check_id(field, s, &words[1])?;
-            no_format(field, s, &words)?;
             if first == "dump_modify" && words.iter().any(|w| ["file", "fileper", "nfile"].contains(&w.as_str())) {
                 return Err(refuse(
                     field,
@@ -256,8 +293,7 @@ pub fn read(index: usize, s: &str) -> Result<UserCommand, SceneError> {
                 ));
             }
         }
-        "thermo_modify" => no_format(field, s, &words)?,
-        "region" | "thermo" | "thermo_style" => {}
+        "region" | "thermo" | "thermo_style" | "thermo_modify" => {}
         w => {
             return Err(refuse(
                 field,
@@ -322,9 +358,71 @@ mod tests {
             ("velocity all create 300 1", "[initial]"),
             ("fix p all print 10 \"x\"", "quotes"),
             ("frobnicate", "not among the commands"),
+            ("fix a all ave/time 1 1 1 c_thermo_temp format %s", "printf"),
+            ("fix a all ave/chunk 1 1 1 c format %n", "printf"),
+            ("fix a all ave/time 1 1 1 c_thermo_temp title1 %n", "printf"),
+            ("variable f format v %n", "printf"),
+            ("variable s string %s", "printf"),
+            ("thermo_modify format line %s", "printf"),
+            ("thermo_modify format float %n", "printf"),
+            ("dump_modify mine format line %s", "printf"),
+            ("variable pb_e atom 0.0", "peribridge's own"),
+            ("variable pb_speed atom 0", "peribridge's own"),
+            ("compute pb_umax all reduce max x", "peribridge's own"),
+            ("region pb_x block 0 1 0 1 0 1", "peribridge's own"),
+            ("region domain block 0 1 0 1 0 1", "peribridge's own"),
+            ("group macro id 1", "peribridge's own"),
+            ("fix_modify pb_pe_ref energy yes", "peribridge's own"),
+            ("uncompute pb_du", "peribridge's own"),
+            ("variable peribridge_eval delete", "peribridge's own"),
         ] {
             let e = read(3, s).unwrap_err().to_string();
             assert!(e.contains("lammps.commands[3]") && e.contains(says), "{s}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_percent_is_accepted_as_a_formula_modulo_only() {
+        read(0, "variable every equal step%100").unwrap();
+        read(0, "variable odd atom id%2").unwrap();
+        assert!(read(0, "variable s index a%b").is_err());
+    }
+
+    /// Every id a LAMMPS command in peribridge's sources defines (`"compute pb_du all …"`,
+    /// `"group macro …"`) is refused as a user's: a new internal id cannot be forgotten.
+    #[test]
+    fn every_id_peribridge_issues_is_reserved() {
+        fn sources(dir: &std::path::Path, out: &mut Vec<String>) {
+            for e in std::fs::read_dir(dir).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    sources(&p, out);
+                } else if p.extension().is_some_and(|x| x == "rs") && !p.ends_with("scene/commands.rs") {
+                    out.push(std::fs::read_to_string(&p).unwrap());
+                }
+            }
+        }
+        let mut texts = Vec::new();
+        sources(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src"), &mut texts);
+        let mut found = 0;
+        for text in &texts {
+            for kind in ["compute", "fix", "variable", "dump", "group", "region"] {
+                for (at, _) in text.match_indices(&format!("\"{kind} ")) {
+                    let rest = &text[at + kind.len() + 2..];
+                    let id: String = rest.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+                    // `{name}` and the like: ids from constants, which are listed by value.
+                    if id.is_empty() || RESERVED_GROUPS.contains(&id.as_str()) {
+                        continue;
+                    }
+                    found += 1;
+                    let line = format!("{kind} {id} all {}", if kind == "variable" { "atom 0" } else { "x" });
+                    assert!(check_id("f", &line, &id).is_err(), "{kind} {id}: peribridge defines it, and it is not reserved");
+                }
+            }
+        }
+        assert!(found > 30, "only {found} ids found in the sources");
+        for id in [crate::md::PE_COMPUTE, crate::md::KE_COMPUTE, crate::coupling::ZONE_FIX] {
+            assert!(check_id("f", id, id).is_err(), "{id}");
         }
     }
 }
