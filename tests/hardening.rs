@@ -255,3 +255,69 @@ fn format_strings_and_peribridge_ids_in_user_commands_are_refused() {
         assert!(!tmp.path().join("run").exists());
     }
 }
+
+/// Runs peribridge in `dir` under a watchdog: killed, and the test failed, after 20 s.
+fn peribridge_bounded(dir: &Path, args: &[&str]) -> Output {
+    let mut child = Command::new(BIN)
+        .current_dir(dir)
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed().as_secs() >= 20 {
+            child.kill().unwrap();
+            panic!("{args:?} in {} hung: killed after 20 s", dir.display());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// Files a scene names get the scene file's checks before anything reads them: a structure
+/// (`lattice.read_data`, read for its digest before validation) or a pair table (plain or in
+/// `hybrid/overlay`, opened by LAMMPS in `check`) that is a FIFO hung `check`, `/dev/zero`
+/// filled memory, a file of zero bytes was "valid". Each is refused at once, exit 2.
+#[test]
+fn files_a_scene_names_are_regular_text_files_checked_before_any_read() {
+    let tmp = tempfile::tempdir().unwrap();
+    assert!(Command::new("mkfifo").arg(tmp.path().join("fifo")).status().unwrap().success());
+    std::fs::write(tmp.path().join("zeros"), vec![0u8; 1 << 20]).unwrap();
+    std::fs::write(tmp.path().join("headless"), "LAMMPS data file\n\nno header here\n").unwrap();
+    let wave1d = short_wave1d(0.6, &[]);
+    let analytic = wave1d.lines().find(|l| l.starts_with("analytic = ")).unwrap();
+    let structure = |file: &str| wave1d.replacen("[material]", &format!("read_data = {file:?}\n\n[material]"), 1);
+    let table = |file: &str| {
+        wave1d
+            .replace(analytic, "")
+            .replace("pair_style = \"morse 4.317\"", "pair_style = \"table linear 100\"")
+            .replace("\"* * 0.0965 2.71 2.878\"", &format!("\"* * {file} MORSE\""))
+    };
+    let hybrid = |file: &str| {
+        wave1d
+            .replace(analytic, "")
+            .replace("pair_style = \"morse 4.317\"", "pair_style = \"hybrid/overlay morse 4.317 table linear 100\"")
+            .replace("\"* * 0.0965 2.71 2.878\"", &format!("\"* * morse 0.0965 2.71 2.878\", \"* * table {file} MORSE\""))
+    };
+    let cases: [(&str, &dyn Fn(&str) -> String, &[(&str, &str)]); 3] = [
+        (
+            "lattice.read_data",
+            &structure,
+            &[("fifo", "not a regular file"), ("/dev/zero", "not a regular file"), ("zeros", "NUL"), ("headless", "atoms")],
+        ),
+        ("material.pair_coeff", &table, &[("fifo", "not a regular file"), ("/dev/zero", "not a regular file"), ("zeros", "NUL")]),
+        ("material.pair_coeff", &hybrid, &[("fifo", "not a regular file"), ("zeros", "NUL")]),
+    ];
+    for (field, scene, files) in cases {
+        for (file, why) in files {
+            std::fs::write(tmp.path().join("scene.toml"), scene(file)).unwrap();
+            let out = peribridge_bounded(tmp.path(), &["check", "scene.toml"]);
+            let what = format!("{field} = {file}");
+            assert_refused(&out, field, &what);
+            assert!(String::from_utf8_lossy(&out.stderr).contains(why), "{what}: {}", String::from_utf8_lossy(&out.stderr));
+            assert_nothing_written(tmp.path(), &["fifo", "zeros", "headless"], &what);
+        }
+    }
+}

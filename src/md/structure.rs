@@ -20,7 +20,7 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
     let Some(file) = &scene.lattice.read_data else { return Ok(()) };
     let bad = |why: String| -> anyhow::Error { InputError(format!("lattice.read_data: {file:?} {why}")).into() };
     // Read once here for its digest and its sections; LAMMPS reads it again below.
-    let bytes = std::fs::read(file).ok();
+    let bytes = crate::scene::read_structure(file).ok();
     let now = bytes.as_deref().map(crate::scene::digest);
     if scene.lattice.read_data_digest.is_some() && now != scene.lattice.read_data_digest {
         return Err(bad(format!(

@@ -24,23 +24,63 @@ use crate::peridynamics::Influence;
 pub const MAX_DISPLACEMENT: f64 = 0.5;
 
 /// The bytes of a regular file of at most `cap` bytes. The kind is checked before the file is
-/// opened (opening a FIFO waits for a writer, `/dev/zero` never ends) and again after.
+/// opened (opening a FIFO waits for a writer, `/dev/zero` never ends), the file opened without
+/// blocking (a FIFO put in its place in between does not wait either), and the kind checked
+/// again after.
 pub fn read_regular(path: &Path, cap: u64) -> std::io::Result<Vec<u8>> {
     use std::io::{Error, ErrorKind, Read};
+    use std::os::unix::fs::OpenOptionsExt;
     let not_regular = || Error::new(ErrorKind::InvalidInput, "not a regular file");
-    if !std::fs::metadata(path)?.is_file() {
+    let too_large = || Error::new(ErrorKind::InvalidInput, format!("larger than {cap} bytes"));
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
         return Err(not_regular());
     }
-    let file = std::fs::File::open(path)?;
+    if meta.len() > cap {
+        return Err(too_large());
+    }
+    let file = std::fs::OpenOptions::new().read(true).custom_flags(rustix::fs::OFlags::NONBLOCK.bits() as i32).open(path)?;
     if !file.metadata()?.is_file() {
         return Err(not_regular());
     }
     let mut bytes = Vec::new();
     file.take(cap + 1).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > cap {
-        return Err(Error::new(ErrorKind::InvalidInput, format!("larger than {cap} bytes")));
+        return Err(too_large());
     }
     Ok(bytes)
+}
+
+/// The largest structure (`lattice.read_data`) read: 1 GiB, some 10⁷ atoms at ~80 bytes a
+/// line, beyond what a run of this program sets up in memory.
+pub const MAX_STRUCTURE_BYTES: u64 = 1 << 30;
+
+/// The largest potential or table file read: 256 MiB. LAMMPS's own potentials are at most a
+/// few MB; a pair table of 10⁶ points, far finer than any needs, is ~60 MB.
+pub const MAX_POTENTIAL_BYTES: u64 = 256 << 20;
+
+/// The bytes of a file a scene names and LAMMPS will open (a structure, a potential, a table),
+/// read before LAMMPS or anything else reads it: a regular file of at most `cap` bytes
+/// ([`read_regular`]) that is text (no NUL byte in its first 4 KiB: a file of zero bytes is no
+/// LAMMPS input) and, with `header`, has it as the second word of a line of those 4 KiB after
+/// the first (a data file's `N atoms`; LAMMPS skips the first line).
+pub fn read_scene_file(path: &Path, cap: u64, header: Option<&str>) -> Result<Vec<u8>, String> {
+    let bytes = read_regular(path, cap).map_err(|e| e.to_string())?;
+    let head = &bytes[..bytes.len().min(4096)];
+    if head.contains(&0) {
+        return Err("is not text (it holds NUL bytes)".into());
+    }
+    if let Some(word) = header {
+        if !String::from_utf8_lossy(head).lines().skip(1).any(|l| l.split_whitespace().nth(1) == Some(word)) {
+            return Err(format!("has no LAMMPS data file header (no \"N {word}\" line)"));
+        }
+    }
+    Ok(bytes)
+}
+
+/// The bytes of a structure file ([`read_scene_file`] with the data file's `atoms` line).
+pub fn read_structure(path: &str) -> Result<Vec<u8>, String> {
+    read_scene_file(Path::new(path), MAX_STRUCTURE_BYTES, Some("atoms"))
 }
 
 /// The largest scene file read (bytes).
@@ -272,10 +312,10 @@ pub struct LatticeSpec {
     pub read_data_digest: Option<String>,
 }
 
-/// FNV-1a (64 bits) of a file's bytes, in hex: a fingerprint that stays the same from one
-/// build to the next (std's hasher may not); `None` if the file cannot be read.
+/// FNV-1a (64 bits) of a structure file's bytes, in hex: a fingerprint that stays the same from
+/// one build to the next (std's hasher may not); `None` if [`read_structure`] refuses the file.
 pub fn file_digest(path: &str) -> Option<String> {
-    std::fs::read(path).ok().map(|bytes| digest(&bytes))
+    read_structure(path).ok().map(|bytes| digest(&bytes))
 }
 
 /// FNV-1a (64 bits) of `bytes`, in hex ([`file_digest`]).

@@ -541,10 +541,10 @@ impl Scene {
                 format!("{file:?} is not accepted: a file path without blanks or quotes (LAMMPS reads it as one word)"),
             ));
         }
-        if !std::fs::metadata(file).is_ok_and(|m| m.is_file()) {
+        if let Err(why) = super::read_structure(file) {
             return Err(SceneError::new(
                 FIELD,
-                format!("{file:?} is not a regular file (paths are relative to the working directory, as LAMMPS's are)"),
+                format!("{file:?}: {why}: a LAMMPS data file, a regular text file of at most {} bytes (paths are relative to the working directory, as LAMMPS's are)", super::MAX_STRUCTURE_BYTES),
             ));
         }
         if self.lattice.relax {
@@ -556,23 +556,31 @@ impl Scene {
         Ok(())
     }
 
+    /// Potential and table files named by `pair_coeff` (a hybrid's too) must exist, here or in
+    /// LAMMPS's potentials directory, and pass [`super::read_scene_file`] before LAMMPS opens them.
     fn validate_potential_files(&self) -> Check {
         let style = self.material.pair_style.split_whitespace().next().unwrap_or_default();
-        if !reads_potential_file(style) {
-            return Ok(());
-        }
         for line in &self.material.pair_coeff {
-            let Some(file) = line.split_whitespace().nth(2) else {
-                return Err(SceneError::new(
-                    "material.pair_coeff",
-                    format!("{line:?} names no potential file (pair_style {style} reads one)"),
-                ));
+            let words: Vec<&str> = line.split_whitespace().collect();
+            let Some(k) = file_word(style, &words) else { continue };
+            let Some(file) = words.get(k) else {
+                return Err(SceneError::new("material.pair_coeff", format!("{line:?} names no potential file (its pair style reads one)")));
             };
-            if find_potential_file(file).is_none() {
+            let Some(path) = find_potential_file(file) else {
                 return Err(SceneError::new(
                     "material.pair_coeff",
                     format!(
                         "potential file {file:?} does not exist in the working directory, in $LAMMPS_POTENTIALS or among the potentials of the LAMMPS peribridge was built with"
+                    ),
+                ));
+            };
+            if let Err(why) = super::read_scene_file(&path, super::MAX_POTENTIAL_BYTES, None) {
+                return Err(SceneError::new(
+                    "material.pair_coeff",
+                    format!(
+                        "potential file {}: {why}: a regular text file of at most {} bytes",
+                        path.display(),
+                        super::MAX_POTENTIAL_BYTES
                     ),
                 ));
             }
@@ -589,13 +597,13 @@ impl Scene {
             .iter()
             .map(|line| {
                 let words: Vec<&str> = line.split_whitespace().collect();
-                match (reads_potential_file(style), words.get(2).and_then(|f| find_potential_file(f))) {
-                    (true, Some(path)) => {
+                match file_word(style, &words).and_then(|k| Some((k, find_potential_file(words.get(k)?)?))) {
+                    Some((k, path)) => {
                         let mut w: Vec<String> = words.iter().map(|s| s.to_string()).collect();
-                        w[2] = path.display().to_string();
+                        w[k] = path.display().to_string();
                         w.join(" ")
                     }
-                    _ => line.clone(),
+                    None => line.clone(),
                 }
             })
             .collect()
@@ -948,15 +956,25 @@ fn ordering_name(o: crate::lattice::Ordering) -> String {
     format!("\"{}\"", format!("{o:?}").to_lowercase())
 }
 
-/// Whether `pair_style` reads a potential file named by the third word of `pair_coeff`.
+/// Whether `pair_style` reads a potential (or table) file named by the third word of `pair_coeff`.
 fn reads_potential_file(style: &str) -> bool {
     let base = style.split('/').next().unwrap_or_default();
-    ["eam", "tersoff", "sw", "meam", "bop", "comb", "extep", "polymorphic", "adp", "edip"].contains(&base)
+    ["eam", "tersoff", "sw", "meam", "bop", "comb", "extep", "polymorphic", "adp", "edip", "table"].contains(&base)
 }
 
-/// The first of [`potential_dirs`] that holds `file`.
+/// Which word of the `pair_coeff` line `words` under `pair_style` `style` names a file: the
+/// third, or a hybrid's sub-style's first argument, the fourth.
+fn file_word(style: &str, words: &[&str]) -> Option<usize> {
+    match style.split('/').next() {
+        Some("hybrid") => words.get(2).is_some_and(|sub| reads_potential_file(sub)).then_some(3),
+        _ => reads_potential_file(style).then_some(2),
+    }
+}
+
+/// The first of [`potential_dirs`] where `file` is (of whatever kind: a FIFO is found, and
+/// then refused).
 fn find_potential_file(file: &str) -> Option<std::path::PathBuf> {
-    potential_dirs().into_iter().map(|d| d.join(file)).find(|p| p.is_file())
+    potential_dirs().into_iter().map(|d| d.join(file)).find(|p| std::fs::metadata(p).is_ok())
 }
 
 /// Where LAMMPS looks for potential files: the working directory, `LAMMPS_POTENTIALS`, and the
