@@ -176,6 +176,11 @@ fn input_script(scene: &Scene, g: &Geometry) -> String {
         lines.push("# The scene's [lammps] commands.".into());
         lines.extend(scene.lammps.commands.iter().map(|c| c.split_whitespace().collect::<Vec<_>>().join(" ")));
     }
+    let commands = scene.lammps.read().expect("a loaded scene's commands are valid");
+    if let Some(hold) = md::user::hold_dimension(scene, &commands) {
+        lines.push("# Atoms kept in the scene's dimensions, after every other fix.".into());
+        lines.push(hold.into());
+    }
     lines.extend([
         format!("thermo_style custom {}", THERMO_COLUMNS.join(" ")),
         "thermo_modify format float %.16g".into(),

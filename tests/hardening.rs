@@ -321,3 +321,34 @@ fn files_a_scene_names_are_regular_text_files_checked_before_any_read() {
         }
     }
 }
+
+/// 2-D scenes hold z: a 300 K Langevin bath on A of wave2d-small heated the out-of-plane
+/// motion (⟨vz²⟩ ≈ ½⟨vx²⟩), in the baseline and the coupled run alike, and in `export`'s input.
+/// After 300 steps of the bath every atom of A still has z = 0 and vz = 0.
+#[test]
+fn a_thermostat_in_2d_moves_no_atom_out_of_the_plane() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("configs/wave2d-small.toml")
+        .unwrap()
+        .replace("duration = 2.0", "duration = 0.32")
+        .replace("profiles = [0, 125, 250]", "profiles = [0]");
+    let commands = ["fix hot atomistic langevin 300 300 0.1 1", "dump z atomistic custom 300 z.txt id z vz"];
+    std::fs::write(tmp.path().join("scene.toml"), format!("{text}\n[lammps]\ncommands = {commands:?}\n")).unwrap();
+    for mode in ["baseline", "run"] {
+        let out = peribridge(tmp.path(), &[mode, "scene.toml", "--quiet", "--out", mode]);
+        assert!(out.status.success(), "{mode}: {}", String::from_utf8_lossy(&out.stderr));
+        let dump = std::fs::read_to_string(tmp.path().join(mode).join("z.txt")).unwrap();
+        let frames: Vec<&str> = dump.split("ITEM: TIMESTEP").collect();
+        let last = frames.last().unwrap().split("ITEM: ATOMS id z vz").nth(1).unwrap();
+        let rows: Vec<Vec<f64>> =
+            last.lines().filter(|l| !l.trim().is_empty()).map(|l| l.split_whitespace().map(|w| w.parse().unwrap()).collect()).collect();
+        assert!(rows.len() > 100, "{mode}: {} atoms in the last frame", rows.len());
+        let worst = rows.iter().map(|r| r[1].abs().max(r[2].abs())).fold(0.0, f64::max);
+        assert_eq!(worst, 0.0, "{mode}: an atom of A left the plane (max |z|, |vz| = {worst})");
+    }
+    let out = peribridge(tmp.path(), &["export", "scene.toml", "--out", "export"]);
+    assert!(out.status.success(), "export: {}", String::from_utf8_lossy(&out.stderr));
+    let input = std::fs::read_to_string(tmp.path().join("export/in.lammps")).unwrap();
+    let (bath, hold) = (input.find("langevin").unwrap(), input.find("enforce2d").expect("export's in.lammps holds no z"));
+    assert!(hold > bath, "enforce2d must come after the bath");
+}

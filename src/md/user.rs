@@ -23,9 +23,8 @@ pub fn define_groups(lmp: &mut Lammps, atomistic: &[Tag], transition: &[Tag]) ->
 
 /// Issues `lammps.commands` in order, after the set-up and before the first step. Then, once
 /// no later `group` command can add to them, every force- or velocity-changing fix's group is
-/// checked to hold atoms of A only. In 1-D such a fix's kicks across the chain (a Langevin
-/// bath's random force has y and z parts) are zeroed by a `setforce NULL 0 0` after it, as the
-/// chain's own forces are. On a run resumed at MD step `resumed_at`, averages written to a file
+/// checked to hold atoms of A only; then [`hold_dimension`] keeps the atoms in the scene's
+/// dimensions. On a run resumed at MD step `resumed_at`, averages written to a file
 /// append to it (`append` for `file`; rows after the checkpoint repeat), and once every command
 /// is accepted each dump gets `first no` (its first frame was written by the original run) and
 /// a dump of one file `append yes`, after its text frames from that step on are cut
@@ -63,8 +62,8 @@ pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed_at: Option<u
             .into());
         }
     }
-    if scene.lattice.kind == LatticeKind::Chain && commands.iter().any(|c| c.acts_on.is_some()) {
-        lmp.command("fix chain1d all setforce NULL 0.0 0.0")?;
+    if let Some(hold) = hold_dimension(scene, &commands) {
+        lmp.command(hold)?;
     }
     if let Some(step) = resumed_at {
         // Every file checked before any is cut: a refused resume changes none.
@@ -87,6 +86,18 @@ pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed_at: Option<u
         }
     }
     Ok(())
+}
+
+/// The fix that keeps the atoms in the scene's dimensions, issued after the user's commands so
+/// that it acts after their fixes: in 2-D `fix enforce2d` on every atom (LAMMPS's `dimension 2`
+/// alone integrates z, and a Langevin bath's random force heats it), in 1-D a `setforce NULL 0
+/// 0` once a user's fix acts (the chain's own forces are along x). `export` writes the same.
+pub fn hold_dimension(scene: &Scene, commands: &[crate::scene::UserCommand]) -> Option<&'static str> {
+    match scene.lattice.kind {
+        LatticeKind::Chain => commands.iter().any(|c| c.acts_on.is_some()).then_some("fix chain1d all setforce NULL 0.0 0.0"),
+        LatticeKind::Triangular => Some("fix pb_2d all enforce2d"),
+        _ => None,
+    }
 }
 
 /// Where to cut a one-file dump to resume at MD step `step`, and what to tell the user.
