@@ -592,9 +592,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 None => println!("{}: valid (no analytic potential to check)", scene.display()),
             }
-            // Reported, not refused: `check` validates the scene, `baseline` and `run` refuse.
+            // Reported, not refused (`baseline` may run it), through `run`'s own refusals.
             if !s.is_pure_pd() {
-                match peribridge::run::coupled::check_coupled(&s) {
+                match peribridge::run::validate(&s) {
                     Ok(()) => println!("coupled run: accepted (`peribridge run`)"),
                     Err(e) => println!("coupled run: `peribridge run` refuses it ({e:#}); `peribridge baseline` runs it as pure MD"),
                 }

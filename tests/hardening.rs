@@ -352,3 +352,27 @@ fn a_thermostat_in_2d_moves_no_atom_out_of_the_plane() {
     let (bath, hold) = (input.find("langevin").unwrap(), input.find("enforce2d").expect("export's in.lammps holds no z"));
     assert!(hold > bath, "enforce2d must come after the bath");
 }
+
+/// `check` said "coupled run: accepted" for scenes `run` refuses (a pulse cut off at 1e-300 Å,
+/// a dump every MD step, a [peridynamics] stabilization in 2-D): it reports run's own refusal,
+/// word for word, through the same validation.
+#[test]
+fn check_reports_what_run_refuses_in_runs_words() {
+    let text = std::fs::read_to_string("configs/wave2d-small.toml").unwrap();
+    let scenes = [
+        text.replace("cutoff = 48.0", "cutoff = 1e-300"),
+        text.replace("energy_interval = 0.04", "energy_interval = 0.04\ndump_every = 1"),
+        format!("{text}\n[peridynamics]\nstabilization = 0.5\n"),
+    ];
+    for scene in scenes {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(tmp.path().join("scene.toml"), &scene).unwrap();
+        let run = peribridge(tmp.path(), &["run", "scene.toml", "--quiet", "--out", "run"]);
+        assert_eq!(run.status.code(), Some(2));
+        let refusal = String::from_utf8_lossy(&run.stderr).trim().trim_start_matches("peribridge: error: ").to_string();
+        let check = peribridge(tmp.path(), &["check", "scene.toml"]);
+        let said = String::from_utf8_lossy(&check.stdout).to_string() + &String::from_utf8_lossy(&check.stderr);
+        assert!(!said.contains("coupled run: accepted") && said.contains(&refusal), "check: {said}\nrun: {refusal}");
+        assert_nothing_written(tmp.path(), &[], "check");
+    }
+}

@@ -544,7 +544,7 @@ impl Scene {
         if let Err(why) = super::read_structure(file) {
             return Err(SceneError::new(
                 FIELD,
-                format!("{file:?}: {why}: a LAMMPS data file, a regular text file of at most {} bytes (paths are relative to the working directory, as LAMMPS's are)", super::MAX_STRUCTURE_BYTES),
+                format!("{file:?} is not a regular file of at most {} bytes holding a LAMMPS data file: it {why} (paths are relative to the working directory, as LAMMPS's are)", super::MAX_STRUCTURE_BYTES),
             ));
         }
         if self.lattice.relax {

@@ -34,6 +34,17 @@ pub fn check_coupled(scene: &Scene) -> Result<()> {
             ),
         ));
     }
+    let every = scene.energy_every();
+    if !every.is_multiple_of(scene.md_steps_per_macro()) {
+        return Err(input(
+            "output.energy_interval",
+            format!(
+                "{} ps is not a multiple of time.macro_step = {} ps: a coupled run samples M's energy at macro steps",
+                every as f64 * scene.time.md_step,
+                scene.time.macro_step
+            ),
+        ));
+    }
     if scene.peridynamics.horizon != 1.0 {
         return Err(input(
             "peridynamics.horizon",

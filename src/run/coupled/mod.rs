@@ -31,7 +31,6 @@ use crate::run::checkpoint::{self, Checkpoint, Expected, SceneSource, CHECKPOINT
 use crate::run::Outcome;
 use crate::scene::{Geometry, Region, Scene};
 use crate::tensor::V3;
-use checks::input;
 use setup::mass_types;
 
 impl Coupled {
@@ -41,17 +40,6 @@ impl Coupled {
     pub fn new(scene: &Scene, geometry: Geometry, u0: &[V3], v0: &[V3], force: bool) -> Result<Self> {
         check_coupled(scene)?;
         md::check_md_step(scene, force)?;
-        let every = scene.energy_every();
-        if !every.is_multiple_of(scene.md_steps_per_macro()) {
-            return Err(input(
-                "output.energy_interval",
-                format!(
-                    "{} ps is not a multiple of time.macro_step = {} ps: a coupled run samples M's energy at macro steps",
-                    every as f64 * scene.time.md_step,
-                    scene.time.macro_step
-                ),
-            ));
-        }
         let parts = match geometry.lattice.chain() {
             Some(chain) => chain::parts(chain, scene, &geometry, u0, v0, force)?,
             None => plane::parts(scene, &geometry, u0, v0, force)?,
