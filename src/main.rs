@@ -662,11 +662,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 None => println!("{}: valid (no analytic potential to check)", scene.display()),
             }
-            // Reported, not refused: `check` validates the scene, `baseline` and `run` refuse.
-            if !s.is_pure_pd() {
-                match peribridge::run::coupled::check_coupled(&s) {
-                    Ok(()) => println!("coupled run: accepted (`peribridge run`)"),
-                    Err(e) => println!("coupled run: `peribridge run` refuses it ({e:#}); `peribridge baseline` runs it as pure MD"),
+            // Through each mode's own refusals: refused if both refuse it, reported otherwise.
+            let run = if s.is_pure_pd() { "pure PD" } else { "coupled run" };
+            match (peribridge::run::validate(&s), peribridge::baseline::validate(&s)) {
+                (Err(r), Err(b)) if format!("{r:#}") == format!("{b:#}") => return Err(r),
+                (Err(r), Err(b)) => {
+                    return Err(InputError(format!("`peribridge run` refuses it: {r:#}; `peribridge baseline` refuses it: {b:#}")).into())
+                }
+                (r, b) => {
+                    match r {
+                        Ok(()) => println!("{run}: accepted (`peribridge run`)"),
+                        Err(e) => println!("{run}: `peribridge run` refuses it ({e:#})"),
+                    }
+                    match b {
+                        Ok(()) => println!("pure-MD baseline: accepted (`peribridge baseline`)"),
+                        Err(e) => println!("pure-MD baseline: `peribridge baseline` refuses it ({e:#})"),
+                    }
                 }
             }
             if let Some(limit) = peribridge::md::check_md_step(&s, true)? {

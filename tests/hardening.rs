@@ -215,3 +215,167 @@ fn an_initial_condition_that_moves_nothing_is_refused() {
         assert_nothing_written(tmp.path(), &[], args[0]);
     }
 }
+
+/// A format string (`%s` reads memory, `%n` writes it; LAMMPS crashed with SIGSEGV) and an id
+/// of peribridge's own (`variable pb_e atom 0.0` zeroed every energy under mpirun) in
+/// `[lammps] commands` are refused by every mode, and by a resume from a checkpoint whose
+/// stored scene carries them.
+#[test]
+fn format_strings_and_peribridge_ids_in_user_commands_are_refused() {
+    let commands = [
+        "fix a all ave/time 1 1 1 c_thermo_temp format %s",
+        "fix a all ave/time 1 1 1 c_thermo_temp title1 %n",
+        "variable f format v %n",
+        "thermo_modify format line %s",
+        "variable pb_e atom 0.0",
+        "variable pb_speed atom 0",
+        "compute pb_umax all reduce max x",
+        "region pb_x block 0 1 0 1 0 1",
+    ];
+    for command in commands {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(tmp.path().join("scene.toml"), format!("{}\n[lammps]\ncommands = [{command:?}]\n", short_wave1d(0.6, &[]))).unwrap();
+        for args in [
+            &["check", "scene.toml"][..],
+            &["baseline", "scene.toml", "--quiet"],
+            &["run", "scene.toml", "--quiet"],
+            &["export", "scene.toml", "--out", "x"],
+        ] {
+            let what = format!("{} with {command:?}", args[0]);
+            assert_refused(&peribridge(tmp.path(), args), "lammps.commands[0]", &what);
+            assert_nothing_written(tmp.path(), &[], &what);
+        }
+        let partial = tmp.path().join(".run.partial");
+        std::fs::create_dir(&partial).unwrap();
+        let scene = peribridge::scene::Scene::parse(&short_wave1d(0.6, &[])).unwrap();
+        let mut value = serde_json::json!({ "version": peribridge::run::checkpoint::CHECKPOINT_VERSION, "scene": scene });
+        value["scene"]["lammps"] = serde_json::json!({ "commands": [command] });
+        std::fs::write(partial.join("checkpoint.json"), value.to_string()).unwrap();
+        assert_refused(&peribridge(tmp.path(), &["run", "--resume", "run", "--quiet"]), "lammps.commands[0]", "run --resume");
+        assert!(!tmp.path().join("run").exists());
+    }
+}
+
+/// Runs peribridge in `dir` under a watchdog: killed, and the test failed, after 20 s.
+fn peribridge_bounded(dir: &Path, args: &[&str]) -> Output {
+    let mut child = Command::new(BIN)
+        .current_dir(dir)
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed().as_secs() >= 20 {
+            child.kill().unwrap();
+            panic!("{args:?} in {} hung: killed after 20 s", dir.display());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// Files a scene names get the scene file's checks before anything reads them: a structure
+/// (`lattice.read_data`, read for its digest before validation) or a pair table (plain or in
+/// `hybrid/overlay`, opened by LAMMPS in `check`) that is a FIFO hung `check`, `/dev/zero`
+/// filled memory, a file of zero bytes was "valid". Each is refused at once, exit 2.
+#[test]
+fn files_a_scene_names_are_regular_text_files_checked_before_any_read() {
+    let tmp = tempfile::tempdir().unwrap();
+    assert!(Command::new("mkfifo").arg(tmp.path().join("fifo")).status().unwrap().success());
+    std::fs::write(tmp.path().join("zeros"), vec![0u8; 1 << 20]).unwrap();
+    std::fs::write(tmp.path().join("headless"), "LAMMPS data file\n\nno header here\n").unwrap();
+    let wave1d = short_wave1d(0.6, &[]);
+    let analytic = wave1d.lines().find(|l| l.starts_with("analytic = ")).unwrap();
+    let structure = |file: &str| wave1d.replacen("[material]", &format!("read_data = {file:?}\n\n[material]"), 1);
+    let table = |file: &str| {
+        wave1d
+            .replace(analytic, "")
+            .replace("pair_style = \"morse 4.317\"", "pair_style = \"table linear 100\"")
+            .replace("\"* * 0.0965 2.71 2.878\"", &format!("\"* * {file} MORSE\""))
+    };
+    let hybrid = |file: &str| {
+        wave1d
+            .replace(analytic, "")
+            .replace("pair_style = \"morse 4.317\"", "pair_style = \"hybrid/overlay morse 4.317 table linear 100\"")
+            .replace("\"* * 0.0965 2.71 2.878\"", &format!("\"* * morse 0.0965 2.71 2.878\", \"* * table {file} MORSE\""))
+    };
+    let cases: [(&str, &dyn Fn(&str) -> String, &[(&str, &str)]); 3] = [
+        (
+            "lattice.read_data",
+            &structure,
+            &[("fifo", "not a regular file"), ("/dev/zero", "not a regular file"), ("zeros", "NUL"), ("headless", "atoms")],
+        ),
+        ("material.pair_coeff", &table, &[("fifo", "not a regular file"), ("/dev/zero", "not a regular file"), ("zeros", "NUL")]),
+        ("material.pair_coeff", &hybrid, &[("fifo", "not a regular file"), ("zeros", "NUL")]),
+    ];
+    for (field, scene, files) in cases {
+        for (file, why) in files {
+            std::fs::write(tmp.path().join("scene.toml"), scene(file)).unwrap();
+            let out = peribridge_bounded(tmp.path(), &["check", "scene.toml"]);
+            let what = format!("{field} = {file}");
+            assert_refused(&out, field, &what);
+            assert!(String::from_utf8_lossy(&out.stderr).contains(why), "{what}: {}", String::from_utf8_lossy(&out.stderr));
+            assert_nothing_written(tmp.path(), &["fifo", "zeros", "headless"], &what);
+        }
+    }
+}
+
+/// 2-D scenes hold z: a 300 K Langevin bath on A of wave2d-small heated the out-of-plane
+/// motion (⟨vz²⟩ ≈ ½⟨vx²⟩), in the baseline and the coupled run alike, and in `export`'s input.
+/// After 300 steps of the bath every atom of A still has z = 0 and vz = 0.
+#[test]
+fn a_thermostat_in_2d_moves_no_atom_out_of_the_plane() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("configs/wave2d-small.toml")
+        .unwrap()
+        .replace("duration = 2.0", "duration = 0.32")
+        .replace("profiles = [0, 125, 250]", "profiles = [0]");
+    let commands = ["fix hot atomistic langevin 300 300 0.1 1", "dump z atomistic custom 300 z.txt id z vz"];
+    std::fs::write(tmp.path().join("scene.toml"), format!("{text}\n[lammps]\ncommands = {commands:?}\n")).unwrap();
+    for mode in ["baseline", "run"] {
+        let out = peribridge(tmp.path(), &[mode, "scene.toml", "--quiet", "--out", mode]);
+        assert!(out.status.success(), "{mode}: {}", String::from_utf8_lossy(&out.stderr));
+        let dump = std::fs::read_to_string(tmp.path().join(mode).join("z.txt")).unwrap();
+        let frames: Vec<&str> = dump.split("ITEM: TIMESTEP").collect();
+        let last = frames.last().unwrap().split("ITEM: ATOMS id z vz").nth(1).unwrap();
+        let rows: Vec<Vec<f64>> =
+            last.lines().filter(|l| !l.trim().is_empty()).map(|l| l.split_whitespace().map(|w| w.parse().unwrap()).collect()).collect();
+        assert!(rows.len() > 100, "{mode}: {} atoms in the last frame", rows.len());
+        let worst = rows.iter().map(|r| r[1].abs().max(r[2].abs())).fold(0.0, f64::max);
+        assert_eq!(worst, 0.0, "{mode}: an atom of A left the plane (max |z|, |vz| = {worst})");
+    }
+    let out = peribridge(tmp.path(), &["export", "scene.toml", "--out", "export"]);
+    assert!(out.status.success(), "export: {}", String::from_utf8_lossy(&out.stderr));
+    let input = std::fs::read_to_string(tmp.path().join("export/in.lammps")).unwrap();
+    let (bath, hold) = (input.find("langevin").unwrap(), input.find("enforce2d").expect("export's in.lammps holds no z"));
+    assert!(hold > bath, "enforce2d must come after the bath");
+}
+
+/// `check` said "coupled run: accepted" for scenes `run` refuses (a pulse cut off at 1e-300 Å,
+/// a dump every MD step, a [peridynamics] stabilization in 2-D): it reports run's own refusal,
+/// word for word, through the same validation, and refuses (exit 2) what the baseline refuses
+/// too (the pulse that displaces no site), where it said "`peribridge baseline` runs it".
+#[test]
+fn check_reports_what_run_refuses_in_runs_words() {
+    let text = std::fs::read_to_string("configs/wave2d-small.toml").unwrap();
+    let scenes = [
+        (text.replace("cutoff = 48.0", "cutoff = 1e-300"), 2),
+        (text.replace("energy_interval = 0.04", "energy_interval = 0.04\ndump_every = 1"), 0),
+        (format!("{text}\n[peridynamics]\nstabilization = 0.5\n"), 0),
+    ];
+    for (scene, code) in scenes {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(tmp.path().join("scene.toml"), &scene).unwrap();
+        let run = peribridge(tmp.path(), &["run", "scene.toml", "--quiet", "--out", "run"]);
+        assert_eq!(run.status.code(), Some(2));
+        let refusal = String::from_utf8_lossy(&run.stderr).trim().trim_start_matches("peribridge: error: ").to_string();
+        let check = peribridge(tmp.path(), &["check", "scene.toml"]);
+        let said = String::from_utf8_lossy(&check.stdout).to_string() + &String::from_utf8_lossy(&check.stderr);
+        assert!(!said.contains("coupled run: accepted") && said.contains(&refusal), "check: {said}\nrun: {refusal}");
+        assert_eq!(check.status.code(), Some(code), "check: {said}");
+        assert_eq!(said.contains("pure-MD baseline: accepted"), code == 0, "check: {said}");
+        assert_nothing_written(tmp.path(), &[], "check");
+    }
+}

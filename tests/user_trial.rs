@@ -160,6 +160,8 @@ fn an_atom_off_its_site_in_a_couples_and_in_t_is_refused() {
         std::fs::write(tmp.path().join(format!("{name}.data")), moved).unwrap();
         let own = with(&scene, "a0 = 2.878", &format!("a0 = 2.878\nread_data = \"{name}.data\""));
         std::fs::write(tmp.path().join(format!("{name}.toml")), own).unwrap();
+        let check = peribridge(tmp.path(), &["check", &format!("{name}.toml")]);
+        assert!(check.status.success() && String::from_utf8_lossy(&check.stdout).contains("coupled run: accepted"), "{}", stderr(&check));
         let out = peribridge(tmp.path(), &["run", &format!("{name}.toml"), "--quiet", "--out", &format!("run-{name}")]);
         if ok {
             assert!(out.status.success(), "an off-site atom in A: {}", stderr(&out));
@@ -167,5 +169,19 @@ fn an_atom_off_its_site_in_a_couples_and_in_t_is_refused() {
             assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
             assert!(stderr(&out).contains("lattice.read_data") && stderr(&out).contains("T's atom"), "{}", stderr(&out));
         }
+    }
+    // A vacancy: refused by run and baseline alike, so by check too, with their message.
+    let atoms = geometry.sites.len();
+    let vacancy: String = data
+        .lines()
+        .filter(|l| !l.starts_with(&format!("{} 1 ", in_a + 1)))
+        .map(|l| l.replace(&format!("{atoms} atoms"), &format!("{} atoms", atoms - 1)) + "\n")
+        .collect();
+    std::fs::write(tmp.path().join("vacancy.data"), vacancy).unwrap();
+    std::fs::write(tmp.path().join("vacancy.toml"), with(&scene, "a0 = 2.878", "a0 = 2.878\nread_data = \"vacancy.data\"")).unwrap();
+    for cmd in ["check", "run", "baseline"] {
+        let out = peribridge(tmp.path(), &[cmd, "vacancy.toml", "--quiet"][..if cmd == "check" { 2 } else { 3 }]);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {}", stderr(&out));
+        assert!(stderr(&out).contains("lattice.read_data") && stderr(&out).contains("vacancies"), "{cmd}: {}", stderr(&out));
     }
 }
