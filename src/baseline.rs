@@ -1,4 +1,4 @@
-//! The pure-MD baseline of a scene (DESIGN.md section 4): the whole domain atomistic in LAMMPS,
+//! The pure-MD baseline of a scene (docs/design.md section 4): the whole domain atomistic in LAMMPS,
 //! with the scene's potential, time step and initial condition, and the same diagnostics as a
 //! coupled run, coarse-grained to the PD cells.
 

@@ -1,5 +1,5 @@
 //! `peribridge compare RUN BASELINE`: the macro error e_M = ‖u_M − ū_MD‖₂ / ‖ū_MD‖₂ of a run
-//! against its pure-MD baseline at every common output step (DESIGN.md section 4), ū_MD being
+//! against its pure-MD baseline at every common output step (docs/design.md section 4), ū_MD being
 //! the baseline's displacement averaged over the atoms of each PD cell (2-D: both components,
 //! over M's points of `field_<step>_macro.csv` against the baseline's `field_<step>.csv`). The result goes into
 //! the run's `summary.json` (`metrics.macro_error`, keyed by macro step). Where the baseline's

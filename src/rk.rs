@@ -1,4 +1,4 @@
-//! `peribridge rk SCENE`: the spectral reflection sweep (DESIGN.md section 4, wavepacket1d).
+//! `peribridge rk SCENE`: the spectral reflection sweep (docs/design.md section 4, wavepacket1d).
 //! For each k h a narrow-band packet u = A e^{−(x−x₀)²/2s²} cos(k(x−x₀)) starts in A moving
 //! toward T with the MD chain's group velocity v_g(k); the run stops when its rear has crossed
 //! the T | M interface, which is also when the front of its reflection could first reach A's

@@ -1,4 +1,4 @@
-//! `peribridge sweep SCENE --vary KEY=V1,V2,…`: the speed–accuracy chart of DESIGN.md section 5.
+//! `peribridge sweep SCENE --vary KEY=V1,V2,…`: the speed–accuracy chart of docs/design.md section 5.
 //! Every combination of the varied scene keys is run (coupled, or pure PD when it has no atoms)
 //! and compared with its own pure-MD baseline (one baseline per distinct MD scene, shared by
 //! variants that differ only in what the baseline does not see: filter, join, PD and transition
@@ -185,7 +185,7 @@ pub fn variants(base: &str, variations: &[Variation]) -> Result<Vec<Variant>> {
 
 /// Makes every variant's domain the base scene's (1-D, `one_sided`): `regions.macro_points`
 /// takes up any change in the atoms of A and T, so that the errors of the variants compare
-/// (DESIGN.md section 4: A and the domain end fixed).
+/// (docs/design.md section 4: A and the domain end fixed).
 pub fn keep_domain(base: &Scene, variants: &mut [Variant]) -> Result<()> {
     let n0 = base.geometry().sites.len() as i64;
     for (k, v) in variants.iter_mut().enumerate() {

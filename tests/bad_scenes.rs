@@ -47,7 +47,7 @@ fn shipped_configs_load() {
         let s = Scene::load(Path::new(p)).unwrap_or_else(|e| panic!("{p}: {e}"));
         let g = s.geometry();
         match s.name.as_str() {
-            // DESIGN.md section 4: 475 + 25 atoms, 150 PD points of 5 atoms.
+            // docs/design.md section 4: 475 + 25 atoms, 150 PD points of 5 atoms.
             "wave1d-paperfilter" => {
                 assert_eq!(g.region_counts(), [475, 25, 750]);
                 assert!((g.sites[474].x[0] - 1364.2).abs() < 0.1 && g.sites[1249].x[0] < 3598.0);

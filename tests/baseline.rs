@@ -19,7 +19,7 @@ const D: f64 = 0.0965;
 const A: f64 = 2.71;
 const A0: f64 = 2.878;
 const M: f64 = 26.98;
-/// eV/Å/(g/mol) in Å/ps² (DESIGN.md section 2).
+/// eV/Å/(g/mol) in Å/ps² (docs/design.md section 2).
 const EV_A_AMU: f64 = 9648.533;
 
 #[test]
@@ -39,7 +39,7 @@ fn wave1d_baseline_speed_energy_and_residual() {
     // highest band (ω ≈ 4 rad/ps); 1e-5 is the bound.
     assert!(metric(summary, "energy_drift") < 1e-5, "drift {}", metric(summary, "energy_drift"));
 
-    // At 30 ps the pulse's own tail is still in A (2.3e-4 per DESIGN.md); no reflection exists.
+    // At 30 ps the pulse's own tail is still in A (2.3e-4 docs/design.md section 4); no reflection exists.
     let res = summary["metrics"]["residual_energy_at"]["30"].as_f64().unwrap();
     assert!(res < 1e-3 && res > 1e-5, "residual {res}");
 

@@ -199,7 +199,7 @@ fn uniform_strain_puts_no_force_on_any_atom_cell_or_point() {
 
 #[test]
 fn the_traction_join_loads_the_last_cell_under_uniform_strain() {
-    // DESIGN.md: a traction on r_α alone does no work on φ_α (Eqs. 9, 14), so a loaded cell
+    // docs/design.md section 2: a traction on r_α alone does no work on φ_α (Eqs. 9, 14), so a loaded cell
     // face contracts. Under uniform strain T's last atom lacks its right bond (−P) and the
     // traction P is spread over the cell's five atoms: that atom keeps −0.8 P, which no other
     // force balances; M's side has no ghost force.
@@ -295,7 +295,7 @@ fn wave1d_leaves_no_more_in_a_than_pure_md_and_matches_it_in_m() {
 
 #[test]
 fn the_papers_joins_conserve_or_pass_the_patch_test_but_not_both() {
-    // DESIGN.md's measured facts, against this code: over wave1d-nofilter's 50 ps (one time
+    // The measured facts of docs/design.md section 2, against this code: over wave1d-nofilter's 50 ps (one time
     // step for all, so that Verlet's own fluctuation is 2e-6) the traction join conserves the
     // energy like the bond (≤ 1e-5; its ghost force is the previous test) and the displacement
     // join, which passes the patch test, does not: it changes the total by percents.

@@ -1058,7 +1058,7 @@ fn packet(kh: f64, theta: f64, native_masses: bool) -> Packet {
 /// and 3a0): at kh = 0.5 their longitudinal phase speeds differ by ~0.8 %, whose impedance
 /// step alone reflects ~2e-5, and the 1-D junction (docs/coupling.md) reflects 2.9e-4. The
 /// bound, 1 % at kh ≈ 0.5, is 30× that: generous, yet a join with ghost forces or wrong
-/// weights (R ~ (kh)² of its ghost stress, DESIGN.md) would exceed it. kh ≈ 0.9 is reported.
+/// weights (R ~ (kh)² of its ghost stress, docs/design.md section 2) would exceed it. kh ≈ 0.9 is reported.
 /// Native masses (m, 9m) instead of lumped ones are reported for comparison.
 #[test]
 fn plane_packets_cross_the_join() {

@@ -381,7 +381,7 @@ fn graded_chain(g: f64) -> PdBody {
 }
 
 /// The end weights: ½ on the end point of a uniform chain (the coupled run's interface point,
-/// DESIGN.md), and on a graded chain those that keep the patch test — under u = ε X every point
+/// docs/design.md section 2), and on a graded chain those that keep the patch test — under u = ε X every point
 /// but the end (which the interface bond's tension P balances) and the free far end feels no
 /// force (≤ 1e-10 P), at G = 1 and 4/3 — and that make it, at G = 1, the local chain of springs
 /// E/s between neighbours s apart: its energy for a random small displacement (the free far

@@ -1,5 +1,5 @@
 //! `peribridge bench coupling`: the coupled run's cost against LAMMPS alone, both timed in the
-//! same process (DESIGN.md section 4, "cost"; issue item 6).
+//! same process (docs/design.md section 4, "cost"; issue item 6).
 //! 1. The coupled wave1d (seconds per MD step inside LAMMPS's `run`, callback included) against
 //!    a plain LAMMPS run of the same atoms (A ∪ T) under `fix nve`, same steps, same chunks,
 //!    the two interleaved chunk by chunk.

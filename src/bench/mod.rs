@@ -1,5 +1,5 @@
 //! `peribridge bench …`: speed and memory measured against a yardstick run in the same process
-//! (DESIGN.md section 7 gives the figures these replace).
+//! (docs/design.md section 5).
 
 pub mod coupling;
 pub mod material;

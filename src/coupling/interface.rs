@@ -1,4 +1,4 @@
-//! The T ↔ M interface bond (DESIGN.md, "Coupling T ↔ M"): one bond from the last transition
+//! The T ↔ M interface bond (docs/design.md section 2): one bond from the last transition
 //! atom to the first PD point whose energy is the Cauchy–Born energy of the gap,
 //! E = (d/a0) φ(a0 ℓ/d) (d the reference distance, ℓ the current one): the chain of d/a0 bonds
 //! the gap stands for, stretched uniformly. Under a uniform strain its tension is φ'(a0(1 + ε)),

@@ -1,4 +1,4 @@
-//! The coupled step (DESIGN.md section 1): LAMMPS integrates A with `fix nve` and computes the
+//! The coupled step (docs/design.md section 1): LAMMPS integrates A with `fix nve` and computes the
 //! forces on every atom; a `fix external … pf/callback` on T hands the total forces of T's atoms
 //! to the [`zone::TransitionZone`], which advances the supercells and writes their atoms back.
 //! Free single-rate cells are exactly MD, so LAMMPS's `fix nve` integrates them too; the zone

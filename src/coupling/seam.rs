@@ -1,5 +1,5 @@
 //! The 2-D join of the atoms (A ∪ T) and the macro region M: a seam of linear Cauchy–Born
-//! triangles (derivation: `docs/join2d.md`; DESIGN.md section 4, "Joins in 2-D/3-D").
+//! triangles (derivation: `docs/join2d.md`; docs/design.md section 2, "The T ↔ M join").
 //!
 //! For a nearest-neighbour pair potential on the triangular lattice, a lattice triangle whose
 //! three bonds count at half weight has the energy A_tri W(F) of the Cauchy–Born density

@@ -2,8 +2,8 @@
 //! forces. Free single-rate cells are exactly MD, and LAMMPS's `fix nve` integrates them; the
 //! zone integrates the others ("own" cells: multi-rate, frozen, Gear) in the cell variables.
 //! At every `post_force` it reads the total forces of its own atoms, finishes their
-//! velocity-Verlet step, starts the next one and writes the new positions back (DESIGN.md
-//! section 1, "The step"): at step n the forces are f(x^n); the zone sets
+//! velocity-Verlet step, starts the next one and writes the new positions back (docs/design.md
+//! section 1): at step n the forces are f(x^n); the zone sets
 //! v^n = v^{n−½} + ½Δt a^n, v^{n+½} = v^n + ½Δt a^n, x^{n+1} = x^n + Δt v^{n+½}, all in the
 //! cell variables r, φ, S, and LAMMPS computes f(x^{n+1}) at step n+1 with A moved by `fix nve`.
 //! The cell the T ↔ M join touches is read every step whoever integrates it.

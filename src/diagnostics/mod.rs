@@ -1,5 +1,5 @@
 //! Diagnostics of a run: region energies (half-bond split, relative to the perfect lattice),
-//! coarse-grained displacements on the PD cells, and the wave speed (DESIGN.md section 4).
+//! coarse-grained displacements on the PD cells, and the wave speed (docs/design.md section 4).
 
 use serde::Serialize;
 

@@ -1,5 +1,5 @@
 //! The absorber of the transition zone: it removes what the macro region cannot carry and
-//! leaves what it can (DESIGN.md section 2, "The filter"). The paper's filter (frozen S_i,
+//! leaves what it can (docs/design.md section 2, "The filter"). The paper's filter (frozen S_i,
 //! Eq. 26) is a conservative constraint and releases nothing; damping Ṡ_i inside 5-atom cells
 //! is not selective. This is a "stadium" damper on the velocity left over after projecting the
 //! atom velocities onto a smooth coarse field: a least-squares quintic B-spline with knots

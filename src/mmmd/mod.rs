@@ -1,5 +1,5 @@
 //! Multiscale micromorphic MD (MMMD) supercells of the transition zone (Sec. 2.1, Eqs. 1,
-//! 12–18; DESIGN.md section 2, "MMMD transition cell").
+//! 12–18; docs/design.md section 2, "MMMD supercells").
 //!
 //! A cell's atoms sit at x_i = r + φ S_i. As printed, the paper's decomposition is redundant
 //! and its equations count the mean and affine forces twice. Here the two constraints that make

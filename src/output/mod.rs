@@ -1,4 +1,4 @@
-//! Run directories (DESIGN.md section 6): written under a temporary name beside the target and
+//! Run directories (docs/design.md section 6): written under a temporary name beside the target and
 //! renamed when complete, so a failed or killed run leaves no half-written outputs.
 //!
 //! Beside a target `<parent>/<name>` live, all hidden:

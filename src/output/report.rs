@@ -1,4 +1,4 @@
-//! The parts of a run directory every mode writes the same way (DESIGN.md section 6): the
+//! The parts of a run directory every mode writes the same way (docs/design.md section 6): the
 //! energy table and plot, 1-D profile plots, and the summary's header.
 
 use anyhow::Result;

@@ -250,7 +250,7 @@ impl PdBody {
 
     /// Weights point `a`'s energy term w V_a W(F_a) (and its stabilisation): the coupled run puts
     /// ½ on the PD end point of the T ↔ M interface, whose other half the interface bond carries
-    /// (DESIGN.md, "Coupling T ↔ M"). F, K and the neighbours' weights are unchanged.
+    /// (docs/design.md section 2). F, K and the neighbours' weights are unchanged.
     pub fn set_energy_weight(&mut self, a: usize, w: f64) {
         self.stab[a] *= w / self.weight[a];
         self.weight[a] = w;
@@ -266,7 +266,7 @@ impl PdBody {
     /// αβ of length s gets w_α c_αβ s² K_α⁻¹ + w_β c_βα s² K_β⁻¹ = A s, A s being the bond's
     /// share of the volume; a uniform chain has c s² K⁻¹ = V/2 at each end, and so w = 1.
     /// Solved from the uniform part down to the end point, whose lower side is the interface
-    /// bond's: w = ½ there on a uniform chain (DESIGN.md, "Coupling T ↔ M"). With G = 1 the
+    /// bond's: w = ½ there on a uniform chain (docs/design.md section 2). With G = 1 the
     /// weighted body is then the local Cauchy–Born chain, springs E A / s between neighbours
     /// (docs/coupling.md, "The junction floor").
     pub fn chain_end_weights(&self) -> Result<Vec<(usize, f64)>, String> {

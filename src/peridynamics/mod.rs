@@ -1,4 +1,4 @@
-//! Cauchy–Born state-based correspondence peridynamics (Sec. 2.2; DESIGN.md section 2):
+//! Cauchy–Born state-based correspondence peridynamics (Sec. 2.2; docs/design.md section 2):
 //! one dimension-generic implementation for the chain, the triangular super-lattice and simple
 //! cubic grids.
 

@@ -1,5 +1,5 @@
 //! A scene with no atoms on the PD engine alone: the macro region fills the domain, velocity
-//! Verlet at Δt_m, the same diagnostics as the other modes (DESIGN.md section 6).
+//! Verlet at Δt_m, the same diagnostics as the other modes (docs/design.md section 6).
 
 use std::time::Instant;
 

@@ -6,7 +6,7 @@ use serde::Serialize;
 use super::{Layout, Scene};
 use crate::lattice::Lattice;
 
-/// The three regions of DESIGN.md section 1.
+/// The three regions of docs/design.md section 1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Region {

@@ -117,7 +117,7 @@ pub struct Scene {
     pub lammps: LammpsSpec,
 }
 
-/// How T and M are joined (DESIGN.md, "Coupling T ↔ M"; docs/coupling.md compares the three).
+/// How T and M are joined (docs/design.md section 2; docs/coupling.md compares the three).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InterfaceKind {
@@ -132,8 +132,7 @@ pub enum InterfaceKind {
     /// PD point, and its PD force acts on the cell's centre of mass r_α (Eq. 14).
     /// Energy-conserving, but a loaded cell face contracts: it has ghost forces.
     Traction,
-    /// The paper's displacement match (Sec. 2.4, option 2), read as the DESIGN.md prototype
-    /// does: T's last cell centre is a ghost PD point that M sees, and `pad_atoms` virtual atoms
+    /// The paper's displacement match (Sec. 2.4, option 2; docs/design.md section 2): T's last cell centre is a ghost PD point that M sees, and `pad_atoms` virtual atoms
     /// beyond T follow the PD field, so that T's atoms keep a bulk environment. No ghost force
     /// for any potential (EAM included) but not conservative.
     Displacement,
@@ -192,7 +191,7 @@ pub enum FilterKind {
     /// Nothing: every cell of T is a free MMMD cell.
     None,
     /// The paper's filter (Sec. 2.3, Eq. 26): S_i frozen at S_i⁰. Conservative: it releases no
-    /// energy (DESIGN.md), kept to show that.
+    /// energy (docs/design.md section 2), kept to show that.
     Frozen,
     /// The stadium absorber (`src/mmmd/absorber.rs`): damping of the velocity left after
     /// projecting onto a smooth field, ramped over the filter cells.
@@ -239,7 +238,7 @@ impl Default for FilterSpec {
     }
 }
 
-/// The macro region's PD discretisation (DESIGN.md section 2, "Cauchy–Born PD").
+/// The macro region's PD discretisation (docs/design.md section 2, "M in 1-D").
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PeridynamicsSpec {

@@ -497,7 +497,7 @@ impl Scene {
     }
 
     /// The analytic form's cutoff must be the one in the `pair_style` line: it decides the
-    /// lattice's bond set and equilibrium (DESIGN.md section 2).
+    /// lattice's bond set and equilibrium (docs/design.md section 2).
     fn validate_cutoff(&self) -> Check {
         let m = &self.material;
         let Some(analytic) = m.analytic else { return Ok(()) };

@@ -68,7 +68,7 @@ pub(super) fn parts(chain: Chain, scene: &Scene, geometry: &Geometry, u0: &[V3],
     let link: Box<dyn Join> = if join == InterfaceKind::Bond {
         let p0 = (0..body.len()).min_by(|&a, &b| x(a).total_cmp(&x(b))).expect("M has points");
         let bond = InterfaceBond { cell: tc, atom: ta, point: p0, d: x(p0) - chain.along(zone_ref[tc][ta]) };
-        // ½ on a uniform chain (DESIGN.md); on a graded one, its first points' weights.
+        // ½ on a uniform chain (docs/design.md section 2); on a graded one, its first points' weights.
         let weights = if scene.peridynamics.grading.is_empty() {
             vec![(p0, 0.5)]
         } else {

@@ -106,7 +106,7 @@ fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
     if scene.filter.kind == FilterKind::Frozen {
         return Err(input(
             "filter.kind",
-            "\"frozen\": the paper's frozen filter is built in 1-D only (it releases no energy there either, DESIGN.md); use \"absorber\" or \"none\"".into(),
+            "\"frozen\": the paper's frozen filter is built in 1-D only (it releases no energy there either, docs/design.md section 2); use \"absorber\" or \"none\"".into(),
         ));
     }
     if let Some(t) = &scene.time.transition {

@@ -1,4 +1,4 @@
-//! The coupled run (DESIGN.md sections 1 and 6): A in LAMMPS under `fix nve`, T as MMMD
+//! The coupled run (docs/design.md sections 1 and 6): A in LAMMPS under `fix nve`, T as MMMD
 //! supercells and M as the macro body, both advanced by peribridge inside LAMMPS's
 //! `fix external` callback every MD step. The set-up that differs with the dimension — M, its
 //! join to T and T's filter — is the chain's ([`chain`]: the PD body, the interface bond or the
