@@ -65,7 +65,8 @@ fn serially_and_on_two_ranks(command: &str, report: &str, scenes: &[(&str, f64)]
         let _ = std::fs::remove_dir_all(&two);
         let o = serial(&[command, scene, "--quiet", "--out", one.to_str().unwrap()]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let o = on_two_ranks(&[command, scene, "--quiet", "--out", two.to_str().unwrap()]);
+        // Without --quiet, which prints no summary: rank 0's must come once.
+        let o = on_two_ranks(&[command, scene, "--out", two.to_str().unwrap()]);
         let out = String::from_utf8_lossy(&o.stdout);
         assert!(o.status.success(), "{scene}: {}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(out.matches(report).count(), 1, "{scene}: one rank reports: {out}");

@@ -53,7 +53,7 @@ fn a_structure_off_the_scenes_sites_is_refused() {
         ("vacancy", text.replace(&format!("{}\n", atom(7)), "").replace("1250 atoms", "1249 atoms"), "holds 1249 atoms"),
         ("shifted", text.replace(&atom(100), &shifted), "atom 100"),
         ("type", text.replace("1 atom types", "2 atom types").replace(&atom(5), &atom(5).replacen("5 1 ", "5 2 ", 1)), "type 2"),
-        ("garbage", "this is not a data file\n".to_string(), "holds 0 atoms"),
+        ("garbage", "this is not a data file\n".to_string(), "no LAMMPS data file header"),
         ("unreadable", "title\n\n10 atoms\n1 atom types\n\nAtoms\n\n1 1 x y z\n".to_string(), "is not read by LAMMPS"),
     ];
     for (name, data, says) in cases {

@@ -1,4 +1,4 @@
-//! The Cauchy–Born response of any LAMMPS potential (issue 6): one periodic cell of the scene's
+//! The Cauchy–Born response of any LAMMPS potential: one periodic cell of the scene's
 //! lattice in its own LAMMPS instance, with the scene's own `pair_style`/`pair_coeff` lines.
 //! For a deformation F it gives W(F) − W(I) per reference volume (length in 1-D, area in 2-D)
 //! from LAMMPS's energy, and the first Piola–Kirchhoff stress P = J σ F⁻ᵀ from LAMMPS's pressure

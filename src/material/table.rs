@@ -1,4 +1,4 @@
-//! A Cauchy–Born material fitted once to a LAMMPS potential (issue 6): W as a polynomial of
+//! A Cauchy–Born material fitted once to a LAMMPS potential: W as a polynomial of
 //! degree 1–4 in the independent components e of the Green–Lagrange strain E = (FᵀF − I)/2 — a
 //! frame-invariant variable, so rotations cost nothing; scaled by the range, so the normal
 //! equations are well conditioned — fitted by least squares to LAMMPS's

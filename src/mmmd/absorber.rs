@@ -335,12 +335,12 @@ impl Grid2 {
 /// is weighted by w_i = m_i (1 − e^{−γ_i Δt}), which makes the damper passive: with v̄ the
 /// w-orthogonal projection of v and r = v − v̄, the update v ← v̄ + e r changes the kinetic
 /// energy by −Σ w_i v̄_i·r_i − ½ Σ m_i (1 − e_i²) r_i², and the first sum vanishes by the
-/// projection's orthogonality. (Session 8's fit, weighted by mass over T's atoms and M's
-/// undamped points, has no such sign: it returned up to 1 % of E0 to plane waves at 30°, and
-/// took 1.2 % of the longest, which M carries; docs/coupling.md, "R(k, θ)".) M's points are
-/// damped too, at rates that fall to 0 at the edge of the region the fit reads: the fit is
-/// two-sided at T | M, as the smooth field needs. (A second grid offset by half a knot,
-/// averaged as in 1-D, was tried in session 8 at 1.8 s more; docs/coupling.md, "2-D".)
+/// projection's orthogonality. (A fit weighted by mass over T's atoms and M's undamped points
+/// has no such sign: it returns up to 1 % of E0 to plane waves at 30°, and takes 1.2 % of the
+/// longest, which M carries; docs/coupling.md, "R(k, θ)".) M's points are damped too, at rates
+/// that fall to 0 at the edge of the region the fit reads: the fit is two-sided at T | M, as
+/// the smooth field needs. (A second grid offset by half a knot, averaged as in 1-D, costs
+/// 1.8 s more on wave2d; docs/coupling.md, "2-D".)
 pub struct Absorber2 {
     grid: Grid2,
     damping: Damping,
@@ -435,7 +435,7 @@ mod tests {
     /// The 2-D damper never adds energy: on a frame of atoms and M's points (the layout of the
     /// next test), 40 velocity fields (a smooth wave of amplitude 1 plus noise of 1e-3: there the
     /// fit's cross term Σ w v̄·r, which a mass-weighted fit leaves, outweighs Σ r², and the fit
-    /// of session 8 gains energy in most trials), the kinetic energy Σ m v²/2 computed here from the velocities before and after each
+    /// weighted by mass alone gains energy in most trials), the kinetic energy Σ m v²/2 computed here from the velocities before and after each
     /// application falls or stays, to round-off (1e-12 of it), and equals the damper's own
     /// account of what it took to 1e-9.
     #[test]

@@ -157,7 +157,7 @@ impl Geometry {
         )
     }
 
-    /// The strip (issue 12's R(k, θ)): A from the free end of the normal axis, then T, then M,
+    /// The strip (for R(k, θ)): A from the free end of the normal axis, then T, then M,
     /// periodic across ([`Scene::period`]). Interface across the rows (normal x): bands of
     /// cells are `atomistic[1]` rows, A is every atom i < `atomistic[0]` of its row and A ∪ T
     /// every cell with an atom at i < `atomistic[0]` + T's thickness, so that, as in the

@@ -149,8 +149,8 @@ pub struct CouplingSpec {
     /// two cutoffs for EAM (the density of a neighbour's neighbours).
     pub pad_atoms: Option<usize>,
     /// How 2-D M puts the atoms' dispersion back (default `lines`; 1-D takes `none` only).
-    /// Scenes from before session 9 name it `mass_matrix`, with `lumped` for `none` and
-    /// `corrected` for `mass`: both are read.
+    /// The older key `mass_matrix` is read too, with `lumped` for `none` and `corrected` for
+    /// `mass`.
     #[serde(default, alias = "mass_matrix")]
     pub dispersion: Option<Dispersion>,
 }
@@ -458,7 +458,7 @@ pub enum Layout {
     /// cells are the super-lattice's, and where they cross A ∪ T's rectangle the jag belongs
     /// to T ([`Geometry`]).
     Rectangle,
-    /// A strip of the triangular lattice periodic along the interface (issue 12's R(k, θ)):
+    /// A strip of the triangular lattice periodic along the interface (for R(k, θ)):
     /// A from the free end of the strip's normal axis, then T, then M to a free far end, with
     /// the interface at `regions.interface_angle` to a lattice row. `atomistic` is
     /// [A's atoms along the normal, the strip's atoms across it], `macro_points` [M's points

@@ -1,4 +1,4 @@
-//! `peribridge stability SCENE`: the per-method stability map (docs/design.md section 5; issue 16).
+//! `peribridge stability SCENE`: the per-method stability map (docs/design.md section 5).
 //!
 //! Two kinds of limit, each measured against its linearised theory:
 //! - **the time step**: the largest stable step of LAMMPS's `fix nve` on periodic cells of the

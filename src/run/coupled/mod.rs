@@ -354,7 +354,7 @@ fn drive(
         });
     }
     if c.geometry.lattice.dim() == 2 {
-        // The model M ran with, default or not (the default changed in session 9).
+        // The model M ran with, default or not, so that a summary says it.
         metrics["dispersion"] = json!(scene.dispersion());
     }
     let summary = report::summary("coupled", scene, &c.geometry, json!(c.lmp.build_info()), metrics);
