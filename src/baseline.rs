@@ -106,7 +106,9 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
         }
     }
     md::user::issue(&mut lmp, scene, &dir, None)?;
-    lmp.command("run 0 post no")?;
+    if opts.setup_only {
+        return Ok(Outcome { dir: target, summary: serde_json::Value::Null });
+    }
 
     let total = scene.md_steps();
     let per_macro = scene.md_steps_per_macro();

@@ -7,6 +7,7 @@
 // The binding module is the one exception: it is the only place that talks to C.
 pub mod baseline;
 pub mod bench;
+pub mod check;
 pub mod compare;
 pub mod coupling;
 pub mod diagnostics;

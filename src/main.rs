@@ -32,7 +32,7 @@ struct RunArgs {
 
 impl RunArgs {
     fn options(&self) -> RunOptions {
-        RunOptions { out: self.out.clone(), force: self.force, progress: !self.quiet }
+        RunOptions { out: self.out.clone(), force: self.force, progress: !self.quiet, setup_only: false }
     }
 }
 
@@ -662,13 +662,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 None => println!("{}: valid (no analytic potential to check)", scene.display()),
             }
-            // Through each mode's own refusals: refused if both refuse it, reported otherwise.
+            // Each mode set up as it would be: refused if both refuse it, reported otherwise.
             let run = if s.is_pure_pd() { "pure PD" } else { "coupled run" };
-            match (peribridge::run::validate(&s), peribridge::baseline::validate(&s)) {
-                (Err(r), Err(b)) if format!("{r:#}") == format!("{b:#}") => return Err(r),
-                (Err(r), Err(b)) => {
-                    return Err(InputError(format!("`peribridge run` refuses it: {r:#}; `peribridge baseline` refuses it: {b:#}")).into())
-                }
+            let verdicts = peribridge::check::judge(&s)?;
+            match (&verdicts.run, &verdicts.baseline) {
+                (Err(_), Err(_)) => return Err(verdicts.refusal().expect("both refused")),
                 (r, b) => {
                     match r {
                         Ok(()) => println!("{run}: accepted (`peribridge run`)"),

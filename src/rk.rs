@@ -112,7 +112,7 @@ pub fn sweep(
     // The packets' runs go inside the sweep's own partial directory, so that a killed sweep
     // leaves them only there, where the next sweep of the target removes them.
     let scratch = dir.path("scratch");
-    let quiet = RunOptions { out: None, force: true, progress: false };
+    let quiet = RunOptions { out: None, force: true, progress: false, setup_only: false };
     let strip = !angles.is_empty();
     let cases: Vec<Option<f64>> = if strip { angles.iter().map(|&a| Some(a)).collect() } else { vec![None] };
     let mut points: Vec<Point> = Vec::new();

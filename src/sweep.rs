@@ -178,6 +178,10 @@ pub fn variants(base: &str, variations: &[Variation]) -> Result<Vec<Variant>> {
         if !scene.is_pure_pd() {
             crate::run::coupled::check_coupled(&scene).map_err(|e| fail(&format!("{e:#}")))?;
         }
+        // A variant no mode would run (its baseline refused as well) is bad input, not a row.
+        if let Some(e) = crate::check::judge(&scene)?.refusal() {
+            return Err(fail(&format!("{e:#}")).into());
+        }
         out.push(Variant { label, scene });
     }
     Ok(out)
@@ -341,7 +345,7 @@ pub fn run(variants: &[Variant], tolerances: &[Tolerance], opts: &Options) -> Re
         let key = baseline_key(&v.scene)?;
         if !baselines.contains_key(&key) {
             let name = format!("baselines/{:02}", baselines.len());
-            let at = |out| RunOptions { out: Some(out), force: false, progress: false };
+            let at = |out| RunOptions { out: Some(out), force: false, progress: false, setup_only: false };
             let base = crate::baseline::run(&v.scene, &at(dir.path(&name))).and_then(|o| {
                 let seconds = least_seconds(&dir, &o.summary, opts.repeats, |out| Ok(crate::baseline::run(&v.scene, &at(out))?.summary))?;
                 Ok(Base { dir: name, summary: o.summary, seconds })
@@ -457,7 +461,7 @@ fn one(v: &Variant, sweep: &RunDir, name: &str, base: Result<Base, String>, opts
         }
     };
     row.baseline_dir = Some(base.dir.clone());
-    let at = |out| RunOptions { out: Some(out), force: opts.force, progress: false };
+    let at = |out| RunOptions { out: Some(out), force: opts.force, progress: false, setup_only: false };
     let outcome = match crate::run::run(s, &at(sweep.path(name))) {
         Ok(o) => o,
         Err(e) if crate::interrupt::is(&e) => return Err(e),

@@ -27,7 +27,7 @@ fn wave1d_baseline_speed_energy_and_residual() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("b");
     let s = scene("configs/wave1d.toml");
-    let outcome = run(&s, &Options { out: Some(out.clone()), force: false, progress: false }).unwrap();
+    let outcome = run(&s, &Options { out: Some(out.clone()), force: false, progress: false, setup_only: false }).unwrap();
     let summary = &outcome.summary;
 
     // Long-wave speed of the nearest-neighbour chain: a0 √(φ''(a0)/m), φ''(r0) = 2 D a².
@@ -69,7 +69,7 @@ fn wave1d_baseline_speed_energy_and_residual() {
     let (_, rows) = peribridge::output::read_csv(&out.join("profile_5000_cells.csv")).unwrap();
     assert_eq!(rows.len(), 250);
     // Refused a second time without --force.
-    assert!(run(&s, &Options { out: Some(out.clone()), force: false, progress: false }).is_err());
+    assert!(run(&s, &Options { out: Some(out.clone()), force: false, progress: false, setup_only: false }).is_err());
 }
 
 #[test]
@@ -80,7 +80,7 @@ fn wave2d_small_baseline_energy_error_falls_as_dt_squared() {
         let mut s = scene("configs/wave2d-small.toml");
         s.time.md_step = dt;
         let out = tmp.path().join(format!("b{k}"));
-        let outcome = run(&s, &Options { out: Some(out.clone()), force: false, progress: false }).unwrap();
+        let outcome = run(&s, &Options { out: Some(out.clone()), force: false, progress: false, setup_only: false }).unwrap();
         drifts.push(metric(&outcome.summary, "energy_drift"));
         let (header, rows) = peribridge::output::read_csv(&out.join("field_250.csv")).unwrap();
         assert_eq!(header, ["X_A", "Y_A", "ux_A", "uy_A"]);

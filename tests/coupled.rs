@@ -233,7 +233,7 @@ fn long_run(macro_step: &str, integrator: &str, duration: &str) -> serde_json::V
         .replace("residual_times = [30.0, 50.0]", "residual_times = []");
     let s = Scene::parse(&text).unwrap();
     let tmp = tempfile::tempdir().unwrap();
-    let opts = peribridge::output::RunOptions { out: Some(tmp.path().join("run")), force: false, progress: false };
+    let opts = peribridge::output::RunOptions { out: Some(tmp.path().join("run")), force: false, progress: false, setup_only: false };
     peribridge::run::run(&s, &opts).unwrap().summary
 }
 
@@ -267,7 +267,7 @@ fn without_absorber_energy_and_momentum_are_conserved_over_300_ps() {
 /// of `output.residual_times`), and macro_error at `profile` Δt_m.
 fn coupled_and_md(s: &Scene, times: [&str; 2], profile: u64) -> ([(f64, f64); 2], f64) {
     let tmp = tempfile::tempdir().unwrap();
-    let opts = |d: &str| peribridge::output::RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false };
+    let opts = |d: &str| peribridge::output::RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false, setup_only: false };
     let coupled = peribridge::run::run(s, &opts("coupled")).unwrap();
     let base = peribridge::baseline::run(s, &opts("baseline")).unwrap();
     let res = |o: &serde_json::Value, t: &str| o["metrics"]["residual_energy_at"][t].as_f64().unwrap();
@@ -307,7 +307,7 @@ fn the_papers_joins_conserve_or_pass_the_patch_test_but_not_both() {
     let mut balance = Vec::new();
     for join in ["bond", "traction", "displacement"] {
         let s = Scene::parse(&with_join(&text, join)).unwrap();
-        let opts = peribridge::output::RunOptions { out: Some(tmp.path().join(join)), force: false, progress: false };
+        let opts = peribridge::output::RunOptions { out: Some(tmp.path().join(join)), force: false, progress: false, setup_only: false };
         let m = peribridge::run::run(&s, &opts).unwrap().summary["metrics"].clone();
         let b = m["energy_balance"].as_f64().unwrap();
         eprintln!("{join} join: energy balance over 50 ps {b:.3e}, ε_res(50) = {:.3e}", m["residual_energy_at"]["50"].as_f64().unwrap());

@@ -91,7 +91,12 @@ fn a_thousand_mutated_scenes_end_in_a_scene_or_a_clear_error() {
                     short.output.residual_times.clear();
                     short.output.energy_interval = Some(short.time.macro_step);
                     let tmp = tempfile::tempdir().unwrap();
-                    let opts = |d: &str| peribridge::output::RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false };
+                    let opts = |d: &str| peribridge::output::RunOptions {
+                        out: Some(tmp.path().join(d)),
+                        force: false,
+                        progress: false,
+                        setup_only: false,
+                    };
                     let r = catch_unwind(AssertUnwindSafe(|| {
                         let run = peribridge::run::run(&short, &opts("run")).map(|_| ());
                         let base = peribridge::baseline::run(&short, &opts("base")).map(|_| ());

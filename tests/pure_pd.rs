@@ -17,7 +17,8 @@ fn wave1d_on_pd_alone_keeps_the_wave_speed_and_energy() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("pd");
     let s = Scene::load(Path::new("configs/wave1d-pd.toml")).unwrap();
-    let outcome = peribridge::run::run(&s, &RunOptions { out: Some(out.clone()), force: false, progress: false }).unwrap();
+    let outcome =
+        peribridge::run::run(&s, &RunOptions { out: Some(out.clone()), force: false, progress: false, setup_only: false }).unwrap();
     let m = &outcome.summary;
     // a0 √(φ''(a0)/m) with φ'' = 2 D a² (eV/Å²) and 9648.533 Å/ps² per eV/Å/(g/mol).
     let c = 2.878 * (2.0 * 0.0965 * 2.71 * 2.71 * 9648.533 / 26.98f64).sqrt();
@@ -124,7 +125,7 @@ fn the_lammps_fitted_material_drives_pure_pd_as_the_analytic_one_does() {
     );
     let run = |t: &str, d: &str| {
         let s = Scene::parse(t).unwrap();
-        peribridge::run::run(&s, &RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false }).unwrap()
+        peribridge::run::run(&s, &RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false, setup_only: false }).unwrap()
     };
     let (a, b) = (run(&text, "analytic"), run(&table, "table"));
     let (ca, cb) = (metric(&a.summary, "wave_speed"), metric(&b.summary, "wave_speed"));

@@ -125,7 +125,7 @@ fn a_plane_packet_conserves_the_energy_without_absorber() {
     let (omega, _) = peribridge::initial::packet_frequency(&s, k);
     let mut every_step = s.clone();
     every_step.time.macro_step = every_step.time.md_step;
-    let opts = |name: &str| RunOptions { out: Some(tmp(name)), force: true, progress: false };
+    let opts = |name: &str| RunOptions { out: Some(tmp(name)), force: true, progress: false, setup_only: false };
     let run = peribridge::run::run(&s, &opts("energy-run")).unwrap();
     let run1 = peribridge::run::run(&every_step, &opts("energy-run1")).unwrap();
     let md = peribridge::baseline::run(&s, &opts("energy-md")).unwrap();

@@ -203,7 +203,7 @@ fn multirate_cells_in_the_coupled_run_at_the_theorys_rate() {
         assert_eq!(sc.integrator == TransitionIntegrator::Gear, scheme.0.ends_with("Gear"));
         for f in fractions {
             let tmp = tempfile::tempdir().unwrap();
-            let opts = RunOptions { out: Some(tmp.path().join("run")), force: true, progress: false };
+            let opts = RunOptions { out: Some(tmp.path().join("run")), force: true, progress: false, setup_only: false };
             let mut trial = cell_trial(&s, scheme, f * md, 2.0 * R0, 0.0).unwrap();
             // Gear: 1000 macro steps, long enough for its slower mode to dominate the packet.
             if sc.integrator == TransitionIntegrator::Gear {

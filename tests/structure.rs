@@ -52,9 +52,19 @@ fn a_structure_off_the_scenes_sites_is_refused() {
     let cases: Vec<(&str, String, &str)> = vec![
         ("vacancy", text.replace(&format!("{}\n", atom(7)), "").replace("1250 atoms", "1249 atoms"), "holds 1249 atoms"),
         ("shifted", text.replace(&atom(100), &shifted), "atom 100"),
-        ("type", text.replace("1 atom types", "2 atom types").replace(&atom(5), &atom(5).replacen("5 1 ", "5 2 ", 1)), "type 2"),
+        (
+            "type",
+            text.replace("1 atom types", "2 atom types").replace(&atom(5), &atom(5).replacen("5 1 ", "5 2 ", 1)),
+            "declares 2 atom types",
+        ),
         ("garbage", "this is not a data file\n".to_string(), "no LAMMPS data file header"),
-        ("unreadable", "title\n\n10 atoms\n1 atom types\n\nAtoms\n\n1 1 x y z\n".to_string(), "is not read by LAMMPS"),
+        ("unreadable", "title\n\n1250 atoms\n1 atom types\n\nAtoms\n\n1 1 x y z\n".to_string(), "is not read by LAMMPS"),
+        // LAMMPS allocates for a header's counts before it reads a line: 10⁹ atoms took 23 GB.
+        ("huge", text.replace("1250 atoms", "1000000000 atoms"), "holds 1000000000 atoms"),
+        ("bonds", text.replace("1 atom types", "1 atom types\n5 bonds"), "declares 5 bonds"),
+        // Read whole, a file padded far beyond its atoms costs its size in memory.
+        ("padded", format!("{text}\n{}\n", " ".repeat(3 << 20)), "more than a structure of the scene's 1250 sites"),
+        ("nul_tail", format!("{text}{}", "\0".repeat(10000)), "NUL byte"),
     ];
     for (name, data, says) in cases {
         let file = tmp.path().join(format!("{name}.data"));
@@ -73,7 +83,7 @@ fn a_structure_off_the_scenes_sites_is_refused() {
     let own = scene(tmp.path(), "no/such.data");
     let o = Command::new(BIN).arg("check").arg(&own).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("is not a regular file"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is refused as a LAMMPS data file: not found"));
     let text = std::fs::read_to_string(scene(tmp.path(), DATA)).unwrap().replace("[lattice]", "[lattice]\nrelax = true");
     std::fs::write(tmp.path().join("both.toml"), text).unwrap();
     let o = Command::new(BIN).arg("check").arg(tmp.path().join("both.toml")).output().unwrap();

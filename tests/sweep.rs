@@ -50,7 +50,7 @@ fn variants_share_their_baseline_and_reproduce_the_plain_run() {
         assert_eq!(r.baseline_dir.as_deref(), Some("baselines/00"));
     }
 
-    let opts = |d: &str| peribridge::output::RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false };
+    let opts = |d: &str| peribridge::output::RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false, setup_only: false };
     let scene = peribridge::scene::Scene::load(Path::new("configs/wave1d.toml")).unwrap();
     let plain = peribridge::run::run(&scene, &opts("plain")).unwrap();
     let base = peribridge::baseline::run(&scene, &opts("base")).unwrap();

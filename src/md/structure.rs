@@ -19,9 +19,10 @@ pub const MAX_OFFSET: f64 = 0.25;
 pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
     let Some(file) = &scene.lattice.read_data else { return Ok(()) };
     let bad = |why: String| -> anyhow::Error { InputError(format!("lattice.read_data: {file:?} {why}")).into() };
-    // Read once here for its digest and its sections; LAMMPS reads it again below.
-    let bytes = crate::scene::read_structure(file).ok();
-    let now = bytes.as_deref().map(crate::scene::digest);
+    // Read once here for its digest, size and header; LAMMPS reads it again below, allocating
+    // for the header's counts first: they must be the scene's.
+    let scan = crate::scene::data_file::scan(file);
+    let now = scan.as_ref().ok().map(|s| s.digest.clone());
     if scene.lattice.read_data_digest.is_some() && now != scene.lattice.read_data_digest {
         return Err(bad(format!(
             "has changed since the scene was read (digest {} then, {} now): a resumed run or a comparison continues from the structure it started with; restore the file, or start the run over",
@@ -29,9 +30,31 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
             now.as_deref().unwrap_or("unreadable")
         )));
     }
+    let scan = scan.map_err(|why| bad(format!("is refused as a LAMMPS data file: {why}")))?;
+    let sites = geometry.sites.len();
+    let limit = crate::scene::data_file::bytes_for(sites);
+    if scan.bytes > limit {
+        return Err(bad(format!(
+            "holds {} bytes, more than a structure of the scene's {sites} sites can ({limit}: 1 MiB and 512 bytes an atom)",
+            scan.bytes
+        )));
+    }
+    if scan.header.atoms != sites as u64 {
+        return Err(bad(format!(
+            "holds {} atoms; the scene's domain has {sites} sites, and the structure must put one atom on each (vacancies and interstitials are not supported)",
+            scan.header.atoms
+        )));
+    }
+    if scan.header.atom_types != scene.type_count() as u64 {
+        return Err(bad(format!(
+            "declares {} atom types; the scene has {} (material.elements, lattice.ordering)",
+            scan.header.atom_types,
+            scene.type_count()
+        )));
+    }
     // LAMMPS reads the whole file; only the positions are the reference (the initial state is
     // the scene's [initial]): say so rather than drop velocities without a word.
-    if bytes.is_some_and(|b| String::from_utf8_lossy(&b).lines().any(|l| l.trim_start().starts_with("Velocities"))) {
+    if scan.velocities {
         eprintln!(
             "warning: lattice.read_data: {file:?} has a Velocities section, which is not used: the initial state is the scene's [initial]"
         );

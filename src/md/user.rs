@@ -28,7 +28,9 @@ pub fn define_groups(lmp: &mut Lammps, atomistic: &[Tag], transition: &[Tag]) ->
 /// append to it (`append` for `file`; rows after the checkpoint repeat), and once every command
 /// is accepted each dump gets `first no` (its first frame was written by the original run) and
 /// a dump of one file `append yes`, after its text frames from that step on are cut
-/// ([`plan_cut`]: LAMMPS writes that step's frame again).
+/// ([`plan_cut`]: LAMMPS writes that step's frame again). Last, a `run 0` sets the run up,
+/// where LAMMPS first evaluates what the commands refer to (a variable's formula, a compute's
+/// inputs): what it refuses there is bad input too.
 pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed_at: Option<u64>) -> anyhow::Result<()> {
     let commands = scene.lammps.read().map_err(InputError::from)?;
     // The dumps defined once every command is issued: id, and the file of a one-file dump.
@@ -85,7 +87,12 @@ pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed_at: Option<u
             lmp.command(&format!("dump_modify {id} first no{}", if file.is_some() { " append yes" } else { "" }))?;
         }
     }
-    Ok(())
+    match lmp.command("run 0 post no") {
+        Err(e) if !commands.is_empty() => {
+            Err(InputError(format!("lammps.commands: LAMMPS refused them when it set the run up (`run 0`): {e}")).into())
+        }
+        done => Ok(done?),
+    }
 }
 
 /// The fix that keeps the atoms in the scene's dimensions, issued after the user's commands so

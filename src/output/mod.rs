@@ -38,6 +38,9 @@ pub struct RunOptions {
     pub force: bool,
     /// Show a progress bar on the terminal.
     pub progress: bool,
+    /// Stop once the run is set up, before its first step: every refusal of the run, LAMMPS's
+    /// included, and none of its outputs (the run directory is removed). `peribridge check`.
+    pub setup_only: bool,
 }
 
 /// The file in every run directory that says peribridge wrote it: its version, the mode, the

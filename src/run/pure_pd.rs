@@ -38,6 +38,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let limit = check_stable_step(scene, &mut body, opts.force)?;
     crate::interrupt::install();
     let dir = RunDir::create(claim, "pure_pd").map_err(InputError::from)?;
+    if opts.setup_only {
+        return Ok(Outcome { dir: target, summary: serde_json::Value::Null });
+    }
 
     let dt = scene.time.macro_step;
     let total = (scene.time.duration / dt).round() as u64;

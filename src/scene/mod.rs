@@ -4,6 +4,7 @@
 //! the outputs. All quantities are in LAMMPS `metal` units (see [`crate::units`]).
 
 mod commands;
+pub mod data_file;
 mod geometry;
 mod validate;
 
@@ -51,10 +52,6 @@ pub fn read_regular(path: &Path, cap: u64) -> std::io::Result<Vec<u8>> {
     Ok(bytes)
 }
 
-/// The largest structure (`lattice.read_data`) read: 1 GiB, some 10⁷ atoms at ~80 bytes a
-/// line, beyond what a run of this program sets up in memory.
-pub const MAX_STRUCTURE_BYTES: u64 = 1 << 30;
-
 /// The largest potential or table file read: 256 MiB. LAMMPS's own potentials are at most a
 /// few MB; a pair table of 10⁶ points, far finer than any needs, is ~60 MB.
 pub const MAX_POTENTIAL_BYTES: u64 = 256 << 20;
@@ -76,11 +73,6 @@ pub fn read_scene_file(path: &Path, cap: u64, header: Option<&str>) -> Result<Ve
         }
     }
     Ok(bytes)
-}
-
-/// The bytes of a structure file ([`read_scene_file`] with the data file's `atoms` line).
-pub fn read_structure(path: &str) -> Result<Vec<u8>, String> {
-    read_scene_file(Path::new(path), MAX_STRUCTURE_BYTES, Some("atoms"))
 }
 
 /// The largest scene file read (bytes).
@@ -340,9 +332,9 @@ impl LatticeSpec {
 }
 
 /// FNV-1a (64 bits) of a structure file's bytes, in hex: a fingerprint that stays the same from
-/// one build to the next (std's hasher may not); `None` if [`read_structure`] refuses the file.
+/// one build to the next (std's hasher may not); `None` if [`data_file::scan`] refuses the file.
 pub fn file_digest(path: &str) -> Option<String> {
-    read_structure(path).ok().map(|bytes| digest(&bytes))
+    data_file::scan(path).ok().map(|s| s.digest)
 }
 
 /// FNV-1a (64 bits) of `bytes`, in hex ([`file_digest`]).

@@ -541,10 +541,10 @@ impl Scene {
                 format!("{file:?} is not accepted: a file path without blanks or quotes (LAMMPS reads it as one word)"),
             ));
         }
-        if let Err(why) = super::read_structure(file) {
+        if let Err(why) = super::data_file::scan(file) {
             return Err(SceneError::new(
                 FIELD,
-                format!("{file:?} is not a regular file of at most {} bytes holding a LAMMPS data file: it {why} (paths are relative to the working directory, as LAMMPS's are)", super::MAX_STRUCTURE_BYTES),
+                format!("{file:?} is refused as a LAMMPS data file: {why} (paths are relative to the working directory, as LAMMPS's are)"),
             ));
         }
         if self.lattice.relax {

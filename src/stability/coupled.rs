@@ -56,7 +56,7 @@ fn seeded(scene: &Scene, region: Region, wavelength: f64, shift: f64, set: impl 
 /// half's envelope, the run's own macro-step limit), or the error of a run that blew up.
 fn stable(variant: &Scene, region: Region) -> Result<std::result::Result<(bool, f64), String>> {
     let tmp = tempfile::tempdir()?;
-    let opts = RunOptions { out: Some(tmp.path().join("run")), force: true, progress: false };
+    let opts = RunOptions { out: Some(tmp.path().join("run")), force: true, progress: false, setup_only: false };
     let outcome = match crate::run::run(variant, &opts) {
         Ok(o) => o,
         Err(e) if e.downcast_ref::<crate::error::InputError>().is_some() => return Err(e),

@@ -202,7 +202,9 @@ fn drive(
     let append = if resumed.is_some() { " append" } else { "" };
     c.lmp.command(&format!("log {}{append}", crate::output::lammps_file_arg(&dir.path("log.lammps"))?))?;
     md::user::issue(&mut c.lmp, scene, &dir, resumed.as_ref().map(|ck| ck.step))?;
-    c.lmp.command("run 0 post no")?;
+    if opts.setup_only {
+        return Ok(Outcome { dir: std::path::PathBuf::new(), summary: serde_json::Value::Null });
+    }
 
     let total = scene.md_steps();
     let stops = scene.stops();
