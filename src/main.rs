@@ -119,7 +119,7 @@ enum Command {
         /// spread over ±25 % on a shared machine. At most 100, and variants × repeats at most 2000.
         #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
         repeats: u32,
-        /// No line per variant.
+        /// No line per variant and no summary on standard output.
         #[arg(long)]
         quiet: bool,
     },
@@ -137,7 +137,7 @@ enum Command {
         /// Directory for stability.csv and stability.png.
         #[arg(long, default_value = "docs")]
         out: PathBuf,
-        /// No line per measurement.
+        /// No line per measurement and no summary on standard output.
         #[arg(long)]
         quiet: bool,
     },
@@ -278,6 +278,7 @@ fn writable_file(flag: &str, path: &Path) -> anyhow::Result<()> {
     let why = match std::fs::symlink_metadata(path) {
         Ok(m) if m.is_dir() => "is a directory: name a file in it",
         Ok(m) if m.file_type().is_symlink() => "is a symbolic link: name a file",
+        Ok(m) if !m.is_file() => "is not a regular file (a FIFO or a device): name a file",
         Ok(_) => return Ok(()),
         Err(_) if !parent.is_dir() => "is in no directory: its directory does not exist",
         Err(_) => return Ok(()),
@@ -477,7 +478,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Stability { scene, out, quiet } => {
             let s = load(&scene)?;
             let map = peribridge::stability::run(&s, &peribridge::stability::Options { out: stand_in(out.clone()), progress: !quiet })?;
-            println!("{} rows: {}, {}", map.rows.len(), out.join("stability.csv").display(), out.join("stability.png").display());
+            if !quiet {
+                println!("{} rows: {}, {}", map.rows.len(), out.join("stability.csv").display(), out.join("stability.png").display());
+            }
             Ok(())
         }
         Command::Overlay { out, force, runs } => {
@@ -502,6 +505,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 &tolerances,
                 &peribridge::sweep::Options { out, force, progress: !quiet, repeats: repeats as usize },
             )?;
+            if quiet {
+                return Ok(());
+            }
             println!("{} variants: {}/sweep.csv, sweep_macro_error.png, sweep_residual.png", done.rows.len(), done.dir.display());
             match (tolerances.is_empty(), done.cheapest) {
                 (true, _) => {}
@@ -585,6 +591,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 .split(',')
                 .map(|r| r.trim().parse::<usize>().map_err(|_| InputError(format!("--ranks: {r:?} is not a rank count: give e.g. 1,2"))))
                 .collect::<Result<Vec<_>, _>>()?;
+            // Its runs' directories go under it, where LAMMPS writes their logs: refused now.
+            peribridge::output::lammps_file_arg(&out.join("run").join("log.lammps"))?;
             let mpirun = mpirun.unwrap_or_else(peribridge::bench::scaling::default_mpirun);
             let measured = peribridge::bench::scaling::measure(&s, &scene, &ranks, &out, &mpirun, reuse)?;
             peribridge::bench::scaling::report(&measured, &out)

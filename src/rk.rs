@@ -55,6 +55,19 @@ fn normal_axis(base: &Scene, angle: f64) -> usize {
     Scene { regions: crate::scene::RegionsSpec { interface_angle: Some(angle), ..base.regions.clone() }, ..base.clone() }.normal_axis()
 }
 
+/// A k h as a message shows it: plain in the ordinary range, scientific beyond.
+fn shown(kh: f64) -> String {
+    if (1e-3..1e4).contains(&kh) {
+        format!("{kh}")
+    } else {
+        format!("{kh:.3e}")
+    }
+}
+
+/// The least σ k of a packet: below it the spectrum spans k itself (wave1d's default first
+/// k h = 0.1 has σ k = 2.78).
+const MIN_WIDTH_K: f64 = 2.5;
+
 /// The scene of one packet: wavenumber k = kh / h, width min(6/k, 400 Å), centred 4 widths
 /// (plus a margin) before the A | T boundary, run until its rear has crossed T. A strip's
 /// `angle` (degrees) sets `regions.interface_angle`; its packet is plane and longitudinal,
@@ -69,9 +82,18 @@ pub fn packet_scene(base: &Scene, kh: f64, filter: FilterKind, angle: Option<f64
     let a0 = base.lattice.a0;
     let k = kh / h;
     if k * a0 >= std::f64::consts::PI {
-        bail!("k h = {kh} is beyond the chain's zone edge (k a0 = {:.3} ≥ π)", k * a0);
+        bail!("k h = {} is beyond the lattice's zone edge (k a0 = {:.3e} ≥ π)", shown(kh), k * a0);
     }
     let width = (6.0 / k).min(400.0);
+    if width * k < MIN_WIDTH_K {
+        bail!(
+            "k h = {}: a packet of at most 400 Å holds {:.2e} wavelengths (σ k = {:.2e} < {MIN_WIDTH_K}): its spectrum is no longer one k; take k h ≥ {:.3}",
+            shown(kh),
+            width * k / std::f64::consts::TAU,
+            width * k,
+            MIN_WIDTH_K * h / 400.0
+        );
+    }
     let (x_a, x_int) = boundaries(&s, &geometry);
     let center = x_a - 4.0 * width - 100.0;
     if center - 4.0 * width < 0.0 {
@@ -106,6 +128,17 @@ pub fn sweep(
     out: &std::path::Path,
     force: bool,
 ) -> Result<Vec<Point>> {
+    // Every packet's scene built and validated before anything runs or is written: a k h the
+    // scene cannot hold is bad input.
+    for &kh in khs {
+        for &filter in filters {
+            for angle in angles.iter().map(|&a| Some(a)).chain(angles.is_empty().then_some(None)) {
+                packet_scene(base, kh, filter, angle).and_then(|s| crate::run::validate(&s)).map_err(|e| {
+                    crate::error::InputError(format!("--kh {}{}: {e:#}", shown(kh), angle.map_or(String::new(), |a| format!(" at {a}°"))))
+                })?;
+            }
+        }
+    }
     crate::interrupt::install();
     let claim = Claim::new(out, force).map_err(crate::error::InputError::from)?;
     let dir = RunDir::create(claim, "rk").map_err(crate::error::InputError::from)?;

@@ -570,6 +570,67 @@ fn nothing_peribridge_creates_moves_or_deletes_follows_a_planted_link() {
     }
 }
 
+/// What a second round of outside testing planted: links inside a resumable run's partial
+/// directory (LAMMPS appended its log to a linked file on resume; a hard-linked summary.json
+/// was overwritten), a hard link or FIFO where the lock belongs (given the pid), links where
+/// `overlay --force` draws its figures (drawn through), and a file named like a replaced run
+/// (moved into place as the run directory). None may write, move or truncate what it points to.
+#[test]
+fn no_link_planted_in_or_beside_a_run_directory_is_written_through() {
+    use std::os::unix::fs::symlink;
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    std::fs::write(dir.join("victim"), "mine").unwrap();
+    let intact = |what: &str| assert_eq!(std::fs::read_to_string(dir.join("victim")).unwrap(), "mine", "{what}: the victim was written");
+
+    // Inside a checkpointed partial directory.
+    let s = scene(dir, "long.toml", 30.0, "checkpoint_interval = 0.6");
+    killed_after_checkpoint(dir, &s, "cp", 600);
+    for (name, hard) in [("log.lammps", false), ("energy.csv", true)] {
+        let planted = dir.join(".cp.partial").join(name);
+        let _ = std::fs::remove_file(&planted);
+        if hard {
+            std::fs::hard_link(dir.join("victim"), &planted).unwrap();
+        } else {
+            symlink(dir.join("victim"), &planted).unwrap();
+        }
+        let out = peribridge(dir, &["run", "--quiet", "--resume", "cp"]);
+        let kind = if hard { "hard link" } else { "symbolic link" };
+        assert_exit(&out, 2, &[name, kind, "remove it"], &format!("a {kind} as {name}"));
+        intact(name);
+        std::fs::remove_file(&planted).unwrap();
+    }
+
+    // The lock, a hard link and then a FIFO.
+    let s = scene(dir, "scene.toml", 3.0, "");
+    std::fs::hard_link(dir.join("victim"), dir.join(".h.lock")).unwrap();
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "h", s.to_str().unwrap()]);
+    assert_exit(&out, 2, &[".h.lock", "hard link", "remove it"], "a hard-linked lock");
+    intact("the lock");
+    let fifo = dir.join(".f.lock");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "f", s.to_str().unwrap()]);
+    assert_exit(&out, 2, &[".f.lock", "not a regular file"], "a FIFO as the lock");
+
+    // A file named like a replaced run of a dead process: left alone, not moved into place.
+    std::fs::write(dir.join(format!(".o.old-{DEAD}")), "not a run").unwrap();
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "o", s.to_str().unwrap()]);
+    assert_exit(&out, 0, &["left", "not a directory of a peribridge run"], "a file as an old run");
+    assert!(dir.join("o/summary.json").is_file());
+
+    // Figures drawn into a directory with links where they go.
+    let out = peribridge(dir, &["overlay", "--out", "figs", "o"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    std::fs::remove_file(dir.join("figs/residual.png")).unwrap();
+    symlink(dir.join("victim"), dir.join("figs/residual.png")).unwrap();
+    std::fs::remove_file(dir.join("figs/profiles_100.png")).unwrap();
+    std::fs::hard_link(dir.join("victim"), dir.join("figs/profiles_100.png")).unwrap();
+    let out = peribridge(dir, &["overlay", "--force", "--out", "figs", "o"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    intact("overlay");
+    assert!(std::fs::symlink_metadata(dir.join("figs/residual.png")).unwrap().file_type().is_file());
+}
+
 /// The hardening issue, item 3: `%` and `*` in a run directory's path are LAMMPS's rank and
 /// step in its file names; refused before anything is written.
 #[test]

@@ -124,8 +124,7 @@ fn equilibrium_named(lattice: &crate::scene::LatticeSpec, eq: f64) -> String {
         return format!("the potential's equilibrium is {} = {eq:.9} Å", lattice.spacing_key());
     }
     let near = |given: f64, want: f64| (given / want - 1.0).abs() < REFUSE_STRAIN;
-    if lattice.written_as_constant {
-        let given = kind.lammps_constant(lattice.a0);
+    if let Some(given) = lattice.constant {
         let hint = if near(given, eq) {
             format!("; {given} Å is that lattice's nearest-neighbour distance: lattice.constant is LAMMPS's `lattice {kind}` scale, write lattice.a0 = {given}")
         } else {

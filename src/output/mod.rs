@@ -76,19 +76,53 @@ fn is_link(path: &Path) -> bool {
     std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink())
 }
 
-/// Opens `options` at `path` without following a final symbolic link.
+/// Opens `options` at `path` without following a final symbolic link, and without waiting
+/// (a FIFO there opens at once, to be refused as what it is).
 pub fn open_nofollow(options: &mut std::fs::OpenOptions, path: &Path) -> std::io::Result<File> {
     use std::os::unix::fs::OpenOptionsExt;
-    options.custom_flags(libc::O_NOFOLLOW).open(path)
+    options.custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK).open(path)
 }
 
-/// Creates or truncates the file `path` for writing, refusing a symbolic link there.
+/// Creates the file `path` for writing, new: whatever is there is unlinked first (a symbolic or
+/// hard link planted there loses its name, and what it points to is not written), and the file
+/// is created exclusively.
 fn create_file(path: &Path) -> std::io::Result<File> {
-    open_nofollow(std::fs::OpenOptions::new().write(true).create(true).truncate(true), path)
+    if std::fs::symlink_metadata(path).is_ok_and(|m| !m.is_dir()) {
+        std::fs::remove_file(path)?;
+    }
+    std::fs::OpenOptions::new().write(true).create_new(true).open(path)
 }
 
-/// Entries `<parent>/.<name>.<kind>-PID` whose process is no longer alive. A symbolic link
-/// with such a name is not peribridge's: it is left alone, saying so.
+/// Entries of a partial directory that peribridge did not write: a symbolic link, a hard link
+/// to a file elsewhere, or anything but a regular file or directory. A resume appends to the
+/// files there (LAMMPS's log, the user's dumps and averages), LAMMPS opening them itself, so
+/// such an entry is refused before anything opens it.
+fn foreign_entries(dir: &Path) -> Result<Vec<(PathBuf, &'static str)>> {
+    use std::os::unix::fs::MetadataExt;
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+        let path = entry?.path();
+        let m = std::fs::symlink_metadata(&path)?;
+        let what = if m.file_type().is_symlink() {
+            "a symbolic link"
+        } else if m.is_dir() {
+            found.extend(foreign_entries(&path)?);
+            continue;
+        } else if !m.is_file() {
+            "not a regular file"
+        } else if m.nlink() > 1 {
+            "a hard link (its file has other names)"
+        } else {
+            continue;
+        };
+        found.push((path, what));
+    }
+    Ok(found)
+}
+
+/// Entries `<parent>/.<name>.<kind>-PID` whose process is no longer alive. A symbolic link,
+/// anything but a directory, or (for `old`) a directory that is no peribridge run, with such a
+/// name is not peribridge's: it is left alone, saying so.
 fn stale(target: &Path, kind: &str) -> Result<Vec<(PathBuf, u32)>> {
     let (parent, name) = split(target)?;
     let prefix = format!(".{name}.{kind}-");
@@ -99,6 +133,8 @@ fn stale(target: &Path, kind: &str) -> Result<Vec<(PathBuf, u32)>> {
         let Some(pid) = file.strip_prefix(&prefix).and_then(|p| p.parse::<u32>().ok()) else { continue };
         if entry.file_type().is_ok_and(|t| t.is_symlink()) {
             note(format!("left {} alone: a symbolic link, which peribridge did not make", entry.path().display()));
+        } else if !entry.file_type().is_ok_and(|t| t.is_dir()) || (kind == "old" && !is_peribridge_run(&entry.path())) {
+            note(format!("left {} alone: not a directory of a peribridge run, which is all peribridge puts there", entry.path().display()));
         } else if !alive(pid) {
             found.push((entry.path(), pid));
         }
@@ -199,6 +235,19 @@ impl RunLock {
                 }
                 opened => opened.with_context(|| format!("opening the lock file {}", path.display()))?,
             };
+            // A hard link to a file elsewhere, or a FIFO, planted where the lock belongs: the
+            // lock would write the pid into it.
+            let meta = file.metadata().with_context(|| format!("reading the lock file {}", path.display()))?;
+            if !meta.is_file() || meta.nlink() > 1 {
+                lock.created.clear();
+                let what = if meta.is_file() { "a hard link (its file has other names)" } else { "not a regular file" };
+                return Err(InputError(format!(
+                    "{}: {what} where the lock file of {} belongs, which peribridge did not make and does not write: remove it",
+                    path.display(),
+                    target.display()
+                ))
+                .into());
+            }
             match file.try_lock() {
                 Ok(()) => {}
                 Err(std::fs::TryLockError::WouldBlock) => {
@@ -499,6 +548,13 @@ impl RunDir {
                 .into())
             }
             state => {
+                if let Some((path, what)) = foreign_entries(&partial)?.into_iter().next() {
+                    return Err(InputError(format!(
+                        "{} is {what}, which peribridge does not make: the resume would write through it; remove it, then resume",
+                        path.display()
+                    ))
+                    .into());
+                }
                 let marker = marker(&partial).unwrap_or_else(|| json!({ "peribridge": env!("CARGO_PKG_VERSION") }));
                 let dir = RunDir { tmp: partial, target: target.to_path_buf(), force: true, done: false, keep: true, marker, _lock: lock };
                 if state == PartialState::Complete {
@@ -614,17 +670,29 @@ pub fn remove_if_present(path: &Path) -> Result<()> {
 /// Replaces `path` by `text` through a temporary file and a rename, so a reader never sees a
 /// torn file. On failure (a full disk) the temporary file is removed again.
 pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
+    written_into_place(path, |tmp| {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(tmp)
+            .and_then(|mut f| std::io::Write::write_all(&mut f, text.as_bytes()))
+            .with_context(|| format!("writing {}", tmp.display()))
+    })
+}
+
+/// `path` written by `write` under a name of its own beside it, then renamed into place: a
+/// link at `path` is replaced, never written through, and a reader never sees half a file.
+pub fn written_into_place(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     // Unique per process and call: threads of one process may write the same file.
     static COUNT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tmp = path.with_extension(format!("tmp-{}-{n}", std::process::id()));
-    let written = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&tmp)
-        .and_then(|mut f| std::io::Write::write_all(&mut f, text.as_bytes()))
-        .with_context(|| format!("writing {}", tmp.display()))
-        .and_then(|()| std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display())));
+    let name = path.file_name().map_or("file".into(), |n| n.to_string_lossy().into_owned());
+    // Ending in the name, so that its extension says the format (a PNG encoder reads it).
+    let tmp = path.with_file_name(format!(".tmp-{}-{n}-{name}", std::process::id()));
+    if std::fs::symlink_metadata(&tmp).is_ok() {
+        std::fs::remove_file(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
+    }
+    let written = write(&tmp).and_then(|()| std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display())));
     if written.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }

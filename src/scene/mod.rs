@@ -301,10 +301,10 @@ pub struct LatticeSpec {
     /// the one the run started from. Written by peribridge; a scene file need not give it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub read_data_digest: Option<String>,
-    /// Whether the scene gave the spacing as `constant`, so that messages speak of the key the
-    /// user wrote (a stored scene keeps `a0`).
+    /// `constant` as the scene wrote it, if it gave the spacing so: messages speak of the key
+    /// and the value the user wrote (a stored scene keeps `a0`).
     #[serde(skip_serializing)]
-    pub written_as_constant: bool,
+    pub constant: Option<f64>,
 }
 
 impl LatticeSpec {
@@ -312,8 +312,8 @@ impl LatticeSpec {
     /// (a0 = 3.111 Å, …)` or `lattice.a0 = 2.86 Å (LAMMPS's `lattice fcc` constant 4.05 Å)`.
     pub fn spacing_as_written(&self) -> String {
         let c = self.kind.lammps_constant(self.a0);
-        if self.written_as_constant {
-            format!("lattice.constant = {c} Å (a0 = {:.6} Å, the nearest-neighbour distance)", self.a0)
+        if let Some(given) = self.constant {
+            format!("lattice.constant = {given} Å (a0 = {:.6} Å, the nearest-neighbour distance)", self.a0)
         } else if (c - self.a0).abs() > 1e-12 * self.a0 {
             format!("lattice.a0 = {} Å (LAMMPS's `lattice {}` constant {c:.6} Å)", self.a0, self.kind)
         } else {
@@ -323,7 +323,7 @@ impl LatticeSpec {
 
     /// The scene key of the spacing as written: `lattice.constant` or `lattice.a0`.
     pub fn spacing_key(&self) -> &'static str {
-        if self.written_as_constant {
+        if self.constant.is_some() {
             "lattice.constant"
         } else {
             "lattice.a0"
@@ -380,7 +380,6 @@ impl TryFrom<LatticeInput> for LatticeSpec {
             (None, None) => return Err(format!("`lattice`: give a0 (the nearest-neighbour distance, Å) or constant ({constant}, Å)")),
         };
         let read_data_digest = l.read_data_digest.or_else(|| l.read_data.as_deref().and_then(file_digest));
-        let written_as_constant = l.constant.is_some();
         Ok(LatticeSpec {
             kind: l.kind,
             a0,
@@ -388,7 +387,7 @@ impl TryFrom<LatticeInput> for LatticeSpec {
             ordering: l.ordering,
             read_data: l.read_data,
             read_data_digest,
-            written_as_constant,
+            constant: l.constant,
         })
     }
 }

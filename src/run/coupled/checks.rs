@@ -181,13 +181,13 @@ pub(super) fn check_reference_forces(
         return Err(input(
             "lattice.read_data",
             format!(
-                "{file:?}: {what}: T's atoms are what the continuum is joined to, and must sit where the forces on them balance; keep the structure's changes within A (relaxed with T held on its sites)"
+                "{file:?}: {what}: T's atoms are what the continuum is joined to, and must sit where the forces on them balance; keep the structure's changes within A, a cutoff or more from T (relaxed with T held on its sites)"
             ),
         ));
     }
     if !scene.lattice.relax {
         if let Some(eq) = crate::material::equilibrium::equilibrium_a0(scene)?.filter(|eq| (eq / scene.lattice.a0 - 1.0).abs() > 1e-10) {
-            let want = if scene.lattice.written_as_constant { scene.lattice.kind.lammps_constant(eq) } else { eq };
+            let want = if scene.lattice.constant.is_some() { scene.lattice.kind.lammps_constant(eq) } else { eq };
             return Err(input(
                 scene.lattice.spacing_key(),
                 format!(
