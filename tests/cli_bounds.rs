@@ -48,6 +48,13 @@ fn rk_ranges_and_lists_are_bounded_and_finite() {
     }
     refused(tmp.path(), &["rk", &wave, "--out", "r", "--filters", "none,none"], &["--filters", "none is given twice"]);
     refused(tmp.path(), &["rk", &strip, "--out", "r", "--angles", "0,30,0"], &["--angles", "0 is given twice"]);
+    // Each value a packet the scene holds, checked before any run: 1e-6 allocated 4.9e18 bytes,
+    // 2e-5 gave a meaningless R, 1000 and the strip's default 0.1 failed after running.
+    for kh in ["1e-6", "1e-320", "0.00002"] {
+        refused(tmp.path(), &["rk", &wave, "--out", "r", "--kh", kh], &["--kh", "spectrum is no longer one k", "take k h ≥ 0.090"]);
+    }
+    refused(tmp.path(), &["rk", &wave, "--out", "r", "--kh", "1000"], &["--kh 1000", "zone edge"]);
+    refused(tmp.path(), &["rk", &strip, "--out", "r", "--angles", "0"], &["--kh 0.1 at 0°", "too short for a packet"]);
 }
 
 #[test]
