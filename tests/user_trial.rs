@@ -160,8 +160,11 @@ fn an_atom_off_its_site_in_a_couples_and_in_t_is_refused() {
         std::fs::write(tmp.path().join(format!("{name}.data")), moved).unwrap();
         let own = with(&scene, "a0 = 2.878", &format!("a0 = 2.878\nread_data = \"{name}.data\""));
         std::fs::write(tmp.path().join(format!("{name}.toml")), own).unwrap();
+        // check says what run does: it sets the coupled run up as run would.
         let check = peribridge(tmp.path(), &["check", &format!("{name}.toml")]);
-        assert!(check.status.success() && String::from_utf8_lossy(&check.stdout).contains("coupled run: accepted"), "{}", stderr(&check));
+        let said = String::from_utf8_lossy(&check.stdout).into_owned();
+        let verdict = if ok { "coupled run: accepted" } else { "coupled run: `peribridge run` refuses it (scene: `lattice.read_data`" };
+        assert!(check.status.success() && said.contains(verdict) && said.contains("pure-MD baseline: accepted"), "{said}");
         let out = peribridge(tmp.path(), &["run", &format!("{name}.toml"), "--quiet", "--out", &format!("run-{name}")]);
         if ok {
             assert!(out.status.success(), "an off-site atom in A: {}", stderr(&out));
