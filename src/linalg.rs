@@ -4,7 +4,7 @@
 
 /// The Cholesky factor L (L Lᵀ = A) of a symmetric positive definite matrix whose row i has
 /// no entries left of column `first[i]` (its profile: the factor fills within it), row i stored
-/// as L[i][first[i] ..= i] from `offset[i]` on in one array, the diagonal's inverse apart (a
+/// as `L[i][first[i] ..= i]` from `offset[i]` on in one array, the diagonal's inverse apart (a
 /// solve divides nothing).
 pub struct ProfileCholesky {
     first: Vec<usize>,
@@ -14,7 +14,7 @@ pub struct ProfileCholesky {
 }
 
 impl ProfileCholesky {
-    /// Factors A + ridge I, A given by its entries `a(i, j)` in the profile (first[i] ≤ j ≤ i).
+    /// Factors A + ridge I, A given by its entries `a(i, j)` in the profile (`first[i]` ≤ j ≤ i).
     pub fn factor(first: Vec<usize>, a: impl Fn(usize, usize) -> f64, ridge: f64) -> Self {
         let n = first.len();
         let (mut offset, mut data) = (Vec::with_capacity(n), Vec::new());
@@ -47,7 +47,7 @@ impl ProfileCholesky {
         self.solve(c.as_chunks_mut::<1>().0)
     }
 
-    /// Solves A x = c in place for K right-hand sides at once (c[i][k]: row i of the k-th):
+    /// Solves A x = c in place for K right-hand sides at once (`c[i][k]`: row i of the k-th):
     /// L y = c, then Lᵀ x = y, within the profile.
     pub fn solve<const K: usize>(&self, c: &mut [[f64; K]]) {
         for i in 0..c.len() {

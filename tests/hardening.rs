@@ -301,7 +301,9 @@ fn files_a_scene_names_are_regular_text_files_checked_before_any_read() {
             .replace("pair_style = \"morse 4.317\"", "pair_style = \"hybrid/overlay morse 4.317 table linear 100\"")
             .replace("\"* * 0.0965 2.71 2.878\"", &format!("\"* * morse 0.0965 2.71 2.878\", \"* * table {file} MORSE\""))
     };
-    let cases: [(&str, &dyn Fn(&str) -> String, &[(&str, &str)]); 3] = [
+    // (field, the scene naming a file, and the files with what the refusal says of each)
+    type Case<'a> = (&'a str, &'a dyn Fn(&str) -> String, &'a [(&'a str, &'a str)]);
+    let cases: [Case; 3] = [
         (
             "lattice.read_data",
             &structure,

@@ -284,6 +284,8 @@ fn end_fit(x: &[V3], near: &[usize], at: usize, step: [f64; 2], periodic: [f64; 
     }
     let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
     let trace = m[0][0] + m[1][1];
+    // Negated, so that a NaN refuses too.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(det > 1e-9 * trace * trace) {
         return None;
     }

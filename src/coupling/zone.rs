@@ -191,6 +191,10 @@ pub struct Pads {
     pub place: Box<PlacePads>,
 }
 
+/// The absorber as configured: its damper, the MD steps between its applications, and what it
+/// reads of M's points.
+type Absorbing = (Box<dyn Damper>, i64, Option<Box<dyn PointVelocities>>);
+
 /// A zone being configured ([`TransitionZone::builder`]): every setting is given before the
 /// zone exists, so none depends on the order of the others, and [`build`](Self::build) checks
 /// them together.
@@ -204,7 +208,7 @@ pub struct ZoneBuilder {
     gear: bool,
     atomwise: bool,
     frozen: Vec<(usize, Vec<V3>)>,
-    absorber: Option<(Box<dyn Damper>, i64, Option<Box<dyn PointVelocities>>)>,
+    absorber: Option<Absorbing>,
     join: Option<ZoneJoin>,
     pads: Option<Pads>,
 }

@@ -119,7 +119,7 @@ pub struct Ending {
 
 /// Agrees how the job ends: this rank's exit `code`, and whether it has a message of its own
 /// to say (`speaks`: not only "another rank stopped"). A failing rank whose partners do not
-/// come within [`FINISH_TIMEOUT`] calls `last_words` (its message must not be lost) and ends
+/// come within `FINISH_TIMEOUT` calls `last_words` (its message must not be lost) and ends
 /// the job. Without a launcher: `code`, and this rank speaks.
 pub fn finish(code: u8, speaks: bool, last_words: impl FnOnce()) -> Ending {
     let alone = Ending { code, rank0_speaks: speaks, others_speak: false };

@@ -10,6 +10,7 @@
 //!   skips NaN (no comparison with it is true); a sum carries it. They only screen: when they
 //!   flag, the caller gathers and names the atom as a serial run does, and a false alarm (|u|
 //!   above the bound where no component is) costs one gather.
+//!
 //! Serial runs keep the gathers, which on one rank are a copy, and their figures to the bit.
 
 use crate::lammps::{Lammps, Result};
@@ -81,6 +82,9 @@ impl Reduced {
     /// Whether some atom may have run away (not finite, or beyond the bound): then gather.
     pub fn flags(&self, lmp: &mut Lammps) -> Result<bool> {
         let (umax, usum, vsum) = (lmp.compute_scalar("pb_umax")?, lmp.compute_scalar("pb_usum")?, lmp.compute_scalar("pb_vsum")?);
-        Ok(!(umax <= self.bound) || !usum.is_finite() || !vsum.is_finite())
+        // Negated, so that a NaN flags too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        let beyond = !(umax <= self.bound);
+        Ok(beyond || !usum.is_finite() || !vsum.is_finite())
     }
 }

@@ -28,7 +28,7 @@ pub fn define_groups(lmp: &mut Lammps, atomistic: &[Tag], transition: &[Tag]) ->
 /// append to it (`append` for `file`; rows after the checkpoint repeat), and once every command
 /// is accepted each dump gets `first no` (its first frame was written by the original run) and
 /// a dump of one file `append yes`, after its text frames from that step on are cut
-/// ([`plan_cut`]: LAMMPS writes that step's frame again). Last, a `run 0` sets the run up,
+/// (`plan_cut`: LAMMPS writes that step's frame again). Last, a `run 0` sets the run up,
 /// where LAMMPS first evaluates what the commands refer to (a variable's formula, a compute's
 /// inputs): what it refuses there is bad input too.
 pub fn issue(lmp: &mut Lammps, scene: &Scene, dir: &RunDir, resumed_at: Option<u64>) -> anyhow::Result<()> {
@@ -151,8 +151,7 @@ fn plan_cut(path: &std::path::Path, step: u64) -> anyhow::Result<Cut> {
     let (mut start, mut at_step, mut owed, mut announced) = (None::<u64>, None::<u64>, 0u64, false);
     let (mut heading, mut count) = (None::<u64>, 0u64);
     let owes = |owed: u64, announced: bool| owed > 0 || announced;
-    loop {
-        let Some(n) = next(&mut line)? else { break };
+    while let Some(n) = next(&mut line)? {
         let text = value(&line);
         if offset == 0 && !text.starts_with("ITEM: ") {
             return Ok(Cut { at: None, warning: None });

@@ -84,7 +84,7 @@ const COLOURS: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-/// The index of the colour black in [`COLOURS`] (a reference line's).
+/// The index of the colour black in `COLOURS` (a reference line's).
 pub const BLACK_INDEX: usize = 5;
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {

@@ -52,7 +52,7 @@ pub fn seed(n: usize, dim: usize, amplitude: f64) -> Vec<V3> {
     u
 }
 
-/// Steps of one trial of a time step, sampled every [`SAMPLE`] steps.
+/// Steps of one trial of a time step, sampled every `SAMPLE` steps.
 pub const TRIAL_STEPS: u64 = 400;
 const SAMPLE: u64 = 4;
 
@@ -162,7 +162,7 @@ pub struct Growth {
 }
 
 /// Seeds `probe` at step `dt`, samples its perturbation every `every` steps for `duration` ps
-/// (or until its RMS reaches [`CAP`]), fits the growth rate of every Fourier mode of the cell
+/// (or until its RMS reaches `CAP`), fits the growth rate of every Fourier mode of the cell
 /// and keeps the fastest, and continues an unstable run for up to `guard_time` ps for the
 /// guard's diagnosis. Fitting modes, not the RMS: where many modes grow at nearly the top rate
 /// (the chain's zone edge, where γ(k) ∝ |sin(ka/2)| is flat), the RMS's slope lags the top

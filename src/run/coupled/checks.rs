@@ -12,7 +12,7 @@ pub(super) fn input(field: &str, message: String) -> anyhow::Error {
 }
 
 /// What a coupled run of `scene` refuses before anything is built (exit 2, naming the field):
-/// [`check_scope`] and the settings a coupled run takes otherwise than the baseline and pure
+/// `check_scope` and the settings a coupled run takes otherwise than the baseline and pure
 /// PD. `peribridge check` and the sweep's up-front check call it too, so that they refuse
 /// what `run` would.
 pub fn check_coupled(scene: &Scene) -> Result<()> {

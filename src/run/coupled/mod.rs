@@ -1,9 +1,9 @@
 //! The coupled run (docs/design.md sections 1 and 6): A in LAMMPS under `fix nve`, T as MMMD
 //! supercells and M as the macro body, both advanced by peribridge inside LAMMPS's
 //! `fix external` callback every MD step. The set-up that differs with the dimension — M, its
-//! join to T and T's filter — is the chain's ([`chain`]: the PD body, the interface bond or the
-//! paper's ghost joins, the 1-D absorber) or the plane's ([`plane`]: the Cauchy–Born mesh, the
-//! seam, the 2-D absorber); what they share is in [`setup`]. Region energies use the half-bond
+//! join to T and T's filter — is the chain's (`chain`: the PD body, the interface bond or the
+//! paper's ghost joins, the 1-D absorber) or the plane's (`plane`: the Cauchy–Born mesh, the
+//! seam, the 2-D absorber); what they share is in `setup`. Region energies use the half-bond
 //! split: LAMMPS's per-atom energies for A and T, M's own energy, and the join's energy half to
 //! T, half to M.
 

@@ -220,7 +220,6 @@ impl Coupled {
     /// The 2-D field at macro step `step` (`field_<step>.csv`, every cell centre in the
     /// baseline's order: A's and T's cells the mean displacement of their atoms, M's its
     /// point's; and `field_<step>_macro.csv`, M's points alone), from LAMMPS's positions `x`.
-
     pub(super) fn write_fields(&self, dir: &RunDir, step: u64, x: &[f64]) -> Result<()> {
         let g = &self.geometry;
         let mut u = vec![[0.0; 3]; g.sites.len()];
