@@ -64,6 +64,10 @@ fn shown(kh: f64) -> String {
     }
 }
 
+/// The least group velocity of a packet, as a fraction of the long waves': near the zone edge it
+/// goes to 0 and the run's length without bound.
+const MIN_GROUP_VELOCITY: f64 = 0.1;
+
 /// The least σ k of a packet: below it the spectrum spans k itself (wave1d's default first
 /// k h = 0.1 has σ k = 2.78).
 const MIN_WIDTH_K: f64 = 2.5;
@@ -103,6 +107,16 @@ pub fn packet_scene(base: &Scene, kh: f64, filter: FilterKind, angle: Option<f64
         bail!("the sweep needs material.analytic");
     }
     let (_, vg) = packet_frequency(&s, k);
+    let (_, long) = packet_frequency(&s, 1e-3 / a0);
+    if vg < MIN_GROUP_VELOCITY * long {
+        bail!(
+            "k h = {}: its group velocity {vg:.3} Å/ps is {:.3} of the long waves' ({long:.3} Å/ps): the packet would take {:.0}× as long to cross T (at most {}× is run)",
+            shown(kh),
+            vg / long,
+            long / vg,
+            1.0 / MIN_GROUP_VELOCITY
+        );
+    }
     let duration_steps = ((x_int - center + 4.0 * width) / vg / base.time.macro_step).ceil();
     s.initial = InitialCondition::Wavepacket { amplitude: AMPLITUDE, width, center, wavenumber: k };
     s.time.duration = duration_steps * base.time.macro_step;

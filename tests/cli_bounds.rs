@@ -54,6 +54,8 @@ fn rk_ranges_and_lists_are_bounded_and_finite() {
         refused(tmp.path(), &["rk", &wave, "--out", "r", "--kh", kh], &["--kh", "spectrum is no longer one k", "take k h ≥ 0.090"]);
     }
     refused(tmp.path(), &["rk", &wave, "--out", "r", "--kh", "1000"], &["--kh 1000", "zone edge"]);
+    // Just inside the zone edge the group velocity goes to 0 and the run's length without bound.
+    refused(tmp.path(), &["rk", &wave, "--out", "r", "--kh", "15.7"], &["--kh 15.7", "group velocity", "at most 10×"]);
     refused(tmp.path(), &["rk", &strip, "--out", "r", "--angles", "0"], &["--kh 0.1 at 0°", "too short for a packet"]);
 }
 

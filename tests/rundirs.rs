@@ -438,6 +438,8 @@ fn a_killed_baselines_partial_directory_is_removed_by_the_next_run_of_its_target
     // A killed sweep's partial directory too (its runs and baselines inside).
     let sweep_partial = dir.join(format!(".s.partial-{DEAD}"));
     std::fs::create_dir_all(sweep_partial.join("runs/01")).unwrap();
+    // With its marker, as every directory peribridge makes has from the start.
+    std::fs::write(sweep_partial.join("peribridge-run.json"), r#"{"peribridge": "0.1.0", "mode": "sweep", "complete": false}"#).unwrap();
     let out = peribridge(dir, &["sweep", "scene.toml", "--quiet", "--repeats", "1", "--vary", "filter.kind=none", "--out", "s"]);
     assert_exit(&out, 0, &[&format!("removed ./.s.partial-{DEAD}")], "the next sweep");
     assert!(!sweep_partial.exists());
@@ -611,6 +613,17 @@ fn no_link_planted_in_or_beside_a_run_directory_is_written_through() {
     assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
     let out = peribridge(dir, &["baseline", "--quiet", "--out", "f", s.to_str().unwrap()]);
     assert_exit(&out, 2, &[".f.lock", "not a regular file"], "a FIFO as the lock");
+
+    // A directory as the lock, and a user's directory named like a dead run's partial one.
+    std::fs::create_dir(dir.join(".d.lock")).unwrap();
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "d", s.to_str().unwrap()]);
+    assert_exit(&out, 2, &[".d.lock", "not a regular file"], "a directory as the lock");
+    let mine = dir.join(format!(".u.partial-{DEAD}"));
+    std::fs::create_dir(&mine).unwrap();
+    std::fs::write(mine.join("junk"), "mine").unwrap();
+    let out = peribridge(dir, &["baseline", "--quiet", "--out", "u", s.to_str().unwrap()]);
+    assert_exit(&out, 0, &["left", "not a directory of a peribridge run"], "a user's directory named like a partial one");
+    assert_eq!(std::fs::read_to_string(mine.join("junk")).unwrap(), "mine", "a user's directory was removed");
 
     // A file named like a replaced run of a dead process: left alone, not moved into place.
     std::fs::write(dir.join(format!(".o.old-{DEAD}")), "not a run").unwrap();

@@ -256,12 +256,6 @@ impl Supercell {
         self.phi_inv = inverse(&self.phi, self.dim).expect("cell collapsed");
     }
 
-    /// Sets S_i and Ṡ_i.
-    pub fn set_internal(&mut self, s: &[V3], s_dot: &[V3]) {
-        self.s.copy_from_slice(s);
-        self.s_dot.copy_from_slice(s_dot);
-    }
-
     /// Restores the constraints (Σ m S = 0, J = J⁰, Σ m Ṡ = 0, Σ m Ṡ ⊗ S = 0) without moving
     /// any atom or changing any atom velocity: integration keeps them only to O(Δt³) per step.
     /// The correction is the one closest to the identity, so φ keeps its gauge: S ← L S,

@@ -47,11 +47,6 @@ impl Gear {
         }
     }
 
-    /// The acceleration the predictor expects at t + h (what [`step`](Self::step) corrects).
-    pub fn predicted_acceleration(&self, i: usize) -> f64 {
-        (self.y[2][i] + 3.0 * self.y[3][i] + 6.0 * self.y[4][i]) * 2.0 / (self.h * self.h)
-    }
-
     /// Value and rate at the fraction `s` ∈ [0, 1] of the step after the last correction.
     pub fn at(&self, s: f64, q: &mut [f64], v: &mut [f64]) {
         for i in 0..q.len() {

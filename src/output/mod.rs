@@ -121,8 +121,8 @@ fn foreign_entries(dir: &Path) -> Result<Vec<(PathBuf, &'static str)>> {
 }
 
 /// Entries `<parent>/.<name>.<kind>-PID` whose process is no longer alive. A symbolic link,
-/// anything but a directory, or (for `old`) a directory that is no peribridge run, with such a
-/// name is not peribridge's: it is left alone, saying so.
+/// anything but a directory, or a directory without peribridge's marker, with such a name is
+/// not peribridge's: it is left alone, saying so.
 fn stale(target: &Path, kind: &str) -> Result<Vec<(PathBuf, u32)>> {
     let (parent, name) = split(target)?;
     let prefix = format!(".{name}.{kind}-");
@@ -133,7 +133,7 @@ fn stale(target: &Path, kind: &str) -> Result<Vec<(PathBuf, u32)>> {
         let Some(pid) = file.strip_prefix(&prefix).and_then(|p| p.parse::<u32>().ok()) else { continue };
         if entry.file_type().is_ok_and(|t| t.is_symlink()) {
             note(format!("left {} alone: a symbolic link, which peribridge did not make", entry.path().display()));
-        } else if !entry.file_type().is_ok_and(|t| t.is_dir()) || (kind == "old" && !is_peribridge_run(&entry.path())) {
+        } else if !entry.file_type().is_ok_and(|t| t.is_dir()) || !is_peribridge_run(&entry.path()) {
             note(format!("left {} alone: not a directory of a peribridge run, which is all peribridge puts there", entry.path().display()));
         } else if !alive(pid) {
             found.push((entry.path(), pid));
@@ -222,6 +222,15 @@ impl RunLock {
         }
         std::fs::create_dir_all(&parent).with_context(|| format!("creating {}", parent.display()))?;
         let mut lock = RunLock { path: path.clone(), file: None, created };
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| !m.is_file() && !m.file_type().is_symlink()) {
+            lock.created.clear();
+            return Err(InputError(format!(
+                "{}: not a regular file (a directory, a FIFO, a socket) where the lock file of {} belongs, which peribridge did not make: remove it",
+                path.display(),
+                target.display()
+            ))
+            .into());
+        }
         loop {
             let mut file = match open_nofollow(std::fs::OpenOptions::new().read(true).write(true).create(true).truncate(false), &path) {
                 Err(e) if e.raw_os_error() == Some(libc::ELOOP) => {
@@ -526,6 +535,15 @@ impl RunDir {
             return Ok(Reopened::Finished(target.to_path_buf()));
         }
         let exists = std::fs::symlink_metadata(target).is_ok();
+        if partial.is_dir() {
+            if let Some((path, what)) = foreign_entries(&partial)?.into_iter().next() {
+                return Err(InputError(format!(
+                    "{} is {what}, which peribridge does not make: the resume would write through it; remove it, then resume",
+                    path.display()
+                ))
+                .into());
+            }
+        }
         match partial_state(&partial) {
             PartialState::Missing if exists => Err(InputError(format!(
                 "no interrupted run to resume: {} does not exist, and {} is {}",
@@ -548,13 +566,6 @@ impl RunDir {
                 .into())
             }
             state => {
-                if let Some((path, what)) = foreign_entries(&partial)?.into_iter().next() {
-                    return Err(InputError(format!(
-                        "{} is {what}, which peribridge does not make: the resume would write through it; remove it, then resume",
-                        path.display()
-                    ))
-                    .into());
-                }
                 let marker = marker(&partial).unwrap_or_else(|| json!({ "peribridge": env!("CARGO_PKG_VERSION") }));
                 let dir = RunDir { tmp: partial, target: target.to_path_buf(), force: true, done: false, keep: true, marker, _lock: lock };
                 if state == PartialState::Complete {
