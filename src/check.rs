@@ -35,12 +35,9 @@ pub fn judge(scene: &Scene) -> Result<Verdicts> {
     let at = |name: &str| RunOptions { out: Some(scratch.path().join(name)), force: false, progress: false, setup_only: true };
     let run = crate::run::run_from(scene, &at("run"), None).map(drop);
     let baseline = crate::baseline::run(scene, &at("baseline")).map(drop);
-    for verdict in [&run, &baseline] {
-        if let Err(e) = verdict {
-            if crate::interrupt::is(e) {
-                anyhow::bail!(crate::interrupt::Interrupted("interrupted while checking the scene".into()));
-            }
-        }
+    // The set-ups poll no signal (they stop before the first step): one that came is said here.
+    if crate::interrupt::requested() || [&run, &baseline].iter().any(|v| v.as_ref().is_err_and(crate::interrupt::is)) {
+        anyhow::bail!(crate::interrupt::Interrupted("interrupted while checking the scene; nothing was written".into()));
     }
     Ok(Verdicts { run, baseline })
 }
