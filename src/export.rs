@@ -47,7 +47,7 @@ pub fn export(scene: &Scene, target: Option<PathBuf>, force: bool) -> Result<Pat
     // The checks a baseline makes before it starts: the MD step's stability, the analytic form
     // against LAMMPS, a pulse that moves something.
     md::check_md_step(scene, force)?;
-    crate::material::check::check_against_lammps(scene).map_err(crate::error::InputError::from)?;
+    crate::material::check::check_against_lammps(&scene.crystal()).map_err(crate::error::InputError::from)?;
     let geometry = md::reference_geometry(scene)?;
     crate::initial::checked_initial_state(scene, &geometry)?;
     let dir = RunDir::create(claim, "export").map_err(crate::error::InputError::from)?;
@@ -133,7 +133,7 @@ fn input_script(scene: &Scene, g: &Geometry) -> String {
     lines.extend(crate::lammps_input::header(dim));
     lines.push("read_data reference.data".into());
     lines.push("# The potential as the scene gives it; LAMMPS looks for potential files here and in $LAMMPS_POTENTIALS.".into());
-    lines.extend(crate::lammps_input::potential_verbatim(scene));
+    lines.extend(scene.lammps_potential_verbatim());
     lines.push(format!("timestep {:?}", scene.time.md_step));
     lines.push("neigh_modify every 1 delay 0 check yes".into());
     if a_ids.is_empty() {

@@ -138,7 +138,7 @@ fn the_chain_equilibrium_with_second_neighbours_is_the_analytic_root() {
         .replace("pair_style = \"morse 4.317\"", &format!("pair_style = \"morse {cut}\""))
         .replace("cutoff = 4.317 }", &format!("cutoff = {cut} }}"));
     let scene = Scene::parse(&text).unwrap();
-    let mut cell = LammpsCell::new(&scene, LammpsCell::reach(&scene)).unwrap();
+    let mut cell = LammpsCell::new(&scene.crystal(), LammpsCell::reach(&scene.crystal())).unwrap();
     let found = equilibrium_stretch(&mut cell, 1).unwrap().unwrap() * r0;
     let dphi = |r: f64| {
         let e = (-alpha * (r - r0)).exp();
@@ -165,13 +165,13 @@ fn the_chain_equilibrium_with_second_neighbours_is_the_analytic_root() {
 fn the_equilibrium_finder_does_not_wander() {
     let text = std::fs::read_to_string("configs/wave1d-eam.toml").unwrap().replace("AlCu.eam.alloy Al", "AlCu.eam.alloy Cu");
     let scene = Scene::parse(&text).unwrap();
-    let mut cell = LammpsCell::new(&scene, LammpsCell::reach(&scene)).unwrap();
+    let mut cell = LammpsCell::new(&scene.crystal(), LammpsCell::reach(&scene.crystal())).unwrap();
     let lambda = equilibrium_stretch(&mut cell, 1).unwrap().expect("an equilibrium");
     let a = lambda * scene.lattice.a0;
     let lammps = lammps_cu_chain_spacing();
     eprintln!("Cu chain: equilibrium a0 = {a:.9} Å (from {}), LAMMPS box/relax {lammps:.9} Å", scene.lattice.a0);
     assert!((a / lammps - 1.0).abs() < 1e-7, "{a} against {lammps}");
     let at = Scene::parse(&text.replace("a0 = 2.587075964", &format!("a0 = {a:?}"))).unwrap();
-    let r = residual(&mut LammpsCell::new(&at, LammpsCell::reach(&at)).unwrap(), 1).unwrap();
+    let r = residual(&mut LammpsCell::new(&at.crystal(), LammpsCell::reach(&at.crystal())).unwrap(), 1).unwrap();
     assert!(r.modulus > 0.0 && r.strain().abs() < 1e-9, "{r:?}");
 }

@@ -99,7 +99,7 @@ fn cube_edge(s: &Scene) -> f64 {
 fn ni3al_cauchy_born_table_has_lammps_elastic_constants() {
     let s = scene();
     let ([c11, c12, c44], e_atom) = lammps_l12_constants(cube_edge(&s));
-    let r = report(&s).unwrap();
+    let r = report(&s.crystal()).unwrap();
     let gpa = NKTV2P * GPA_PER_BAR;
     // Voigt 11, 12, 44 of the table and of peribridge's direct differences (cube axes = x, y, z).
     let pick = |c: &Vec<Vec<f64>>| [c[0][0] * gpa, c[0][1] * gpa, c[3][3] * gpa];
@@ -115,7 +115,7 @@ fn ni3al_cauchy_born_table_has_lammps_elastic_constants() {
     for (a, b) in [(0, 1), (0, 2), (3, 4), (3, 5)] {
         assert!((r.table[a][a] - r.table[b][b]).abs() < 5e-3 * r.table[a][a], "{:?}", r.table);
     }
-    let mut cell = LammpsCell::new(&s, 5.65).unwrap();
+    let mut cell = LammpsCell::new(&s.crystal(), 5.65).unwrap();
     let e_cell = cell.site_energy(&peribridge::tensor::IDENTITY).unwrap();
     eprintln!("energy per atom: peribridge's cell {e_cell:.12} eV, LAMMPS's L1₂ {e_atom:.12} eV");
     assert!((e_cell - e_atom).abs() < 1e-12 * e_atom.abs(), "{e_cell} vs {e_atom}");
@@ -129,8 +129,8 @@ fn ni3al_cauchy_born_table_has_lammps_elastic_constants() {
 fn l12_has_no_internal_relaxation() {
     let mut s = scene();
     s.material.relax_basis = Some(true);
-    let relaxed = report(&s).unwrap().direct;
-    let unrelaxed = report(&scene()).unwrap().direct;
+    let relaxed = report(&s.crystal()).unwrap().direct;
+    let unrelaxed = report(&scene().crystal()).unwrap().direct;
     for (a, b) in [(0, 0), (0, 1), (3, 3)] {
         eprintln!("C[{a}][{b}]: relaxed {:.9e}, unrelaxed {:.9e}", relaxed[a][b], unrelaxed[a][b]);
         assert!((relaxed[a][b] - unrelaxed[a][b]).abs() < 1e-6 * unrelaxed[0][0], "C[{a}][{b}]");

@@ -39,7 +39,7 @@ fn lammps_cell_gives_the_analytic_cauchy_born_energy_and_stress() {
         let s = scene(kind);
         let lat = Lattice::new(s.lattice.kind, s.lattice.a0);
         let cb = CauchyBorn::new(s.material.analytic.unwrap().build(), &lat);
-        let mut cell = LammpsCell::new(&s, 4.317).unwrap_or_else(|e| panic!("{kind}: {e}"));
+        let mut cell = LammpsCell::new(&s.crystal(), 4.317).unwrap_or_else(|e| panic!("{kind}: {e}"));
         let dim = lat.dim();
         let mut h = [[0.0; 3]; 3];
         h[0][0] = 0.012;
@@ -82,7 +82,7 @@ fn material_scene(kind: &str, a0: f64, pair_style: &str, pair_coeff: &str, analy
 fn check_family(name: &str, s: &Scene, cutoff: f64) -> Vec<Vec<f64>> {
     use peribridge::material::table::{direct_elastic_constants, FittedMaterial};
     let dim = Lattice::new(s.lattice.kind, s.lattice.a0).dim();
-    let mut cell = LammpsCell::new(s, cutoff).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let mut cell = LammpsCell::new(&s.crystal(), cutoff).unwrap_or_else(|e| panic!("{name}: {e}"));
     let fit = FittedMaterial::build(&mut cell, dim, 0.01).unwrap();
     let direct = direct_elastic_constants(&mut cell, dim, 1e-4).unwrap();
     let table = fit.elastic_constants();
@@ -195,7 +195,7 @@ fn lammps_stress_is_the_derivative_of_lammps_energy_for_every_family() {
     ];
     for (name, s, cutoff) in cases {
         let dim = Lattice::new(s.lattice.kind, s.lattice.a0).dim();
-        let mut cell = LammpsCell::new(&s, cutoff).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut cell = LammpsCell::new(&s.crystal(), cutoff).unwrap_or_else(|e| panic!("{name}: {e}"));
         let mut f = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         let shear = [[0.004, 0.003, -0.002], [-0.001, -0.003, 0.002], [0.002, 0.001, 0.005]];
         for i in 0..dim {

@@ -59,7 +59,7 @@ fn case(name: &str, scene: &Scene, x: Vec<[f64; 3]>, dim: usize, spacing: f64, v
     let pot = scene.material.analytic.expect("Morse").build();
     let cutoff = pot.cutoff();
     let t0 = Instant::now();
-    let mut cell = LammpsCell::new(scene, cutoff)?;
+    let mut cell = LammpsCell::new(&scene.crystal(), cutoff)?;
     let table = FittedMaterial::build(&mut cell, dim, 0.01)?;
     let build_seconds = t0.elapsed().as_secs_f64();
     let opts = PdOptions { horizon: spacing, influence: Influence::Constant, stabilization: 1.0, periodic: [0.0; 3] };

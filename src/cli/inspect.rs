@@ -19,10 +19,10 @@ pub fn stability(scene: PathBuf, out: PathBuf, quiet: bool, ctx: &Context) -> an
 /// `peribridge material`: the elastic constants from the table and from LAMMPS.
 pub fn material(scene: PathBuf) -> anyhow::Result<()> {
     let s = load(&scene)?;
-    if let Some(warning) = peribridge::material::equilibrium::check_spacing(&s)? {
+    if let Some(warning) = peribridge::md::spacing::check_spacing(&s)? {
         eprintln!("warning: {warning}");
     }
-    let r = peribridge::material::table::report(&s)?;
+    let r = peribridge::material::table::report(&s.crystal())?;
     let units = ["eV/Å", "eV/Å²", "eV/Å³"][r.table.len().min(6) / 3];
     println!(
         "{}: Cauchy–Born table of `pair_style {}` on the {} lattice{}, a0 = {} Å ({}; {} LAMMPS cells, held-out stress error {:.1e})",
@@ -78,10 +78,10 @@ pub fn material(scene: PathBuf) -> anyhow::Result<()> {
 /// `peribridge check`: each mode's verdict on a scene, and its potential against LAMMPS.
 pub fn check(scene: PathBuf) -> anyhow::Result<()> {
     let s = load(&scene)?;
-    if let Some(warning) = peribridge::material::equilibrium::check_spacing(&s)? {
+    if let Some(warning) = peribridge::md::spacing::check_spacing(&s)? {
         eprintln!("warning: {warning}");
     }
-    match peribridge::material::check::check_against_lammps(&s).map_err(InputError::from)? {
+    match peribridge::material::check::check_against_lammps(&s.crystal()).map_err(InputError::from)? {
         Some(rows) => {
             println!("{}: analytic potential agrees with LAMMPS on {} deformed cells", scene.display(), rows.len());
             for r in rows {

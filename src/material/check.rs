@@ -4,8 +4,8 @@
 //! different cutoff, parameter or form shows up as a mismatch.
 
 use super::cauchy_born_site_energy;
+use super::Crystal;
 use crate::lattice::Lattice;
-use crate::scene::Scene;
 
 /// Largest accepted |E_LAMMPS − E_analytic| per site, relative to |E| at the reference: both
 /// sum the same ~10–100 bond energies in double precision, so agreement is ~1e-14; 1e-9
@@ -47,13 +47,13 @@ pub enum CheckError {
     Mismatch { f: [[f64; 3]; 3], lammps: f64, analytic: f64 },
 }
 
-/// Compares the scene's analytic potential with LAMMPS; `Ok(None)` when the scene has none.
-pub fn check_against_lammps(scene: &Scene) -> Result<Option<Vec<CheckRow>>, CheckError> {
-    let Some(spec) = scene.material.analytic else { return Ok(None) };
+/// Compares the crystal's analytic potential with LAMMPS; `Ok(None)` when it has none.
+pub fn check_against_lammps(crystal: &Crystal) -> Result<Option<Vec<CheckRow>>, CheckError> {
+    let Some(spec) = crystal.analytic else { return Ok(None) };
     let pot = spec.build();
-    let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);
+    let lattice = Lattice::new(crystal.kind, crystal.a0);
     let cutoff = pot.cutoff();
-    let mut cell = super::lammps_cell::LammpsCell::new(scene, cutoff * 1.1)?;
+    let mut cell = super::lammps_cell::LammpsCell::new(crystal, cutoff * 1.1)?;
     let candidates = lattice.bonds(cutoff * 1.3);
     let mut rows = Vec::new();
     let mut scale = 0.0f64;

@@ -5,9 +5,9 @@
 //! LAMMPS on the periodic cell of the scene's lattice ([`LammpsCell`]), for any potential.
 
 use super::lammps_cell::LammpsCell;
+use super::Crystal;
 use crate::error::InputError;
 use crate::lammps::Result;
-use crate::scene::Scene;
 use crate::tensor::IDENTITY;
 
 /// Residual strain |p(1)/K| above which a run is warned: 1e-3, where the lattice's own relaxation
@@ -18,7 +18,7 @@ pub const WARN_STRAIN: f64 = 1e-3;
 pub const REFUSE_STRAIN: f64 = 0.05;
 /// Stretches searched for the equilibrium: LAMMPS's lattice conventions differ by √2 (fcc),
 /// 4/√3 (diamond); a pair potential's minimum lies well inside.
-const SEARCH: (f64, f64, usize) = (0.6, 1.6, 100);
+pub const SEARCH: (f64, f64, usize) = (0.6, 1.6, 100);
 
 /// Mean normal stress p(λ) = Σ_d P_dd(λ I)/dim (eV/Å^dim) of the cell dilated by λ: tension > 0.
 fn mean_stress(cell: &mut LammpsCell, dim: usize, lambda: f64) -> Result<f64> {
@@ -72,74 +72,11 @@ pub fn equilibrium_stretch(cell: &mut LammpsCell, dim: usize) -> Result<Option<f
     Ok(Some(0.5 * (a + b)))
 }
 
-/// The potential's equilibrium nearest-neighbour distance for the scene's lattice (Å), measured
-/// in LAMMPS ([`equilibrium_stretch`]); `None` if the lattice has none near its spacing.
-pub fn equilibrium_a0(scene: &Scene) -> anyhow::Result<Option<f64>> {
-    let dim = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0).dim();
-    let mut cell = LammpsCell::new(scene, LammpsCell::reach(scene)).map_err(InputError::from)?;
-    Ok(equilibrium_stretch(&mut cell, dim).map_err(InputError::from)?.map(|l| l * scene.lattice.a0))
-}
-
-/// What a run's start says of the scene's spacing: nothing within [`WARN_STRAIN`], a warning
-/// (returned) up to [`REFUSE_STRAIN`], an [`InputError`] beyond it or where the lattice is
-/// unstable under dilation, naming the spacing as the scene wrote it and the equilibrium found.
-pub fn check_spacing(scene: &Scene) -> anyhow::Result<Option<String>> {
-    let lattice = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0);
-    let dim = lattice.dim();
-    // LAMMPS refusing the potential here is bad input, said in LAMMPS's words.
-    let mut cell = LammpsCell::new(scene, LammpsCell::reach(scene)).map_err(InputError::from)?;
-    let r = residual(&mut cell, dim).map_err(InputError::from)?;
-    let strain = r.strain();
-    if r.modulus > 0.0 && strain.abs() <= WARN_STRAIN {
-        return Ok(None);
-    }
-    // Refusal and warning are judged by how far the equilibrium is, once found.
-    let a0 = scene.lattice.a0;
-    let stretch = equilibrium_stretch(&mut cell, dim).map_err(InputError::from)?;
-    // Past the linear range p/K misjudges the distance: the equilibrium found says it.
-    let off = stretch.map_or(strain.abs(), |l| (1.0 / l - 1.0).abs());
-    let found = match stretch {
-        Some(l) => equilibrium_named(&scene.lattice, l * a0),
-        None => format!("no equilibrium found within a0 × [{}, {}]", SEARCH.0, SEARCH.1),
-    };
-    let state = if r.modulus <= 0.0 {
-        format!("the lattice is unstable under dilation there (dp/dλ = {:.3e} eV/Å^{dim})", r.modulus)
-    } else {
-        format!("its residual stress at F = I puts it {:.2} % off the potential's equilibrium", 100.0 * off)
-    };
-    let message = format!("{}: {state}; {found}", scene.lattice.spacing_as_written());
-    if r.modulus <= 0.0 || off > REFUSE_STRAIN {
-        return Err(InputError(format!("{message} (refused beyond {} % of a0 or where unstable)", 100.0 * REFUSE_STRAIN)).into());
-    }
-    Ok(Some(message))
-}
-
-/// The equilibrium spacing `eq` (nearest-neighbour distance, Å) in the key the scene wrote its
-/// spacing in, the other form beside it, and the hint when the scene's value is the equilibrium
-/// in the other convention (fcc's cube edge written as `a0`, or its a0 written as `constant`).
-fn equilibrium_named(lattice: &crate::scene::LatticeSpec, eq: f64) -> String {
-    let kind = lattice.kind;
-    let c = kind.lammps_constant(eq);
-    if (c - eq).abs() <= 1e-9 * eq {
-        return format!("the potential's equilibrium is {} = {eq:.9} Å", lattice.spacing_key());
-    }
-    let near = |given: f64, want: f64| (given / want - 1.0).abs() < REFUSE_STRAIN;
-    if let Some(given) = lattice.constant {
-        let hint = if near(given, eq) {
-            format!("; {given} Å is that lattice's nearest-neighbour distance: lattice.constant is LAMMPS's `lattice {kind}` scale, write lattice.a0 = {given}")
-        } else {
-            String::new()
-        };
-        format!("the potential's equilibrium is lattice.constant = {c:.9} Å (a0 = {eq:.9} Å){hint}")
-    } else {
-        let hint = if near(lattice.a0, c) {
-            format!(
-                "; {} Å is that lattice's LAMMPS constant: lattice.a0 is the nearest-neighbour distance, write lattice.constant = {}",
-                lattice.a0, lattice.a0
-            )
-        } else {
-            String::new()
-        };
-        format!("the potential's equilibrium is a0 = {eq:.9} Å (lattice.constant = {c:.9}, LAMMPS's `lattice {kind}` scale){hint}")
-    }
+/// The potential's equilibrium nearest-neighbour distance for the crystal's lattice (Å),
+/// measured in LAMMPS ([`equilibrium_stretch`]); `None` if the lattice has none near its
+/// spacing.
+pub fn equilibrium_a0(crystal: &Crystal) -> anyhow::Result<Option<f64>> {
+    let dim = crate::lattice::Lattice::new(crystal.kind, crystal.a0).dim();
+    let mut cell = LammpsCell::new(crystal, LammpsCell::reach(crystal)).map_err(InputError::from)?;
+    Ok(equilibrium_stretch(&mut cell, dim).map_err(InputError::from)?.map(|l| l * crystal.a0))
 }

@@ -12,9 +12,9 @@
 //! deformed cell vectors V = F A are brought to that form by a rotation R (from the Cholesky
 //! factor of V Vᵀ); W is invariant, and the stress is rotated back: σ = Rᵀ σ_LAMMPS R.
 
+use super::Crystal;
 use crate::lammps::{Lammps, Result, Tag};
 use crate::lattice::Lattice;
-use crate::scene::Scene;
 use crate::tensor::{inverse, mat_mul, M3, ZERO};
 
 /// LAMMPS `metal` pressure (bar) per eV/Å³: LAMMPS's own `nktv2p` (update.cpp), not the CODATA value.
@@ -64,22 +64,22 @@ fn affine(frac: &[[f64; 3]], l: &M3, z0: f64) -> Vec<[f64; 3]> {
 }
 
 impl LammpsCell {
-    /// The reach a cell of `scene` must cover: the cutoff of `pair_style` when it names one
+    /// The reach a cell of `crystal` must cover: the cutoff of `pair_style` when it names one
     /// (`morse 4.317`), else 8 Å (EAM, SW, Tersoff read theirs from a file); at least 4 Å.
-    pub fn reach(scene: &Scene) -> f64 {
-        scene.material.pair_style.split_whitespace().nth(1).and_then(|w| w.parse::<f64>().ok()).unwrap_or(8.0).max(4.0)
+    pub fn reach(crystal: &Crystal) -> f64 {
+        crystal.pair_style.split_whitespace().nth(1).and_then(|w| w.parse::<f64>().ok()).unwrap_or(8.0).max(4.0)
     }
 
-    /// The cell of `scene`'s lattice, repeated until it is more than twice `cutoff` across.
-    pub fn new(scene: &Scene, cutoff: f64) -> Result<Self> {
-        let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);
+    /// The cell of `crystal`'s lattice, repeated until it is more than twice `cutoff` across.
+    pub fn new(crystal: &Crystal, cutoff: f64) -> Result<Self> {
+        let lattice = Lattice::new(crystal.kind, crystal.a0);
         let dim = lattice.dim();
         // A relaxed motif minimises at every F, so its cell is kept small: 2 primitive cells a
         // side (LAMMPS's periodic images stand in for the rest; the relaxed state of a uniform
         // deformation repeats with the primitive cell). Unrelaxed cells cost one `run 0`.
         // An ordered alloy's cell holds whole periods of its pattern (L1₂: 2 primitive cells).
-        let relax = scene.relax_basis();
-        let period = scene.lattice.ordering.map_or(1, |o| o.period());
+        let relax = crystal.relax_basis;
+        let period = crystal.ordering.map_or(1, |o| o.period());
         let reps = if relax { 2 } else { ((2.0 * cutoff * 1.1) / lattice.a0).ceil() as i64 + 1 };
         let reps = (reps + period - 1) / period * period;
         let pad = 2.0 * cutoff + 4.0;
@@ -106,8 +106,8 @@ impl LammpsCell {
             l[2][0],
             l[2][1]
         ))?;
-        lmp.command(&format!("create_box {} cell", scene.type_count()))?;
-        lmp.commands(crate::lammps_input::potential(scene).iter().map(String::as_str))?;
+        lmp.command(&format!("create_box {} cell", crystal.types))?;
+        lmp.commands(crystal.potential.iter().map(String::as_str))?;
         let range = |d: usize| if d < dim { 0..reps } else { 0..1 };
         let (mut frac, mut types) = (Vec::new(), Vec::new());
         for i in range(0) {
@@ -115,7 +115,7 @@ impl LammpsCell {
                 for k in range(2) {
                     for m in lattice.motif() {
                         frac.push(std::array::from_fn(|d| if d < dim { ([i, j, k][d] as f64 + m[d]) / reps as f64 } else { 0.0 }));
-                        types.push(scene.lattice.ordering.map_or(1, |o| o.site_type([i, j, k])));
+                        types.push(crystal.ordering.map_or(1, |o| o.site_type([i, j, k])));
                     }
                 }
             }

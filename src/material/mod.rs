@@ -9,6 +9,31 @@ pub mod table;
 
 use serde::{Deserialize, Serialize};
 
+use crate::lattice::{LatticeKind, Ordering};
+
+/// What the material layer needs of a scene, which makes it (`Scene::crystal`): the lattice and
+/// its species, and the potential as LAMMPS is given it and, optionally, in analytic form.
+#[derive(Debug, Clone)]
+pub struct Crystal {
+    pub kind: LatticeKind,
+    /// Nearest-neighbour distance (Å).
+    pub a0: f64,
+    /// Which atom type each site holds, for several species.
+    pub ordering: Option<Ordering>,
+    /// LAMMPS atom types.
+    pub types: usize,
+    /// `pair_style`'s line, as the scene gives it (`morse 4.317`).
+    pub pair_style: String,
+    /// The LAMMPS lines after `create_box`: masses, `pair_style`, `pair_coeff` (potential files
+    /// by their full path).
+    pub potential: Vec<String>,
+    /// Relax the motif inside every deformed cell (non-Bravais lattices).
+    pub relax_basis: bool,
+    /// The largest strain component the fitted table covers.
+    pub table_range: f64,
+    pub analytic: Option<AnalyticPotential>,
+}
+
 /// A pair potential φ(r) and its first two derivatives, zero beyond `cutoff` (no shift, as
 /// LAMMPS's `morse` and `lj/cut` without `pair_modify shift`).
 pub trait PairPotential: Send + Sync {

@@ -516,15 +516,16 @@ mod tests {
 /// The table of a scene's potential and lattice, fitted once and cached on disk in
 /// `runs/.cache/` under a key of everything it depends on (pair lines, potential file sizes,
 /// lattice and its ordering, a0, range); a cache file that does not parse is rebuilt.
-pub fn cached(scene: &crate::scene::Scene) -> anyhow::Result<(FittedMaterial, bool)> {
+pub fn cached(crystal: &super::Crystal) -> anyhow::Result<(FittedMaterial, bool)> {
     use std::hash::{Hash, Hasher};
-    let range = scene.material.table_range.unwrap_or(0.01);
-    let lines = scene.resolved_pair_coeff();
+    let range = crystal.table_range;
+    // The pair_coeff lines (files by their full path), as the cache's key has always held them.
+    let lines: Vec<String> = crystal.potential.iter().filter_map(|l| l.strip_prefix("pair_coeff ")).map(str::to_string).collect();
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
-    let key = (&scene.material.pair_style, &lines, format!("{:?}", scene.lattice.kind), scene.lattice.a0.to_bits(), range.to_bits());
-    (key, scene.relax_basis(), 2u32).hash(&mut hasher);
+    let key = (&crystal.pair_style, &lines, format!("{:?}", crystal.kind), crystal.a0.to_bits(), range.to_bits());
+    (key, crystal.relax_basis, 2u32).hash(&mut hasher);
     // Hashed only when present, so that the tables of one species keep their keys.
-    if let Some(o) = scene.lattice.ordering {
+    if let Some(o) = crystal.ordering {
         format!("{o:?}").hash(&mut hasher);
     }
     for line in &lines {
@@ -538,8 +539,8 @@ pub fn cached(scene: &crate::scene::Scene) -> anyhow::Result<(FittedMaterial, bo
     if let Some(fit) = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str::<FittedMaterial>(&t).ok()) {
         return Ok((fit, true));
     }
-    let dim = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0).dim();
-    let mut cell = LammpsCell::new(scene, LammpsCell::reach(scene))?;
+    let dim = crate::lattice::Lattice::new(crystal.kind, crystal.a0).dim();
+    let mut cell = LammpsCell::new(crystal, LammpsCell::reach(crystal))?;
     let fit = FittedMaterial::build(&mut cell, dim, range)?;
     anyhow::Context::context(std::fs::create_dir_all("runs/.cache"), "creating runs/.cache")?;
     crate::output::write_atomic(&path, &serde_json::to_string(&fit)?)?;
@@ -562,15 +563,15 @@ pub struct Report {
     pub from_cache: bool,
 }
 
-/// The scene's Cauchy–Born response from the table and from LAMMPS directly.
-pub fn report(scene: &crate::scene::Scene) -> anyhow::Result<Report> {
-    let (fit, from_cache) = cached(scene)?;
+/// The crystal's Cauchy–Born response from the table and from LAMMPS directly.
+pub fn report(crystal: &super::Crystal) -> anyhow::Result<Report> {
+    let (fit, from_cache) = cached(crystal)?;
     let dim = fit.dim;
-    let mut cell = LammpsCell::new(scene, LammpsCell::reach(scene))?;
+    let mut cell = LammpsCell::new(crystal, LammpsCell::reach(crystal))?;
     let direct = direct_elastic_constants(&mut cell, dim, 1e-4)?;
     let (_, p0) = cell.evaluate(&crate::tensor::IDENTITY)?;
     let residual_stress = components(dim).iter().map(|&(i, j)| p0[i][j]).collect();
-    let equilibrium_a0 = super::equilibrium::equilibrium_stretch(&mut cell, dim)?.map(|l| l * scene.lattice.a0);
+    let equilibrium_a0 = super::equilibrium::equilibrium_stretch(&mut cell, dim)?.map(|l| l * crystal.a0);
     Ok(Report {
         table: fit.elastic_constants(),
         direct,

@@ -2,6 +2,7 @@
 //! created from the scene's sites, and per-atom energies relative to the perfect lattice.
 
 pub mod reduced;
+pub mod spacing;
 pub mod stability;
 pub mod structure;
 pub mod user;
@@ -10,7 +11,7 @@ use std::path::Path;
 
 use crate::error::InputError;
 use crate::lammps::{validate_in_child, Lammps, Result, Tag};
-use crate::lammps_input::{header, header_with, potential};
+use crate::lammps_input::{header, header_with};
 use crate::material::check::check_against_lammps;
 use crate::scene::Scene;
 
@@ -35,7 +36,7 @@ pub fn open_scene_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: &[
     lmp.commands(header_with(dim, &scene.period().map(|p| vec![p.axis]).unwrap_or_default()).iter().map(String::as_str))?;
     lmp.command(&format!("region domain block {} {} {} {} {} {} units box", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))?;
     lmp.command(&format!("create_box {} domain", masses.len().max(1)))?;
-    lmp.commands(potential(scene).iter().map(String::as_str))?;
+    lmp.commands(scene.lammps_potential().iter().map(String::as_str))?;
     for (t, m) in masses.iter().enumerate().skip(scene.type_count()) {
         lmp.command(&format!("mass {} {m:.17e}", t + 1))?;
     }
@@ -90,14 +91,14 @@ pub fn open_checked_typed(scene: &Scene, sites: &[[f64; 3]], dim: usize, types: 
         let mut script: Vec<String> = header(dim);
         script.push("region b block -10 10 -10 10 -10 10 units box".into());
         script.push(format!("create_box {} b", scene.type_count()));
-        script.extend(potential(scene));
+        script.extend(scene.lammps_potential());
         script.push("create_atoms 1 single 0 0 0 units box".into());
         script.push("run 0".into());
         validate_in_child(Path::new(lmp), &script.join("\n")).map_err(InputError::from)?;
     }
     drop(probe);
-    check_against_lammps(scene).map_err(InputError::from)?;
-    if let Some(warning) = crate::material::equilibrium::check_spacing(scene)? {
+    check_against_lammps(&scene.crystal()).map_err(InputError::from)?;
+    if let Some(warning) = spacing::check_spacing(scene)? {
         eprintln!("warning: {warning}");
     }
     open_scene_typed(scene, sites, dim, types, masses).map_err(InputError::from)

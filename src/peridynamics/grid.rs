@@ -78,7 +78,9 @@ pub fn macro_body(
         CauchyBornSource::Analytic => {
             Box::new(CauchyBorn::new(scene.material.analytic.ok_or(MacroBodyError::NoAnalytic)?.build(), &geometry.lattice))
         }
-        CauchyBornSource::Lammps => Box::new(crate::material::table::cached(scene).map_err(|e| MacroBodyError::Table(format!("{e:#}")))?.0),
+        CauchyBornSource::Lammps => {
+            Box::new(crate::material::table::cached(&scene.crystal()).map_err(|e| MacroBodyError::Table(format!("{e:#}")))?.0)
+        }
     };
     let mass = length.iter().map(|l| l * scene.mass()).collect();
     let volume = length.iter().map(|l| l * geometry.lattice.site_volume()).collect();

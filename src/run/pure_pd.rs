@@ -31,7 +31,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     let geometry = scene.geometry();
     let dim = geometry.lattice.dim();
     // The PD material must be the potential LAMMPS would use: checked before anything is written.
-    check_against_lammps(scene).map_err(InputError::from)?;
+    check_against_lammps(&scene.crystal()).map_err(InputError::from)?;
     let lammps_info = Lammps::open_quiet()?.build_info();
     let (u0, v0) = checked_initial_state(scene, &geometry)?;
     let (mut body, _) = macro_body(scene, &geometry, &u0, &v0, &[]).map_err(InputError::from)?;

@@ -689,6 +689,49 @@ impl Scene {
         self.material.masses.as_ref().map_or(1, Vec::len)
     }
 
+    /// The potential lines of every LAMMPS instance of the scene, after `create_box`; a
+    /// potential file found among the linked LAMMPS's potentials is named by its full path.
+    pub fn lammps_potential(&self) -> Vec<String> {
+        self.potential_lines(&self.resolved_pair_coeff())
+    }
+
+    /// The same with the `pair_coeff` lines exactly as the scene gives them (for an input that
+    /// must run on another machine: LAMMPS finds the files there in its working directory or
+    /// `$LAMMPS_POTENTIALS`).
+    pub fn lammps_potential_verbatim(&self) -> Vec<String> {
+        self.potential_lines(&self.material.pair_coeff)
+    }
+
+    /// `mass * M` first for one species (an `eam/alloy` file's own mass then wins, see
+    /// docs/lammps.md); `material.masses` after `pair_coeff`, so that they win.
+    fn potential_lines(&self, pair_coeff: &[String]) -> Vec<String> {
+        let mut v = Vec::new();
+        if let Some(m) = self.material.mass {
+            v.push(format!("mass * {m}"));
+        }
+        v.push(format!("pair_style {}", self.material.pair_style));
+        v.extend(pair_coeff.iter().map(|c| format!("pair_coeff {c}")));
+        for (t, m) in self.material.masses.iter().flatten().enumerate() {
+            v.push(format!("mass {} {m}", t + 1));
+        }
+        v
+    }
+
+    /// What the material layer needs of the scene ([`crate::material::Crystal`]).
+    pub fn crystal(&self) -> crate::material::Crystal {
+        crate::material::Crystal {
+            kind: self.lattice.kind,
+            a0: self.lattice.a0,
+            ordering: self.lattice.ordering,
+            types: self.type_count(),
+            pair_style: self.material.pair_style.clone(),
+            potential: self.lammps_potential(),
+            relax_basis: self.relax_basis(),
+            table_range: self.material.table_range.unwrap_or(0.01),
+            analytic: self.material.analytic,
+        }
+    }
+
     /// The mass of each atom type (g/mol), type 1 first.
     pub fn type_masses(&self) -> Vec<f64> {
         match (&self.material.masses, self.material.mass) {

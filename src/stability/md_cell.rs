@@ -7,7 +7,7 @@ use super::probe::Probe;
 use super::theory::{stretched, Axis};
 use crate::diagnostics::{runaway_among, MAX_DISPLACEMENT};
 use crate::lammps::{Lammps, Tag};
-use crate::lammps_input::{header_with, potential};
+use crate::lammps_input::header_with;
 use crate::lattice::Lattice;
 use crate::md::run_diagnosed;
 use crate::scene::Scene;
@@ -89,7 +89,7 @@ impl LammpsCell {
             zlo + lengths[2]
         ))?;
         lmp.command("create_box 1 cell")?;
-        lmp.commands(potential(scene).iter().map(String::as_str))?;
+        lmp.commands(scene.lammps_potential().iter().map(String::as_str))?;
         lmp.command("neigh_modify every 1 delay 0 check yes")?;
         let ids: Vec<Tag> = (1..=reference.len() as Tag).collect();
         lmp.create_atoms(&ids, &vec![1; ids.len()], &reference, None)?;

@@ -184,7 +184,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Map> {
 
 /// The analytic potential must be the one LAMMPS runs (as for every run mode): bad input else.
 fn check_potential(scene: &Scene) -> Result<()> {
-    crate::material::check::check_against_lammps(scene).map_err(InputError::from)?;
+    crate::material::check::check_against_lammps(&scene.crystal()).map_err(InputError::from)?;
     Ok(())
 }
 

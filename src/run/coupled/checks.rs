@@ -186,7 +186,9 @@ pub(super) fn check_reference_forces(
         ));
     }
     if !scene.lattice.relax {
-        if let Some(eq) = crate::material::equilibrium::equilibrium_a0(scene)?.filter(|eq| (eq / scene.lattice.a0 - 1.0).abs() > 1e-10) {
+        if let Some(eq) =
+            crate::material::equilibrium::equilibrium_a0(&scene.crystal())?.filter(|eq| (eq / scene.lattice.a0 - 1.0).abs() > 1e-10)
+        {
             let want = if scene.lattice.constant.is_some() { scene.lattice.kind.lammps_constant(eq) } else { eq };
             return Err(input(
                 scene.lattice.spacing_key(),
