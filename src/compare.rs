@@ -256,7 +256,7 @@ fn field_overlays(
         })
     };
     let frames = [frame(crate::scene::Region::Atomistic), frame(crate::scene::Region::Transition)];
-    let cell = crate::peridynamics::grid::spacing(&scene);
+    let cell = scene.pd_spacing();
     let mut written = Vec::new();
     for &step in steps {
         let mut fields = Vec::new();

@@ -82,7 +82,7 @@ pub fn packet_scene(base: &Scene, kh: f64, filter: FilterKind, angle: Option<f64
         s.regions.interface_angle = angle;
     }
     let geometry = s.geometry();
-    let h = crate::peridynamics::grid::spacing(base);
+    let h = base.pd_spacing();
     let a0 = base.lattice.a0;
     let k = kh / h;
     if k * a0 >= std::f64::consts::PI {

@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 pub mod coupled;
+pub mod macro_body;
 pub mod pure_pd;
 
 use anyhow::Result;

@@ -6,6 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use serde_json::json;
 
+use super::macro_body::macro_body;
 use super::{check_stable_step, Outcome};
 use crate::diagnostics::{self, EnergySample, MAX_DISPLACEMENT};
 use crate::error::InputError;
@@ -13,7 +14,6 @@ use crate::initial::{chain_wave_speed, checked_initial_state};
 use crate::lammps::Lammps;
 use crate::material::check::check_against_lammps;
 use crate::output::{report, Claim, RunDir, RunOptions};
-use crate::peridynamics::grid::macro_body;
 use crate::peridynamics::{guard, verlet_step};
 use crate::scene::Scene;
 

@@ -717,6 +717,12 @@ impl Scene {
         v
     }
 
+    /// PD spacing h of the scene: the super-lattice constant, cell × a0 (the largest over the
+    /// axes).
+    pub fn pd_spacing(&self) -> f64 {
+        self.regions.cell.iter().copied().max().unwrap_or(1) as f64 * self.lattice.a0
+    }
+
     /// What the material layer needs of the scene ([`crate::material::Crystal`]).
     pub fn crystal(&self) -> crate::material::Crystal {
         crate::material::Crystal {

@@ -112,7 +112,7 @@ fn bisect(
 /// is one), bisected between 0.9 and 1.1 times the run's own limit, against that limit.
 pub fn macro_step_limit(scene: &Scene, say: &dyn Fn(String)) -> Result<Row> {
     let md = scene.time.md_step;
-    let wavelength = 2.0 * crate::peridynamics::grid::spacing(scene);
+    let wavelength = 2.0 * scene.pd_spacing();
     let variant = |k: i64| seeded(scene, Region::Macro, wavelength, 0.0, |v| v.time.macro_step = k as f64 * md);
     let own = (scene.time.macro_step / md).round() as i64;
     let theory = match stable(&variant(own)?, Region::Macro)? {

@@ -14,9 +14,9 @@ use crate::error::InputError;
 use crate::lattice::Chain;
 use crate::mmmd::Absorber;
 use crate::output::{report, RunDir};
-use crate::peridynamics::grid::{macro_body, spacing};
 use crate::peridynamics::PdBody;
 use crate::run::checkpoint::Profile;
+use crate::run::macro_body::macro_body;
 use crate::scene::{FilterKind, Geometry, InterfaceKind, Region, Scene};
 use crate::tensor::V3;
 
@@ -55,7 +55,8 @@ pub(super) fn parts(chain: Chain, scene: &Scene, geometry: &Geometry, u0: &[V3],
             let masses = vec![scene.mass(); xs.len()];
             let start = chain.along(zone_ref[nt - filter_cells][0]);
             let end = *xs.last().expect("T has atoms");
-            let absorber = Absorber::new(chain, &xs, &masses, start, end, scene.filter.gamma, scene.filter.knot_spacing * spacing(scene));
+            let absorber =
+                Absorber::new(chain, &xs, &masses, start, end, scene.filter.gamma, scene.filter.knot_spacing * scene.pd_spacing());
             zone = zone.absorber(Box::new(absorber), ABSORB_EVERY, None);
         }
         FilterKind::Absorber => {}

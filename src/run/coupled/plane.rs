@@ -18,7 +18,6 @@ use crate::coupling::stadium::plane_absorber;
 use crate::coupling::zone::{PointVelocities, ABSORB_EVERY_2D};
 use crate::diagnostics;
 use crate::output::RunDir;
-use crate::peridynamics::grid::spacing;
 use crate::peridynamics::CauchyBorn;
 use crate::scene::{Dispersion, FilterKind, Geometry, Region, Scene};
 use crate::tensor::V3;
@@ -46,7 +45,7 @@ pub(super) fn parts(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3], fo
     let side = macro_side(scene, Box::new(mesh), Box::new(join));
     let filter_cells = scene.regions.filter_cells;
     if scene.filter.kind == FilterKind::Absorber && filter_cells > 0 {
-        let h = spacing(scene);
+        let h = scene.pd_spacing();
         let x: Vec<V3> = zone_ref.iter().flatten().copied().collect();
         let mass: Vec<f64> = zone.cells().iter().flat_map(|c| c.mass.iter().copied()).collect();
         // At macro steps only, where M's velocities v^n are known (the body's own are then
@@ -89,7 +88,7 @@ impl SeamPlan {
     /// `cell_atom[k]`: (T cell, atom) of LAMMPS atom k (None in A).
     fn new(scene: &Scene, geometry: &Geometry, lmp_sites: &[usize], cell_atom: &[Option<(usize, usize)>]) -> Result<Self> {
         let analytic = scene.material.analytic.expect("checked by check_scope");
-        let h = spacing(scene);
+        let h = scene.pd_spacing();
         let cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Macro).collect();
         let points: Vec<V3> = cells.iter().map(|&c| geometry.cell_centres[c]).collect();
         // The seam is built on the lattice's sites, not on a read_data structure's positions: A
