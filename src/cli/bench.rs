@@ -119,13 +119,9 @@ pub fn coupling(scene: PathBuf, steps: u64, full_md: bool) -> anyhow::Result<()>
 }
 
 /// `peribridge bench scaling`: baseline and coupled run on 1, 2, … ranks.
-pub fn scaling(scene: PathBuf, ranks: String, out: PathBuf, mpirun: Option<PathBuf>, reuse: bool) -> anyhow::Result<()> {
+pub fn scaling(scene: PathBuf, ranks: Vec<usize>, out: PathBuf, mpirun: Option<PathBuf>, reuse: bool) -> anyhow::Result<()> {
     let s = load(&scene)?;
     s.check_runnable().map_err(InputError::from)?;
-    let ranks = ranks
-        .split(',')
-        .map(|r| r.trim().parse::<usize>().map_err(|_| InputError(format!("--ranks: {r:?} is not a rank count: give e.g. 1,2"))))
-        .collect::<Result<Vec<_>, _>>()?;
     // Its runs' directories go under it, where LAMMPS writes their logs: refused now.
     peribridge::output::lammps_file_arg(&out.join("run").join("log.lammps"))?;
     let mpirun = mpirun.unwrap_or_else(peribridge::bench::scaling::default_mpirun);

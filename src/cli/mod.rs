@@ -154,8 +154,8 @@ pub enum BenchKind {
         #[arg(long, default_value = "configs/wave2d.toml")]
         scene: PathBuf,
         /// Rank counts, from 1 (the yardstick), e.g. 1,2.
-        #[arg(long, default_value = "1,2")]
-        ranks: String,
+        #[arg(long, value_delimiter = ',', default_value = "1,2", value_parser = clap::value_parser!(usize))]
+        ranks: Vec<usize>,
         /// Where the runs and scaling.{csv,json,png} go.
         #[arg(long, default_value = "runs/scaling")]
         out: PathBuf,

@@ -12,19 +12,19 @@ use super::{load, Context};
 #[derive(clap::Args)]
 pub struct RkArgs {
     pub scene: PathBuf,
-    /// k h values: FROM:TO:STEP.
-    #[arg(long, default_value = "0.1:3.0:0.1")]
-    pub kh: String,
+    /// k h values: FROM:TO:STEP, or one value.
+    #[arg(long, default_value = "0.1:3.0:0.1", value_parser = parse_kh)]
+    pub kh: KhValues,
     /// Filter kinds to compare (comma separated: none, frozen, absorber).
-    #[arg(long, default_value = "none,frozen,absorber")]
-    pub filters: String,
+    #[arg(long, value_delimiter = ',', default_value = "none,frozen,absorber", value_parser = parse_filter)]
+    pub filters: Vec<FilterKind>,
     /// Also run each packet in pure MD (its own dispersive tail).
     #[arg(long)]
     pub baseline: bool,
     /// A strip's interface angles to a lattice row, degrees (comma separated multiples of
     /// 30 from 0 to 150; default: the scene's `regions.interface_angle`).
-    #[arg(long)]
-    pub angles: Option<String>,
+    #[arg(long, value_delimiter = ',', value_parser = parse_angle)]
+    pub angles: Option<Vec<f64>>,
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[arg(long)]
@@ -66,31 +66,48 @@ const MAX_KH: usize = 1000;
 /// At most this many runs of `rk`: k h values × filters × angles.
 const MAX_RK_RUNS: usize = 3000;
 
-/// FROM:TO:STEP, inclusive of TO (to 1e-9): finite, at most [`MAX_KH`] values.
-fn parse_range(text: &str) -> anyhow::Result<Vec<f64>> {
+/// `--kh`'s values, in order.
+#[derive(Debug, Clone)]
+pub struct KhValues(pub Vec<f64>);
+
+/// FROM:TO:STEP, inclusive of TO (to 1e-9), or one value: finite and positive, at most
+/// [`MAX_KH`] values.
+fn parse_kh(text: &str) -> Result<KhValues, String> {
     let bad = || {
-        InputError(format!(
-            "--kh: {text:?} is not accepted: FROM:TO:STEP of finite numbers with 0 < FROM ≤ TO and STEP > 0 (at most {MAX_KH} values), e.g. 0.1:3.0:0.1"
-        ))
+        format!("{text:?} is not accepted: FROM:TO:STEP of finite numbers with 0 < FROM ≤ TO and STEP > 0 (at most {MAX_KH} values), e.g. 0.1:3.0:0.1")
     };
     let parts: Vec<f64> = text.split(':').map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
     if parts.iter().any(|v| !v.is_finite()) {
-        return Err(bad().into());
+        return Err(bad());
     }
     match parts[..] {
         [from, to, step] if from > 0.0 && to >= from && step > 0.0 => {
             let n = (to - from) / step + 1e-9;
             if n >= MAX_KH as f64 {
-                return Err(InputError(format!(
-                    "--kh: {text:?} is {:.0} values; at most {MAX_KH} values are accepted: take a larger STEP",
-                    n.floor() + 1.0
-                ))
-                .into());
+                return Err(format!("{text:?} is {:.0} values; at most {MAX_KH} values are accepted: take a larger STEP", n.floor() + 1.0));
             }
-            Ok((0..=n.floor() as usize).map(|i| from + i as f64 * step).collect())
+            Ok(KhValues((0..=n.floor() as usize).map(|i| from + i as f64 * step).collect()))
         }
-        [single] if single > 0.0 => Ok(vec![single]),
-        _ => Err(bad().into()),
+        [single] if single > 0.0 => Ok(KhValues(vec![single])),
+        _ => Err(bad()),
+    }
+}
+
+/// One of `--filters`.
+fn parse_filter(text: &str) -> Result<FilterKind, String> {
+    match text.trim() {
+        "none" => Ok(FilterKind::None),
+        "frozen" => Ok(FilterKind::Frozen),
+        "absorber" => Ok(FilterKind::Absorber),
+        other => Err(format!("{other:?} is not accepted: none, frozen or absorber")),
+    }
+}
+
+/// One of `--angles`: a multiple of 30 degrees from 0 to 150.
+fn parse_angle(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if (0.0..180.0).contains(&v) && v % 30.0 == 0.0 => Ok(v),
+        _ => Err(format!("{:?} is not accepted: comma separated multiples of 30 degrees from 0 to 150, e.g. 0,30,90", text.trim())),
     }
 }
 
@@ -102,43 +119,25 @@ fn distinct<T: PartialEq + std::fmt::Display>(flag: &str, values: &[T]) -> anyho
     }
 }
 
-/// `--angles` of `rk`: a strip's interface angles (multiples of 30° from 0 to 150, the scene's
-/// own by default); none for other layouts, which refuse the flag.
-fn parse_angles(scene: &Scene, text: Option<&str>) -> anyhow::Result<Vec<f64>> {
+/// `--angles` of `rk`: a strip's interface angles (the scene's own by default); none for other
+/// layouts, which refuse the flag.
+fn strip_angles(scene: &Scene, given: Option<Vec<f64>>) -> anyhow::Result<Vec<f64>> {
     let strip = scene.layout() == peribridge::scene::Layout::Strip;
-    let Some(text) = text else { return Ok(scene.regions.interface_angle.filter(|_| strip).into_iter().collect()) };
-    if !strip {
-        return Err(
-            InputError(format!("--angles: {text:?} is for a strip scene (regions.layout = \"strip\"); {} is not one", scene.name)).into()
-        );
+    match given {
+        None => Ok(scene.regions.interface_angle.filter(|_| strip).into_iter().collect()),
+        Some(a) if !strip => {
+            Err(InputError(format!("--angles: {a:?} is for a strip scene (regions.layout = \"strip\"); {} is not one", scene.name)).into())
+        }
+        Some(a) => Ok(a),
     }
-    text.split(',')
-        .map(|a| match a.trim().parse::<f64>() {
-            Ok(v) if (0.0..180.0).contains(&v) && v % 30.0 == 0.0 => Ok(v),
-            _ => Err(InputError(format!(
-                "--angles: {:?} is not accepted: comma separated multiples of 30 degrees from 0 to 150, e.g. 0,30,90",
-                a.trim()
-            ))
-            .into()),
-        })
-        .collect()
 }
 
 /// `peribridge rk`: the reflection sweep R(k), or R(k, θ) of a strip.
 pub fn rk(args: RkArgs, ctx: &Context) -> anyhow::Result<()> {
     let RkArgs { scene, kh, filters, baseline, angles, out, force } = args;
     let s = load(&scene)?;
-    let angles = parse_angles(&s, angles.as_deref())?;
-    let khs = parse_range(&kh)?;
-    let filters = filters
-        .split(',')
-        .map(|f| match f.trim() {
-            "none" => Ok(FilterKind::None),
-            "frozen" => Ok(FilterKind::Frozen),
-            "absorber" => Ok(FilterKind::Absorber),
-            other => Err(InputError(format!("--filters: {other:?} is not accepted: none, frozen or absorber"))),
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let angles = strip_angles(&s, angles)?;
+    let khs = kh.0;
     distinct("--angles", &angles)?;
     distinct("--filters", &filters)?;
     let runs = khs.len() * filters.len() * angles.len().max(1);
