@@ -126,7 +126,13 @@ fn strip_angles(scene: &Scene, given: Option<Vec<f64>>) -> anyhow::Result<Vec<f6
     match given {
         None => Ok(scene.regions.interface_angle.filter(|_| strip).into_iter().collect()),
         Some(a) if !strip => {
-            Err(InputError(format!("--angles: {a:?} is for a strip scene (regions.layout = \"strip\"); {} is not one", scene.name)).into())
+            let a: Vec<String> = a.iter().map(f64::to_string).collect();
+            Err(InputError(format!(
+                "--angles: {} is for a strip scene (regions.layout = \"strip\"); {} is not one",
+                a.join(","),
+                scene.name
+            ))
+            .into())
         }
         Some(a) => Ok(a),
     }
