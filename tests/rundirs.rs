@@ -747,11 +747,13 @@ fn no_mpich_segment_outlives_a_killed_job_of_two_ranks() {
         .filter_map(|l| l.split_whitespace().nth(5).filter(|p| p.starts_with("/dev/shm/mpich_shm_")).map(str::to_string))
         .collect();
     assert!(!segments.is_empty(), "the ranks map no MPICH segment");
-    for pid in &ranks {
-        assert!(Command::new("kill").args(["-KILL", &pid.to_string()]).status().unwrap().success());
-    }
+    // One signal for both: once one rank dies the launcher may end the other before a second
+    // kill reaches it (so `kill`'s status says nothing); both must be gone after.
+    let pids: Vec<String> = ranks.iter().map(u32::to_string).collect();
+    let _ = Command::new("kill").arg("-KILL").args(&pids).status();
     let _ = job.kill();
     job.wait().unwrap();
+    wait_for("the ranks to end", || ranks.iter().all(|pid| !Path::new(&format!("/proc/{pid}")).exists()));
     for s in segments {
         assert!(!Path::new(&s).exists(), "{s} outlived the killed job");
     }
