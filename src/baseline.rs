@@ -36,18 +36,9 @@ pub fn default_out(scene: &Scene) -> PathBuf {
     PathBuf::from(format!("runs/{}-baseline", scene.name))
 }
 
-/// Every refusal of a baseline of `scene` that needs no stepping (LAMMPS's own refusals of the
-/// potential come at its set-up): `run` and `peribridge check` both call it.
-pub fn validate(scene: &Scene) -> Result<()> {
-    scene.check_runnable().map_err(InputError::from)?;
-    let geometry = md::reference_geometry(scene)?;
-    checked_initial_state(scene, &geometry)?;
-    Ok(())
-}
-
 /// Runs the baseline of `scene` and writes its run directory.
 pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
-    validate(scene)?;
+    scene.check_runnable().map_err(InputError::from)?;
     crate::interrupt::install();
     let wall = Instant::now();
     md::check_md_step(scene, opts.force)?;

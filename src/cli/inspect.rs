@@ -78,9 +78,7 @@ pub fn material(scene: PathBuf) -> anyhow::Result<()> {
 /// `peribridge check`: each mode's verdict on a scene, and its potential against LAMMPS.
 pub fn check(scene: PathBuf) -> anyhow::Result<()> {
     let s = load(&scene)?;
-    if let Some(warning) = peribridge::md::spacing::check_spacing(&s)? {
-        eprintln!("warning: {warning}");
-    }
+    // The spacing is judged (and warned of) in each mode's set-up below, as the mode judges it.
     match peribridge::material::check::check_against_lammps(&s.crystal()).map_err(InputError::from)? {
         Some(rows) => {
             println!("{}: analytic potential agrees with LAMMPS on {} deformed cells", scene.display(), rows.len());

@@ -222,40 +222,31 @@ impl RunLock {
         }
         std::fs::create_dir_all(&parent).with_context(|| format!("creating {}", parent.display()))?;
         let mut lock = RunLock { path: path.clone(), file: None, created };
-        if std::fs::symlink_metadata(&path).is_ok_and(|m| !m.is_file() && !m.file_type().is_symlink()) {
+        // A link, a FIFO, a directory or a hard link to a file elsewhere, planted where the lock
+        // belongs: the lock would follow it or write its pid into it.
+        let planted = |lock: &mut RunLock, what: &str| -> anyhow::Error {
             lock.created.clear();
-            return Err(InputError(format!(
-                "{}: not a regular file (a directory, a FIFO, a socket) where the lock file of {} belongs, which peribridge did not make: remove it",
+            InputError(format!(
+                "{}: {what} where the lock file of {} belongs, which peribridge did not make and does not follow or write: remove it",
                 path.display(),
                 target.display()
             ))
-            .into());
+            .into()
+        };
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| !m.is_file() && !m.file_type().is_symlink()) {
+            return Err(planted(&mut lock, "not a regular file (a directory, a FIFO, a socket)"));
         }
         loop {
             let mut file = match open_nofollow(std::fs::OpenOptions::new().read(true).write(true).create(true).truncate(false), &path) {
-                Err(e) if e.raw_os_error() == Some(libc::ELOOP) => {
-                    lock.created.clear();
-                    return Err(InputError(format!(
-                        "{}: a symbolic link where the lock file of {} belongs, which peribridge did not make and does not follow: remove it",
-                        path.display(),
-                        target.display()
-                    ))
-                    .into());
-                }
+                Err(e) if e.raw_os_error() == Some(libc::ELOOP) => return Err(planted(&mut lock, "a symbolic link")),
                 opened => opened.with_context(|| format!("opening the lock file {}", path.display()))?,
             };
-            // A hard link to a file elsewhere, or a FIFO, planted where the lock belongs: the
-            // lock would write the pid into it.
             let meta = file.metadata().with_context(|| format!("reading the lock file {}", path.display()))?;
-            if !meta.is_file() || meta.nlink() > 1 {
-                lock.created.clear();
-                let what = if meta.is_file() { "a hard link (its file has other names)" } else { "not a regular file" };
-                return Err(InputError(format!(
-                    "{}: {what} where the lock file of {} belongs, which peribridge did not make and does not write: remove it",
-                    path.display(),
-                    target.display()
-                ))
-                .into());
+            if !meta.is_file() {
+                return Err(planted(&mut lock, "not a regular file"));
+            }
+            if meta.nlink() > 1 {
+                return Err(planted(&mut lock, "a hard link (its file has other names)"));
             }
             match file.try_lock() {
                 Ok(()) => {}

@@ -34,18 +34,20 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
 /// Runs `scene`, read from the scene file `source` (a coupled run's checkpoints record it, so
 /// that a resume notices the file edited since), and writes its run directory.
 pub fn run_from(scene: &Scene, opts: &RunOptions, source: Option<checkpoint::SceneSource>) -> Result<Outcome> {
-    validate(scene)?;
+    scene.check_runnable().map_err(InputError::from)?;
+    scene.check_one_species("run", crate::scene::ONE_SPECIES_RUN).map_err(InputError::from)?;
     if scene.is_pure_pd() {
         return pure_pd::run(scene, opts);
     }
     coupled::run(scene, opts, source)
 }
 
-/// What `run` refuses before anything is written or stepped (exit 2, naming the field), the
-/// one path `peribridge check` takes too: a lattice and species it runs, a coupled run's scope
-/// ([`coupled::check_coupled`]), and the reference structure (a `read_data` with a vacancy or
-/// an off-site atom) and initial condition it sets up. Stable steps are checked by `check`
-/// and `run` themselves, since `--force` lifts them.
+/// What `run` refuses of `scene` before opening LAMMPS for it (exit 2, naming the field): a
+/// lattice and species it runs, a coupled run's scope ([`coupled::check_coupled`]), the
+/// reference structure (a `read_data` with a vacancy or an off-site atom) and the initial
+/// condition. `rk` checks every packet's scene with it before running any; `run` itself meets
+/// each refusal in its set-up, and `peribridge check` takes that whole set-up
+/// ([`crate::check`]).
 pub fn validate(scene: &Scene) -> Result<()> {
     scene.check_runnable().map_err(InputError::from)?;
     scene.check_one_species("run", crate::scene::ONE_SPECIES_RUN).map_err(InputError::from)?;
