@@ -2,10 +2,18 @@
 
 use std::path::Path;
 
-use peribridge::coupling::{self, TransitionZone};
+use peribridge::coupling::{Coupler, TransitionZone};
 use peribridge::initial::initial_state;
-use peribridge::lammps::Tag;
+use peribridge::lammps::{Lammps, Tag};
 use peribridge::scene::Scene;
+
+/// `command` on LAMMPS, with the zone's step lent to its callback if there is a zone.
+fn command(lmp: &mut Lammps, zone: &mut Option<(TransitionZone, Coupler)>, command: &str) {
+    match zone {
+        Some((z, c)) => c.lend(lmp, z, None, |l| l.command(command)).unwrap().unwrap(),
+        None => lmp.command(command).unwrap(),
+    }
+}
 
 fn wave1d() -> Scene {
     Scene::load(Path::new("configs/wave1d.toml")).unwrap()
@@ -24,7 +32,7 @@ fn chain_run(block: Option<std::ops::Range<usize>>, atomwise: bool, gear: bool, 
     let x0: Vec<[f64; 3]> = sites.iter().zip(&u0).map(|(x, u)| [x[0] + u[0], 0.0, 0.0]).collect();
     lmp.scatter_subset("x", 3, &ids, &x0.concat()).unwrap();
     lmp.scatter_subset("v", 3, &ids, &v0.concat()).unwrap();
-    let zone = match &block {
+    let mut zone = match &block {
         None => {
             lmp.command("fix integrate all nve").unwrap();
             None
@@ -46,20 +54,20 @@ fn chain_run(block: Option<std::ops::Range<usize>>, atomwise: bool, gear: bool, 
                 .collect();
             let zone = TransitionZone::builder(1, cells, s.time.md_step).atomwise(atomwise).gear(gear).build().unwrap();
             let a: Vec<Tag> = (0..n).filter(|i| !r.contains(i)).map(|i| i as Tag + 1).collect();
-            Some(coupling::attach(&mut lmp, zone, &a).unwrap())
+            let coupler = Coupler::attach(&mut lmp, &zone, &a).unwrap();
+            Some((zone, coupler))
         }
     };
-    lmp.command("run 0 post no").unwrap();
+    command(&mut lmp, &mut zone, "run 0 post no");
     let mut out = Vec::new();
     let mut step = 0;
     for &stop in stops {
-        lmp.command(&format!("run {} pre no post no", stop - step)).unwrap();
+        command(&mut lmp, &mut zone, &format!("run {} pre no post no", stop - step));
         step = stop;
         let x = lmp.gather("x", 3).unwrap();
         let mut u: Vec<f64> = (0..n).map(|i| x[3 * i] - sites[i][0]).collect();
-        if let (Some(z), Some(r)) = (&zone, &block) {
-            let z = z.borrow();
-            for c in 0..z.cells.len() {
+        if let (Some((z, _)), Some(r)) = (&zone, &block) {
+            for c in 0..z.cells().len() {
                 for (k, x) in z.positions(c, &x).iter().enumerate() {
                     let i = r.start + 5 * c + k;
                     u[i] = x[0] - sites[i][0];
@@ -114,7 +122,7 @@ fn patch_test(text: &str, skip: usize, eps: f64) -> (Vec<(&'static str, usize, f
         .collect();
     let v0 = vec![[0.0; 3]; u0.len()];
     let mut c = peribridge::run::coupled::Coupled::new(&s, g.clone(), &u0, &v0, false).unwrap();
-    c.lmp.command("run 0 post no").unwrap();
+    c.lammps(|l| l.command("run 0 post no")).unwrap().unwrap();
     let f = c.lmp.gather("f", 3).unwrap();
     let mut worst: Vec<(&str, usize, f64)> = Vec::new();
     let mut check = |what: &'static str, i: usize, v: f64| match worst.iter_mut().find(|w| w.0 == what) {
@@ -127,20 +135,21 @@ fn patch_test(text: &str, skip: usize, eps: f64) -> (Vec<(&'static str, usize, f
             check("A atom", k, f[3 * k]);
         }
     }
-    let z = c.zone.borrow();
+    let z = &c.zone;
+    let cells = z.cells();
     // The cells' rms |S| = √(J/M): the lever that turns φ̈ J into a force.
-    let rms = (z.cells[0].j0[0][0] / z.cells[0].total_mass).sqrt();
-    for cell in 0..z.cells.len() {
+    let rms = (cells[0].j0[0][0] / cells[0].total_mass).sqrt();
+    for (cell, sc) in cells.iter().enumerate() {
         let fs = &z.forces(cell, &f);
         for (a, fa) in fs.iter().enumerate() {
             check("T atom (with the join's force)", 5 * cell + a, fa[0]);
         }
         // The cell's generalised forces: M r̈ and φ̈ J / rms |S| (in eV/Å).
-        let acc = z.cells[cell].accelerations(fs);
-        check("cell M r̈", cell, acc.r[0] * z.cells[cell].total_mass / 9648.533);
-        check("cell φ̈ J / |S|", cell, acc.phi[0][0] * z.cells[cell].j0[0][0] / 9648.533 / rms);
+        let acc = sc.accelerations(fs);
+        check("cell M r̈", cell, acc.r[0] * sc.total_mass / 9648.533);
+        check("cell φ̈ J / |S|", cell, acc.phi[0][0] * sc.j0[0][0] / 9648.533 / rms);
     }
-    let side = c.side.borrow();
+    let side = &c.side;
     let n = side.body.len();
     for a in (0..n - 2).filter(|&a| side.free(a)) {
         check("PD point", a, side.body.force()[a][0] + side.interface_force(a)[0]);

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use peribridge::coupling::seam::macro_mesh;
-use peribridge::coupling::{self, TransitionZone};
+use peribridge::coupling::{Coupler, TransitionZone};
 use peribridge::initial::initial_state;
 use peribridge::lammps::Tag;
 use peribridge::run::coupled::Coupled;
@@ -39,14 +39,14 @@ fn patch_test_through_lammps() {
             g.sites.iter().map(|s| [h[0][0] * s.x[0] + h[0][1] * s.x[1], h[1][0] * s.x[0] + h[1][1] * s.x[1], 0.0]).collect();
         let v0 = vec![[0.0; 3]; u0.len()];
         let mut c = Coupled::new(&s, g.clone(), &u0, &v0, false).unwrap();
-        c.lmp.command("run 0 post no").unwrap();
+        c.lammps(|l| l.command("run 0 post no")).unwrap().unwrap();
         let f = c.lmp.gather("f", 3).unwrap();
         let bound = 1e-10 * scale_per_h * 1e-3;
         let (mut atoms, mut points) = (0.0f64, 0.0f64);
         for k in 0..c.lmp_sites.len() {
             atoms = atoms.max(f[3 * k].hypot(f[3 * k + 1]));
         }
-        let side = c.side.borrow();
+        let side = &c.side;
         let join: Vec<usize> = side.join_points().to_vec();
         let outer = macro_mesh(side.body.x(), 3.0 * s.lattice.a0, [0.0; 2]).unwrap().boundary_nodes(side.body.len());
         let mut checked = 0;
@@ -340,7 +340,7 @@ fn block_run(block: bool, atomwise: bool, steps: [i64; 3], dt: f64, stops: &[u64
         members[site.cell].push(i);
     }
     let cells: Vec<Vec<usize>> = (0..members.len()).filter(|&c| block && in_block(c)).map(|c| members[c].clone()).collect();
-    let zone = if cells.is_empty() {
+    let mut zone = if cells.is_empty() {
         lmp.command("fix integrate all nve").unwrap();
         None
     } else {
@@ -360,17 +360,22 @@ fn block_run(block: bool, atomwise: bool, steps: [i64; 3], dt: f64, stops: &[u64
         let zone = TransitionZone::builder(2, init, s.time.md_step).atomwise(atomwise).steps(steps).build().unwrap();
         let inside: std::collections::HashSet<usize> = cells.iter().flatten().copied().collect();
         let a: Vec<Tag> = (0..n).filter(|i| !inside.contains(i)).map(|i| i as Tag + 1).collect();
-        Some(coupling::attach(&mut lmp, zone, &a).unwrap())
+        let coupler = Coupler::attach(&mut lmp, &zone, &a).unwrap();
+        Some((zone, coupler))
     };
-    lmp.command("run 0 post no").unwrap();
+    // The zone's step lent to LAMMPS's callback while it runs.
+    let run = |lmp: &mut peribridge::lammps::Lammps, zone: &mut Option<(TransitionZone, Coupler)>, command: &str| match zone {
+        Some((z, c)) => c.lend(lmp, z, None, |l| l.command(command)).unwrap().unwrap(),
+        None => lmp.command(command).unwrap(),
+    };
+    run(&mut lmp, &mut zone, "run 0 post no");
     let (mut out, mut step) = (Vec::new(), 0);
     for &stop in stops {
-        lmp.command(&format!("run {} pre no post no", stop - step)).unwrap();
+        run(&mut lmp, &mut zone, &format!("run {} pre no post no", stop - step));
         step = stop;
         let x = lmp.gather("x", 3).unwrap();
         let mut u: Vec<[f64; 3]> = (0..n).map(|i| [x[3 * i] - sites[i][0], x[3 * i + 1] - sites[i][1], 0.0]).collect();
-        if let Some(z) = &zone {
-            let z = z.borrow();
+        if let Some((z, _)) = &zone {
             for (c, idx) in cells.iter().enumerate() {
                 for (k, xa) in z.positions(c, &x).iter().enumerate() {
                     u[idx[k]] = [xa[0] - sites[idx[k]][0], xa[1] - sites[idx[k]][1], 0.0];

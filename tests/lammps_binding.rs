@@ -133,6 +133,36 @@ fn callback_sees_every_step_and_moves_a_group() {
     assert_eq!(*seen.borrow(), (11..=15).collect::<Vec<_>>());
 }
 
+/// A lent step borrows the caller's state only while LAMMPS runs: the steps of one
+/// `with_step` call reach the caller's counter, a run outside one fails naming the fix (no
+/// abort), and the lent step is gone after the call even when its body panicked.
+#[test]
+fn a_lent_step_sees_the_runs_of_its_call_only() {
+    let mut lmp = fcc_block();
+    lmp.command("fix nve all nve").unwrap();
+    lmp.lent_callback_fix("lent", "all").unwrap();
+    let mut seen: Vec<i64> = Vec::new();
+    let mut step = |s: &mut peribridge::lammps::ExternalStep<'_>| {
+        seen.push(s.timestep);
+        Ok(())
+    };
+    lmp.with_step("lent", &mut step, |l| l.command("run 3")).unwrap().unwrap();
+    // The state is the caller's again, unshared: the set-up call and the three steps.
+    assert_eq!(seen, vec![0, 1, 2, 3]);
+    let mut count = 0;
+    let mut counting = |_: &mut peribridge::lammps::ExternalStep<'_>| {
+        count += 1;
+        Ok(())
+    };
+    let unwound = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| lmp.with_step("lent", &mut counting, |_| panic!("body"))));
+    assert!(unwound.is_err());
+    assert_eq!(count, 0);
+    // Neither call's step outlives it (LAMMPS stops at the failure, as for a callback's error).
+    let err = lmp.command("run 2").unwrap_err().to_string();
+    assert!(err.contains("fix lent ran with no step lent to it"), "{err}");
+    assert!(matches!(lmp.with_step("nope", &mut |_| Ok(()), |_| ()), Err(LammpsError::Argument(_))));
+}
+
 #[test]
 fn callback_panic_becomes_error_and_stops_the_run() {
     let mut lmp = fcc_block();

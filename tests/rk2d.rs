@@ -63,7 +63,7 @@ fn patch_test_across_the_periodic_wrap() {
                 .collect();
             let v0 = vec![[0.0; 3]; u0.len()];
             let mut c = Coupled::new(&s, g.clone(), &u0, &v0, false).unwrap();
-            c.lmp.command("run 0 post no").unwrap();
+            c.lammps(|l| l.command("run 0 post no")).unwrap().unwrap();
             let f = c.lmp.gather("f", 3).unwrap();
             let (mut atoms, mut edge) = (0.0f64, 0.0f64);
             for (k, &i) in c.lmp_sites.iter().enumerate() {
@@ -78,7 +78,7 @@ fn patch_test_across_the_periodic_wrap() {
                     edge = edge.max(n);
                 }
             }
-            let side = c.side.borrow();
+            let side = &c.side;
             let join: Vec<usize> = side.join_points().to_vec();
             let outer = macro_mesh(side.body.x(), 3.0 * s.lattice.a0, period.lengths()).unwrap().boundary_nodes(side.body.len());
             let mut points = 0.0f64;

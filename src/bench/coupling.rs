@@ -100,23 +100,22 @@ fn interleaved(scene: &Scene, full_md: bool) -> Result<(f64, f64, Option<f64>, f
     let mut alone = plain_md(scene, &geometry, &u0, &v0, false)?;
     let mut full = if full_md { Some(plain_md(scene, &geometry, &u0, &v0, true)?) } else { None };
     let mut c = Coupled::new(scene, geometry, &u0, &v0, false)?;
-    c.lmp.command("run 0 post no")?;
+    c.lammps(|lmp| lmp.command("run 0 post no"))??;
     let (every, mut step) = (scene.energy_every(), 0);
     let mut seconds = [0.0; 3];
     for (k, next) in scene.stops().into_iter().enumerate() {
         let run = format!("run {} pre no post no", next - step);
         for turn in 0..3 {
             let which = (turn + k) % 3;
-            let lmp = match which {
-                0 => &mut c.lmp,
-                1 => &mut alone,
+            let t0 = Instant::now();
+            match which {
+                0 => c.lammps(|lmp| lmp.command(&run))??,
+                1 => alone.command(&run)?,
                 _ => match full.as_mut() {
-                    Some(f) => f,
+                    Some(f) => f.command(&run)?,
                     None => continue,
                 },
-            };
-            let t0 = Instant::now();
-            lmp.command(&run)?;
+            }
             seconds[which] += t0.elapsed().as_secs_f64();
         }
         step = next;
@@ -130,7 +129,7 @@ fn interleaved(scene: &Scene, full_md: bool) -> Result<(f64, f64, Option<f64>, f
             lmp.gather(&format!("c_{}", md::KE_COMPUTE), 1)?;
         }
     }
-    let callback = c.zone.borrow().seconds;
+    let callback = c.zone.state().seconds;
     Ok((seconds[0], seconds[1], full_md.then_some(seconds[2]), callback))
 }
 

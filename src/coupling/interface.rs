@@ -32,7 +32,7 @@ pub trait Join {
     /// the body's displacements; adds its forces on T's atoms to `f_t` and writes those on
     /// `points()[j]` to `f_points[j]` (eV/Å).
     fn forces(
-        &self,
+        &mut self,
         _body: &dyn MacroBody,
         _x_t: &[Vec<V3>],
         _x_ref_t: &[Vec<V3>],
@@ -81,7 +81,7 @@ impl Join for Bonds {
     }
 
     fn forces(
-        &self,
+        &mut self,
         body: &dyn MacroBody,
         x_t: &[Vec<V3>],
         x_ref_t: &[Vec<V3>],
@@ -147,7 +147,7 @@ pub struct SeamJoin {
     points: Vec<usize>,
     /// Scratch of the seam's arrays (atoms over the whole array it was built on; points over
     /// M's body): only the seam's entries are read or written.
-    scratch: std::cell::RefCell<(Vec<V3>, Vec<V3>, Vec<V3>)>,
+    scratch: (Vec<V3>, Vec<V3>, Vec<V3>),
 }
 
 impl SeamJoin {
@@ -161,7 +161,7 @@ impl SeamJoin {
         let atoms = used.iter().map(|&i| cell_atom[i].map(|(c, k)| (c, k, i)).ok_or(i)).collect::<Result<Vec<_>, _>>()?;
         let points = seam.nodes.iter().filter_map(|n| if let Node::Point(p) = n { Some(*p) } else { None }).collect();
         let scratch = (vec![[0.0; 3]; cell_atom.len()], vec![[0.0; 3]; cell_atom.len()], vec![[0.0; 3]; n_points]);
-        Ok(SeamJoin { seam, atoms, points, scratch: std::cell::RefCell::new(scratch) })
+        Ok(SeamJoin { seam, atoms, points, scratch })
     }
 
     /// T's cells that hold seam atoms (the zone's `joined` cells).
@@ -179,7 +179,7 @@ impl Join for SeamJoin {
     }
 
     fn forces(
-        &self,
+        &mut self,
         body: &dyn MacroBody,
         x_t: &[Vec<V3>],
         x_ref_t: &[Vec<V3>],
@@ -187,8 +187,7 @@ impl Join for SeamJoin {
         f_points: &mut [V3],
         with_energy: bool,
     ) -> f64 {
-        let mut s = self.scratch.borrow_mut();
-        let (ua, fa, fp) = &mut *s;
+        let (ua, fa, fp) = &mut self.scratch;
         for &(c, k, i) in &self.atoms {
             ua[i] = std::array::from_fn(|q| x_t[c][k][q] - x_ref_t[c][k][q]);
             fa[i] = [0.0; 3];

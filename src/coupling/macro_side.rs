@@ -9,7 +9,9 @@
 //! point of the body, never integrated, and the traction join's force on T is a slow impulse.
 
 use super::body::MacroBody;
+use super::handles::PointIx;
 use super::interface::Join;
+use super::zone::PointVelocities;
 use crate::diagnostics::MAX_DISPLACEMENT;
 use crate::lammps::CallbackResult;
 use crate::tensor::V3;
@@ -220,5 +222,25 @@ impl MacroSide {
     /// new atom positions `x_t` (by cell) and references.
     pub fn pad_positions(&self, x_t: &[Vec<V3>], x_ref_t: &[Vec<V3>], out: &mut [V3]) {
         self.join.pad_positions(self.body.as_ref(), x_t, x_ref_t, out)
+    }
+}
+
+/// M's points near T as the 2-D absorber reads and damps them: their v^n at a macro step
+/// (`v_now`), the damping's change added to the body's velocities too, which r-RESPA's slow
+/// kick has already moved half a macro step on.
+impl PointVelocities for MacroSide {
+    fn read(&self, points: &[PointIx], out: &mut Vec<V3>) {
+        out.extend(points.iter().map(|&a| self.v_now[a.0]));
+    }
+
+    fn write(&mut self, points: &[PointIx], v: &[V3]) {
+        for (&PointIx(a), new) in points.iter().zip(v) {
+            let change: V3 = std::array::from_fn(|k| new[k] - self.v_now[a][k]);
+            self.v_now[a] = *new;
+            let body_v = &mut self.body.state_mut().1[a];
+            for k in 0..3 {
+                body_v[k] += change[k];
+            }
+        }
     }
 }

@@ -16,9 +16,7 @@
 //! every rank's callback fails at the same step and LAMMPS's timeout, which the ranks check
 //! together, stops them all there.
 
-use std::cell::RefCell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::rc::Rc;
 
 use super::zone::TransitionZone;
 use crate::lammps::{CallbackResult, ExternalStep, Tag, World};
@@ -127,22 +125,46 @@ impl Gathered {
     }
 }
 
-/// Makes the closure of `fix external` on a rank of `world` (of more than one rank): rank 0
-/// steps `zone` for all, the others hand their atoms over.
-pub fn callback(zone: &Rc<RefCell<TransitionZone>>, world: World) -> impl FnMut(&mut ExternalStep<'_>) -> CallbackResult + 'static {
-    let mut picker = Picker::new(&zone.borrow());
-    let zone = Rc::clone(zone);
-    zone.borrow_mut().traffic.ranks = world.size();
-    move |s: &mut ExternalStep<'_>| {
+/// What the exchange between ranks moved, for the run's summary: per step on average, the
+/// doubles that crossed between ranks and the messages.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct Traffic {
+    pub ranks: usize,
+    pub calls: u64,
+    /// Doubles sent to rank 0 and back, all ranks together.
+    pub doubles: u64,
+    pub messages: u64,
+    /// Wall seconds this rank spent in the exchange, rank 0's zone step excluded.
+    pub seconds: f64,
+}
+
+/// The hand-over of T's atoms on a rank of `world` (of more than one rank): rank 0 steps the
+/// zone for all, the others send their atoms and take back what it made of them.
+pub struct Exchange {
+    world: World,
+    picker: Picker,
+    pub traffic: Traffic,
+}
+
+impl Exchange {
+    /// The exchange of `zone`'s atoms over `world`.
+    pub fn new(zone: &TransitionZone, world: World) -> Self {
+        let traffic = Traffic { ranks: world.size(), ..Default::default() };
+        Exchange { picker: Picker::new(zone), world, traffic }
+    }
+
+    /// One call of the callback on this rank: `step` (rank 0 only) runs the zone's step on
+    /// every rank's atoms gathered as one.
+    pub fn step(&mut self, s: &mut ExternalStep<'_>, step: impl FnOnce(&mut ExternalStep<'_>) -> CallbackResult) -> CallbackResult {
+        let (world, t) = (&self.world, &mut self.traffic);
         let t0 = std::time::Instant::now();
-        let (picked, every) = picker.pick(s);
+        let (picked, every) = self.picker.pick(s);
         let mine = pack(s, &picked, every);
-        let mut z = zone.borrow_mut();
         if !world.is_root() {
             world.send(0, ATOMS, &mine)?;
             let reply = world.receive(0, REPLY)?;
-            z.traffic.calls += 1;
-            z.traffic.seconds += t0.elapsed().as_secs_f64();
+            t.calls += 1;
+            t.seconds += t0.elapsed().as_secs_f64();
             if reply[0] != 0.0 {
                 return Err("rank 0's coupler stopped this step (its message is rank 0's)".into());
             }
@@ -155,8 +177,8 @@ pub fn callback(zone: &Rc<RefCell<TransitionZone>>, world: World) -> impl FnMut(
         }
         let mut g = Gathered::of(&messages);
         let t_zone = std::time::Instant::now();
-        let mut step = ExternalStep { timestep: s.timestep, ids: &g.ids, x: &mut g.x, v: &mut g.v, f: &mut g.f };
-        let outcome = catch_unwind(AssertUnwindSafe(|| z.callback(&mut step))).unwrap_or_else(|p| {
+        let mut gathered = ExternalStep { timestep: s.timestep, ids: &g.ids, x: &mut g.x, v: &mut g.v, f: &mut g.f };
+        let outcome = catch_unwind(AssertUnwindSafe(|| step(&mut gathered))).unwrap_or_else(|p| {
             let text = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned());
             Err(format!("panicked: {}", text.as_deref().unwrap_or("(no message)")).into())
         });
@@ -172,7 +194,6 @@ pub fn callback(zone: &Rc<RefCell<TransitionZone>>, world: World) -> impl FnMut(
             let own: Vec<f64> = g.reply(0, status);
             unpack_reply(s, &picked, &own[1..]);
         }
-        let t = &mut z.traffic;
         t.calls += 1;
         t.doubles += doubles;
         t.messages += 2 * (world.size() as u64 - 1);

@@ -6,6 +6,12 @@
 //! acts in this step: `fix nve`'s second half kick comes after `post_force`, and LAMMPS clears
 //! `f` before the next step's force computation.
 //!
+//! A callback is either a `'static` closure the instance keeps ([`Lammps::callback_fix`]) or a
+//! step lent for the commands of one call ([`Lammps::lent_callback_fix`],
+//! [`Lammps::with_step`]): the caller keeps its state and hands LAMMPS `&mut` access to it only
+//! while LAMMPS runs, so no shared ownership is needed between the callback and the code that
+//! reads the state between runs.
+//!
 //! The fix's own force array (`fexternal`, which LAMMPS adds to its group's atoms every
 //! `Napply` steps by a loop over all local atoms) is not used: [`Lammps::callback_fix`] makes
 //! the fix with an `Napply` no run reaches, so that the loop costs nothing, and the trampoline
@@ -42,11 +48,21 @@ pub type CallbackResult = std::result::Result<(), Box<dyn std::error::Error + Se
 
 type Closure = Box<dyn FnMut(&mut ExternalStep<'_>) -> CallbackResult>;
 
-/// A closure given to LAMMPS, at a fixed heap address for as long as the instance lives.
+/// A step lent by [`Lammps::with_step`], its lifetime erased: valid only while that call runs.
+type LentStep = *mut (dyn FnMut(&mut ExternalStep<'_>) -> CallbackResult + 'static);
+
+/// What LAMMPS's callback calls.
+enum Hook {
+    Owned(Closure),
+    /// The step lent for the current call, if any.
+    Lent(Option<LentStep>),
+}
+
+/// A callback given to LAMMPS, at a fixed heap address for as long as the instance lives.
 pub(super) struct Anchor {
     fix: String,
     handle: *mut c_void,
-    closure: Closure,
+    hook: Hook,
     failure: Option<(i64, String)>,
     /// The local atom count at the last call (the fix's force array is zeroed when it changes).
     nlocal: usize,
@@ -73,7 +89,14 @@ unsafe extern "C" fn trampoline(ptr: *mut c_void, timestep: i64, nlocal: c_int, 
     let extract = |name: &[u8]| sys::lammps_extract_atom(anchor.handle, name.as_ptr() as *const _) as *mut *mut f64;
     let (v, f) = (extract(b"v\0"), extract(b"f\0"));
     let mut step = ExternalStep { timestep, ids: slice(ids, n), x: rows3(x, n), v: rows3(v, n), f: rows3(f, n) };
-    let outcome = catch_unwind(AssertUnwindSafe(|| (anchor.closure)(&mut step)));
+    let fix = &anchor.fix;
+    let outcome = catch_unwind(AssertUnwindSafe(|| match &mut anchor.hook {
+        Hook::Owned(closure) => closure(&mut step),
+        // SAFETY: a lent step is set only for the duration of `with_step`, which holds its
+        // `&mut` borrow (the pointee outlives the call) and clears it before returning.
+        Hook::Lent(Some(lent)) => (**lent)(&mut step),
+        Hook::Lent(None) => Err(format!("fix {fix} ran with no step lent to it (a LAMMPS run outside `with_step`)").into()),
+    }));
     let failure = match outcome {
         Ok(Ok(())) => return,
         Ok(Err(e)) => e.to_string(),
@@ -95,15 +118,50 @@ impl Lammps {
         self.set_external_callback(fix_id, closure)
     }
 
+    /// Makes `fix <fix_id> <group> external pf/callback` whose callback is the step lent to it
+    /// by [`with_step`](Self::with_step) for the commands of that call; a run outside one fails
+    /// with a message naming the fix.
+    pub fn lent_callback_fix(&mut self, fix_id: &str, group: &str) -> Result<()> {
+        self.command(&format!("fix {fix_id} {group} external pf/callback 1 {APPLY_NEVER}"))?;
+        self.anchor(fix_id, Hook::Lent(None))
+    }
+
+    /// Runs `body` on this instance with `step` as the callback of the lent fix `fix_id`
+    /// ([`lent_callback_fix`](Self::lent_callback_fix)): every LAMMPS command `body` issues
+    /// that reaches the fix calls `step`, which may borrow the caller's state mutably.
+    pub fn with_step<R>(
+        &mut self,
+        fix_id: &str,
+        step: &mut dyn FnMut(&mut ExternalStep<'_>) -> CallbackResult,
+        body: impl FnOnce(&mut Lammps) -> R,
+    ) -> Result<R> {
+        let Some(anchor) = self.anchors.iter_mut().find(|a| a.fix == fix_id) else {
+            return Err(LammpsError::Argument(format!("no fix {fix_id} takes a lent step")));
+        };
+        let Hook::Lent(slot) = &mut anchor.hook else {
+            return Err(LammpsError::Argument(format!("fix {fix_id} has a closure of its own, not a lent step")));
+        };
+        let short: *mut (dyn FnMut(&mut ExternalStep<'_>) -> CallbackResult + '_) = step;
+        // SAFETY: only the lifetime is erased; `Lending` clears the pointer before this
+        // function returns or unwinds, while `step`'s borrow is still held.
+        let lent: LentStep = unsafe { std::mem::transmute(short) };
+        let previous = slot.replace(lent);
+        let lending = Lending { lmp: self, fix: fix_id, previous };
+        Ok(body(&mut *lending.lmp))
+    }
+
     /// Makes `closure` the callback of the existing `fix <fix_id> … external pf/callback`.
     /// Replaces a closure set before for the same fix.
     pub fn set_external_callback<F>(&mut self, fix_id: &str, closure: F) -> Result<()>
     where
         F: FnMut(&mut ExternalStep<'_>) -> CallbackResult + 'static,
     {
+        self.anchor(fix_id, Hook::Owned(Box::new(closure)))
+    }
+
+    fn anchor(&mut self, fix_id: &str, hook: Hook) -> Result<()> {
         let id = cstring(fix_id)?;
-        let mut anchor =
-            Box::new(Anchor { fix: fix_id.to_string(), handle: self.raw(), closure: Box::new(closure), failure: None, nlocal: usize::MAX });
+        let mut anchor = Box::new(Anchor { fix: fix_id.to_string(), handle: self.raw(), hook, failure: None, nlocal: usize::MAX });
         let ptr = &mut *anchor as *mut Anchor as *mut c_void;
         // SAFETY: the Box keeps the anchor at `ptr` until self is dropped (after lammps_close) or
         // the callback is replaced by a later call (which LAMMPS then uses instead). The pointer
@@ -123,5 +181,22 @@ impl Lammps {
             }
         }
         Ok(())
+    }
+}
+
+/// Puts a lent fix's previous step back when [`Lammps::with_step`] ends (or unwinds).
+struct Lending<'a> {
+    lmp: &'a mut Lammps,
+    fix: &'a str,
+    previous: Option<LentStep>,
+}
+
+impl Drop for Lending<'_> {
+    fn drop(&mut self) {
+        for a in self.lmp.anchors.iter_mut().filter(|a| a.fix == self.fix) {
+            if let Hook::Lent(slot) = &mut a.hook {
+                *slot = self.previous;
+            }
+        }
     }
 }

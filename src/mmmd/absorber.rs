@@ -117,11 +117,8 @@ impl Grid {
 /// What the zone needs of an absorber: velocities in, damped velocities out.
 pub trait Damper {
     /// Damps the atoms' velocities `v` over `dt`, and those of the extra data points
-    /// `points` the absorber was built with (none in 1-D).
-    fn apply(&mut self, v: &mut [V3], points: &mut [V3], dt: f64);
-    /// Energy taken out so far (eV), and its setter (checkpoints).
-    fn removed(&self) -> f64;
-    fn set_removed(&mut self, e: f64);
+    /// `points` the absorber was built with (none in 1-D); returns the energy taken out (eV).
+    fn apply(&mut self, v: &mut [V3], points: &mut [V3], dt: f64) -> f64;
 }
 
 /// The damping rule of both absorbers, v ← v̄ + (v − v̄) e^{−γ Δt} atom by atom, and the
@@ -133,13 +130,11 @@ struct Damping {
     decay: Vec<f64>,
     decay_dt: f64,
     mass: Vec<f64>,
-    /// Energy taken out so far (eV).
-    removed: f64,
 }
 
 impl Damping {
     fn new(gamma: Vec<f64>, mass: &[f64]) -> Self {
-        Damping { gamma, decay: Vec::new(), decay_dt: 0.0, mass: mass.to_vec(), removed: 0.0 }
+        Damping { gamma, decay: Vec::new(), decay_dt: 0.0, mass: mass.to_vec() }
     }
 
     fn prepare(&mut self, dt: f64) {
@@ -206,8 +201,9 @@ impl Absorber {
         }
     }
 
-    /// Damps the velocities `v` (one component, by atom) over `dt`.
-    pub fn apply_line(&mut self, v: &mut [f64], dt: f64) {
+    /// Damps the velocities `v` (one component, by atom) over `dt`; returns the energy taken
+    /// out (eV).
+    pub fn apply_line(&mut self, v: &mut [f64], dt: f64) -> f64 {
         self.damping.prepare(dt);
         let [ca, cb] = &mut self.coefficients;
         self.grids[0].solve(v, ca);
@@ -215,25 +211,20 @@ impl Absorber {
         let (g, ca, cb) = (&self.grids, &*ca, &*cb);
         // Σ m (v_before² − v_after²), turned into energy once.
         let removed = self.damping.damp(v, |i| 0.5 * (g[0].at(i, ca) + g[1].at(i, cb)));
-        self.damping.removed += crate::units::kinetic_energy(1.0, removed);
+        crate::units::kinetic_energy(1.0, removed)
     }
 }
 
 impl Damper for Absorber {
     /// The chain's velocities are along it.
-    fn apply(&mut self, v: &mut [V3], _points: &mut [V3], dt: f64) {
+    fn apply(&mut self, v: &mut [V3], _points: &mut [V3], dt: f64) -> f64 {
         let mut line = std::mem::take(&mut self.scratch);
         line.clear();
         line.extend(v.iter().map(|v| self.chain.along(*v)));
-        self.apply_line(&mut line, dt);
+        let removed = self.apply_line(&mut line, dt);
         v.iter_mut().zip(&line).for_each(|(v, l)| self.chain.set_along(v, *l));
         self.scratch = line;
-    }
-    fn removed(&self) -> f64 {
-        self.damping.removed
-    }
-    fn set_removed(&mut self, e: f64) {
-        self.damping.removed = e;
+        removed
     }
 }
 
@@ -384,7 +375,7 @@ impl Absorber2 {
 }
 
 impl Damper for Absorber2 {
-    fn apply(&mut self, v: &mut [V3], points: &mut [V3], dt: f64) {
+    fn apply(&mut self, v: &mut [V3], points: &mut [V3], dt: f64) -> f64 {
         assert_eq!(v.len(), self.atoms, "one velocity per atom");
         assert!((dt - self.dt).abs() <= 1e-12 * self.dt, "the absorber's weights are for Δt = {} ps, not {dt}", self.dt);
         self.damping.prepare(dt);
@@ -399,13 +390,7 @@ impl Damper for Absorber2 {
             v.iter_mut().chain(points.iter_mut()).zip(&line).for_each(|(v, l)| v[d] = *l);
         }
         self.scratch = line;
-        self.damping.removed += crate::units::kinetic_energy(1.0, removed);
-    }
-    fn removed(&self) -> f64 {
-        self.damping.removed
-    }
-    fn set_removed(&mut self, e: f64) {
-        self.damping.removed = e;
+        crate::units::kinetic_energy(1.0, removed)
     }
 }
 
@@ -426,10 +411,10 @@ mod tests {
         let fitted = 0.5 * (abs.grids[0].fit(&smooth)[100] + abs.grids[1].fit(&smooth)[100]);
         assert!((fitted - smooth[100]).abs() < 1e-3, "{fitted} vs {}", smooth[100]);
         let mut zig: Vec<f64> = (0..200).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
-        abs.apply_line(&mut zig, 1.0);
+        let removed = abs.apply_line(&mut zig, 1.0);
         // Three quarters along the ramp γ ≈ 5.6 ps⁻¹: after 1 ps the zig-zag is gone there.
         assert!(zig[150].abs() < 1e-2, "{}", zig[150]);
-        assert!(abs.removed() > 0.0);
+        assert!(removed > 0.0);
     }
 
     /// The 2-D damper never adds energy: on a frame of atoms and M's points (the layout of the
@@ -472,11 +457,10 @@ mod tests {
             let wave = |p: &V3| (k * p[0] + 0.5 * k * p[1]).sin();
             let mut v: Vec<V3> = x.iter().map(|p| [wave(p) + 1e-3 * rand(), 1e-3 * rand(), 0.0]).collect();
             let mut pv: Vec<V3> = points.iter().map(|p| [wave(p) + 1e-3 * rand(), 1e-3 * rand(), 0.0]).collect();
-            let (before, taken) = (kinetic(&v, &pv), abs.removed());
-            abs.apply(&mut v, &mut pv, dt);
+            let before = kinetic(&v, &pv);
+            let account = abs.apply(&mut v, &mut pv, dt);
             let after = kinetic(&v, &pv);
             assert!(after <= before * (1.0 + 1e-12), "trial {trial}: {before} → {after}");
-            let account = abs.removed() - taken;
             assert!(
                 (account - (before - after)).abs() <= 1e-9 * before,
                 "trial {trial}: took {account}, the energy fell by {}",
@@ -535,12 +519,12 @@ mod tests {
             [s, s, 0.0]
         };
         let mut v: Vec<V3> = x.iter().map(zig).collect();
-        abs.apply(&mut v, &mut vec![[0.0; 3]; points.len()], 1.0);
+        let removed = abs.apply(&mut v, &mut vec![[0.0; 3]; points.len()], 1.0);
         // Its energy in the outer half (the fit follows it a little along the outermost two
         // rows, to 0.25 of it, where M's points end the data).
         let outer = x.iter().zip(&v).filter(|(p, _)| depth(p) < 0.5);
         let (left, all) = outer.fold((0.0, 0.0), |(l, a), (_, v)| (l + v[0] * v[0] + v[1] * v[1], a + 2.0));
         assert!(left < 0.02 * all, "zig-zag energy left in the outer half: {:.3e} of it", left / all);
-        assert!(abs.removed() > 0.0);
+        assert!(removed > 0.0);
     }
 }

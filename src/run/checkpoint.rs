@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::coupling::handles::CellId;
 use crate::coupling::macro_side::MacroState;
 use crate::coupling::zone::ZoneState;
 use crate::diagnostics::EnergySample;
@@ -310,7 +311,7 @@ impl Checkpoint {
                 return Err(format!("`zone.gears[{c}]` is not the gear of cell {c}'s {} atoms", sizes[c]));
             }
         }
-        if let Some((c, k, _)) = z.external.iter().find(|(c, k, _)| *c >= n || *k >= sizes[*c]) {
+        if let Some((CellId(c), k, _)) = z.external.iter().find(|(c, k, _)| c.0 >= n || *k >= sizes[c.0]) {
             return Err(format!("`zone.external` names atom {k} of cell {c}, which the zone does not have"));
         }
         length("zone.pad_x", z.pad_x.len(), fresh.pad_x.len())?;

@@ -730,7 +730,7 @@ mod tests {
             let u: Vec<f64> = x.iter().zip(&x0).map(|(p, q)| p[0] - q[0]).collect();
             let mut f: Vec<[f64; 3]> = (0..n).map(|i| [k * (u[(i + 1) % n] - 2.0 * u[i] + u[(i + n - 1) % n]), 0.0, 0.0]).collect();
             let mut s = ExternalStep { timestep: step, ids: &ids, x: &mut x, v: &mut v, f: &mut f };
-            zone.callback(&mut s).unwrap();
+            crate::coupling::step(&mut zone, None, &mut s).unwrap();
             if step > 0 && (step + 1) % sc.period() as i64 == 0 {
                 out.push(rms(&x));
                 if *out.last().unwrap() > 1e-3 {

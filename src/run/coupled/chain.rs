@@ -38,7 +38,8 @@ pub(super) fn parts(chain: Chain, scene: &Scene, geometry: &Geometry, u0: &[V3],
     let ghosts = if join == InterfaceKind::Bond { vec![] } else { vec![ghost_cell] };
     let (mut body, body_cells) = macro_body(scene, geometry, u0, v0, &ghosts).map_err(InputError::from)?;
     let stable_step = check_macro(scene, geometry, &atoms, &mut lmp, &mut body, force)?;
-    let (mut zone, zone_ref) = zone_builder(scene, geometry, &atoms, &atom_mass, u0, v0);
+    let mut zone = zone_builder(scene, geometry, &atoms, &atom_mass, u0, v0);
+    let zone_ref = zone.x_ref().to_vec();
 
     let nt = zone_ref.len();
     let filter_cells = scene.regions.filter_cells;
@@ -57,7 +58,7 @@ pub(super) fn parts(chain: Chain, scene: &Scene, geometry: &Geometry, u0: &[V3],
             let end = *xs.last().expect("T has atoms");
             let absorber =
                 Absorber::new(chain, &xs, &masses, start, end, scene.filter.gamma, scene.filter.knot_spacing * scene.pd_spacing());
-            zone = zone.absorber(Box::new(absorber), ABSORB_EVERY, None);
+            zone = zone.absorber(Box::new(absorber), ABSORB_EVERY, Vec::new());
         }
         FilterKind::Absorber => {}
     }
@@ -95,15 +96,13 @@ pub(super) fn parts(chain: Chain, scene: &Scene, geometry: &Geometry, u0: &[V3],
     body.compute_forces();
     let side = macro_side(scene, Box::new(body), link);
     if n_pads > 0 {
-        let (hook, refs) = (std::rc::Rc::clone(&side), zone_ref.clone());
         zone = zone.pads(Pads {
             tags: atoms.pad_sites.iter().map(|&i| atoms.tag(i)).collect(),
             x: atoms.pad_sites.iter().map(|&i| std::array::from_fn(|k| geometry.sites[i].x[k] + u0[i][k])).collect(),
-            place: Box::new(move |x, out| hook.borrow().pad_positions(x, &refs, out)),
         });
     }
     // A chain gathers at its stops on any number of ranks (its 1,250 atoms are no cost).
-    Ok(Parts { lmp, pe_ref, reduced: None, atoms, atom_mass, zone, joined: vec![tc], zone_ref, side, stable_step, body_cells })
+    Ok(Parts { lmp, pe_ref, reduced: None, atoms, atom_mass, zone, joined: vec![tc], side, stable_step, body_cells })
 }
 
 /// The virtual atom at reference `x` of the displacement join: between the two body points
@@ -124,7 +123,7 @@ impl Coupled {
     /// The displacement profile at macro step `step` (x, u of A's atoms, T's and M's free
     /// points), from LAMMPS's positions `x`.
     pub(super) fn profile(&self, chain: Chain, step: u64, x: &[f64]) -> Profile {
-        let z = self.zone.borrow();
+        let z = &self.zone;
         let sites = &self.geometry.sites;
         let mut atoms: Vec<(f64, f64)> = self
             .lmp_sites
@@ -133,11 +132,11 @@ impl Coupled {
             .filter(|(_, &i)| sites[i].region == Region::Atomistic)
             .map(|(k, &i)| (chain.along(sites[i].x), chain.along(std::array::from_fn(|d| x[3 * k + d])) - chain.along(sites[i].x)))
             .collect();
-        for cell in 0..z.cells.len() {
+        for cell in 0..z.cells().len() {
             let along = |x: &V3| chain.along(*x);
-            atoms.extend(z.positions(cell, x).iter().zip(&self.zone_ref[cell]).map(|(x, r)| (along(r), along(x) - along(r))));
+            atoms.extend(z.positions(cell, x).iter().zip(&z.x_ref()[cell]).map(|(x, r)| (along(r), along(x) - along(r))));
         }
-        let s = self.side.borrow();
+        let s = &self.side;
         let points = (0..s.body.len()).filter(|&a| s.free(a)).map(|a| (chain.along(s.body.x()[a]), chain.along(s.u_now[a]))).collect();
         (step, atoms, points)
     }

@@ -145,12 +145,12 @@ fn continue_from(ck: Checkpoint, path: &std::path::Path, target: &std::path::Pat
     let (u0, v0) = initial_state(&scene, &geometry);
     let mut c = Coupled::new(&scene, geometry, &u0, &v0, ck.force).map_err(stored)?;
     {
-        let (zone, side) = (c.zone.borrow().state(), c.side.borrow().state());
+        let side = c.side.state();
         let sites = &c.geometry.sites;
         let a_atoms = c.lmp_sites.iter().filter(|&&i| sites[i].region == Region::Atomistic).count();
-        let points = (0..side.u.len()).filter(|&a| c.side.borrow().free(a)).count();
-        let profile_atoms = a_atoms + c.zone.borrow().atoms();
-        let expected = Expected { zone: &zone, side: &side, atoms: c.lmp_sites.len(), profile_atoms, profile_points: points };
+        let points = (0..side.u.len()).filter(|&a| c.side.free(a)).count();
+        let profile_atoms = a_atoms + c.zone.atoms();
+        let expected = Expected { zone: c.zone.state(), side: &side, atoms: c.lmp_sites.len(), profile_atoms, profile_points: points };
         ck.check(path, target, &expected)?;
     }
     // LAMMPS's atoms as they were at step n: those LAMMPS integrates from LAMMPS, the zone's
@@ -159,14 +159,14 @@ fn continue_from(ck: Checkpoint, path: &std::path::Path, target: &std::path::Pat
     // step's own (a run continued with `pre no` keeps them and does not recompute).
     let (mut x, mut v) = (ck.atom_x.clone(), ck.atom_v.clone());
     {
-        let z = c.zone.borrow();
+        let z = &c.zone;
         // The pads too: LAMMPS's forces of step n saw them at x^n.
         for (t, xi) in z.pads().iter().zip(&ck.zone.pad_x_now) {
             let k = 3 * (*t as usize - 1);
             x[k..k + 3].copy_from_slice(xi);
         }
-        let own = (0..z.cells.len()).filter(|&cell| !z.cartesian(cell));
-        for (tags, (xs, vs)) in own.map(|cell| (&z.tags[cell], (&ck.zone.x_now[cell], &ck.zone.v_now[cell]))) {
+        let own = (0..z.cells().len()).filter(|&cell| !z.cartesian(cell));
+        for (tags, (xs, vs)) in own.map(|cell| (&z.tags()[cell], (&ck.zone.x_now[cell], &ck.zone.v_now[cell]))) {
             for (t, (xi, vi)) in tags.iter().zip(xs.iter().zip(vs)) {
                 let k = 3 * (*t as usize - 1);
                 x[k..k + 3].copy_from_slice(xi);
@@ -178,8 +178,8 @@ fn continue_from(ck: Checkpoint, path: &std::path::Path, target: &std::path::Pat
     c.lmp.scatter_subset("x", 3, &ids, &x)?;
     c.lmp.scatter_subset("v", 3, &ids, &v)?;
     c.lmp.command(&format!("reset_timestep {}", ck.step))?;
-    c.zone.borrow_mut().restore(ck.zone.clone());
-    c.side.borrow_mut().restore(ck.side.clone());
+    c.zone.restore(ck.zone.clone());
+    c.side.restore(ck.side.clone());
     let source = ck.source.clone();
     drive(&scene, opts, c, dir, Some(ck), source)
 }
@@ -201,7 +201,8 @@ fn drive(
     // LAMMPS's own log (A ∪ T's thermo output) in the run directory; a resumed run appends.
     let append = if resumed.is_some() { " append" } else { "" };
     c.lmp.command(&format!("log {}{append}", crate::output::lammps_file_arg(&dir.path("log.lammps"))?))?;
-    md::user::issue(&mut c.lmp, scene, &dir, resumed.as_ref().map(|ck| ck.step))?;
+    let resumed_at = resumed.as_ref().map(|ck| ck.step);
+    c.lammps(|lmp| md::user::issue(lmp, scene, &dir, resumed_at))??;
     if opts.setup_only {
         return Ok(Outcome { dir: std::path::PathBuf::new(), summary: serde_json::Value::Null });
     }
@@ -239,7 +240,7 @@ fn drive(
         };
         if sample_now && (step % every == 0 || step == total) {
             samples.push(c.energies(step as f64 * scene.time.md_step)?);
-            removed.push(c.zone.borrow().absorbed().unwrap_or(0.0));
+            removed.push(c.zone.absorbed().unwrap_or(0.0));
         }
         if dump {
             c.write_dump(scene, &dir, step, &x, &v)?;
@@ -260,8 +261,8 @@ fn drive(
                 step,
                 atom_x: x,
                 atom_v: v,
-                zone: c.zone.borrow().state(),
-                side: c.side.borrow().state(),
+                zone: c.zone.state().clone(),
+                side: c.side.state(),
                 samples: samples.clone(),
                 removed: removed.clone(),
                 profiles: profiles.clone(),
@@ -296,7 +297,7 @@ fn drive(
         let t0 = Instant::now();
         let partial = dir.path("");
         let checkpointed = partial.join(checkpoint::FILE).is_file();
-        md::run_guarded(&mut c.lmp, step, next - step, &c.geometry, &c.lmp_sites).with_context(|| {
+        c.run_guarded(step, next - step).with_context(|| {
             let kept = if checkpointed {
                 format!("; the last good checkpoint (MD step {last_checkpoint}) is kept in {}", partial.display())
             } else {
@@ -312,11 +313,11 @@ fn drive(
     bar.finish_and_clear();
     // This process's part of the run (a resumed run's earlier part is not in it).
     let sampling_seconds = looped.elapsed().as_secs_f64() - run_seconds;
-    let coupler_seconds = c.zone.borrow().seconds;
+    let coupler_seconds = c.zone.state().seconds;
     let (p, p_scale) = c.momentum()?;
 
     let filter = scene.filter.kind;
-    let absorbed = c.zone.borrow().absorbed().is_some().then_some(removed.as_slice());
+    let absorbed = c.zone.absorbed().is_some().then_some(removed.as_slice());
     report::write_energy(&dir, &format!("{}: region energies (coupled, filter {filter})", scene.name), &samples, absorbed)?;
     if let Some(chain) = c.geometry.lattice.chain() {
         c.write_profiles(chain, scene, &dir, &profiles)?;
@@ -343,7 +344,7 @@ fn drive(
         "sampling_seconds": sampling_seconds,
     });
     diagnostics::record_residuals(&mut metrics, scene, &samples);
-    let traffic = c.zone.borrow().traffic;
+    let traffic = c.coupler.traffic();
     if traffic.ranks > 1 {
         // What crossed between the ranks (coupling::ranks), per call of the callback.
         let per_call = |n: u64| n as f64 / traffic.calls.max(1) as f64;

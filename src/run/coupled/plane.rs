@@ -2,20 +2,17 @@
 //! the seam (docs/join2d.md), T's cells of the rectangle's jagged edge merged into whole ones,
 //! and the 2-D stadium absorber over T and M's points near it; and the 2-D fields.
 
-use std::cell::RefCell;
-use std::rc::Rc;
-
 use anyhow::Result;
 
 use super::checks::input;
 use super::setup::{check_macro, macro_side, open_lammps, zone_builder, Atoms, Coupled, Parts};
 use crate::coupling::body::{free_edge_masses, MacroBody, MassCorrection, MeshBody};
 use crate::coupling::dispersion::LineCorrection;
+use crate::coupling::handles::PointIx;
 use crate::coupling::interface::SeamJoin;
-use crate::coupling::macro_side::MacroSide;
 use crate::coupling::seam::{macro_mesh, Node, Seam, SeamError, SeamSpec};
 use crate::coupling::stadium::plane_absorber;
-use crate::coupling::zone::{PointVelocities, ABSORB_EVERY_2D};
+use crate::coupling::zone::ABSORB_EVERY_2D;
 use crate::diagnostics;
 use crate::output::RunDir;
 use crate::peridynamics::CauchyBorn;
@@ -39,14 +36,14 @@ pub(super) fn parts(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3], fo
     }
     mesh.compute_forces();
     let stable_step = check_macro(scene, geometry, &atoms, &mut lmp, &mut mesh, force)?;
-    let (mut zone, zone_ref) = zone_builder(scene, geometry, &atoms, &atom_mass, u0, v0);
+    let mut zone = zone_builder(scene, geometry, &atoms, &atom_mass, u0, v0);
     // T's cells that hold the seam's atoms are read every step.
     let joined = join.cells();
     let side = macro_side(scene, Box::new(mesh), Box::new(join));
     let filter_cells = scene.regions.filter_cells;
     if scene.filter.kind == FilterKind::Absorber && filter_cells > 0 {
         let h = scene.pd_spacing();
-        let x: Vec<V3> = zone_ref.iter().flatten().copied().collect();
+        let x: Vec<V3> = zone.x_ref().iter().flatten().copied().collect();
         let mass: Vec<f64> = zone.cells().iter().flat_map(|c| c.mass.iter().copied()).collect();
         // At macro steps only, where M's velocities v^n are known (the body's own are then
         // half a macro step ahead, r-RESPA's slow kick): the fit takes M's points and T's
@@ -54,7 +51,7 @@ pub(super) fn parts(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3], fo
         let per_macro = scene.md_steps_per_macro() as i64;
         let every = per_macro * (ABSORB_EVERY_2D + per_macro - 1).div_euclid(per_macro);
         let (absorber, read) = {
-            let s = side.borrow();
+            let s = &side;
             let band = filter_cells as f64 * h;
             plane_absorber(
                 &x,
@@ -68,9 +65,9 @@ pub(super) fn parts(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3], fo
                 every as f64 * scene.time.md_step,
             )
         };
-        zone = zone.absorber(Box::new(absorber), every, Some(Box::new(MeshPoints { side: Rc::clone(&side), read })));
+        zone = zone.absorber(Box::new(absorber), every, read.into_iter().map(PointIx).collect());
     }
-    Ok(Parts { lmp, pe_ref, reduced, atoms, atom_mass, zone, joined, zone_ref, side, stable_step, body_cells })
+    Ok(Parts { lmp, pe_ref, reduced, atoms, atom_mass, zone, joined, side, stable_step, body_cells })
 }
 
 /// The 2-D join and M, built from the reference geometry before LAMMPS (the seam's lumped
@@ -163,33 +160,6 @@ impl SeamPlan {
     }
 }
 
-/// M's points the 2-D absorber reads and damps: their v^n at a macro step (`MacroSide::v_now`),
-/// and the damping's change added to the body's velocities too, which r-RESPA's slow kick has
-/// already moved half a macro step on.
-struct MeshPoints {
-    side: Rc<RefCell<MacroSide>>,
-    read: Vec<usize>,
-}
-
-impl PointVelocities for MeshPoints {
-    fn read(&mut self, out: &mut Vec<V3>) {
-        let s = self.side.borrow();
-        out.extend(self.read.iter().map(|&a| s.v_now[a]));
-    }
-    fn write(&mut self, v: &[V3]) {
-        let mut s = self.side.borrow_mut();
-        let s = &mut *s;
-        for (&a, new) in self.read.iter().zip(v) {
-            let change: V3 = std::array::from_fn(|k| new[k] - s.v_now[a][k]);
-            s.v_now[a] = *new;
-            let body_v = &mut s.body.state_mut().1[a];
-            for k in 0..3 {
-                body_v[k] += change[k];
-            }
-        }
-    }
-}
-
 /// The rectangle's cells cut by A's edge hold a few T atoms (the jag), too few for a supercell:
 /// each goes to the nearest whole cell of T (cells of 9–22 atoms on wave2d, `docs/join2d.md` section 8),
 /// and the emptied cells are dropped. Outputs average over the scene's own cells, not these.
@@ -227,14 +197,14 @@ impl Coupled {
                 u[i] = std::array::from_fn(|d| x[3 * k + d] - g.sites[i].x[d]);
             }
         }
-        let z = self.zone.borrow();
+        let z = &self.zone;
         for (cell, sites) in self.zone_sites.iter().enumerate() {
-            for ((xa, r), &i) in z.positions(cell, x).iter().zip(&self.zone_ref[cell]).zip(sites) {
+            for ((xa, r), &i) in z.positions(cell, x).iter().zip(&z.x_ref()[cell]).zip(sites) {
                 u[i] = std::array::from_fn(|d| xa[d] - r[d]);
             }
         }
         let mut cells = diagnostics::coarse_grain(g, &u);
-        let s = self.side.borrow();
+        let s = &self.side;
         for (a, &c) in self.body_cells.iter().enumerate() {
             cells[c] = s.u_now[a];
         }

@@ -2,17 +2,14 @@
 //! opened on them, M's checks, T's zone and M's side, and the coupled scene put together from
 //! them; and the coupled scene's diagnostics (region energies, momentum, dumps).
 
-use std::cell::RefCell;
-use std::rc::Rc;
-
 use anyhow::Result;
 
 use super::checks::check_reference_forces;
 use crate::coupling::body::MacroBody;
 use crate::coupling::interface::Join;
 use crate::coupling::macro_side::MacroSide;
-use crate::coupling::zone::{CellInit, ZoneBuilder, ZoneJoin};
-use crate::coupling::{self, TransitionZone};
+use crate::coupling::zone::{CellInit, ZoneBuilder};
+use crate::coupling::{Coupler, TransitionZone};
 use crate::diagnostics::EnergySample;
 use crate::lammps::{Lammps, Tag};
 use crate::md::reduced::Reduced;
@@ -22,12 +19,13 @@ use crate::run::check_stable_step;
 use crate::scene::{Geometry, Region, Scene, TransitionIntegrator};
 use crate::tensor::V3;
 
-/// A coupled scene set up and ready to run: LAMMPS with A ∪ T, the transition zone behind its
-/// callback, the macro side, and what the diagnostics need.
+/// A coupled scene set up and ready to run: LAMMPS with A ∪ T, the transition zone and the
+/// macro side that its callback steps ([`Coupled::lammps`]), and what the diagnostics need.
 pub struct Coupled {
     pub lmp: Lammps,
-    pub zone: Rc<RefCell<TransitionZone>>,
-    pub side: Rc<RefCell<MacroSide>>,
+    pub zone: TransitionZone,
+    pub side: MacroSide,
+    pub coupler: Coupler,
     pub geometry: Geometry,
     /// The scene's site of each LAMMPS atom (LAMMPS id = index + 1).
     pub lmp_sites: Vec<usize>,
@@ -35,8 +33,6 @@ pub struct Coupled {
     pub pe_ref: Vec<f64>,
     /// The stops' energies and guard reduced inside LAMMPS (2-D on several ranks).
     pub reduced: Option<Reduced>,
-    /// Reference positions of T's atoms, by cell.
-    pub zone_ref: Vec<Vec<V3>>,
     /// M's stable step 2/ω_max.
     pub stable_step: f64,
     /// Mass of each LAMMPS atom (g/mol): `material.mass`, or a seam atom's lumped mass.
@@ -133,16 +129,8 @@ pub(super) fn check_macro(
     Ok(stable_step)
 }
 
-/// T's zone, to be configured, from the initial displacements and velocities `u0`, `v0`, and
-/// its atoms' reference positions by cell.
-pub(super) fn zone_builder(
-    scene: &Scene,
-    geometry: &Geometry,
-    atoms: &Atoms,
-    atom_mass: &[f64],
-    u0: &[V3],
-    v0: &[V3],
-) -> (ZoneBuilder, Vec<Vec<V3>>) {
+/// T's zone, to be configured, from the initial displacements and velocities `u0`, `v0`.
+pub(super) fn zone_builder(scene: &Scene, geometry: &Geometry, atoms: &Atoms, atom_mass: &[f64], u0: &[V3], v0: &[V3]) -> ZoneBuilder {
     let site = |i: usize| &geometry.sites[i];
     let init: Vec<CellInit> = atoms
         .zone_sites
@@ -157,21 +145,20 @@ pub(super) fn zone_builder(
             )
         })
         .collect();
-    let zone_ref: Vec<Vec<V3>> = init.iter().map(|c| c.1.clone()).collect();
     let mut zone = TransitionZone::builder(geometry.lattice.dim(), init, scene.time.md_step);
     if let Some(t) = &scene.time.transition {
         zone = zone
             .steps([t.r, t.phi, t.s].map(|dt| (dt / scene.time.md_step).round() as i64))
             .gear(t.integrator == TransitionIntegrator::Gear);
     }
-    (zone, zone_ref)
+    zone
 }
 
 /// M's side: `body` joined to T by `join`, M's energy sampled with the scene's.
-pub(super) fn macro_side(scene: &Scene, body: Box<dyn MacroBody>, join: Box<dyn Join>) -> Rc<RefCell<MacroSide>> {
+pub(super) fn macro_side(scene: &Scene, body: Box<dyn MacroBody>, join: Box<dyn Join>) -> MacroSide {
     let mut side = MacroSide::new(body, join, scene.lattice.a0, scene.time.md_step, scene.md_steps_per_macro());
     side.energy_every = scene.energy_every();
-    Rc::new(RefCell::new(side))
+    side
 }
 
 /// What a dimension's set-up hands to [`Parts::assemble`].
@@ -184,8 +171,7 @@ pub(super) struct Parts {
     /// The zone configured but for its join, which `side` makes; the join's cells.
     pub(super) zone: ZoneBuilder,
     pub(super) joined: Vec<usize>,
-    pub(super) zone_ref: Vec<Vec<V3>>,
-    pub(super) side: Rc<RefCell<MacroSide>>,
+    pub(super) side: MacroSide,
     pub(super) stable_step: f64,
     pub(super) body_cells: Vec<usize>,
 }
@@ -194,9 +180,8 @@ impl Parts {
     /// The zone joined to M, LAMMPS's atoms at their initial state (the virtual atoms at rest),
     /// and T behind the callback with A under `fix nve`.
     pub(super) fn assemble(self, geometry: Geometry, u0: &[V3], v0: &[V3]) -> Result<Coupled> {
-        let Parts { mut lmp, pe_ref, mut reduced, atoms, atom_mass, zone, joined, zone_ref, side, stable_step, body_cells } = self;
-        let (hook, refs) = (Rc::clone(&side), zone_ref.clone());
-        let zone = zone.join(ZoneJoin { force: Box::new(move |step, x, f| hook.borrow_mut().step(step, x, f, &refs)), cells: joined });
+        let Parts { mut lmp, pe_ref, mut reduced, atoms, atom_mass, zone, joined, side, stable_step, body_cells } = self;
+        let zone = zone.join(joined).build()?;
         let sites = &atoms.lmp_sites;
         let ids: Vec<Tag> = (1..=sites.len() as Tag).collect();
         let x0: Vec<f64> = sites.iter().flat_map(|&i| [0, 1, 2].map(|k| geometry.sites[i].x[k] + u0[i][k])).collect();
@@ -204,13 +189,13 @@ impl Parts {
         lmp.scatter_subset("x", 3, &ids, &x0)?;
         lmp.scatter_subset("v", 3, &ids, &vv0)?;
         let a_ids: Vec<Tag> = sites.iter().filter(|&&i| geometry.sites[i].region == Region::Atomistic).map(|&i| atoms.tag(i)).collect();
-        let zone = coupling::attach(&mut lmp, zone.build()?, &a_ids)?;
+        let coupler = Coupler::attach(&mut lmp, &zone, &a_ids)?;
         if let Some(r) = reduced.as_mut() {
             // attach made the groups.
             r.sum_over(&mut lmp, [Some("atomistic"), Some("transition"), None])?;
         }
         let Atoms { lmp_sites, zone_sites, .. } = atoms;
-        Ok(Coupled { lmp, zone, side, geometry, lmp_sites, pe_ref, reduced, zone_ref, stable_step, atom_mass, body_cells, zone_sites })
+        Ok(Coupled { lmp, zone, side, coupler, geometry, lmp_sites, pe_ref, reduced, stable_step, atom_mass, body_cells, zone_sites })
     }
 }
 
@@ -234,6 +219,19 @@ pub(super) fn mass_types(mass: &mut [f64], m: f64) -> (Vec<i32>, Vec<f64>) {
 }
 
 impl Coupled {
+    /// Runs `body` on LAMMPS with the coupled step lent to T's callback: every MD step LAMMPS
+    /// takes in it steps the zone and M.
+    pub fn lammps<R>(&mut self, body: impl FnOnce(&mut Lammps) -> R) -> crate::lammps::Result<R> {
+        self.coupler.lend(&mut self.lmp, &mut self.zone, Some(&mut self.side), body)
+    }
+
+    /// `steps` coupled MD steps from MD step `step`, guarded against blow-ups
+    /// ([`md::run_guarded`]).
+    pub fn run_guarded(&mut self, step: u64, steps: u64) -> Result<()> {
+        let Coupled { lmp, zone, side, coupler, geometry, lmp_sites, .. } = self;
+        coupler.lend(lmp, zone, Some(side), |lmp| md::run_guarded(lmp, step, steps, geometry, lmp_sites))?
+    }
+
     /// The energy sample at the current step, which must be a multiple of
     /// `output.energy_interval`: region energies (A, T, M; eV above the perfect lattice) and KE_A.
     pub fn energies(&mut self, t: f64) -> Result<EnergySample> {
@@ -255,7 +253,7 @@ impl Coupled {
                 }
             }
         }
-        let s = self.side.borrow();
+        let s = &self.side;
         e[Region::Transition as usize] += 0.5 * s.interface_energy;
         e[Region::Macro as usize] = s.energy() + 0.5 * s.interface_energy;
         Ok(EnergySample { t, regions: e, kinetic_atomistic: ke_a })
@@ -277,7 +275,7 @@ impl Coupled {
             // Virtual atoms are at rest: they add nothing.
             add(*m, &v[3 * k..3 * k + 3]);
         }
-        let s = self.side.borrow();
+        let s = &self.side;
         for (m, v) in s.body.mass().iter().zip(&s.v_now) {
             add(*m, v);
         }
@@ -293,8 +291,8 @@ impl Coupled {
         let g = &self.geometry;
         let dim = g.lattice.dim();
         let mut pos: Vec<V3> = (0..self.lmp_sites.len()).map(|k| [x[3 * k], x[3 * k + 1], x[3 * k + 2]]).collect();
-        let z = self.zone.borrow();
-        for (cell, idx) in z.tags.iter().enumerate() {
+        let z = &self.zone;
+        for (cell, idx) in z.tags().iter().enumerate() {
             for (xa, &tag) in z.positions(cell, x).iter().zip(idx) {
                 pos[tag as usize - 1] = *xa;
             }
@@ -319,7 +317,7 @@ impl Coupled {
         // the scene's one element.
         let element = scene.material.elements.as_ref().map(|e| e[0].clone());
         write("dump_atoms", &pos, vec!["id", "type", "region", "x", "y", "z", "vx", "vy", "vz"], 3, atoms, element)?;
-        let s = self.side.borrow();
+        let s = &self.side;
         let body = &s.body;
         let moved: Vec<V3> = (0..body.len()).map(|a| std::array::from_fn(|d| body.x()[a][d] + s.u_now[a][d])).collect();
         let points: Vec<Vec<f64>> = (0..body.len())
