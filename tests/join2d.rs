@@ -127,7 +127,7 @@ impl System {
         let mesh = macro_mesh(&xp, H, periodic).unwrap();
         let pairs = pairs_within_cutoff(&xa, periodic[0]);
         let rho = MASS / (0.5 * SQRT3 * A0 * A0);
-        let own = mesh.lumped_areas(xp.len());
+        let own = mesh.lumped_volumes(xp.len());
         let mut ma = vec![MASS; xa.len()];
         let mut mp: Vec<f64> = own.iter().map(|a| rho * a).collect();
         let (mut seam_atom, mut seam_point) = (vec![false; xa.len()], vec![false; xp.len()]);
@@ -839,12 +839,12 @@ fn same_seam_from_outer_rows(size: [usize; 2], rings: usize) {
         };
         let mut tris: Vec<_> = s
             .elements
-            .triangles
+            .simplices
             .iter()
             .map(|t| {
                 let mut v: Vec<_> = t.nodes.iter().map(|&k| pos(&s.nodes[k])).collect();
                 v.sort_unstable();
-                (v, (t.area * 1e9).round() as i64)
+                (v, (t.volume * 1e9).round() as i64)
             })
             .collect();
         tris.sort_unstable();
@@ -951,8 +951,8 @@ fn region_energies(sys: &System, ua: &[V3], up: &[V3], va: &[V3], vp: &[V3]) -> 
             Node::Point(p) => up[p],
         })
         .collect();
-    for (t, tri) in sys.seam.elements.triangles.iter().enumerate() {
-        let e = tri.area * sys.material.energy(&sys.seam.elements.gradient(t, &u));
+    for (t, tri) in sys.seam.elements.simplices.iter().enumerate() {
+        let e = tri.volume * sys.material.energy(&sys.seam.elements.gradient(t, &u));
         for &k in &tri.nodes {
             if matches!(sys.seam.nodes[k], Node::Atom(_)) {
                 e_a += e / 3.0;

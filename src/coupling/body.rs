@@ -146,10 +146,10 @@ impl MassCorrection {
     /// triangles with no node in `fixed`.
     pub fn new(mesh: &CbTriangles, density: f64, mass: &[f64], fixed: &[bool], alpha: f64) -> Self {
         let mut w = std::collections::BTreeMap::new();
-        for t in mesh.triangles.iter().filter(|t| t.nodes.iter().all(|&a| !fixed[a])) {
+        for t in mesh.simplices.iter().filter(|t| t.nodes.iter().all(|&a| !fixed[a])) {
             for (p, q) in [(0, 1), (1, 2), (0, 2)] {
                 let (a, b) = (t.nodes[p].min(t.nodes[q]), t.nodes[p].max(t.nodes[q]));
-                *w.entry((a, b)).or_insert(0.0) += alpha * density * t.area / 12.0;
+                *w.entry((a, b)).or_insert(0.0) += alpha * density * t.volume / 12.0;
             }
         }
         let edges = w.into_iter().map(|((a, b), w)| (a, b, w)).collect();
@@ -243,7 +243,7 @@ impl MassCorrection {
 pub fn free_edge_masses(mesh: &CbTriangles, density: f64, cell_mass: &[f64]) -> Vec<f64> {
     let n = cell_mass.len();
     let edge = mesh.boundary_nodes(n);
-    mesh.lumped_areas(n).iter().zip(&edge).zip(cell_mass).map(|((a, &e), &m)| if e { m } else { density * a }).collect()
+    mesh.lumped_volumes(n).iter().zip(&edge).zip(cell_mass).map(|((a, &e), &m)| if e { m } else { density * a }).collect()
 }
 
 impl MeshBody {
@@ -298,8 +298,8 @@ impl MeshBody {
     pub fn omega2_bound(&self) -> f64 {
         let eps = 1e-6;
         let mut row = vec![[0.0f64; 2]; self.len()];
-        for tri in &self.mesh.triangles {
-            let one = CbTriangles { triangles: vec![super::seam::Triangle { nodes: [0, 1, 2], ..tri.clone() }] };
+        for tri in &self.mesh.simplices {
+            let one = CbTriangles { simplices: vec![super::seam::Triangle { nodes: [0, 1, 2], ..tri.clone() }] };
             let u0: Vec<V3> = tri.nodes.iter().map(|&a| self.u[a]).collect();
             for b in 0..3 {
                 for j in 0..2 {
@@ -450,7 +450,7 @@ mod tests {
         let mesh = macro_mesh(&points, h, [lx, ly]).unwrap();
         let lattice = Lattice::new(LatticeKind::Triangular, A0);
         let density = 26.98 / lattice.site_volume();
-        let mass: Vec<f64> = mesh.lumped_areas(points.len()).iter().map(|a| density * a).collect();
+        let mass: Vec<f64> = mesh.lumped_volumes(points.len()).iter().map(|a| density * a).collect();
         let pot = AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
         let q = 2.0 * std::f64::consts::PI * modes as f64 / lx;
         let alpha = MassCorrection::alpha(3);
@@ -488,7 +488,7 @@ mod tests {
         let (m, density) = (26.98, 26.98 / lattice.site_volume());
         let pot = AnalyticPotential::Morse { d: 0.0965, a: 2.71, r0: A0, cutoff: 1.5 * A0 };
         let k = pot.build().d2(A0);
-        let mass: Vec<f64> = mesh.lumped_areas(points.len()).iter().map(|a| density * a).collect();
+        let mass: Vec<f64> = mesh.lumped_volumes(points.len()).iter().map(|a| density * a).collect();
         let material = || CauchyBorn::new(pot.build(), &lattice);
         let lines = LineCorrection::new(&points, &mesh, h, [lx, ly], 3, &material(), &vec![false; points.len()])
             .unwrap()
@@ -659,7 +659,7 @@ mod tests {
             (ku / mu * FTM2V).sqrt()
         };
         let masses = free_edge_masses(&mesh, density, &vec![9.0 * m; points.len()]);
-        let lumped: Vec<f64> = mesh.lumped_areas(points.len()).iter().map(|a| density * a).collect();
+        let lumped: Vec<f64> = mesh.lumped_volumes(points.len()).iter().map(|a| density * a).collect();
         // Inside, the two agree (9m); on the two free rows the lumped mass is half a cell.
         for (a, p) in points.iter().enumerate() {
             let outer = p[1] < 1e-9 || p[1] > dy * (ny - 1) as f64 - 1e-9;

@@ -327,7 +327,7 @@ impl LineCorrection {
         });
         // Each bond's share of the triangles beside it relative to a bulk bond's two.
         let edges = mesh.edges();
-        let bulk = 2.0 * mesh.triangles.iter().map(|t| t.area).fold(0.0, f64::max);
+        let bulk = 2.0 * mesh.simplices.iter().map(|t| t.volume).fold(0.0, f64::max);
         let bond = |a: usize, b: usize| match edges.get(&(a.min(b), a.max(b))) {
             // A free end's mirror step: no bond of its own, the difference's other bond decides.
             _ if a == b => 1.0,

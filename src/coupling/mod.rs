@@ -16,6 +16,7 @@ pub mod macro_side;
 pub mod network;
 pub mod ranks;
 pub mod seam;
+pub mod simplex;
 pub mod stadium;
 pub mod zone;
 

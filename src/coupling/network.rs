@@ -33,7 +33,7 @@ impl EdgeNetwork {
         let length = |v: &[f64]| (v[0] * v[0] + v[1] * v[1]).sqrt();
         let a0 = bonds.iter().map(|b| length(b)).fold(f64::INFINITY, f64::min);
         let first: Vec<&V3> = bonds.iter().filter(|b| length(&b[..]) < a0 * (1.0 + 1e-9)).collect();
-        let t0 = mesh.triangles.first()?;
+        let t0 = mesh.simplices.first()?;
         let h = {
             let (g, k) = (t0.grad[1], t0.grad[2]);
             let det = g[0] * k[1] - g[1] * k[0];
@@ -45,7 +45,7 @@ impl EdgeNetwork {
         }
         let mut index = std::collections::HashMap::new();
         let (mut edges, mut triangles) = (Vec::new(), Vec::new());
-        for t in &mesh.triangles {
+        for t in &mesh.simplices {
             // Edge vectors from the shape functions' gradients: ∇N_b · E_ab = 1, ∇N_c · E_ab = 0.
             let edge = |b: usize, c: usize| -> [f64; 2] {
                 let (g, k) = (t.grad[b], t.grad[c]);
@@ -67,7 +67,7 @@ impl EdgeNetwork {
                     edges.push((key.0, key.1, 0.0, e));
                     edges.len() - 1
                 });
-                edges[k].2 += t.area / omega0;
+                edges[k].2 += t.volume / omega0;
                 tri[slot] = (k, sign);
             }
             triangles.push(tri);

@@ -34,8 +34,10 @@ use std::collections::{HashMap, HashSet};
 
 use crate::lattice::{Lattice, LatticeKind};
 use crate::material::{AnalyticPotential, PairPotential};
-use crate::peridynamics::{CauchyBorn, Material};
-use crate::tensor::{dot, M3, V3, ZERO};
+use crate::peridynamics::CauchyBorn;
+use crate::tensor::{dot, V3};
+
+pub use super::simplex::{CbTriangles, Inverted, Triangle};
 
 const SQRT3: f64 = 1.732_050_807_568_877_2;
 
@@ -48,8 +50,8 @@ pub enum SeamError {
     Duplicate(usize, usize),
     #[error("periodic length {length} Å along axis {axis} is not a whole (even, along y) number of the lattice's periods")]
     Period { axis: usize, length: f64 },
-    #[error("triangle {nodes:?} is not counter-clockwise (reference area {area:e} Å²)")]
-    Inverted { nodes: [usize; 3], area: f64 },
+    #[error(transparent)]
+    Inverted(#[from] Inverted),
     #[error("the boundary of the {side} touches itself at {x:?}: the region must be bounded by simple loops")]
     Pinched { side: &'static str, x: V3 },
     #[error("no boundary of the atoms faces the PD points across a gap narrower than the super-lattice spacing")]
@@ -222,134 +224,6 @@ pub fn lattice_triangles(x: &[V3], spacing: f64, periodic: [f64; 2]) -> Result<V
     Ok(SiteIndex::new(x, spacing, periodic)?.triangles())
 }
 
-/// One linear triangle: its nodes, reference area and shape-function gradients ∇N_a.
-#[derive(Debug, Clone)]
-pub struct Triangle {
-    pub nodes: [usize; 3],
-    pub area: f64,
-    pub grad: [[f64; 2]; 3],
-}
-
-/// Linear Cauchy–Born triangles over one node array: E = Σ_e A_e W(F_e), F_e = I + Σ_a u_a ⊗ ∇N_a
-/// (the element's exact affine deformation), P = ∂W/∂F (Eq. 22), f_a = −Σ_e A_e P(F_e) ∇N_a.
-/// This is the M model of the 2-D join (the local, δ = h limit of Cauchy–Born PD: the force
-/// density L of Eqs. 24–25 becomes the divergence of P over the triangles) and the seam's
-/// element.
-#[derive(Debug, Clone, Default)]
-pub struct CbTriangles {
-    pub triangles: Vec<Triangle>,
-}
-
-impl CbTriangles {
-    /// Adds the triangle `nodes` with reference edges e1 = X₁ − X₀ and e2 = X₂ − X₀ (given as
-    /// vectors, so that periodic images need no positions); it must be counter-clockwise.
-    pub fn push(&mut self, nodes: [usize; 3], e1: V3, e2: V3) -> Result<(), SeamError> {
-        let det = cross2(e1, e2);
-        let scale = dot(e1, e1).max(dot(e2, e2));
-        if det.is_nan() || det <= 1e-9 * scale {
-            return Err(SeamError::Inverted { nodes, area: 0.5 * det });
-        }
-        // D = [e1 e2] (columns); ∇N₁, ∇N₂ are the rows of D⁻¹, ∇N₀ = −∇N₁ − ∇N₂.
-        let g1 = [e2[1] / det, -e2[0] / det];
-        let g2 = [-e1[1] / det, e1[0] / det];
-        let g0 = [-g1[0] - g2[0], -g1[1] - g2[1]];
-        self.triangles.push(Triangle { nodes, area: 0.5 * det, grad: [g0, g1, g2] });
-        Ok(())
-    }
-
-    pub fn len(&self) -> usize {
-        self.triangles.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.triangles.is_empty()
-    }
-
-    /// Displacement gradient H = F − I of triangle `t` (2 × 2 block of an M3).
-    pub fn gradient(&self, t: usize, u: &[V3]) -> M3 {
-        let tri = &self.triangles[t];
-        let mut h = ZERO;
-        for (a, g) in tri.nodes.iter().zip(&tri.grad) {
-            for i in 0..2 {
-                for j in 0..2 {
-                    h[i][j] += u[*a][i] * g[j];
-                }
-            }
-        }
-        h
-    }
-
-    /// Energy Σ A_e (W(F_e) − W(I)) (eV).
-    pub fn energy(&self, material: &dyn Material, u: &[V3]) -> f64 {
-        (0..self.len()).map(|t| self.triangles[t].area * material.energy(&self.gradient(t, u))).sum()
-    }
-
-    /// Adds f_a = −Σ_e A_e P(F_e) ∇N_a to `force` and returns the energy.
-    pub fn energy_forces(&self, material: &dyn Material, u: &[V3], force: &mut [V3]) -> f64 {
-        self.accumulate(material, u, force, true)
-    }
-
-    /// The forces alone (the energy costs as much again, and the step needs it only at samples).
-    pub fn forces(&self, material: &dyn Material, u: &[V3], force: &mut [V3]) {
-        self.accumulate(material, u, force, false);
-    }
-
-    fn accumulate(&self, material: &dyn Material, u: &[V3], force: &mut [V3], with_energy: bool) -> f64 {
-        let mut e = 0.0;
-        for t in 0..self.len() {
-            let h = self.gradient(t, u);
-            let tri = &self.triangles[t];
-            if with_energy {
-                e += tri.area * material.energy(&h);
-            }
-            let p = material.stress(&h);
-            for (a, g) in tri.nodes.iter().zip(&tri.grad) {
-                for i in 0..2 {
-                    force[*a][i] -= tri.area * (p[i][0] * g[0] + p[i][1] * g[1]);
-                }
-            }
-        }
-        e
-    }
-
-    /// Every edge (a, b), a < b, with the number of triangles that have it and their summed
-    /// area.
-    pub fn edges(&self) -> HashMap<(usize, usize), (usize, f64)> {
-        let mut out: HashMap<(usize, usize), (usize, f64)> = HashMap::new();
-        for t in &self.triangles {
-            for k in 0..3 {
-                let (a, b) = (t.nodes[k], t.nodes[(k + 1) % 3]);
-                let e = out.entry((a.min(b), a.max(b))).or_default();
-                e.0 += 1;
-                e.1 += t.area;
-            }
-        }
-        out
-    }
-
-    /// Nodes on the mesh's boundary (n nodes): both ends of every edge that only one triangle
-    /// has.
-    pub fn boundary_nodes(&self, n: usize) -> Vec<bool> {
-        let mut out = vec![false; n];
-        for (&(a, b), _) in self.edges().iter().filter(|(_, &(count, _))| count == 1) {
-            out[a] = true;
-            out[b] = true;
-        }
-        out
-    }
-
-    /// Lumped area per node, Σ_e A_e / 3 over the triangles at the node (n nodes).
-    pub fn lumped_areas(&self, n: usize) -> Vec<f64> {
-        let mut out = vec![0.0; n];
-        for t in &self.triangles {
-            for a in t.nodes {
-                out[a] += t.area / 3.0;
-            }
-        }
-        out
-    }
-}
-
 /// The M mesh: every elementary triangle of the PD super-lattice (spacing `spacing`) among
 /// `points`, at its reference area (√3/4) h².
 pub fn macro_mesh(points: &[V3], spacing: f64, periodic: [f64; 2]) -> Result<CbTriangles, SeamError> {
@@ -357,7 +231,7 @@ pub fn macro_mesh(points: &[V3], spacing: f64, periodic: [f64; 2]) -> Result<CbT
     for t in lattice_triangles(points, spacing, periodic)? {
         let e1 = wrap(periodic, sub(points[t[1]], points[t[0]]));
         let e2 = wrap(periodic, sub(points[t[2]], points[t[0]]));
-        mesh.push(t, e1, e2)?;
+        mesh.push(t, [e1, e2])?;
     }
     Ok(mesh)
 }
@@ -563,7 +437,7 @@ impl Seam {
         let mut elements = CbTriangles::default();
         for t in &tris {
             let x0 = pos(t[0]);
-            elements.push(t.map(|n| local[&n]), wrap(per, sub(pos(t[1]), x0)), wrap(per, sub(pos(t[2]), x0)))?;
+            elements.push(t.map(|n| local[&n]), [wrap(per, sub(pos(t[1]), x0)), wrap(per, sub(pos(t[2]), x0))])?;
         }
 
         // Conformity: every oriented seam edge appears once, and its reverse once, in a seam
@@ -606,12 +480,12 @@ impl Seam {
         let (tri_a, tri_p) = (0.25 * SQRT3 * a0 * a0, 0.25 * SQRT3 * h * h);
         let mut angle = vec![0.0; nodes.len()];
         let mut seam_area = vec![0.0; nodes.len()];
-        for (t, e) in tris.iter().zip(&elements.triangles) {
+        for (t, e) in tris.iter().zip(&elements.simplices) {
             for k in 0..3 {
                 let (p, q, r) = (pos(t[k]), pos(t[(k + 1) % 3]), pos(t[(k + 2) % 3]));
                 let (u, v) = (wrap(per, sub(q, p)), wrap(per, sub(r, p)));
                 angle[local[&t[k]]] += cross2(u, v).atan2(dot(u, v));
-                seam_area[local[&t[k]]] += e.area / 3.0;
+                seam_area[local[&t[k]]] += e.volume / 3.0;
             }
         }
         let mut own_area = vec![0.0; nodes.len()];
@@ -743,7 +617,7 @@ impl Seam {
     /// Smallest interior angle of the seam triangles (degrees): its quality.
     pub fn min_angle(&self) -> f64 {
         let mut min = f64::INFINITY;
-        for t in &self.elements.triangles {
+        for t in &self.elements.simplices {
             for k in 0..3 {
                 let (g1, g2) = (t.grad[(k + 1) % 3], t.grad[(k + 2) % 3]);
                 // The angle at node k is π minus the angle between the gradients of the other two
@@ -778,7 +652,7 @@ mod tests {
             for u in [[[0.01, -0.02, 0.0], [-0.03, 0.05, 0.0], [0.02, 0.04, 0.0]], [[0.1, 0.0, 0.0], [0.0, -0.08, 0.0], [-0.05, 0.03, 0.0]]]
             {
                 let mut t = CbTriangles::default();
-                t.push([0, 1, 2], sub(x[1], x[0]), sub(x[2], x[0])).unwrap();
+                t.push([0, 1, 2], [sub(x[1], x[0]), sub(x[2], x[0])]).unwrap();
                 let e = t.energy(&cb, &u);
                 let half: f64 = (0..3)
                     .map(|k| {
@@ -795,7 +669,7 @@ mod tests {
     #[test]
     fn refuses_clockwise_triangles_and_longer_range_potentials() {
         let mut t = CbTriangles::default();
-        assert!(matches!(t.push([0, 1, 2], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]), Err(SeamError::Inverted { .. })));
+        assert!(t.push([0, 1, 2], [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]).is_err());
         let x = [[0.0; 3]];
         let spec = SeamSpec {
             atoms: &x,

@@ -139,6 +139,15 @@ impl Lattice {
         (self.dim() == 1).then_some(Chain(()))
     }
 
+    /// The lattice's dimension as a type, the witness that a dimension's code takes.
+    pub fn dimension(&self) -> Dimension {
+        match self.dim() {
+            1 => Dimension::Chain(Chain(())),
+            2 => Dimension::Plane(Plane(())),
+            _ => Dimension::Solid(Solid(())),
+        }
+    }
+
     /// Spatial dimension of the lattice.
     pub fn dim(&self) -> usize {
         match self.kind {
@@ -198,6 +207,32 @@ impl Lattice {
         out
     }
 }
+
+/// A lattice's dimension ([`Lattice::dimension`]): a match on it names every dimension, so a
+/// solid cannot fall into the plane's code as "not a chain".
+#[derive(Debug, Clone, Copy)]
+pub enum Dimension {
+    Chain(Chain),
+    Plane(Plane),
+    Solid(Solid),
+}
+
+/// A 2-D lattice in the xy plane (z is LAMMPS's periodic dummy axis), as a type: made only by
+/// [`Lattice::dimension`]. The 2-D coupled run's set-up (the seam, M's triangle mesh, the
+/// stadium absorber, the fields) takes it.
+#[derive(Debug, Clone, Copy)]
+pub struct Plane(());
+
+impl Plane {
+    /// The number of components a plane's vectors carry.
+    pub fn dim(self) -> usize {
+        2
+    }
+}
+
+/// A 3-D lattice, as a type: made only by [`Lattice::dimension`].
+#[derive(Debug, Clone, Copy)]
+pub struct Solid(());
 
 /// A 1-D lattice, the chain along x, as a type: made only by [`Lattice::chain`]. Code that
 /// reads vectors by their one component along the chain (the T ↔ M interface bond, the 1-D

@@ -4,6 +4,7 @@
 use anyhow::Result;
 
 use crate::error::InputError;
+use crate::lattice::Dimension;
 use crate::md;
 use crate::scene::{CauchyBornSource, FilterKind, Geometry, InterfaceKind, Layout, Region, Scene, TransitionIntegrator};
 
@@ -17,8 +18,7 @@ pub(super) fn input(field: &str, message: String) -> anyhow::Error {
 /// what `run` would.
 pub fn check_coupled(scene: &Scene) -> Result<()> {
     scene.check_one_species("run", crate::scene::ONE_SPECIES_RUN).map_err(InputError::from)?;
-    let dim = crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0).dim();
-    check_scope(scene, dim)?;
+    check_scope(scene)?;
     if let Some(c) = scene.regions.cell.iter().find(|&&c| c < 2) {
         return Err(input(
             "regions.cell",
@@ -57,25 +57,32 @@ pub fn check_coupled(scene: &Scene) -> Result<()> {
     Ok(())
 }
 
+/// The refusal of a 3-D lattice, which no coupled set-up builds.
+pub(super) fn solid_refused(scene: &Scene) -> anyhow::Error {
+    input(
+        "lattice.kind",
+        format!(
+            "{}: coupled runs are built for the chain and the triangular lattice so far; `peribridge baseline` runs this scene as pure MD",
+            scene.lattice.kind
+        ),
+    )
+}
+
 /// Refuses what the coupled run does not build: 3-D; in 2-D anything but the rectangle or the strip, the
 /// seam, the absorber or no filter, M's mesh without [peridynamics] settings, single-rate T and the analytic nearest-neighbour pair potential on every
 /// atom type; the seam in 1-D.
-fn check_scope(scene: &Scene, dim: usize) -> Result<()> {
+fn check_scope(scene: &Scene) -> Result<()> {
     let join = scene.interface();
-    if dim == 1 {
-        if join == InterfaceKind::Seam {
+    match crate::lattice::Lattice::new(scene.lattice.kind, scene.lattice.a0).dimension() {
+        Dimension::Chain(_) if join == InterfaceKind::Seam => {
             return Err(input(
                 "coupling.interface",
                 "\"seam\" is the 2-D join; the chain takes \"bond\", \"traction\" or \"displacement\"".into(),
             ));
         }
-        return Ok(());
-    }
-    if dim != 2 {
-        return Err(input(
-            "lattice.kind",
-            format!("{}: coupled runs are built for the chain and the triangular lattice so far; `peribridge baseline` runs this scene as pure MD", scene.lattice.kind),
-        ));
+        Dimension::Chain(_) => return Ok(()),
+        Dimension::Solid(_) => return Err(solid_refused(scene)),
+        Dimension::Plane(_) => {}
     }
     if !matches!(scene.layout(), Layout::Rectangle | Layout::Strip) {
         return Err(input(

@@ -25,6 +25,7 @@ use crate::error::InputError;
 use crate::initial::initial_state;
 use crate::interrupt::Interrupted;
 use crate::lammps::Tag;
+use crate::lattice::Dimension;
 use crate::md;
 use crate::output::{report, Claim, Reopened, RunDir, RunOptions};
 use crate::run::checkpoint::{self, Checkpoint, Expected, SceneSource, CHECKPOINT_VERSION};
@@ -40,9 +41,10 @@ impl Coupled {
     pub fn new(scene: &Scene, geometry: Geometry, u0: &[V3], v0: &[V3], force: bool) -> Result<Self> {
         check_coupled(scene)?;
         md::check_md_step(scene, force)?;
-        let parts = match geometry.lattice.chain() {
-            Some(chain) => chain::parts(chain, scene, &geometry, u0, v0, force)?,
-            None => plane::parts(scene, &geometry, u0, v0, force)?,
+        let parts = match geometry.lattice.dimension() {
+            Dimension::Chain(chain) => chain::parts(chain, scene, &geometry, u0, v0, force)?,
+            Dimension::Plane(plane) => plane::parts(plane, scene, &geometry, u0, v0, force)?,
+            Dimension::Solid(_) => return Err(checks::solid_refused(scene)),
         };
         parts.assemble(geometry, u0, v0)
     }
@@ -246,9 +248,10 @@ fn drive(
             c.write_dump(scene, &dir, step, &x, &v)?;
         }
         if profile {
-            match c.geometry.lattice.chain() {
-                Some(chain) => profiles.push(c.profile(chain, step / per_macro, &x)),
-                None => c.write_fields(&dir, step / per_macro, &x)?,
+            match c.geometry.lattice.dimension() {
+                Dimension::Chain(chain) => profiles.push(c.profile(chain, step / per_macro, &x)),
+                Dimension::Plane(plane) => c.write_fields(plane, &dir, step / per_macro, &x)?,
+                Dimension::Solid(_) => unreachable!("Coupled::new refuses solids"),
             }
         }
         sample_now = true;
@@ -356,7 +359,7 @@ fn drive(
             "exchange_seconds_rank0": traffic.seconds,
         });
     }
-    if c.geometry.lattice.dim() == 2 {
+    if let Dimension::Plane(_) = c.geometry.lattice.dimension() {
         // The model M ran with, default or not, so that a summary says it.
         metrics["dispersion"] = json!(scene.dispersion());
     }

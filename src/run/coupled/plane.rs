@@ -14,13 +14,15 @@ use crate::coupling::seam::{macro_mesh, Node, Seam, SeamError, SeamSpec};
 use crate::coupling::stadium::plane_absorber;
 use crate::coupling::zone::ABSORB_EVERY_2D;
 use crate::diagnostics;
+use crate::lattice::Plane;
 use crate::output::RunDir;
 use crate::peridynamics::CauchyBorn;
 use crate::scene::{Dispersion, FilterKind, Geometry, Region, Scene};
 use crate::tensor::V3;
 
-/// The plane's parts of a coupled run of `scene` (see [`Coupled::new`]).
-pub(super) fn parts(scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3], force: bool) -> Result<Parts> {
+/// The plane's parts of a coupled run of `scene` (see [`Coupled::new`]); the [`Plane`] witness
+/// keeps every other dimension out.
+pub(super) fn parts(_plane: Plane, scene: &Scene, geometry: &Geometry, u0: &[V3], v0: &[V3], force: bool) -> Result<Parts> {
     let atoms = Atoms::new(geometry, Vec::new(), merge_jag);
     let SeamPlan { join, cells: body_cells, body: mut mesh, mut atom_mass } =
         SeamPlan::new(scene, geometry, &atoms.lmp_sites, &atoms.cell_atom())?;
@@ -189,7 +191,7 @@ impl Coupled {
     /// The 2-D field at macro step `step` (`field_<step>.csv`, every cell centre in the
     /// baseline's order: A's and T's cells the mean displacement of their atoms, M's its
     /// point's; and `field_<step>_macro.csv`, M's points alone), from LAMMPS's positions `x`.
-    pub(super) fn write_fields(&self, dir: &RunDir, step: u64, x: &[f64]) -> Result<()> {
+    pub(super) fn write_fields(&self, plane: Plane, dir: &RunDir, step: u64, x: &[f64]) -> Result<()> {
         let g = &self.geometry;
         let mut u = vec![[0.0; 3]; g.sites.len()];
         for (k, &i) in self.lmp_sites.iter().enumerate() {
@@ -208,7 +210,7 @@ impl Coupled {
         for (a, &c) in self.body_cells.iter().enumerate() {
             cells[c] = s.u_now[a];
         }
-        let dim = g.lattice.dim();
+        let dim = plane.dim();
         dir.write_field(&format!("field_{step}.csv"), dim, g.cell_centres.iter().zip(&cells))?;
         dir.write_field(&format!("field_{step}_macro.csv"), dim, self.body_cells.iter().map(|&c| (&g.cell_centres[c], &cells[c])))
     }

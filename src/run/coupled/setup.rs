@@ -48,8 +48,8 @@ pub struct Coupled {
 pub(super) struct Atoms {
     /// The scene's site of each LAMMPS atom.
     pub(super) lmp_sites: Vec<usize>,
-    /// The LAMMPS index of each site (`usize::MAX` for M's).
-    pub(super) lmp_index: Vec<usize>,
+    /// The LAMMPS index of each site (None for M's).
+    pub(super) lmp_index: Vec<Option<usize>>,
     /// The virtual atoms' sites.
     pub(super) pad_sites: Vec<usize>,
     /// The scene's cells of T, in order.
@@ -63,19 +63,18 @@ impl Atoms {
     pub(super) fn new(geometry: &Geometry, pad_sites: Vec<usize>, regroup: impl FnOnce(&Geometry, &mut Vec<Vec<usize>>)) -> Self {
         let sites = &geometry.sites;
         let lmp_sites: Vec<usize> = (0..sites.len()).filter(|&i| sites[i].region != Region::Macro || pad_sites.contains(&i)).collect();
-        let mut lmp_index = vec![usize::MAX; sites.len()];
+        let mut lmp_index = vec![None; sites.len()];
         for (k, &i) in lmp_sites.iter().enumerate() {
-            lmp_index[i] = k;
+            lmp_index[i] = Some(k);
         }
         let t_cells: Vec<usize> = (0..geometry.cell_centres.len()).filter(|&c| geometry.cell_regions[c] == Region::Transition).collect();
         let mut zone_sites: Vec<Vec<usize>> = vec![Vec::new(); t_cells.len()];
-        let mut t_index = vec![usize::MAX; geometry.cell_centres.len()];
+        let mut t_index = vec![None; geometry.cell_centres.len()];
         for (k, &c) in t_cells.iter().enumerate() {
-            t_index[c] = k;
+            t_index[c] = Some(k);
         }
         for &i in &lmp_sites {
-            let c = t_index[sites[i].cell];
-            if sites[i].region == Region::Transition && c != usize::MAX {
+            if let (Region::Transition, Some(c)) = (sites[i].region, t_index[sites[i].cell]) {
                 zone_sites[c].push(i);
             }
         }
@@ -88,15 +87,20 @@ impl Atoms {
         let mut out = vec![None; self.lmp_sites.len()];
         for (c, sites) in self.zone_sites.iter().enumerate() {
             for (a, &i) in sites.iter().enumerate() {
-                out[self.lmp_index[i]] = Some((c, a));
+                out[self.index(i)] = Some((c, a));
             }
         }
         out
     }
 
+    /// The LAMMPS index of site `i`, one of LAMMPS's atoms.
+    fn index(&self, i: usize) -> usize {
+        self.lmp_index[i].expect("a site LAMMPS holds")
+    }
+
     /// The LAMMPS id of site `i`.
     pub(super) fn tag(&self, i: usize) -> Tag {
-        self.lmp_index[i] as Tag + 1
+        self.index(i) as Tag + 1
     }
 }
 
@@ -139,7 +143,7 @@ pub(super) fn zone_builder(scene: &Scene, geometry: &Geometry, atoms: &Atoms, at
             (
                 sites.iter().map(|&i| atoms.tag(i)).collect(),
                 sites.iter().map(|&i| site(i).x).collect(),
-                sites.iter().map(|&i| atom_mass[atoms.lmp_index[i]]).collect(),
+                sites.iter().map(|&i| atom_mass[atoms.index(i)]).collect(),
                 sites.iter().map(|&i| [0, 1, 2].map(|k| site(i).x[k] + u0[i][k])).collect(),
                 sites.iter().map(|&i| v0[i]).collect(),
             )
