@@ -6,25 +6,20 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
-use serde_json::json;
 
 use crate::diagnostics::{self, EnergySample};
 use crate::error::InputError;
-use crate::initial::{chain_wave_speed, checked_initial_state};
+use crate::initial::checked_initial_state;
 use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::output::report;
+use crate::output::summary::{Metrics, Mode, Summary};
 use crate::output::{Claim, RunDir};
 use crate::scene::{Geometry, Region, Scene};
 
 pub use crate::output::RunOptions as Options;
 
-/// What a finished baseline reports.
-#[derive(Debug, Clone)]
-pub struct Outcome {
-    pub dir: PathBuf,
-    pub summary: serde_json::Value,
-}
+pub use crate::output::summary::Outcome;
 
 /// Displacements u = x − X of all atoms, ordered by id (= site index + 1).
 fn displacements(x: &[f64], geometry: &Geometry) -> Vec<[f64; 3]> {
@@ -98,7 +93,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     }
     md::user::issue(&mut lmp, scene, &dir, None)?;
     if opts.setup_only {
-        return Ok(Outcome { dir: target, summary: serde_json::Value::Null });
+        return Ok(Outcome::set_up(target));
     }
 
     let total = scene.md_steps();
@@ -164,9 +159,8 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     let times =
         Times { wall: wall.elapsed().as_secs_f64(), lammps: lammps_seconds, sampling: looped.elapsed().as_secs_f64() - lammps_seconds };
     let summary = summary(scene, &geometry, &lmp, &samples, &centroid, times);
-    dir.write_json("summary.json", &summary)?;
-    let dir = dir.finish()?;
-    Ok(Outcome { dir, summary })
+    summary.write(&dir)?;
+    Ok(Outcome::finished(dir.finish()?, summary))
 }
 
 /// A perfect lattice whose free surfaces are not in equilibrium (EAM, a chain off the
@@ -230,34 +224,23 @@ struct Times {
     sampling: f64,
 }
 
-fn summary(
-    scene: &Scene,
-    geometry: &Geometry,
-    lmp: &Lammps,
-    samples: &[EnergySample],
-    centroid: &[(f64, f64)],
-    times: Times,
-) -> serde_json::Value {
+fn summary(scene: &Scene, geometry: &Geometry, lmp: &Lammps, samples: &[EnergySample], centroid: &[(f64, f64)], times: Times) -> Summary {
     let md_steps = scene.md_steps();
     let Times { wall, lammps: lammps_seconds, sampling } = times;
-    let mut metrics = json!({
-        "energy_drift": diagnostics::energy_drift(samples),
-        "initial_energy_ev": samples.first().map(EnergySample::total),
-        "wall_seconds": wall,
-        "md_steps": md_steps,
-        "seconds_per_md_step": lammps_seconds / md_steps.max(1) as f64,
-        "lammps_seconds": lammps_seconds,
-        "coupler_seconds": 0.0,
-        "sampling_seconds": sampling,
-    });
+    let mut metrics = Metrics {
+        energy_drift: diagnostics::energy_drift(samples),
+        initial_energy_ev: samples.first().map(EnergySample::total),
+        wall_seconds: wall,
+        md_steps: Some(md_steps),
+        seconds_per_md_step: Some(lammps_seconds / md_steps.max(1) as f64),
+        lammps_seconds,
+        coupler_seconds: 0.0,
+        sampling_seconds: Some(sampling),
+        ..Metrics::default()
+    };
     diagnostics::record_residuals(&mut metrics, scene, samples);
     if geometry.lattice.dim() == 1 {
-        if let Some(c) = diagnostics::wave_speed(scene, centroid) {
-            metrics["wave_speed"] = json!(c);
-        }
-        if let Some(p) = scene.material.analytic {
-            metrics["wave_speed_analytic"] = json!(chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.mass()));
-        }
+        diagnostics::record_wave_speeds(&mut metrics, scene, centroid);
     }
-    report::summary("baseline", scene, geometry, json!(lmp.build_info()), metrics)
+    Summary::new(Mode::Baseline, scene, geometry, lmp.build_info(), metrics)
 }

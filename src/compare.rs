@@ -12,6 +12,8 @@ use anyhow::{bail, Context, Result};
 use serde_json::json;
 
 use crate::output::read_csv;
+use crate::output::summary::{Mode, Summary};
+use crate::scene::{FilterKind, LatticeSpec, Scene};
 
 /// Below this fraction of the baseline's largest cell displacement anywhere, the baseline's M
 /// counts as at rest and e_M as undefined: at 2250 Δt_m of wave1d M holds 3.5e-10 of the
@@ -51,16 +53,16 @@ impl std::fmt::Display for MacroError {
 
 /// e_M at each macro step that both runs wrote.
 pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)>> {
-    let summary = read_summary(run)?;
-    let base_summary = read_summary(baseline)?;
-    if base_summary["mode"] != "baseline" {
+    let summary = Summary::read(run)?;
+    let base_summary = Summary::read(baseline)?;
+    if base_summary.mode != Mode::Baseline {
         bail!(crate::error::InputError(format!(
-            "{} is a {} run, not a baseline (make one with `peribridge baseline SCENE`)",
+            "{} is a {:?} run, not a baseline (make one with `peribridge baseline SCENE`)",
             baseline.display(),
-            base_summary["mode"]
+            base_summary.mode.to_string()
         )));
     }
-    if summary["mode"] == "baseline" {
+    if summary.mode == Mode::Baseline {
         bail!(crate::error::InputError(format!(
             "{} is a baseline itself: compare a coupled or pure-PD run with its baseline",
             run.display()
@@ -73,14 +75,8 @@ pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)
             run.display()
         ))
     })?;
-    let steps: Vec<u64> = summary["scene"]["output"]["profiles"]
-        .as_array()
-        .context("summary.json has no scene.output.profiles")?
-        .iter()
-        .filter_map(|v| v.as_u64())
-        .collect();
     let mut out = Vec::new();
-    for step in steps {
+    for &step in &summary.scene.output.profiles {
         let (mine, theirs) = (run.join(format!("field_{step}_macro.csv")), baseline.join(format!("field_{step}.csv")));
         if mine.exists() && theirs.exists() {
             out.push((step, field_error(&read_csv(&mine)?.1, &read_csv(&theirs)?.1).with_context(|| format!("macro step {step}"))?));
@@ -105,46 +101,34 @@ pub fn macro_errors(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)
 /// The scene keys a run shares with its baseline: the lattice, the LAMMPS potential and masses
 /// (not the PD's Cauchy–Born source, a modelling choice), the initial condition, the MD step
 /// and the domain (its atoms in all). What differs is named.
-fn same_physics(run: &serde_json::Value, base: &serde_json::Value) -> Result<(), String> {
-    for key in [
-        "lattice",
-        "material.mass",
-        "material.elements",
-        "material.masses",
-        "material.pair_style",
-        "material.pair_coeff",
-        "initial",
-        "time.md_step",
-    ] {
+fn same_physics(run: &Summary, base: &Summary) -> Result<(), String> {
+    // A key's value in a scene, as JSON, to compare and to show.
+    type Key = fn(&Scene) -> serde_json::Value;
+    let keys: [(&str, Key); 8] = [
         // The user's structure by its contents (its digest), not by the path it was read from.
-        let at = |s: &serde_json::Value| {
-            let mut v = key.split('.').fold(s["scene"].clone(), |v, k| v[k].clone());
-            if let Some(l) = v.as_object_mut().filter(|_| key == "lattice") {
-                l.remove("read_data");
-            }
-            v
-        };
-        let (a, b) = (at(run), at(base));
+        ("lattice", |s| json!(LatticeSpec { read_data: None, ..s.lattice.clone() })),
+        ("material.mass", |s| json!(s.material.mass)),
+        ("material.elements", |s| json!(s.material.elements)),
+        ("material.masses", |s| json!(s.material.masses)),
+        ("material.pair_style", |s| json!(s.material.pair_style)),
+        ("material.pair_coeff", |s| json!(s.material.pair_coeff)),
+        ("initial", |s| json!(s.initial)),
+        ("time.md_step", |s| json!(s.time.md_step)),
+    ];
+    for (key, at) in keys {
+        let (a, b) = (at(&run.scene), at(&base.scene));
         if a != b {
             return Err(format!("scene.{key} differs ({a} against {b})"));
         }
     }
     // The user's LAMMPS commands that change the dynamics (a thermostat on A, and the groups it
     // may use); output commands may differ.
-    let physics = |s: &serde_json::Value| -> Vec<String> {
-        serde_json::from_value::<crate::scene::LammpsSpec>(s["scene"]["lammps"].clone())
-            .ok()
-            .and_then(|l| l.physics().ok())
-            .unwrap_or_default()
-    };
+    let physics = |s: &Summary| -> Vec<String> { s.scene.lammps.physics().unwrap_or_default() };
     if physics(run) != physics(base) {
         return Err(format!("the LAMMPS commands that change the dynamics differ ({:?} against {:?})", physics(run), physics(base)));
     }
-    let atoms = |s: &serde_json::Value| {
-        ["atomistic_atoms", "transition_atoms", "macro_atoms"].iter().map(|k| s["regions"][k].as_u64().unwrap_or(0)).sum::<u64>()
-    };
-    if atoms(run) != atoms(base) {
-        return Err(format!("the domains differ ({} against {} lattice sites)", atoms(run), atoms(base)));
+    if run.regions.total() != base.regions.total() {
+        return Err(format!("the domains differ ({} against {} lattice sites)", run.regions.total(), base.regions.total()));
     }
     Ok(())
 }
@@ -183,24 +167,13 @@ fn field_error(mine: &[Vec<f64>], cells: &[Vec<f64>]) -> Result<MacroError> {
     Ok(if in_m < AT_REST * peak { MacroError::AtRest { in_m, peak } } else { MacroError::Defined((num / den).sqrt()) })
 }
 
-/// A run directory's summary; a directory without a readable one is bad input (exit 2).
-fn read_summary(dir: &Path) -> Result<serde_json::Value> {
-    let path = dir.join("summary.json");
-    let bad = |why: String| -> anyhow::Error {
-        crate::error::InputError(format!("{}: {why} (name a run directory peribridge wrote)", path.display())).into()
-    };
-    let bytes = crate::scene::read_regular(&path, 1 << 26).map_err(|e| bad(format!("cannot be read: {e}")))?;
-    serde_json::from_slice(&bytes).map_err(|e| bad(format!("is not a run summary: {e}")))
-}
-
 /// Computes e_M and records it in the run's summary (rewritten atomically).
 pub fn compare(run: &Path, baseline: &Path) -> Result<Vec<(u64, MacroError)>> {
     let errors = macro_errors(run, baseline)?;
-    let mut summary = read_summary(run)?;
-    let by_step: serde_json::Map<String, serde_json::Value> = errors.iter().map(|(s, e)| (s.to_string(), json!(e.value()))).collect();
-    summary["metrics"]["macro_error"] = by_step.into();
-    summary["metrics"]["macro_error_baseline"] = json!(baseline.display().to_string());
-    crate::output::write_atomic(&run.join("summary.json"), &(serde_json::to_string_pretty(&summary)? + "\n"))?;
+    let mut summary = Summary::read(run)?;
+    summary.metrics.macro_error = Some(errors.iter().map(|&(step, e)| (step, e.value())).collect());
+    summary.metrics.macro_error_baseline = Some(baseline.to_path_buf());
+    summary.rewrite(run)?;
     Ok(errors)
 }
 
@@ -211,23 +184,23 @@ fn ps(t: f64) -> String {
 
 /// Each run's name in a legend, said in the terms of the method: `pure MD`, `peridynamics
 /// alone`, `coupled: absorber`; runs that would read alike get their scene's name too.
-fn run_labels(summaries: &[serde_json::Value]) -> Vec<String> {
-    let say = |s: &serde_json::Value| -> String {
-        match (s["mode"].as_str(), s["scene"]["filter"]["kind"].as_str()) {
-            (Some("baseline"), _) => "pure MD".into(),
-            (Some("pure_pd"), _) => "peridynamics alone".into(),
-            (_, Some("absorber")) => "coupled: absorber".into(),
-            (_, Some("frozen")) => "coupled: frozen filter".into(),
-            _ => "coupled: no filter".into(),
+fn run_labels(runs: &[(Mode, &Scene)]) -> Vec<String> {
+    let say = |&(mode, s): &(Mode, &Scene)| -> String {
+        match (mode, s.filter.kind) {
+            (Mode::Baseline, _) => "pure MD".into(),
+            (Mode::PurePd, _) => "peridynamics alone".into(),
+            (Mode::Coupled, FilterKind::Absorber) => "coupled: absorber".into(),
+            (Mode::Coupled, FilterKind::Frozen) => "coupled: frozen filter".into(),
+            (Mode::Coupled, FilterKind::None) => "coupled: no filter".into(),
         }
     };
-    let plain: Vec<String> = summaries.iter().map(say).collect();
+    let plain: Vec<String> = runs.iter().map(say).collect();
     plain
         .iter()
-        .zip(summaries)
-        .map(|(l, s)| match plain.iter().filter(|m| *m == l).count() {
+        .zip(runs)
+        .map(|(l, (_, s))| match plain.iter().filter(|m| *m == l).count() {
             1 => l.clone(),
-            _ => format!("{l} ({})", s["scene"]["name"].as_str().unwrap_or("?")),
+            _ => format!("{l} ({})", s.name),
         })
         .collect()
 }
@@ -240,10 +213,9 @@ fn field_overlays(
     runs: &[std::path::PathBuf],
     labels: &[String],
     steps: &[u64],
-    summary: &serde_json::Value,
+    scene: &Scene,
 ) -> Result<Vec<std::path::PathBuf>> {
     use crate::output::plot::{field_maps, FieldMap};
-    let scene: crate::scene::Scene = serde_json::from_value(summary["scene"].clone()).context("the run's summary holds no scene")?;
     let g = scene.geometry();
     let dt = scene.time.macro_step;
     let frame = |region: crate::scene::Region| -> [f64; 4] {
@@ -316,31 +288,27 @@ pub fn overlay(out: &Path, runs: &[std::path::PathBuf], force: bool) -> Result<V
 
 fn draw_overlays(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBuf>> {
     use crate::output::plot::{line_plot, Axes, Series};
-    let summary = read_summary(&runs[0])?;
-    let labels = run_labels(&runs.iter().map(|d| read_summary(d)).collect::<Result<Vec<_>>>()?);
+    let summaries = runs.iter().map(|d| Summary::read(d)).collect::<Result<Vec<_>>>()?;
+    let labels = run_labels(&summaries.iter().map(|s| (s.mode, &s.scene)).collect::<Vec<_>>());
+    let scene = &summaries[0].scene;
     // One figure per step across runs of one lattice: a chain's profiles and a 2-D field do
     // not share axes.
-    let kind = |s: &serde_json::Value| s["scene"]["lattice"]["kind"].clone();
-    for dir in &runs[1..] {
-        let other = read_summary(dir)?;
-        if kind(&other) != kind(&summary) {
-            bail!(crate::error::InputError(format!(
-                "overlay: {} is a {} scene and {} a {} one: overlay runs of one lattice",
-                runs[0].display(),
-                kind(&summary),
-                dir.display(),
-                kind(&other)
-            )));
-        }
+    if let Some((dir, other)) = runs.iter().zip(&summaries).find(|(_, s)| s.scene.lattice.kind != scene.lattice.kind) {
+        bail!(crate::error::InputError(format!(
+            "overlay: {} is a {:?} scene and {} a {:?} one: overlay runs of one lattice",
+            runs[0].display(),
+            scene.lattice.kind.to_string(),
+            dir.display(),
+            other.scene.lattice.kind.to_string()
+        )));
     }
-    let steps: Vec<u64> =
-        summary["scene"]["output"]["profiles"].as_array().map(|a| a.iter().filter_map(|v| v.as_u64()).collect()).unwrap_or_default();
+    let steps = &scene.output.profiles;
     let mut written = Vec::new();
     let two_d = runs.iter().all(|d| d.join(format!("field_{}.csv", steps.first().copied().unwrap_or(0))).exists());
     if two_d {
-        written.extend(field_overlays(out, runs, &labels, &steps, &summary)?);
+        written.extend(field_overlays(out, runs, &labels, steps, scene)?);
     }
-    let dt = summary["scene"]["time"]["macro_step"].as_f64().unwrap_or(f64::NAN);
+    let dt = scene.time.macro_step;
     for step in steps.iter().copied().filter(|_| !two_d) {
         let mut series = Vec::new();
         for (dir, label) in runs.iter().zip(&labels) {
@@ -368,18 +336,24 @@ fn draw_overlays(out: &Path, runs: &[std::path::PathBuf]) -> Result<Vec<std::pat
 
 #[cfg(test)]
 mod tests {
-    use super::run_labels;
-    use serde_json::json;
+    use super::*;
 
     #[test]
     fn legends_name_the_method_and_tell_alike_runs_apart_by_scene() {
-        let run = |mode: &str, filter: &str, name: &str| json!({ "mode": mode, "scene": { "name": name, "filter": { "kind": filter } } });
-        let labels = run_labels(&[
-            run("baseline", "absorber", "wave1d"),
-            run("coupled", "none", "wave1d-nofilter"),
-            run("coupled", "absorber", "wave1d"),
-            run("coupled", "absorber", "wave1d-long"),
-        ]);
+        let wave1d = Scene::load(Path::new("configs/wave1d.toml")).unwrap();
+        let scene = |name: &str, filter: FilterKind| {
+            let mut s = wave1d.clone();
+            (s.name, s.filter.kind) = (name.to_string(), filter);
+            s
+        };
+        let scenes = [
+            scene("wave1d", FilterKind::Absorber),
+            scene("wave1d-nofilter", FilterKind::None),
+            scene("wave1d", FilterKind::Absorber),
+            scene("wave1d-long", FilterKind::Absorber),
+        ];
+        let modes = [Mode::Baseline, Mode::Coupled, Mode::Coupled, Mode::Coupled];
+        let labels = run_labels(&modes.into_iter().zip(&scenes).collect::<Vec<_>>());
         assert_eq!(labels, ["pure MD", "coupled: no filter", "coupled: absorber (wave1d)", "coupled: absorber (wave1d-long)"]);
     }
 }

@@ -184,7 +184,7 @@ pub fn sweep(
                 let s = packet_scene(base, kh, FilterKind::None, angle)?;
                 let md = crate::baseline::run(&s, &RunOptions { out: Some(scratch.join("md")), ..quiet.clone() });
                 let o = md.map_err(|e| crate::interrupt::restate(e, &format!("at k h = {kh}{at}")))?;
-                o.summary["metrics"]["residual_energy"].as_f64()
+                o.summary()?.metrics.residual_energy
             } else {
                 None
             };
@@ -192,18 +192,17 @@ pub fn sweep(
                 let s = packet_scene(base, kh, filter, angle)?;
                 let run = crate::run::run(&s, &RunOptions { out: Some(scratch.join("run")), ..quiet.clone() });
                 let o = run.map_err(|e| crate::interrupt::restate(e, &format!("at k h = {kh}{at}")))?;
-                let m = &o.summary["metrics"];
-                let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
+                let m = &o.summary()?.metrics;
+                let [in_a, in_t, in_m] = m.final_energy_fractions.unwrap_or([f64::NAN; 3]);
                 let p = Point {
                     angle_deg: angle,
                     kh,
                     filter,
                     // At the stop the incident packet has left A ∪ T, so all of A ∪ T's energy is
                     // reflected.
-                    reflected: m["final_energy_fractions"][0].as_f64().unwrap_or(f64::NAN)
-                        + m["final_energy_fractions"][1].as_f64().unwrap_or(f64::NAN),
-                    transmitted: m["final_energy_fractions"][2].as_f64().unwrap_or(f64::NAN),
-                    absorbed: f("absorbed_energy"),
+                    reflected: in_a + in_t,
+                    transmitted: in_m,
+                    absorbed: m.absorbed_energy.unwrap_or(f64::NAN),
                     reflected_md,
                 };
                 let md = p.reflected_md.map_or(String::new(), |r| format!(" (pure MD {r:.3e})"));

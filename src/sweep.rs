@@ -25,6 +25,7 @@ use serde_json::{json, Value};
 use crate::compare;
 use crate::error::InputError;
 use crate::lattice::LatticeKind;
+use crate::output::summary::{self, Summary};
 use crate::output::{Claim, RunDir, RunOptions};
 use crate::scene::{Layout, Scene};
 
@@ -273,12 +274,39 @@ fn baseline_key(scene: &Scene) -> Result<String> {
     Ok(v.to_string())
 }
 
+/// How a variant ended; in sweep.csv and sweep.json `ok`, `refused: …` or `failed: …`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Status {
+    /// It ran, was timed and compared with its baseline.
+    Ok,
+    /// Bad input for this variant (a scene check, LAMMPS refusing a command, a macro step above
+    /// the stable limit without --force): why.
+    Refused(String),
+    /// Its baseline, its run (a blow-up, LAMMPS), a timing repeat or the comparison failed: why.
+    Failed(String),
+}
+
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Status::Ok => f.write_str("ok"),
+            Status::Refused(why) => write!(f, "refused: {why}"),
+            Status::Failed(why) => write!(f, "failed: {why}"),
+        }
+    }
+}
+
+impl serde::Serialize for Status {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
 /// What one variant gave.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Row {
     pub label: String,
-    /// `ok`, or `refused: …` (bad input for this variant) or `failed: …` (a blow-up, LAMMPS).
-    pub status: String,
+    pub status: Status,
     /// Seconds stepping (LAMMPS and coupler), the least over the repeats, and the same over the baseline's.
     pub seconds: Option<f64>,
     pub relative_cost: Option<f64>,
@@ -303,7 +331,7 @@ impl Row {
     }
     /// Whether the row meets every tolerance (a missing error meets none).
     pub fn meets(&self, tolerances: &[Tolerance]) -> bool {
-        self.status == "ok"
+        self.status == Status::Ok
             && tolerances.iter().all(|t| match *t {
                 Tolerance::MacroError(b) => self.worst_macro_error().is_some_and(|e| e <= b),
                 Tolerance::ResidualExcess(b) => self.worst_residual_excess().is_some_and(|e| e <= b),
@@ -347,8 +375,9 @@ pub fn run(variants: &[Variant], tolerances: &[Tolerance], opts: &Options) -> Re
             let name = format!("baselines/{:02}", baselines.len());
             let at = |out| RunOptions { out: Some(out), force: false, progress: false, setup_only: false };
             let base = crate::baseline::run(&v.scene, &at(dir.path(&name))).and_then(|o| {
-                let seconds = least_seconds(&dir, &o.summary, opts.repeats, |out| Ok(crate::baseline::run(&v.scene, &at(out))?.summary))?;
-                Ok(Base { dir: name, summary: o.summary, seconds })
+                let summary = o.summary()?.clone();
+                let seconds = least_seconds(&dir, &summary, opts.repeats, |out| crate::baseline::run(&v.scene, &at(out)))?;
+                Ok(Base { dir: name, summary, seconds })
             });
             let base = match base {
                 Err(e) if crate::interrupt::is(&e) => return Err(stopped(e)),
@@ -410,29 +439,28 @@ fn cheapest_scene(v: &Variant, i: usize, row: &Row, tolerances: &[Tolerance]) ->
 #[derive(Clone)]
 struct Base {
     dir: String,
-    summary: Value,
+    summary: Summary,
     seconds: f64,
 }
 
 /// Seconds stepping (LAMMPS and coupler) in a run's summary.
-fn stepping_seconds(summary: &Value) -> f64 {
-    let m = &summary["metrics"];
-    m["lammps_seconds"].as_f64().unwrap_or(0.0) + m["coupler_seconds"].as_f64().unwrap_or(0.0)
+fn stepping_seconds(summary: &Summary) -> f64 {
+    summary.metrics.lammps_seconds + summary.metrics.coupler_seconds
 }
 
 /// The least stepping time of `first` and `repeats − 1` more runs by `again` into scratch
 /// directories of `sweep`, removed after. The runs are deterministic, so only their clocks
 /// differ; the least, because whatever else the machine does only ever adds time (single
 /// wave1d runs spread over ±25 %).
-fn least_seconds(sweep: &RunDir, first: &Value, repeats: usize, again: impl Fn(PathBuf) -> Result<Value>) -> Result<f64> {
+fn least_seconds(sweep: &RunDir, first: &Summary, repeats: usize, again: impl Fn(PathBuf) -> Result<summary::Outcome>) -> Result<f64> {
     let mut least = stepping_seconds(first);
     for r in 1..repeats {
         let scratch = sweep.path(&format!("timing-{r}"));
-        let summary = again(scratch.clone());
+        let outcome = again(scratch.clone());
         if scratch.exists() {
             std::fs::remove_dir_all(&scratch).with_context(|| format!("removing {}", scratch.display()))?;
         }
-        least = least.min(stepping_seconds(&summary?));
+        least = least.min(stepping_seconds(outcome?.summary()?));
     }
     Ok(least)
 }
@@ -443,7 +471,8 @@ fn one(v: &Variant, sweep: &RunDir, name: &str, base: Result<Base, String>, opts
     let s = &v.scene;
     let mut row = Row {
         label: v.label.clone(),
-        status: String::new(),
+        // Until a step below fails.
+        status: Status::Ok,
         seconds: None,
         relative_cost: None,
         residual_excess: s.output.residual_times.iter().map(|&t| (t, None)).collect(),
@@ -456,7 +485,7 @@ fn one(v: &Variant, sweep: &RunDir, name: &str, base: Result<Base, String>, opts
     let base = match base {
         Ok(b) => b,
         Err(e) => {
-            row.status = format!("failed: {e}");
+            row.status = Status::Failed(e);
             return Ok(row);
         }
     };
@@ -466,28 +495,27 @@ fn one(v: &Variant, sweep: &RunDir, name: &str, base: Result<Base, String>, opts
         Ok(o) => o,
         Err(e) if crate::interrupt::is(&e) => return Err(e),
         Err(e) => {
-            let kind = if e.downcast_ref::<InputError>().is_some() { "refused" } else { "failed" };
-            row.status = format!("{kind}: {e:#}");
+            let why = format!("{e:#}");
+            row.status = if e.downcast_ref::<InputError>().is_some() { Status::Refused(why) } else { Status::Failed(why) };
             return Ok(row);
         }
     };
     row.run_dir = Some(name.to_string());
-    let m = &outcome.summary["metrics"];
-    row.stable_macro_step = m["stable_macro_step"].as_f64();
-    match least_seconds(sweep, &outcome.summary, opts.repeats, |out| Ok(crate::run::run(s, &at(out))?.summary)) {
+    let summary = outcome.summary()?;
+    row.stable_macro_step = summary.metrics.stable_macro_step;
+    match least_seconds(sweep, summary, opts.repeats, |out| crate::run::run(s, &at(out))) {
         Ok(seconds) => {
             row.seconds = Some(seconds);
             row.relative_cost = Some(seconds / base.seconds);
         }
         Err(e) if crate::interrupt::is(&e) => return Err(e),
         Err(e) => {
-            row.status = format!("failed: timing repeat: {e:#}");
+            row.status = Status::Failed(format!("timing repeat: {e:#}"));
             return Ok(row);
         }
     }
     for (t, excess) in &mut row.residual_excess {
-        let at = |m: &Value| m["residual_energy_at"][format!("{t}")].as_f64();
-        *excess = at(m).zip(at(&base.summary["metrics"])).map(|(a, b)| a - b);
+        *excess = summary.metrics.residual_energy_at(*t).zip(base.summary.metrics.residual_energy_at(*t)).map(|(a, b)| a - b);
     }
     match compare::compare(&outcome.dir, &sweep.path(&base.dir)) {
         Ok(errors) => {
@@ -496,16 +524,15 @@ fn one(v: &Variant, sweep: &RunDir, name: &str, base: Result<Base, String>, opts
                     slot.1 = e.value();
                 }
             }
-            row.status = "ok".into();
         }
-        Err(e) => row.status = format!("failed: compare: {e:#}"),
+        Err(e) => row.status = Status::Failed(format!("compare: {e:#}")),
     }
     Ok(row)
 }
 
 fn summary_line(r: &Row) -> String {
-    if r.status != "ok" {
-        return r.status.clone();
+    if r.status != Status::Ok {
+        return r.status.to_string();
     }
     let num = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.3e}"));
     format!(
@@ -537,7 +564,7 @@ fn write_outputs(dir: &RunDir, rows: &[Row], tolerances: &[Tolerance], cheapest:
             "{},{},{},{},{},{},{}",
             k + 1,
             quote(&r.label),
-            quote(&r.status),
+            quote(&r.status.to_string()),
             num(r.relative_cost),
             num(r.seconds),
             r.macro_step,

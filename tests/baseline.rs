@@ -10,10 +10,6 @@ fn scene(path: &str) -> Scene {
     Scene::load(Path::new(path)).unwrap()
 }
 
-fn metric(summary: &serde_json::Value, key: &str) -> f64 {
-    summary["metrics"][key].as_f64().unwrap_or_else(|| panic!("metric {key} missing"))
-}
-
 /// D, a, a0, m of wave1d (the paper's Morse aluminium chain).
 const D: f64 = 0.0965;
 const A: f64 = 2.71;
@@ -28,19 +24,19 @@ fn wave1d_baseline_speed_energy_and_residual() {
     let out = tmp.path().join("b");
     let s = scene("configs/wave1d.toml");
     let outcome = run(&s, &Options { out: Some(out.clone()), force: false, progress: false, setup_only: false }).unwrap();
-    let summary = &outcome.summary;
+    let m = &outcome.summary().unwrap().metrics;
 
     // Long-wave speed of the nearest-neighbour chain: a0 √(φ''(a0)/m), φ''(r0) = 2 D a².
     let c = A0 * (2.0 * D * A * A * EV_A_AMU / M).sqrt();
-    let measured = metric(summary, "wave_speed");
+    let measured = m.wave_speed.unwrap();
     assert!((measured - c).abs() / c < 0.005, "wave speed {measured} vs analytic {c} (tolerance 0.5 %)");
 
     // Velocity Verlet at Δt = 1 fs: the pulse's energy fluctuates by ~(ωΔt)²/8 ≈ 2e-6 at its
     // highest band (ω ≈ 4 rad/ps); 1e-5 is the bound.
-    assert!(metric(summary, "energy_drift") < 1e-5, "drift {}", metric(summary, "energy_drift"));
+    assert!(m.energy_drift < 1e-5, "drift {}", m.energy_drift);
 
     // At 30 ps the pulse's own tail is still in A (2.3e-4 docs/design.md section 4); no reflection exists.
-    let res = summary["metrics"]["residual_energy_at"]["30"].as_f64().unwrap();
+    let res = m.residual_energy_at(30.0).unwrap();
     assert!(res < 1e-3 && res > 1e-5, "residual {res}");
 
     // E(0) from LAMMPS's per-atom energies equals the chain's bond energy sum in Rust:
@@ -59,8 +55,11 @@ fn wave1d_baseline_speed_energy_and_residual() {
             D * (1.0 - (-A * (r - A0)).exp()).powi(2)
         })
         .sum();
-    let lammps_e0 = metric(summary, "initial_energy_ev");
+    let lammps_e0 = m.initial_energy_ev.unwrap();
     assert!((lammps_e0 - e0).abs() / e0 < 1e-6, "E0 {lammps_e0} (LAMMPS) vs {e0} (bond sum)");
+    // The file reads back as the summary the run returned.
+    let read = peribridge::output::summary::Summary::read(&out).unwrap();
+    assert_eq!((read.mode, &read.metrics), (peribridge::output::summary::Mode::Baseline, m));
 
     for f in ["summary.json", "energy.csv", "energy.png", "profiles.png", "profile_2250.csv", "profile_5000_cells.csv"] {
         assert!(out.join(f).is_file(), "{f} missing");
@@ -81,7 +80,7 @@ fn wave2d_small_baseline_energy_error_falls_as_dt_squared() {
         s.time.md_step = dt;
         let out = tmp.path().join(format!("b{k}"));
         let outcome = run(&s, &Options { out: Some(out.clone()), force: false, progress: false, setup_only: false }).unwrap();
-        drifts.push(metric(&outcome.summary, "energy_drift"));
+        drifts.push(outcome.summary().unwrap().metrics.energy_drift);
         let (header, rows) = peribridge::output::read_csv(&out.join("field_250.csv")).unwrap();
         assert_eq!(header, ["X_A", "Y_A", "ux_A", "uy_A"]);
         assert_eq!(rows.len(), 24 * 24);

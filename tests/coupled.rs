@@ -5,6 +5,7 @@ use std::path::Path;
 use peribridge::coupling::{Coupler, TransitionZone};
 use peribridge::initial::initial_state;
 use peribridge::lammps::{Lammps, Tag};
+use peribridge::output::summary::Summary;
 use peribridge::scene::Scene;
 
 /// `command` on LAMMPS, with the zone's step lent to its callback if there is a zone.
@@ -224,7 +225,7 @@ fn the_traction_join_loads_the_last_cell_under_uniform_strain() {
 /// wave1d-nofilter for `duration` ps with the macro step `macro_step` (0.006: the paper's
 /// schedule, with Δt_r = Δt_φ = 2 fs for the transition cells; otherwise that step for all),
 /// the cells' φ and S advanced by `integrator`, sampled every 0.3 ps.
-fn long_run(macro_step: &str, integrator: &str, duration: &str) -> serde_json::Value {
+fn long_run(macro_step: &str, integrator: &str, duration: &str) -> peribridge::output::summary::Metrics {
     let text = std::fs::read_to_string("configs/wave1d-nofilter.toml").unwrap();
     let one_step = "transition = { r = 0.001, phi = 0.001, s = 0.001 }";
     assert!(text.contains(one_step));
@@ -243,7 +244,7 @@ fn long_run(macro_step: &str, integrator: &str, duration: &str) -> serde_json::V
     let s = Scene::parse(&text).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let opts = peribridge::output::RunOptions { out: Some(tmp.path().join("run")), force: false, progress: false, setup_only: false };
-    peribridge::run::run(&s, &opts).unwrap().summary
+    peribridge::run::run(&s, &opts).unwrap().summary().unwrap().metrics.clone()
 }
 
 #[test]
@@ -262,26 +263,30 @@ fn without_absorber_energy_and_momentum_are_conserved_over_300_ps() {
     for (dt_m, integrator, bound, p_bound) in
         [("0.001", "impulse", 1e-5, 1e-10), ("0.006", "impulse", 1e-4, 1e-5), ("0.006", "gear", 1e-4, 1e-5)]
     {
-        let summary = long_run(dt_m, integrator, "300.0");
-        let m = &summary["metrics"];
-        let drift = m["energy_drift"].as_f64().unwrap();
-        let p = m["momentum_relative"].as_f64().unwrap();
+        let m = long_run(dt_m, integrator, "300.0");
+        let (drift, p) = (m.energy_drift, m.momentum_relative.unwrap());
         eprintln!("Δt_m = {dt_m} ps, {integrator}: energy drift over 300 ps {drift:.3e}, |Σ m v| / Σ m |v| = {p:.1e}");
         assert!(drift <= bound, "Δt_m = {dt_m}: drift {drift:e} > {bound:e}");
         assert!(p <= p_bound, "momentum {p:e}");
     }
 }
 
-/// Runs `s` coupled and as its pure-MD baseline: ε_res of both at each of `times` (the keys
-/// of `output.residual_times`), and macro_error at `profile` Δt_m.
-fn coupled_and_md(s: &Scene, times: [&str; 2], profile: u64) -> ([(f64, f64); 2], f64) {
+/// Runs `s` coupled and as its pure-MD baseline: ε_res of both at each of `times` (ps, of
+/// `output.residual_times`), and macro_error at `profile` Δt_m.
+fn coupled_and_md(s: &Scene, times: [f64; 2], profile: u64) -> ([(f64, f64); 2], f64) {
     let tmp = tempfile::tempdir().unwrap();
     let opts = |d: &str| peribridge::output::RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false, setup_only: false };
     let coupled = peribridge::run::run(s, &opts("coupled")).unwrap();
     let base = peribridge::baseline::run(s, &opts("baseline")).unwrap();
-    let res = |o: &serde_json::Value, t: &str| o["metrics"]["residual_energy_at"][t].as_f64().unwrap();
-    let residuals = times.map(|t| (res(&coupled.summary, t), res(&base.summary, t)));
+    let res = |o: &peribridge::run::Outcome, t: f64| o.summary().unwrap().metrics.residual_energy_at(t).unwrap();
+    let residuals = times.map(|t| (res(&coupled, t), res(&base, t)));
     let errors = peribridge::compare::compare(&coupled.dir, &base.dir).unwrap();
+    // compare's summary.json reads back as the run's, with the macro error added.
+    let mut recorded = Summary::read(&coupled.dir).unwrap();
+    assert_eq!(recorded.metrics.macro_error, Some(errors.iter().map(|&(step, e)| (step, e.value())).collect()));
+    assert_eq!(recorded.metrics.macro_error_baseline.as_deref(), Some(base.dir.as_path()));
+    (recorded.metrics.macro_error, recorded.metrics.macro_error_baseline) = (None, None);
+    assert_eq!(recorded.to_json().unwrap(), coupled.summary().unwrap().to_json().unwrap());
     let e = errors.iter().find(|e| e.0 == profile).unwrap().1.value().expect("the baseline's M moves");
     eprintln!(
         "{}: ε_res {} ps: {:.3e} (MD {:.3e}); {} ps: {:.3e} (MD {:.3e}); e_M({profile}) = {e:.3e}",
@@ -296,7 +301,7 @@ fn wave1d_leaves_no_more_in_a_than_pure_md_and_matches_it_in_m() {
     // At 50 ps, when the pulse has left A in pure MD (4.6e-6), the coupled run keeps the
     // reflection of the T | M junction: 1.5e-3 with M's uniform grid up to T, 3.3e-4 with the
     // graded junction and G = 4/3 (issue 16: ≤ 5e-4; docs/coupling.md, "The junction floor").
-    let ([(c30, b30), (c50, b50)], e5000) = coupled_and_md(&wave1d(), ["30", "50"], 5000);
+    let ([(c30, b30), (c50, b50)], e5000) = coupled_and_md(&wave1d(), [30.0, 50.0], 5000);
     assert!(c30 - b30 <= 1e-3, "ε_res(30) excess {}", c30 - b30);
     assert!(c50 - b50 <= 5e-4, "ε_res(50) excess {}", c50 - b50);
     assert!(e5000 <= 0.02, "macro error {e5000}");
@@ -317,9 +322,9 @@ fn the_papers_joins_conserve_or_pass_the_patch_test_but_not_both() {
     for join in ["bond", "traction", "displacement"] {
         let s = Scene::parse(&with_join(&text, join)).unwrap();
         let opts = peribridge::output::RunOptions { out: Some(tmp.path().join(join)), force: false, progress: false, setup_only: false };
-        let m = peribridge::run::run(&s, &opts).unwrap().summary["metrics"].clone();
-        let b = m["energy_balance"].as_f64().unwrap();
-        eprintln!("{join} join: energy balance over 50 ps {b:.3e}, ε_res(50) = {:.3e}", m["residual_energy_at"]["50"].as_f64().unwrap());
+        let m = peribridge::run::run(&s, &opts).unwrap().summary().unwrap().metrics.clone();
+        let b = m.energy_balance.unwrap();
+        eprintln!("{join} join: energy balance over 50 ps {b:.3e}, ε_res(50) = {:.3e}", m.residual_energy_at(50.0).unwrap());
         balance.push(b);
     }
     assert!(balance[0] <= 1e-5 && balance[1] <= 1e-5, "bond {:e}, traction {:e}", balance[0], balance[1]);
@@ -335,7 +340,7 @@ fn wave1d_eam_couples_through_pad_atoms_and_matches_its_own_md() {
     // of the pulse's journey. The 15.27 ps excess is the displacement join's: it is not
     // conservative (≈ 3 % of the energy; previous test), measured ≈ 4.5e-3, bounded at 1e-2.
     let s = Scene::load(Path::new("configs/wave1d-eam.toml")).unwrap();
-    let ([(c1, b1), (c2, b2)], e) = coupled_and_md(&s, ["9.18", "15.27"], 1527);
+    let ([(c1, b1), (c2, b2)], e) = coupled_and_md(&s, [9.18, 15.27], 1527);
     assert!(c1 - b1 <= 1e-3, "ε_res(9.18) excess {}", c1 - b1);
     assert!(c2 - b2 <= 1e-2, "ε_res(15.27) excess {}", c2 - b2);
     assert!(e <= 0.02, "macro error {e}");

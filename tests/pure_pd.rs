@@ -3,14 +3,11 @@
 use std::path::Path;
 use std::process::Command;
 
+use peribridge::output::summary::{Metrics, Mode, Summary};
 use peribridge::output::RunOptions;
 use peribridge::scene::Scene;
 
 const BIN: &str = env!("CARGO_BIN_EXE_peribridge");
-
-fn metric(summary: &serde_json::Value, key: &str) -> f64 {
-    summary["metrics"][key].as_f64().unwrap_or_else(|| panic!("metric {key} missing"))
-}
 
 #[test]
 fn wave1d_on_pd_alone_keeps_the_wave_speed_and_energy() {
@@ -19,20 +16,24 @@ fn wave1d_on_pd_alone_keeps_the_wave_speed_and_energy() {
     let s = Scene::load(Path::new("configs/wave1d-pd.toml")).unwrap();
     let outcome =
         peribridge::run::run(&s, &RunOptions { out: Some(out.clone()), force: false, progress: false, setup_only: false }).unwrap();
-    let m = &outcome.summary;
+    let m = &outcome.summary().unwrap().metrics;
     // a0 √(φ''(a0)/m) with φ'' = 2 D a² (eV/Å²) and 9648.533 Å/ps² per eV/Å/(g/mol).
     let c = 2.878 * (2.0 * 0.0965 * 2.71 * 2.71 * 9648.533 / 26.98f64).sqrt();
-    let measured = metric(m, "wave_speed");
+    let measured = m.wave_speed.unwrap();
     assert!((measured - c).abs() < 0.005 * c, "PD wave speed {measured} vs a0 √(φ''/m) = {c} (0.5 %)");
     // Velocity Verlet's energy fluctuation (ωΔt)²/8 at the pulse's top band (kh = 0.9,
     // ω = 4.07 rad/ps, Δt_m = 6 fs) is 7.5e-5; the drift must stay at that bound, not grow.
-    let drift = metric(m, "energy_drift");
+    let drift = m.energy_drift;
     assert!(drift < 1e-4, "energy drift {drift}");
     // G = 4/3: ω_max = (2c/h) √(1 + (G − 1)) at kh = π (sin² + G (1 − cos)² = 4G there), so the
     // stable step is h/(c √G) = 0.1924 ps for the periodic chain (free ends: a hair lower).
-    let limit = metric(m, "stable_macro_step");
+    let limit = m.stable_macro_step.unwrap();
     assert!((0.185..0.1925).contains(&limit), "stable step {limit}");
-    assert_eq!(m["metrics"]["pd_points"], 250);
+    assert_eq!(m.pd_points, Some(250));
+    // The file reads back as the summary the run returned.
+    let read = Summary::read(&out).unwrap();
+    assert_eq!((read.mode, &read.metrics), (Mode::PurePd, m));
+    assert_eq!(read.to_json().unwrap(), outcome.summary().unwrap().to_json().unwrap());
     for f in ["summary.json", "energy.csv", "energy.png", "profiles.png", "profile_2250.csv", "profile_5000_macro.csv"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
@@ -78,10 +79,14 @@ fn compare_gives_the_relative_l2_error_of_the_macro_points() {
     // second step the baseline's M is at rest (1e-12 Å against 5e-3 in A): e_M is undefined.
     let tmp = tempfile::tempdir().unwrap();
     let (run, base) = (tmp.path().join("run"), tmp.path().join("base"));
-    for (dir, mode) in [(&run, "pure_pd"), (&base, "baseline")] {
+    let scene =
+        Scene::parse(&std::fs::read_to_string("configs/wave1d-pd.toml").unwrap().replace("profiles = [2250, 5000]", "profiles = [7, 8]"))
+            .unwrap();
+    let lammps =
+        peribridge::lammps::BuildInfo { version: 0, has_exceptions: true, has_mpi: false, packages: Vec::new(), source: "none".into() };
+    for (dir, mode) in [(&run, Mode::PurePd), (&base, Mode::Baseline)] {
         std::fs::create_dir(dir).unwrap();
-        let summary = serde_json::json!({ "mode": mode, "scene": { "output": { "profiles": [7, 8] } }, "metrics": {} });
-        std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+        Summary::new(mode, &scene, &scene.geometry(), lammps.clone(), Metrics::default()).rewrite(dir).unwrap();
     }
     let cells: Vec<(f64, f64)> = (0..20).map(|i| (i as f64 * 14.39, (i as f64 * 0.3).sin() * 1e-3)).collect();
     let mut text = String::from("x,u\n");
@@ -106,9 +111,11 @@ fn compare_gives_the_relative_l2_error_of_the_macro_points() {
     assert!((errors[0].1.value().unwrap() - 0.01).abs() < 1e-9, "{errors:?}");
     assert!(matches!(errors[1].1, peribridge::compare::MacroError::AtRest { .. }), "{errors:?}");
     assert!(errors[1].1.to_string().starts_with("undefined: the baseline's M is at rest"), "{}", errors[1].1);
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
-    assert!((summary["metrics"]["macro_error"]["7"].as_f64().unwrap() - 0.01).abs() < 1e-9);
-    assert!(summary["metrics"]["macro_error"]["8"].is_null(), "{}", summary["metrics"]["macro_error"]);
+    let recorded = Summary::read(&run).unwrap().metrics;
+    let e = recorded.macro_error.unwrap();
+    assert!((e[&7].unwrap() - 0.01).abs() < 1e-9, "{e:?}");
+    assert_eq!(e[&8], None, "{e:?}");
+    assert_eq!(recorded.macro_error_baseline, Some(base.clone()));
     // A run is not a baseline.
     assert!(peribridge::compare::compare(&base, &run).unwrap_err().to_string().contains("not a baseline"));
 }
@@ -128,7 +135,8 @@ fn the_lammps_fitted_material_drives_pure_pd_as_the_analytic_one_does() {
         peribridge::run::run(&s, &RunOptions { out: Some(tmp.path().join(d)), force: false, progress: false, setup_only: false }).unwrap()
     };
     let (a, b) = (run(&text, "analytic"), run(&table, "table"));
-    let (ca, cb) = (metric(&a.summary, "wave_speed"), metric(&b.summary, "wave_speed"));
+    let speed = |o: &peribridge::run::Outcome| o.summary().unwrap().metrics.wave_speed.unwrap();
+    let (ca, cb) = (speed(&a), speed(&b));
     assert!((ca - cb).abs() < 1e-3 * ca, "wave speed {ca} (analytic) vs {cb} (table)");
     let profile = |d: &Path| peribridge::output::read_csv(&d.join("profile_5000.csv")).unwrap().1;
     let (pa, pb) = (profile(&a.dir), profile(&b.dir));

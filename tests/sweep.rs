@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use peribridge::sweep::{self, Tolerance, Variation};
+use peribridge::sweep::{self, Status, Tolerance, Variation};
 
 const BIN: &str = env!("CARGO_BIN_EXE_peribridge");
 
@@ -46,7 +46,7 @@ fn variants_share_their_baseline_and_reproduce_the_plain_run() {
         "the timing repeats leave nothing behind"
     );
     for r in &done.rows {
-        assert_eq!(r.status, "ok", "{}", r.label);
+        assert_eq!(r.status, Status::Ok, "{}", r.label);
         assert_eq!(r.baseline_dir.as_deref(), Some("baselines/00"));
     }
 
@@ -59,8 +59,8 @@ fn variants_share_their_baseline_and_reproduce_the_plain_run() {
     for (step, e) in errors {
         assert_eq!(row.macro_error.iter().find(|m| m.0 == step).unwrap().1, e.value(), "e_M at {step}");
     }
-    let res = |o: &serde_json::Value, t: &str| o["metrics"]["residual_energy_at"][t].as_f64().unwrap();
-    assert_eq!(row.residual_excess[1], (50.0, Some(res(&plain.summary, "50") - res(&base.summary, "50"))));
+    let res = |o: &peribridge::run::Outcome| o.summary().unwrap().metrics.residual_energy_at(50.0).unwrap();
+    assert_eq!(row.residual_excess[1], (50.0, Some(res(&plain) - res(&base))));
 
     // Both meet e_M ≤ 2 % and ε_res excess ≤ 2e-3 (docs/coupling.md: 0.25 %, 3.3e-4 and 4.9e-4);
     // the cheapest is the one of least relative cost.
@@ -110,17 +110,22 @@ fn a_macro_step_beyond_the_stable_limit_is_refused_or_blows_up_as_a_row() {
     for force in [false, true] {
         let out = tmp.path().join(format!("sweep-{force}"));
         let done = sweep::run(&variants, &[], &sweep::Options { out, force, progress: false, repeats: 1 }).unwrap();
-        assert_eq!(done.rows[0].status, "ok");
+        assert_eq!(done.rows[0].status, Status::Ok);
         let (status, limit) = (&done.rows[1].status, done.rows[0].stable_macro_step.unwrap());
         assert!((limit - 0.0951).abs() < 1e-3, "stable limit {limit}");
         if force {
-            assert!(status.starts_with("failed: ") && status.contains("blew up"), "{status}");
+            assert!(matches!(status, Status::Failed(why) if why.contains("blew up")), "{status}");
         } else {
-            assert!(status.starts_with("refused: ") && status.contains("stable limit"), "{status}");
+            assert!(matches!(status, Status::Refused(why) if why.contains("stable limit")), "{status}");
         }
+        let status = status.to_string();
+        assert!(status.starts_with(if force { "failed: " } else { "refused: " }), "{status}");
         let runs: Vec<_> = std::fs::read_dir(done.dir.join("runs")).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(runs, ["01"], "the failed variant leaves no run directory");
         assert!(std::fs::read_to_string(done.dir.join("sweep.csv")).unwrap().contains(status.lines().next().unwrap()));
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(done.dir.join("sweep.json")).unwrap()).unwrap();
+        assert_eq!(json["rows"][0]["status"], "ok");
+        assert_eq!(json["rows"][1]["status"], status.as_str());
     }
 }
 

@@ -20,10 +20,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{bail, Context, Result};
-use serde_json::{json, Value};
+use serde_json::json;
 
 use crate::error::InputError;
 use crate::output::plot::{line_plot, Axes, Series};
+use crate::output::summary::Summary;
 use crate::scene::Scene;
 
 /// Assumed latency of one message between nodes (s), the only figure not measured here.
@@ -100,24 +101,21 @@ pub fn measure(scene: &Scene, scene_file: &Path, ranks: &[usize], out: &Path, mp
 }
 
 fn read(kind: &'static str, ranks: usize, dir: &Path) -> Result<Measured> {
-    let path = dir.join("summary.json");
-    let summary: Value = serde_json::from_str(&std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?)?;
-    let m = &summary["metrics"];
-    let f = |k: &str| m[k].as_f64().unwrap_or(0.0);
-    let steps = f("md_steps").max(1.0);
-    let mpi = &m["mpi"];
-    let g = |k: &str| mpi[k].as_f64().unwrap_or(0.0);
+    let m = Summary::read(dir)?.metrics;
+    let steps = m.md_steps.unwrap_or(0).max(1) as f64;
+    // A baseline, and a coupled run on one rank, exchange nothing.
+    let mpi = m.mpi.unwrap_or_default();
     // Rank 0's exchange happens inside LAMMPS's `run` (in the callback) and is counted there.
     Ok(Measured {
         kind,
         ranks,
-        wall_seconds: f("wall_seconds"),
-        lammps: (f("lammps_seconds") - g("exchange_seconds_rank0")) / steps,
-        coupler: f("coupler_seconds") / steps,
-        sampling: f("sampling_seconds") / steps,
-        exchange: g("exchange_seconds_rank0") / steps,
-        bytes_per_step: g("bytes_per_step"),
-        messages_per_step: g("messages_per_step"),
+        wall_seconds: m.wall_seconds,
+        lammps: (m.lammps_seconds - mpi.exchange_seconds_rank0) / steps,
+        coupler: m.coupler_seconds / steps,
+        sampling: m.sampling_seconds.unwrap_or(0.0) / steps,
+        exchange: mpi.exchange_seconds_rank0 / steps,
+        bytes_per_step: mpi.bytes_per_step,
+        messages_per_step: mpi.messages_per_step,
         dir: dir.to_path_buf(),
     })
 }

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use clap::{Parser, Subcommand};
 use peribridge::error::InputError;
+use peribridge::output::summary::Summary;
 use peribridge::output::RunOptions;
 use peribridge::scene::{Scene, SceneError};
 
@@ -192,25 +193,26 @@ pub fn load(path: &Path) -> anyhow::Result<Scene> {
 }
 
 /// Prints where a run went and its headline metrics.
-pub fn report(mode: &str, s: &Scene, dir: &Path, summary: &serde_json::Value) {
-    let m = &summary["metrics"];
-    println!("{mode} run of {} written to {}", s.name, dir.display());
-    let keys = [
-        "residual_energy",
-        "residual_kinetic_energy",
-        "energy_drift",
-        "wave_speed",
-        "wave_speed_analytic",
-        "stable_macro_step",
-        "wall_seconds",
-        "seconds_per_md_step",
+pub fn report(dir: &Path, summary: &Summary) {
+    let (s, m) = (&summary.scene, &summary.metrics);
+    println!("{} run of {} written to {}", summary.mode, s.name, dir.display());
+    let figures = [
+        ("residual_energy", m.residual_energy),
+        ("residual_kinetic_energy", m.residuals.as_ref().and_then(|r| r.residual_kinetic_energy)),
+        ("energy_drift", Some(m.energy_drift)),
+        ("wave_speed", m.wave_speed),
+        ("wave_speed_analytic", m.wave_speed_analytic),
+        ("stable_macro_step", m.stable_macro_step),
+        ("wall_seconds", Some(m.wall_seconds)),
+        ("seconds_per_md_step", m.seconds_per_md_step),
     ];
-    for key in keys {
-        if !m[key].is_null() {
-            println!("  {key:<24} {}", m[key]);
+    for (key, value) in figures {
+        if let Some(v) = value {
+            // As summary.json writes it.
+            println!("  {key:<24} {}", serde_json::Value::from(v));
         }
     }
-    if m["residual_energy"].as_f64().is_some_and(|r| r < 0.0) {
+    if m.residual_energy.is_some_and(|r| r < 0.0) {
         println!(
             "  (E_A < 0: the per-atom energies carry terms linear in the displacements, which cancel over the whole body only: a many-body or longer-range potential's, or a reference not at rest; residual_kinetic_energy, 2 KE_A / E(0), is the residual in a gauge without them)"
         );

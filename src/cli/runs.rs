@@ -3,7 +3,6 @@
 use std::path::PathBuf;
 
 use peribridge::error::InputError;
-use peribridge::scene::Scene;
 
 use super::{load, report, Context, RunArgs};
 
@@ -25,7 +24,7 @@ pub fn baseline(scene: PathBuf, args: RunArgs, ctx: &Context) -> anyhow::Result<
     }
     let outcome = peribridge::baseline::run(&s, &opts)?;
     if !args.quiet {
-        report("baseline", &s, &outcome.dir, &outcome.summary);
+        report(&outcome.dir, outcome.summary()?);
     }
     Ok(())
 }
@@ -60,9 +59,8 @@ pub fn run(scene: Option<PathBuf>, resume: Option<PathBuf>, args: RunArgs, ctx: 
         }
         (None, None) => unreachable!("clap requires a scene or --resume"),
     };
-    let s: Scene = serde_json::from_value(outcome.summary["scene"].clone())?;
     if !args.quiet {
-        report(outcome.summary["mode"].as_str().unwrap_or("run"), &s, &outcome.dir, &outcome.summary);
+        report(&outcome.dir, outcome.summary()?);
     }
     Ok(())
 }

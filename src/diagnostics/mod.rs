@@ -4,6 +4,7 @@
 use serde::Serialize;
 
 use crate::initial::chain_wave_speed;
+use crate::output::summary::{ByTime, Metrics, Residuals};
 use crate::scene::{Geometry, InitialCondition, Region, Scene};
 
 pub use crate::scene::MAX_DISPLACEMENT;
@@ -130,23 +131,28 @@ pub fn kinetic_residual_at(samples: &[EnergySample], t: f64) -> Option<f64> {
     Some(2.0 * s.kinetic_atomistic / e0).filter(|r| r.is_finite())
 }
 
-/// The residuals into a summary's `metrics`: ε_res (`residual_energy`) and 2 KE_A / E(0)
-/// (`residual_kinetic_energy`) at the end of the run, and each at `output.residual_times`
-/// (`…_at`, keyed by the time in ps).
-pub fn record_residuals(metrics: &mut serde_json::Value, scene: &Scene, samples: &[EnergySample]) {
-    let at = |f: fn(&[EnergySample], f64) -> Option<f64>| -> serde_json::Value {
-        scene
-            .output
-            .residual_times
-            .iter()
-            .map(|&t| (format!("{t}"), serde_json::json!(f(samples, t))))
-            .collect::<serde_json::Map<_, _>>()
-            .into()
-    };
-    metrics["residual_energy"] = serde_json::json!(residual_at(samples, scene.time.duration));
-    metrics["residual_energy_at"] = at(residual_at);
-    metrics["residual_kinetic_energy"] = serde_json::json!(kinetic_residual_at(samples, scene.time.duration));
-    metrics["residual_kinetic_energy_at"] = at(kinetic_residual_at);
+/// The residuals into a summary's metrics: ε_res (`residual_energy`) and 2 KE_A / E(0)
+/// (`residual_kinetic_energy`) at the end of the run, and each at `output.residual_times`.
+pub fn record_residuals(metrics: &mut Metrics, scene: &Scene, samples: &[EnergySample]) {
+    let times = &scene.output.residual_times;
+    metrics.residual_energy = residual_at(samples, scene.time.duration);
+    metrics.residuals = Some(Residuals {
+        residual_energy_at: ByTime::of(times, |t| residual_at(samples, t)),
+        residual_kinetic_energy: kinetic_residual_at(samples, scene.time.duration),
+        residual_kinetic_energy_at: ByTime::of(times, |t| kinetic_residual_at(samples, t)),
+    });
+}
+
+/// The chain's wave speeds into a summary's metrics: measured from the displacement centroid
+/// ([`wave_speed`]) and, for an analytic potential, the long-wave speed.
+pub fn record_wave_speeds(metrics: &mut Metrics, scene: &Scene, centroid: &[(f64, f64)]) {
+    metrics.wave_speed = wave_speed(scene, centroid);
+    metrics.wave_speed_analytic = analytic_wave_speed(scene);
+}
+
+/// The chain's long-wave speed for the scene's analytic potential, if it has one (Å/ps).
+fn analytic_wave_speed(scene: &Scene) -> Option<f64> {
+    scene.material.analytic.map(|p| chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.mass()))
 }
 
 /// Largest |E(t) − E(0)| / E(0) over the samples.
@@ -160,7 +166,7 @@ pub fn energy_drift(samples: &[EnergySample]) -> f64 {
 /// chain, starting at the left end).
 pub fn wave_speed(scene: &Scene, centroid: &[(f64, f64)]) -> Option<f64> {
     let InitialCondition::GaussianPulse { cutoff, .. } = scene.initial else { return None };
-    let c = scene.material.analytic.map(|p| chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.mass()))?;
+    let c = analytic_wave_speed(scene)?;
     let length = scene.geometry().sites.last().map_or(0.0, |s| s.x[0]);
     let (t_lo, t_hi) = (1.1 * cutoff / c, 0.95 * (length - cutoff) / c);
     let t_lo = t_lo.max(0.5 * t_hi.min(scene.time.duration));

@@ -15,7 +15,7 @@ pub struct Lammps {
 }
 
 /// What the loaded LAMMPS library was built with.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BuildInfo {
     /// `lammps_version`: the release date as YYYYMMDD.
     pub version: i32,
@@ -24,7 +24,7 @@ pub struct BuildInfo {
     pub has_mpi: bool,
     pub packages: Vec<String>,
     /// Where build.rs found the library (`venv`, `pkg-config`, `LAMMPS_DIR`).
-    pub source: &'static str,
+    pub source: String,
 }
 
 /// LAMMPS initialises MPI single-threaded, so no two threads may be inside LAMMPS (and MPI)
@@ -335,7 +335,7 @@ impl Lammps {
                 has_exceptions: sys::lammps_config_has_exceptions() != 0,
                 has_mpi: sys::lammps_config_has_mpi_support() != 0,
                 packages,
-                source: env!("PERIBRIDGE_LAMMPS_SOURCE"),
+                source: env!("PERIBRIDGE_LAMMPS_SOURCE").to_string(),
             }
         }
     }

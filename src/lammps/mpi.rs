@@ -270,7 +270,7 @@ impl World {
     }
 
     /// Rank 0's `value` on every rank (every rank must call it): its length, then its JSON.
-    pub fn broadcast_json(&self, value: serde_json::Value) -> Result<serde_json::Value> {
+    pub fn broadcast_json<T: serde::Serialize + serde::de::DeserializeOwned>(&self, value: T) -> Result<T> {
         if self.size == 1 {
             return Ok(value);
         }

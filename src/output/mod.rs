@@ -19,6 +19,7 @@
 pub mod dump;
 pub mod plot;
 pub mod report;
+pub mod summary;
 
 use std::fmt::Write as _;
 use std::fs::File;
@@ -148,7 +149,7 @@ fn marker(dir: &Path) -> Option<serde_json::Value> {
     small_json(&dir.join(MARKER)).filter(|v| v.get("peribridge").is_some())
 }
 
-/// A small JSON file (a marker, a summary) as a value, if it is a regular file that parses.
+/// A small JSON file (a marker) as a value, if it is a regular file that parses.
 fn small_json(path: &Path) -> Option<serde_json::Value> {
     let bytes = crate::scene::read_regular(path, 16 << 20).ok()?;
     serde_json::from_slice(&bytes).ok()
@@ -157,17 +158,14 @@ fn small_json(path: &Path) -> Option<serde_json::Value> {
 /// Whether `dir` is recognisably a peribridge run: it has [`MARKER`], or (written before the
 /// marker existed) a `summary.json` whose `versions.peribridge` says peribridge wrote it.
 pub fn is_peribridge_run(dir: &Path) -> bool {
-    if marker(dir).is_some() {
-        return true;
-    }
-    small_json(&dir.join("summary.json")).is_some_and(|v| v["versions"]["peribridge"].is_string())
+    marker(dir).is_some() || summary::signed(dir)
 }
 
 /// Whether the run in `dir` is complete: its marker says so and its `summary.json`, the last
-/// file a run writes, is there and parses (a marker edited by hand does not make a run).
-/// Only the rename into place is then left to do.
+/// file a run writes, is there and reads as a [`summary::Summary`] (a marker edited by hand
+/// does not make a run). Only the rename into place is then left to do.
 pub fn is_complete(dir: &Path) -> bool {
-    marker(dir).is_some_and(|m| m["complete"] == true) && small_json(&dir.join("summary.json")).is_some()
+    marker(dir).is_some_and(|m| m["complete"] == true) && summary::Summary::read(dir).is_ok()
 }
 
 /// The scene file a run in `dir` was started from, if its marker recorded one.

@@ -1,13 +1,12 @@
 //! The parts of a run directory every mode writes the same way (docs/design.md section 6): the
-//! energy table and plot, 1-D profile plots, and the summary's header.
+//! energy table and plot, and 1-D profile plots (the summary is [`super::summary`]).
 
 use anyhow::Result;
-use serde_json::json;
 
 use super::plot::{line_plot, Axes, Series};
 use super::RunDir;
 use crate::diagnostics::EnergySample;
-use crate::scene::{Geometry, Region, Scene};
+use crate::scene::Geometry;
 
 /// `energy.csv` and `energy.png`: the region energies against time, their total, and with an
 /// absorber the energy it has taken out (`absorbed`, cumulative at each sample: then the CSV
@@ -64,29 +63,6 @@ pub fn region_marks(geometry: &Geometry) -> Vec<(f64, String)> {
     let a0 = geometry.lattice.a0;
     let (a, t) = (geometry.atomistic_box.1[0], geometry.inner_box.1[0]);
     [(a, "A | T"), (t, "T | M")].iter().filter(|m| m.0 > 0).map(|&(n, label)| ((n as f64 - 0.5) * a0, label.to_string())).collect()
-}
-
-/// The summary's header: mode, scene echo, versions, machine and region sizes; `metrics` last.
-pub fn summary(mode: &str, scene: &Scene, geometry: &Geometry, lammps: serde_json::Value, metrics: serde_json::Value) -> serde_json::Value {
-    let counts = geometry.region_counts();
-    json!({
-        "mode": mode,
-        "scene": scene,
-        "versions": { "peribridge": env!("CARGO_PKG_VERSION"), "lammps": lammps },
-        "machine": machine(),
-        "regions": {
-            "atomistic_atoms": counts[Region::Atomistic as usize],
-            "transition_atoms": counts[Region::Transition as usize],
-            "macro_atoms": counts[Region::Macro as usize],
-        },
-        "metrics": metrics,
-    })
-}
-
-/// Host name and cores of this machine.
-pub fn machine() -> serde_json::Value {
-    let host = std::fs::read_to_string("/etc/hostname").map(|s| s.trim().to_string()).unwrap_or_default();
-    json!({ "host": host, "cores": std::thread::available_parallelism().map_or(1, |n| n.get()), "os": std::env::consts::OS })
 }
 
 /// Progress of a long run: a bar on a terminal; in a batch job (standard error not a terminal,

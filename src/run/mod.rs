@@ -13,12 +13,7 @@ use crate::error::InputError;
 use crate::output::RunOptions;
 use crate::scene::Scene;
 
-/// What a finished run reports.
-#[derive(Debug, Clone)]
-pub struct Outcome {
-    pub dir: std::path::PathBuf,
-    pub summary: serde_json::Value,
-}
+pub use crate::output::summary::Outcome;
 
 /// The run's directory unless `--out` names one: `runs/<name>-coupled`, or `-pd` for a
 /// pure-PD scene.

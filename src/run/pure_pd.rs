@@ -4,15 +4,15 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use serde_json::json;
 
 use super::macro_body::macro_body;
 use super::{check_stable_step, Outcome};
 use crate::diagnostics::{self, EnergySample, MAX_DISPLACEMENT};
 use crate::error::InputError;
-use crate::initial::{chain_wave_speed, checked_initial_state};
+use crate::initial::checked_initial_state;
 use crate::lammps::Lammps;
 use crate::material::check::check_against_lammps;
+use crate::output::summary::{Metrics, Mode, Summary};
 use crate::output::{report, Claim, RunDir, RunOptions};
 use crate::peridynamics::{guard, verlet_step};
 use crate::scene::Scene;
@@ -39,7 +39,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
     crate::interrupt::install();
     let dir = RunDir::create(claim, "pure_pd").map_err(InputError::from)?;
     if opts.setup_only {
-        return Ok(Outcome { dir: target, summary: serde_json::Value::Null });
+        return Ok(Outcome::set_up(target));
     }
 
     let dt = scene.time.macro_step;
@@ -94,29 +94,23 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome> {
             profiles.iter().map(|(step, u)| (*step, body.x.iter().zip(u).map(|(x, u)| (x[0], u[0])).collect())).collect();
         report::plot_profiles(&dir, &format!("{}: displacement (pure PD)", scene.name), &geometry, scene.time.macro_step, &curves)?;
     }
-    let mut metrics = json!({
-        "residual_energy": null,
-        "energy_drift": diagnostics::energy_drift(&samples),
-        "initial_energy_ev": samples.first().map(EnergySample::total),
-        "stable_macro_step": limit,
-        "pd_points": body.len(),
-        "pd_bonds": body.bonds(),
-        "macro_steps": total,
-        "wall_seconds": wall.elapsed().as_secs_f64(),
-        "seconds_per_point_step": pd_seconds / (total.max(1) as f64 * body.len() as f64),
-        "lammps_seconds": 0.0,
-        "coupler_seconds": pd_seconds,
-    });
+    let mut metrics = Metrics {
+        energy_drift: diagnostics::energy_drift(&samples),
+        initial_energy_ev: samples.first().map(EnergySample::total),
+        stable_macro_step: Some(limit),
+        pd_points: Some(body.len()),
+        pd_bonds: Some(body.bonds()),
+        macro_steps: Some(total),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        seconds_per_point_step: Some(pd_seconds / (total.max(1) as f64 * body.len() as f64)),
+        lammps_seconds: 0.0,
+        coupler_seconds: pd_seconds,
+        ..Metrics::default()
+    };
     if dim == 1 {
-        if let Some(c) = diagnostics::wave_speed(scene, &centroid) {
-            metrics["wave_speed"] = json!(c);
-        }
-        if let Some(p) = scene.material.analytic {
-            metrics["wave_speed_analytic"] = json!(chain_wave_speed(p.build().as_ref(), scene.lattice.a0, scene.mass()));
-        }
+        diagnostics::record_wave_speeds(&mut metrics, scene, &centroid);
     }
-    let summary = report::summary("pure_pd", scene, &geometry, json!(lammps_info), metrics);
-    dir.write_json("summary.json", &summary)?;
-    let dir = dir.finish()?;
-    Ok(Outcome { dir, summary })
+    let summary = Summary::new(Mode::PurePd, scene, &geometry, lammps_info, metrics);
+    summary.write(&dir)?;
+    Ok(Outcome::finished(dir.finish()?, summary))
 }

@@ -62,7 +62,7 @@ fn stable(variant: &Scene, region: Region) -> Result<std::result::Result<(bool, 
         Err(e) if e.downcast_ref::<crate::error::InputError>().is_some() => return Err(e),
         Err(e) => return Ok(Err(format!("{e:#}"))),
     };
-    let limit = outcome.summary["metrics"]["stable_macro_step"].as_f64().context("the run's summary has no stable_macro_step")?;
+    let limit = outcome.summary()?.metrics.stable_macro_step.context("the run's summary has no stable_macro_step")?;
     let (_, rows) = read_csv(&outcome.dir.join("energy.csv"))?;
     let (half, c) = (rows.len() / 2, COLUMN[region as usize]);
     let envelope = |r: &[Vec<f64>]| r.iter().map(|row| row[c].abs()).fold(0.0, f64::max);

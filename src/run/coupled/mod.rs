@@ -15,7 +15,6 @@ mod setup;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use serde_json::json;
 
 pub use checks::check_coupled;
 pub use setup::Coupled;
@@ -26,6 +25,7 @@ use crate::initial::initial_state;
 use crate::interrupt::Interrupted;
 use crate::lammps::Tag;
 use crate::md;
+use crate::output::summary::{Metrics, Mode, Mpi, Summary};
 use crate::output::{report, Claim, Reopened, RunDir, RunOptions};
 use crate::run::checkpoint::{self, Checkpoint, Expected, SceneSource, CHECKPOINT_VERSION};
 use crate::run::Outcome;
@@ -75,10 +75,8 @@ pub fn resume(target: &std::path::Path, opts: &RunOptions) -> Result<Outcome> {
     let dir = match reopened? {
         Reopened::Resume(dir) => dir,
         Reopened::Finished(dir) => {
-            let path = dir.join("summary.json");
-            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-            let summary = serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
-            return Ok(Outcome { dir, summary });
+            let summary = Summary::read(&dir)?;
+            return Ok(Outcome::finished(dir, summary));
         }
     };
     let path = dir.path(checkpoint::FILE);
@@ -204,7 +202,7 @@ fn drive(
     let resumed_at = resumed.as_ref().map(|ck| ck.step);
     c.lammps(|lmp| md::user::issue(lmp, scene, &dir, resumed_at))??;
     if opts.setup_only {
-        return Ok(Outcome { dir: std::path::PathBuf::new(), summary: serde_json::Value::Null });
+        return Ok(Outcome::set_up(std::path::PathBuf::new()));
     }
 
     let total = scene.md_steps();
@@ -325,50 +323,47 @@ fn drive(
 
     let e0 = samples.first().map_or(1.0, EnergySample::total);
     let balance = samples.iter().zip(&removed).map(|(s, r)| ((s.total() + r - e0) / e0).abs()).fold(0.0, f64::max);
-    let md_steps = total;
-    let mut metrics = json!({
-        "energy_drift": diagnostics::energy_drift(&samples),
-        "energy_balance": balance,
-        "absorbed_energy": removed.last().copied().unwrap_or(0.0) / e0,
-        // LAMMPS's atom types 1, 2, … (the dumps' `type`): the 2-D seam's atoms carry their lumped masses.
-        "type_masses_g_per_mol": mass_types(&mut c.atom_mass.clone(), scene.mass()).1,
-        "final_energy_fractions": samples.last().map(|s| s.regions.map(|e| e / e0)),
-        "initial_energy_ev": e0,
-        "stable_macro_step": c.stable_step,
-        "momentum_relative": if p_scale > 0.0 { p.iter().map(|c| c * c).sum::<f64>().sqrt() / p_scale } else { 0.0 },
-        "wall_seconds": wall.elapsed().as_secs_f64(),
-        "md_steps": md_steps,
-        "seconds_per_md_step": loop_seconds / md_steps.max(1) as f64,
-        "lammps_seconds": loop_seconds - coupler_seconds,
-        "coupler_seconds": coupler_seconds,
-        "sampling_seconds": sampling_seconds,
-    });
+    let mut metrics = Metrics {
+        energy_drift: diagnostics::energy_drift(&samples),
+        energy_balance: Some(balance),
+        absorbed_energy: Some(removed.last().copied().unwrap_or(0.0) / e0),
+        type_masses_g_per_mol: Some(mass_types(&mut c.atom_mass.clone(), scene.mass()).1),
+        final_energy_fractions: samples.last().map(|s| s.regions.map(|e| e / e0)),
+        initial_energy_ev: Some(e0),
+        stable_macro_step: Some(c.stable_step),
+        momentum_relative: Some(if p_scale > 0.0 { p.iter().map(|c| c * c).sum::<f64>().sqrt() / p_scale } else { 0.0 }),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        md_steps: Some(total),
+        seconds_per_md_step: Some(loop_seconds / total.max(1) as f64),
+        lammps_seconds: loop_seconds - coupler_seconds,
+        coupler_seconds,
+        sampling_seconds: Some(sampling_seconds),
+        ..Metrics::default()
+    };
     diagnostics::record_residuals(&mut metrics, scene, &samples);
     let traffic = c.coupler.traffic();
     if traffic.ranks > 1 {
-        // What crossed between the ranks (coupling::ranks), per call of the callback.
         let per_call = |n: u64| n as f64 / traffic.calls.max(1) as f64;
-        metrics["mpi"] = json!({
-            "ranks": traffic.ranks,
-            "doubles_per_step": per_call(traffic.doubles),
-            "bytes_per_step": 8.0 * per_call(traffic.doubles),
-            "messages_per_step": per_call(traffic.messages),
-            "exchange_seconds_rank0": traffic.seconds,
+        metrics.mpi = Some(Mpi {
+            ranks: traffic.ranks,
+            doubles_per_step: per_call(traffic.doubles),
+            bytes_per_step: 8.0 * per_call(traffic.doubles),
+            messages_per_step: per_call(traffic.messages),
+            exchange_seconds_rank0: traffic.seconds,
         });
     }
     if c.geometry.lattice.dim() == 2 {
         // The model M ran with, default or not, so that a summary says it.
-        metrics["dispersion"] = json!(scene.dispersion());
+        metrics.dispersion = Some(scene.dispersion());
     }
-    let summary = report::summary("coupled", scene, &c.geometry, json!(c.lmp.build_info()), metrics);
+    let summary = Summary::new(Mode::Coupled, scene, &c.geometry, c.lmp.build_info(), metrics);
     // Only rank 0 stepped M: every rank returns its summary, so that what a sweep or the
     // stability map decides from it is decided alike on all ranks.
     let summary = c.lmp.world()?.broadcast_json(summary)?;
-    dir.write_json("summary.json", &summary)?;
+    summary.write(&dir)?;
     // Complete from here: a kill leaves a finished run that `run --resume` puts in place. The
     // checkpoint goes only then.
     dir.mark_complete()?;
     crate::output::remove_if_present(&dir.path(checkpoint::FILE))?;
-    let dir = dir.finish()?;
-    Ok(Outcome { dir, summary })
+    Ok(Outcome::finished(dir.finish()?, summary))
 }
