@@ -13,6 +13,7 @@ pub mod coupling;
 pub mod diagnostics;
 pub mod error;
 pub mod export;
+pub mod files;
 pub mod initial;
 pub mod interrupt;
 #[allow(unsafe_code)]

@@ -238,9 +238,9 @@ pub fn report(measured: &[Measured], out: &Path) -> Result<()> {
     for (md, c) in &rows {
         csv.push_str(&format!("full MD,{},0,{:.6}\ncoupled,{},0,{:.6}\n", md.ranks, 1e3 * md.total(), c.ranks, 1e3 * c.total()));
     }
-    crate::output::write_atomic(&out.join("scaling.csv"), &csv)?;
+    crate::files::write_atomic(&out.join("scaling.csv"), &csv)?;
     let json = json!({ "measured": measured, "projected": rows.iter().map(|(md, c)| json!({"full_md": md, "coupled": c})).collect::<Vec<_>>(), "latency_assumed_s": LATENCY });
-    crate::output::write_atomic(&out.join("scaling.json"), &(serde_json::to_string_pretty(&json)? + "\n"))?;
+    crate::files::write_atomic(&out.join("scaling.json"), &(serde_json::to_string_pretty(&json)? + "\n"))?;
     let log = |n: usize, t: f64| ((n as f64).log2(), (1e3 * t).log10());
     let series = vec![
         Series::new("full MD, measured", measured.iter().filter(|m| m.kind == "full MD").map(|m| log(m.ranks, m.per_step())).collect()),

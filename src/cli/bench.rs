@@ -48,7 +48,7 @@ pub fn pd(scale: f64, json: Option<PathBuf>) -> anyhow::Result<()> {
         println!("  speed-up per point-step over the faster LAMMPS run: {:.2}× (> 1: peribridge is faster)", c.speedup);
     }
     if let Some(path) = json {
-        peribridge::output::write_atomic(&path, &serde_json::to_string_pretty(&cases)?)?;
+        peribridge::files::write_atomic(&path, &serde_json::to_string_pretty(&cases)?)?;
     }
     Ok(())
 }

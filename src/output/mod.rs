@@ -511,7 +511,7 @@ impl RunDir {
     }
 
     fn write_marker(&self) -> Result<()> {
-        write_atomic(&self.tmp.join(MARKER), &(serde_json::to_string_pretty(&self.marker)? + "\n"))
+        crate::files::write_atomic(&self.tmp.join(MARKER), &(serde_json::to_string_pretty(&self.marker)? + "\n"))
     }
 
     /// Reopens the partial directory of an interrupted run of `target` under its lock: a
@@ -665,38 +665,6 @@ pub fn remove_if_present(path: &Path) -> Result<()> {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e).with_context(|| format!("removing {}", path.display())),
         _ => Ok(()),
     }
-}
-
-/// Replaces `path` by `text` through a temporary file and a rename, so a reader never sees a
-/// torn file. On failure (a full disk) the temporary file is removed again.
-pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
-    written_into_place(path, |tmp| {
-        std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(tmp)
-            .and_then(|mut f| std::io::Write::write_all(&mut f, text.as_bytes()))
-            .with_context(|| format!("writing {}", tmp.display()))
-    })
-}
-
-/// `path` written by `write` under a name of its own beside it, then renamed into place: a
-/// link at `path` is replaced, never written through, and a reader never sees half a file.
-pub fn written_into_place(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    // Unique per process and call: threads of one process may write the same file.
-    static COUNT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let name = path.file_name().map_or("file".into(), |n| n.to_string_lossy().into_owned());
-    // Ending in the name, so that its extension says the format (a PNG encoder reads it).
-    let tmp = path.with_file_name(format!(".tmp-{}-{n}-{name}", std::process::id()));
-    if std::fs::symlink_metadata(&tmp).is_ok() {
-        std::fs::remove_file(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
-    }
-    let written = write(&tmp).and_then(|()| std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display())));
-    if written.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    written
 }
 
 /// Reads a CSV written by [`RunDir::write_csv`]: its header and rows.

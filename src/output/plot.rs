@@ -347,32 +347,32 @@ fn draw_field_maps(path: &Path, title: &str, maps: &[FieldMap], cell: f64, frame
 /// Draws `series` into a 1200×600 PNG at `path`: each curve in its colour, dash pattern and
 /// marker, the legend in a panel of its own right of the chart (never over the data); a series
 /// with no finite point is left out of both.
-/// Written beside `path` and renamed into place ([`crate::output::written_into_place`]).
+/// Written beside `path` and renamed into place ([`crate::files::written_into_place`]).
 pub fn line_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<()> {
-    crate::output::written_into_place(path, |tmp| draw_line_plot(tmp, axes, series))
+    crate::files::written_into_place(path, |tmp| draw_line_plot(tmp, axes, series))
 }
 
 /// Draws labelled points into a PNG at `path`: each point numbered by its label's text up to
 /// the first colon, the labels listed in full below the chart; `axes.marks` are vertical lines.
-/// Written beside `path` and renamed into place ([`crate::output::written_into_place`]).
+/// Written beside `path` and renamed into place ([`crate::files::written_into_place`]).
 pub fn scatter_plot(path: &Path, axes: &Axes, points: &[(String, (f64, f64))]) -> Result<()> {
-    crate::output::written_into_place(path, |tmp| draw_scatter_plot(tmp, axes, points))
+    crate::files::written_into_place(path, |tmp| draw_scatter_plot(tmp, axes, points))
 }
 
 /// Draws `panels` on a grid of `columns` (each 800×560) into a PNG at `path`; `axes.marks` are
 /// vertical lines.
-/// Written beside `path` and renamed into place ([`crate::output::written_into_place`]).
+/// Written beside `path` and renamed into place ([`crate::files::written_into_place`]).
 pub fn panels(path: &Path, panels: &[Panel], columns: usize) -> Result<()> {
-    crate::output::written_into_place(path, |tmp| draw_panels(tmp, panels, columns))
+    crate::files::written_into_place(path, |tmp| draw_panels(tmp, panels, columns))
 }
 
 /// Draws `maps` side by side into a PNG at `path`, each point a square of side `cell` (Å),
 /// coloured on one scale from 0 to the largest value of the maps (so they compare at a glance;
 /// a map with `own_scale` on its own), each panel with its colour bar below it, and `frames`
 /// (rectangles x0, y0, x1, y1: the region boundaries) drawn over each.
-/// Written beside `path` and renamed into place ([`crate::output::written_into_place`]).
+/// Written beside `path` and renamed into place ([`crate::files::written_into_place`]).
 pub fn field_maps(path: &Path, title: &str, maps: &[FieldMap], cell: f64, frames: &[[f64; 4]]) -> Result<()> {
-    crate::output::written_into_place(path, |tmp| draw_field_maps(tmp, title, maps, cell, frames))
+    crate::files::written_into_place(path, |tmp| draw_field_maps(tmp, title, maps, cell, frames))
 }
 
 #[cfg(test)]

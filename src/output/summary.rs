@@ -290,7 +290,7 @@ impl Summary {
 
     /// Replaces the `summary.json` of the finished run `dir` by this one (atomically).
     pub fn rewrite(&self, dir: &Path) -> Result<()> {
-        super::write_atomic(&dir.join(FILE), &self.to_json()?)
+        crate::files::write_atomic(&dir.join(FILE), &self.to_json()?)
     }
 
     /// The summary of the run directory `dir`; a directory without a readable one is bad input

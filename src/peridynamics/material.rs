@@ -283,4 +283,58 @@ mod tests {
         assert!((cb.modulus_xx() - e).abs() < 1e-12 * e);
         assert_eq!(cb.stress(&ZERO)[0][0], 0.0, "the chain at r0 is stress free");
     }
+    /// The fitted Cauchy–Born table (`material::table`) against this analytic material.
+    #[test]
+    fn the_fit_reproduces_the_analytic_material() {
+        use crate::lattice::{Lattice, LatticeKind};
+        let lat = Lattice::new(LatticeKind::Fcc, 2.878);
+        let cb = CauchyBorn::new(Box::new(crate::material::Morse { d: 0.0965, a: 2.71, r0: 2.878, cutoff: 3.4536 }), &lat);
+        // A quartic in E over ±1 %: the held-out stress error is ~1.4e-3 in 3-D (and ~1e-9 over
+        // ±1e-4: the truncation error, ~(a Δr)⁴ for Morse's stiff a = 2.71 Å⁻¹, not the solver).
+        let fit = crate::material::table::FittedMaterial::fit(3, 0.01, |f| {
+            let h: M3 = std::array::from_fn(|i| std::array::from_fn(|j| f[i][j] - if i == j { 1.0 } else { 0.0 }));
+            Ok((cb.energy(&h), cb.stress(&h)))
+        })
+        .unwrap();
+        eprintln!("held-out stress error {:.2e}", fit.stress_error);
+        assert!(fit.stress_error < 3e-3);
+    }
+
+    #[test]
+    fn the_stress_is_the_derivative_of_the_energy() {
+        // P = ∂W/∂F of the fitted material, from the hot path's dense cubic, against central
+        // differences of W in 1-, 2- and 3-D at a strain inside the range. Step 1e-7 of F: the
+        // truncation, W''' h^2 / 6, was measured to scale as h^2 (1.8e-8 of P at 1e-6, so
+        // 1.8e-10 at 1e-7), and round-off is eps W / h, about 5e-12 of P.
+        use crate::lattice::{Lattice, LatticeKind};
+        for (kind, dim) in [(LatticeKind::Chain, 1), (LatticeKind::Triangular, 2), (LatticeKind::Fcc, 3)] {
+            let lat = Lattice::new(kind, 2.878);
+            let morse = crate::material::Morse { d: 0.0965, a: 2.71, r0: 2.878, cutoff: 3.4536 };
+            let cb = CauchyBorn::new(Box::new(morse), &lat);
+            let fit = crate::material::table::FittedMaterial::fit(dim, 0.01, |f| {
+                let h: M3 = std::array::from_fn(|i| std::array::from_fn(|j| f[i][j] - if i == j { 1.0 } else { 0.0 }));
+                Ok((cb.energy(&h), cb.stress(&h)))
+            })
+            .unwrap();
+            let mut h = ZERO;
+            for i in 0..dim {
+                for j in 0..dim {
+                    h[i][j] = 0.002 * (1.0 + (3 * i + j) as f64) / 9.0 * if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+                }
+            }
+            let p = fit.stress(&h);
+            let scale = (0..dim).map(|i| p[i][i].abs()).fold(0.0, f64::max);
+            for i in 0..dim {
+                for j in 0..dim {
+                    let step = 1e-7;
+                    let (mut hp, mut hm) = (h, h);
+                    hp[i][j] += step;
+                    hm[i][j] -= step;
+                    let fd = (fit.energy(&hp) - fit.energy(&hm)) / (2.0 * step);
+                    assert!((fd - p[i][j]).abs() <= 1e-8 * scale, "{kind:?} P[{i}][{j}] = {:e}, ∂W/∂F = {fd:e}", p[i][j]);
+                }
+            }
+            assert!(!fit.take_out_of_range());
+        }
+    }
 }

@@ -139,7 +139,7 @@ impl Checkpoint {
     }
 
     pub fn write(&self, dir: &Path) -> anyhow::Result<()> {
-        crate::output::write_atomic(&dir.join(FILE), &self.sealed()?.0)
+        crate::files::write_atomic(&dir.join(FILE), &self.sealed()?.0)
     }
 
     /// Reads the checkpoint in `dir` (the partial directory of `target`), with its scene

@@ -7,8 +7,8 @@ use std::path::Path;
 use anyhow::{Context, Result};
 
 use super::Row;
+use crate::files::write_atomic;
 use crate::output::plot::{panels, Axes, Panel, Series, BLACK_INDEX};
-use crate::output::write_atomic;
 
 /// The CSV's columns: units are in `unit` (per row: ps, 1/ps or strain) and in `strain`'s name.
 pub const HEADER: &str = "method,quantity,strain (held; 1),unit,measured,theory,ratio (measured/theory),diagnosis";
