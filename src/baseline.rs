@@ -7,12 +7,13 @@ use std::time::Instant;
 
 use anyhow::Result;
 
-use crate::diagnostics::{self, EnergySample};
+use crate::diagnostics;
 use crate::error::InputError;
 use crate::initial::checked_initial_state;
 use crate::lammps::{Lammps, Tag};
 use crate::md::{self, KE_COMPUTE, PE_COMPUTE};
 use crate::output::report;
+use crate::output::report::EnergySample;
 use crate::output::summary::{Metrics, Mode, Summary};
 use crate::output::{Claim, RunDir};
 use crate::scene::{Geometry, Region, Scene};

@@ -1,38 +1,12 @@
 //! Diagnostics of a run: region energies (half-bond split, relative to the perfect lattice),
 //! coarse-grained displacements on the PD cells, and the wave speed (docs/design.md section 4).
 
-use serde::Serialize;
-
 use crate::initial::chain_wave_speed;
+use crate::output::report::EnergySample;
 use crate::output::summary::{ByTime, Metrics, Residuals};
 use crate::scene::{Geometry, InitialCondition, Region, Scene};
 
 pub use crate::scene::MAX_DISPLACEMENT;
-
-/// Energies (eV, kinetic + potential above the perfect lattice) of A, T and M at one time, and
-/// A's kinetic energy alone.
-#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize)]
-pub struct EnergySample {
-    pub t: f64,
-    pub regions: [f64; 3],
-    /// KE_A (eV): the gauge of what is left in A that is quadratic in the motion. A per-atom
-    /// potential energy is not: a many-body (EAM) or longer-range potential's pe/atom has terms
-    /// linear in the displacements (φ′ ≠ 0 at the neighbour shells) that cancel over the whole
-    /// body only, so E_A of a region can be negative. NaN in samples of checkpoints that
-    /// predate it.
-    #[serde(default = "not_recorded")]
-    pub kinetic_atomistic: f64,
-}
-
-fn not_recorded() -> f64 {
-    f64::NAN
-}
-
-impl EnergySample {
-    pub fn total(&self) -> f64 {
-        self.regions.iter().sum()
-    }
-}
 
 /// Stops a run whose atoms are not finite or have moved beyond physical bounds: `x`, `v` are
 /// LAMMPS's arrays (by id) of the atoms at `sites`.

@@ -5,8 +5,32 @@ use anyhow::Result;
 
 use super::plot::{line_plot, Axes, Series};
 use super::RunDir;
-use crate::diagnostics::EnergySample;
 use crate::scene::Geometry;
+
+/// Energies (eV, kinetic + potential above the perfect lattice) of A, T and M at one time, and
+/// A's kinetic energy alone.
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
+pub struct EnergySample {
+    pub t: f64,
+    pub regions: [f64; 3],
+    /// KE_A (eV): the gauge of what is left in A that is quadratic in the motion. A per-atom
+    /// potential energy is not: a many-body (EAM) or longer-range potential's pe/atom has terms
+    /// linear in the displacements (φ′ ≠ 0 at the neighbour shells) that cancel over the whole
+    /// body only, so E_A of a region can be negative. NaN in samples of checkpoints that
+    /// predate it.
+    #[serde(default = "not_recorded")]
+    pub kinetic_atomistic: f64,
+}
+
+fn not_recorded() -> f64 {
+    f64::NAN
+}
+
+impl EnergySample {
+    pub fn total(&self) -> f64 {
+        self.regions.iter().sum()
+    }
+}
 
 /// `energy.csv` and `energy.png`: the region energies against time, their total, and with an
 /// absorber the energy it has taken out (`absorbed`, cumulative at each sample: then the CSV

@@ -17,8 +17,8 @@ use serde::{Deserialize, Serialize};
 use crate::coupling::handles::CellId;
 use crate::coupling::macro_side::MacroState;
 use crate::coupling::zone::ZoneState;
-use crate::diagnostics::EnergySample;
 use crate::error::InputError;
+use crate::output::report::EnergySample;
 use crate::scene::Scene;
 
 /// The checkpoint format this build reads. 3: the scene file's path and hash (`source`).

@@ -7,11 +7,12 @@ use anyhow::{Context, Result};
 
 use super::macro_body::macro_body;
 use super::{check_stable_step, Outcome};
-use crate::diagnostics::{self, EnergySample, MAX_DISPLACEMENT};
+use crate::diagnostics::{self, MAX_DISPLACEMENT};
 use crate::error::InputError;
 use crate::initial::checked_initial_state;
 use crate::lammps::Lammps;
 use crate::material::check::check_against_lammps;
+use crate::output::report::EnergySample;
 use crate::output::summary::{Metrics, Mode, Summary};
 use crate::output::{report, Claim, RunDir, RunOptions};
 use crate::peridynamics::{guard, verlet_step};

@@ -19,13 +19,14 @@ use anyhow::{Context, Result};
 pub use checks::check_coupled;
 pub use setup::Coupled;
 
-use crate::diagnostics::{self, EnergySample};
+use crate::diagnostics;
 use crate::error::InputError;
 use crate::initial::initial_state;
 use crate::interrupt::Interrupted;
 use crate::lammps::Tag;
 use crate::lattice::Dimension;
 use crate::md;
+use crate::output::report::EnergySample;
 use crate::output::summary::{Metrics, Mode, Mpi, Summary};
 use crate::output::{report, Claim, Reopened, RunDir, RunOptions};
 use crate::run::checkpoint::{self, Checkpoint, Expected, SceneSource, CHECKPOINT_VERSION};
