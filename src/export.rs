@@ -30,12 +30,7 @@ pub fn default_out(scene: &Scene) -> PathBuf {
 /// only with `force`; returns the directory.
 pub fn export(scene: &Scene, target: Option<PathBuf>, force: bool) -> Result<PathBuf> {
     scene.check_runnable().map_err(crate::error::InputError::from)?;
-    scene
-        .check_one_species(
-            "export",
-            "its data file and initial condition are written for one atom type on the chain and the triangular lattice",
-        )
-        .map_err(crate::error::InputError::from)?;
+    scene.check_one_species("export", "its data file is written for one atom type").map_err(crate::error::InputError::from)?;
     if scene.layout() == crate::scene::Layout::Strip {
         return Err(crate::error::InputError(
             "scene: `regions.layout`: \"strip\" is not exported yet (its periodic box and packet along the strip's normal are written by `peribridge baseline` only)".into(),
@@ -72,22 +67,25 @@ fn data_file(scene: &Scene, g: &Geometry) -> String {
     s
 }
 
-/// The reference positions as the script keeps them (`fix perfect`).
+/// The reference positions as the script keeps them (`fix perfect`; z in 3-D only).
 const X: &str = "f_perfect[2]";
 const Y: &str = "f_perfect[3]";
+const Z: &str = "f_perfect[4]";
 
-/// The atom-style variables `dx`, `dy`, `vx` of the scene's initial condition, functions of
-/// the reference positions, with every constant written in full.
+/// The atom-style variables `dx`, `dy` (`dz` in 3-D), `vx` of the scene's initial condition,
+/// functions of the reference positions, with every constant written in full.
 fn initial_condition(scene: &Scene, g: &Geometry) -> Vec<String> {
     let dim = g.lattice.dim();
     match &scene.initial {
         InitialCondition::GaussianPulse { amplitude, sigma, modulation, wavelength, cutoff, center } => {
             let c = crate::initial::pulse_centre(scene, g, center.as_deref());
             // Products, not ^: in LAMMPS's formulas unary minus binds tighter than ^.
+            let axes = [X, Y, Z];
             let r = if dim == 1 {
                 format!("abs({X}-({:?}))", c[0])
             } else {
-                format!("sqrt(({X}-({:?}))*({X}-({:?}))+({Y}-({:?}))*({Y}-({:?})))", c[0], c[0], c[1], c[1])
+                let squares: Vec<String> = (0..dim).map(|d| format!("({a}-({c:?}))*({a}-({c:?}))", a = axes[d], c = c[d])).collect();
+                format!("sqrt({})", squares.join("+"))
             };
             let mut v = vec![
                 format!("variable r atom {r}"),
@@ -99,8 +97,9 @@ fn initial_condition(scene: &Scene, g: &Geometry) -> Vec<String> {
                 v.extend(["variable dx atom v_mag".to_string(), "variable dy atom 0".into()]);
             } else {
                 // Radial: u = |u| r̂, and 0 at the centre itself.
-                v.push(format!("variable dx atom v_mag*({X}-({:?}))/(v_r+(v_r==0))", c[0]));
-                v.push(format!("variable dy atom v_mag*({Y}-({:?}))/(v_r+(v_r==0))", c[1]));
+                for (d, u) in ["dx", "dy", "dz"].iter().enumerate().take(dim) {
+                    v.push(format!("variable {u} atom v_mag*({}-({:?}))/(v_r+(v_r==0))", axes[d], c[d]));
+                }
             }
             v.push("variable vx atom 0".into());
             v
@@ -152,7 +151,7 @@ fn input_script(scene: &Scene, g: &Geometry) -> String {
         "# and energies are".into(),
         "# summed as differences atom by atom, as the baseline's are, since E - E_perfect is".into(),
         "# 1e-8 of E itself and a difference of sums would lose digits to the cancellation.".into(),
-        format!("fix perfect all store/state 0 c_{} x y", md::PE_COMPUTE),
+        format!("fix perfect all store/state 0 c_{} {}", md::PE_COMPUTE, ["x y", "x y", "x y z"][dim - 1]),
         "run 0 post no".into(),
         format!("variable e_atom atom c_{}-f_perfect[1]+c_{}", md::PE_COMPUTE, md::KE_COMPUTE),
         "compute e_total all reduce sum v_e_atom".into(),
@@ -160,7 +159,7 @@ fn input_script(scene: &Scene, g: &Geometry) -> String {
         "# The initial condition (peribridge's src/initial.rs).".into(),
     ]);
     lines.extend(initial_condition(scene, g));
-    let moved = if dim == 1 { "v_dx 0 0" } else { "v_dx v_dy 0" };
+    let moved = ["v_dx 0 0", "v_dx v_dy 0", "v_dx v_dy v_dz"][dim - 1];
     lines.extend([
         format!("displace_atoms all move {moved} units box"),
         "velocity all set v_vx NULL NULL units box".into(),

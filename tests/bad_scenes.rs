@@ -36,6 +36,8 @@ fn shipped_configs_load() {
         "configs/wave1d-eam.toml",
         "configs/material-si-diamond.toml",
         "configs/ni3al-l12.toml",
+        "configs/material-fe-bcc.toml",
+        "configs/material-coal-b2.toml",
         "configs/wavepacket1d.toml",
         "configs/wavepacket1d-paperfilter.toml",
         "configs/wave2d.toml",
@@ -69,6 +71,8 @@ fn shipped_configs_load() {
                 assert_eq!(g.region_counts()[1], 180 * 180 - 150 * 150);
                 assert_eq!(g.cells, [160, 160, 1]);
             }
+            // 12 × 12 × 12 primitive bcc cells (tests/crystals.rs reads the block back from LAMMPS).
+            "fe-bcc" | "coal-b2" => assert_eq!((g.sites.len(), g.region_counts()[0]), (1728, 64)),
             // The PD body alone fills wave1d's 1250-atom chain.
             "wave1d-pure" => assert_eq!(g.region_counts(), [0, 0, 1250]),
             _ => {}

@@ -4,78 +4,28 @@
 //! (not by peribridge); its baseline's types, elements and masses read back from LAMMPS's own
 //! dump and log; and the scenes and commands that must refuse a type map they cannot honour.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 use std::process::Command;
 
+use common::{dump_frame, lmp, potential, LammpsCrystal};
 use peribridge::material::lammps_cell::LammpsCell;
 use peribridge::material::table::report;
 use peribridge::scene::Scene;
 
 const BIN: &str = env!("CARGO_BIN_EXE_peribridge");
-const LMP: &str = env!("PERIBRIDGE_LAMMPS_LMP");
 const SCENE: &str = "configs/ni3al-l12.toml";
-/// LAMMPS `metal`: bar per eV/Å³ (its `nktv2p`) and GPa per bar.
-const NKTV2P: f64 = 1.602_176_5e6;
-const GPA_PER_BAR: f64 = 1e-4;
 
-fn potential(file: &str) -> PathBuf {
-    let dir = std::env::var_os("LAMMPS_POTENTIALS").map(PathBuf::from).unwrap_or_else(|| env!("PERIBRIDGE_LAMMPS_POTENTIALS").into());
-    dir.join(file)
-}
-
-/// Runs `script` in the wheel's `lmp` and returns its `print`ed lines that start with `KEY`,
-/// as (KEY, numbers).
-fn lmp(script: &str) -> Vec<(String, Vec<f64>)> {
-    assert!(!LMP.is_empty(), "no lmp executable next to the LAMMPS library");
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("in.test"), script).unwrap();
-    let out = Command::new(LMP).args(["-in", "in.test", "-log", "none", "-echo", "none"]).current_dir(dir.path()).output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "lmp failed:\n{text}");
-    text.lines()
-        .filter(|l| l.starts_with("KEY "))
-        .map(|l| {
-            let mut w = l.split_whitespace().skip(1);
-            (w.next().unwrap().to_string(), w.map(|x| x.parse().unwrap()).collect())
-        })
-        .collect()
-}
-
-/// LAMMPS's own elastic constants C11, C12, C44 (GPa) and energy per atom (eV) of L1₂ Ni₃Al
-/// with cube edge `a`: a periodic 3 × 3 × 3 block of the cubic cell (Al at the corner, Ni at the
-/// face centres), central differences of its pressure tensor at strains ±1e-4 of the box.
-fn lammps_l12_constants(a: f64) -> ([f64; 3], f64) {
-    let e = 1e-4;
-    let pot = potential("NiAlH_jea.eam.alloy");
-    let mut s = format!(
-        "units metal\natom_style atomic\nboundary p p p\n\
-         lattice custom {a:?} a1 1 0 0 a2 0 1 0 a3 0 0 1 basis 0 0 0 basis 0.5 0.5 0 basis 0.5 0 0.5 basis 0 0.5 0.5\n\
-         region b prism 0 3 0 3 0 3 0 0 0\ncreate_box 2 b\n\
-         create_atoms 1 box basis 1 2 basis 2 1 basis 3 1 basis 4 1\n\
-         pair_style eam/alloy\npair_coeff * * {} Ni Al\n\
-         variable L equal {:?}\nthermo_style custom step pe pxx pyy pyz\nrun 0\n\
-         print \"KEY ref $(pe/atoms:%.15e) $(count(all):%.1f)\"\n",
-        pot.display(),
-        3.0 * a
-    );
-    s += "group al type 2\nprint \"KEY al $(count(al):%.1f)\"\n";
-    for (tag, sign) in [("p", 1.0), ("m", -1.0)] {
-        let l = 3.0 * a * (1.0 + sign * e);
-        s += &format!("change_box all x final 0 {l:?} remap units box\nrun 0\nprint \"KEY x{tag} $(pxx:%.15e) $(pyy:%.15e)\"\n");
-        s += "change_box all x final 0 ${L} remap units box\n";
-        s += &format!("change_box all yz final {:?} remap units box\nrun 0\nprint \"KEY s{tag} $(pyz:%.15e)\"\n", sign * e * 3.0 * a);
-        s += "change_box all yz final 0 remap units box\n";
+/// L1₂ Ni₃Al with cube edge `a` as LAMMPS's `lattice custom` makes it: Al (type 2) at the
+/// corner, Ni (type 1) at the face centres.
+fn lammps_l12(a: f64) -> LammpsCrystal<'static> {
+    LammpsCrystal {
+        lattice: format!("lattice custom {a:?} a1 1 0 0 a2 0 1 0 a3 0 0 1 basis 0 0 0 basis 0.5 0.5 0 basis 0.5 0 0.5 basis 0 0.5 0.5"),
+        create_atoms: "create_atoms 1 box basis 1 2 basis 2 1 basis 3 1 basis 4 1",
+        types: 2,
+        potential: vec!["pair_style eam/alloy".into(), format!("pair_coeff * * {} Ni Al", potential("NiAlH_jea.eam.alloy").display())],
     }
-    let rows = lmp(&s);
-    let get = |k: &str| rows.iter().find(|r| r.0 == k).unwrap_or_else(|| panic!("lmp printed no {k}")).1.clone();
-    let (xp, xm, sp, sm) = (get("xp"), get("xm"), get("sp"), get("sm"));
-    // σ = −p; a normal strain e along x gives σxx = C11 e and σyy = C12 e, a shear γ of yz
-    // σyz = C44 γ.
-    let c11 = -(xp[0] - xm[0]) / (2.0 * e) * GPA_PER_BAR;
-    let c12 = -(xp[1] - xm[1]) / (2.0 * e) * GPA_PER_BAR;
-    let c44 = -(sp[0] - sm[0]) / (2.0 * e) * GPA_PER_BAR;
-    assert_eq!(get("al")[0] * 4.0, get("ref")[1], "a quarter of the atoms are Al");
-    ([c11, c12, c44], get("ref")[0])
 }
 
 fn scene() -> Scene {
@@ -87,36 +37,21 @@ fn cube_edge(s: &Scene) -> f64 {
     2f64.sqrt() * s.lattice.a0
 }
 
-/// The table of the ordered cell and LAMMPS's elastic constants of the cubic cell agree to
-/// 0.5 % of each constant (the issue's bound, also docs/material.md's: the quartic's truncation
-/// over the fitted ±1 % is 3.4e-3 of the stress at the range's edge, and far less at E = 0;
-/// measured 0.02–0.07 %). peribridge's own central differences on its triclinic primitive
-/// cell (`material`'s "LAMMPS directly" column) must agree with the cubic cell's to 1e-4: the
-/// same potential and strain step, another cell. The energy per atom of peribridge's typed cell
-/// is that of LAMMPS's L1₂ to 1e-12: the ordering is L1₂ (pure Ni or another pattern would differ
-/// by ~0.1 eV).
+/// The table of the ordered cell and LAMMPS's elastic constants of the cubic cell agree
+/// ([`common::assert_table_matches_lammps`]: 0.5 % of each constant for the table, measured
+/// 0.02–0.07 %; 1e-4 for peribridge's direct differences). The energy per atom of peribridge's
+/// typed cell is that of LAMMPS's L1₂ to 1e-12: the ordering is L1₂ (pure Ni or another pattern
+/// would differ by ~0.1 eV).
 #[test]
 fn ni3al_cauchy_born_table_has_lammps_elastic_constants() {
     let s = scene();
-    let ([c11, c12, c44], e_atom) = lammps_l12_constants(cube_edge(&s));
+    let lammps = common::lammps_cubic_constants(&lammps_l12(cube_edge(&s)), cube_edge(&s));
+    assert_eq!(lammps.counts[1] * 4, lammps.counts.iter().sum::<usize>(), "a quarter of the atoms are Al");
     let r = report(&s.crystal()).unwrap();
-    let gpa = NKTV2P * GPA_PER_BAR;
-    // Voigt 11, 12, 44 of the table and of peribridge's direct differences (cube axes = x, y, z).
-    let pick = |c: &Vec<Vec<f64>>| [c[0][0] * gpa, c[0][1] * gpa, c[3][3] * gpa];
-    let (table, direct) = (pick(&r.table), pick(&r.direct));
-    for (k, name) in ["C11", "C12", "C44"].iter().enumerate() {
-        let lammps = [c11, c12, c44][k];
-        let rel = (table[k] - lammps) / lammps;
-        eprintln!("{name}: table {:.3} GPa, LAMMPS {lammps:.3} GPa ({:+.4} %); peribridge direct {:.4}", table[k], 100.0 * rel, direct[k]);
-        assert!(rel.abs() < 5e-3, "{name}: table {} against LAMMPS {lammps} GPa", table[k]);
-        assert!(((direct[k] - lammps) / lammps).abs() < 1e-4, "{name}: direct {} against LAMMPS {lammps} GPa", direct[k]);
-    }
-    // Cubic symmetry of the fit: the three normal and the three shear constants alike.
-    for (a, b) in [(0, 1), (0, 2), (3, 4), (3, 5)] {
-        assert!((r.table[a][a] - r.table[b][b]).abs() < 5e-3 * r.table[a][a], "{:?}", r.table);
-    }
+    common::assert_table_matches_lammps("Ni3Al", &r, &lammps);
     let mut cell = LammpsCell::new(&s.crystal(), 5.65).unwrap();
     let e_cell = cell.site_energy(&peribridge::tensor::IDENTITY).unwrap();
+    let e_atom = lammps.energy_per_atom;
     eprintln!("energy per atom: peribridge's cell {e_cell:.12} eV, LAMMPS's L1₂ {e_atom:.12} eV");
     assert!((e_cell - e_atom).abs() < 1e-12 * e_atom.abs(), "{e_cell} vs {e_atom}");
     // The lattice constant is LAMMPS's zero-pressure one: no residual stress.
@@ -135,17 +70,6 @@ fn l12_has_no_internal_relaxation() {
         eprintln!("C[{a}][{b}]: relaxed {:.9e}, unrelaxed {:.9e}", relaxed[a][b], unrelaxed[a][b]);
         assert!((relaxed[a][b] - unrelaxed[a][b]).abs() < 1e-6 * unrelaxed[0][0], "C[{a}][{b}]");
     }
-}
-
-/// The rows of the frame at `step` of a LAMMPS `dump custom` file: (columns, rows of words).
-fn dump_frame(path: &Path, step: u64) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let lines: Vec<&str> = text.lines().collect();
-    let start = (0..lines.len()).find(|&i| lines[i] == "ITEM: TIMESTEP" && lines[i + 1].trim() == step.to_string()).unwrap();
-    let n: usize = lines[start + 3].trim().parse().unwrap();
-    let columns = lines[start + 8].strip_prefix("ITEM: ATOMS ").unwrap().split_whitespace().map(String::from).collect();
-    let rows = lines[start + 9..start + 9 + n].iter().map(|l| l.split_whitespace().map(String::from).collect()).collect();
-    (columns, rows)
 }
 
 /// LAMMPS's thermo `KinEng` at `step` from the run directory's `log.lammps`.

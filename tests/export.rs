@@ -71,6 +71,13 @@ fn the_exported_2d_input_run_by_lmp_gives_the_baselines_figures() {
     round_trip("configs/wave2d-small.toml", &[1.0, 2.0]);
 }
 
+/// A 3-D lattice: bcc Fe with its EAM (configs/material-fe-bcc.toml), the free surfaces relaxed
+/// by LAMMPS before the export writes them, the radial pulse along x, y and z.
+#[test]
+fn the_exported_3d_input_run_by_lmp_gives_the_baselines_figures() {
+    round_trip("configs/material-fe-bcc.toml", &[0.25, 0.5]);
+}
+
 /// `lammps_inputs/` holds every runnable shipped scene's export as the command writes it now
 /// (a scene of several atom types and a strip, which `export` refuses, aside: tests/elements.rs;
 /// and the benchmark scenes of `configs/scaling/`, whose 10⁶ atoms would be 45 MB of data).

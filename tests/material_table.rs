@@ -35,7 +35,7 @@ fn scene(kind: &str) -> Scene {
 
 #[test]
 fn lammps_cell_gives_the_analytic_cauchy_born_energy_and_stress() {
-    for kind in ["chain", "triangular", "fcc"] {
+    for kind in ["chain", "triangular", "sc", "bcc", "fcc"] {
         let s = scene(kind);
         let lat = Lattice::new(s.lattice.kind, s.lattice.a0);
         let cb = CauchyBorn::new(s.material.analytic.unwrap().build(), &lat);

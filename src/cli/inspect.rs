@@ -30,7 +30,7 @@ pub fn material(scene: PathBuf) -> anyhow::Result<()> {
         s.material.pair_style,
         s.lattice.kind,
         match (s.lattice.ordering, &s.material.elements) {
-            (Some(o), Some(e)) => format!(" ordered {} ({})", format!("{o:?}").to_lowercase(), e.join(", ")),
+            (Some(o), Some(e)) => format!(" ordered {o} ({})", e.join(", ")),
             _ => String::new(),
         },
         s.lattice.a0,

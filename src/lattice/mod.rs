@@ -1,9 +1,10 @@
 //! Lattices of the scenes: the chain (1-D), the triangular lattice (2-D, the basal plane of hcp)
-//! and fcc (3-D), each a Bravais lattice with nearest-neighbour distance `a0`. Sites are given
-//! by integer coordinates n in the primitive basis: X = Σ_d n_d a_d. Diamond (fcc with a
-//! two-atom motif) is for the Cauchy–Born table only (`peribridge material`): a scene's sites
-//! and PD grids are Bravais. An [`Ordering`] puts several species on the sites of a Bravais
-//! lattice (L1₂ on fcc): the positions stay the lattice's, each site gets an atom type.
+//! and the cubic crystals of LAMMPS's `lattice` command, sc, bcc and fcc (3-D), each a Bravais
+//! lattice with nearest-neighbour distance `a0`. Sites are given by integer coordinates n in the
+//! primitive basis: X = Σ_d n_d a_d. Diamond (fcc with a two-atom motif) is for the Cauchy–Born
+//! table only (`peribridge material`): a scene's sites and PD grids are Bravais. An [`Ordering`]
+//! puts several species on the sites of a Bravais lattice (L1₂ on fcc, B2 on bcc): the positions
+//! stay the lattice's, each site gets an atom type.
 
 use serde::{Deserialize, Serialize};
 
@@ -13,6 +14,11 @@ use serde::{Deserialize, Serialize};
 pub enum LatticeKind {
     Chain,
     Triangular,
+    /// Simple cubic: a0 is the cube edge.
+    Sc,
+    /// Body-centred cubic (Fe, W, Mo): a0 = √3/2 of the cube edge.
+    Bcc,
+    /// Face-centred cubic (Al, Cu, Ni): a0 = 1/√2 of the cube edge.
     Fcc,
     /// Diamond cubic (Si, C, Ge): fcc with a motif of two atoms, a0 = √3/4 of the cube edge.
     Diamond,
@@ -24,6 +30,8 @@ impl std::fmt::Display for LatticeKind {
         f.write_str(match self {
             LatticeKind::Chain => "chain",
             LatticeKind::Triangular => "triangular",
+            LatticeKind::Sc => "sc",
+            LatticeKind::Bcc => "bcc",
             LatticeKind::Fcc => "fcc",
             LatticeKind::Diamond => "diamond",
         })
@@ -31,16 +39,32 @@ impl std::fmt::Display for LatticeKind {
 }
 
 impl LatticeKind {
+    /// Every kind, in the order messages list them.
+    pub const ALL: [LatticeKind; 6] =
+        [LatticeKind::Chain, LatticeKind::Triangular, LatticeKind::Sc, LatticeKind::Bcc, LatticeKind::Fcc, LatticeKind::Diamond];
+
     /// Whether every site is a lattice point (no motif, so no internal relaxation).
     pub fn is_bravais(self) -> bool {
         self != LatticeKind::Diamond
     }
 
-    /// LAMMPS's `lattice` scale over the nearest-neighbour distance: the cube edge of fcc (√2)
-    /// and diamond (4/√3); the spacing itself for the chain and the triangular lattice (`hex`).
+    /// The Bravais kinds, for messages: `chain, triangular, sc, bcc, fcc`.
+    pub fn bravais_names() -> String {
+        Self::ALL.iter().filter(|k| k.is_bravais()).map(ToString::to_string).collect::<Vec<_>>().join(", ")
+    }
+
+    /// Whether LAMMPS's `lattice` scale of the kind is the edge of its conventional cube.
+    pub fn is_cubic(self) -> bool {
+        !matches!(self, LatticeKind::Chain | LatticeKind::Triangular)
+    }
+
+    /// LAMMPS's `lattice` scale over the nearest-neighbour distance: the cube edge of sc (1),
+    /// bcc (2/√3), fcc (√2) and diamond (4/√3); the spacing itself for the chain and the
+    /// triangular lattice (`hex`).
     pub fn constant_per_a0(self) -> f64 {
         match self {
-            LatticeKind::Chain | LatticeKind::Triangular => 1.0,
+            LatticeKind::Chain | LatticeKind::Triangular | LatticeKind::Sc => 1.0,
+            LatticeKind::Bcc => 2.0 / 3f64.sqrt(),
             LatticeKind::Fcc => std::f64::consts::SQRT_2,
             LatticeKind::Diamond => 4.0 / 3f64.sqrt(),
         }
@@ -52,27 +76,56 @@ impl LatticeKind {
     }
 }
 
-/// How the species of an ordered alloy sit on a lattice's sites (`lattice.ordering`).
+/// How the species of an ordered alloy sit on a lattice's sites (`lattice.ordering`). The site
+/// at the origin is a cube corner; the atom types are those of `pair_coeff`'s element list, in
+/// order (`Co Al`: type 1 Co, type 2 Al).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Ordering {
     /// L1₂ (Cu₃Au, Ni₃Al) on fcc: type 1, the majority, on the cube's face centres, and type 2
     /// on its corners (every cube coordinate an even multiple of half the cube edge).
     L12,
+    /// B2 (CsCl: CoAl, NiAl, FeAl) on bcc: type 1 on the cube's corners (the site at the
+    /// origin among them), type 2 on its body centres. LAMMPS's `lattice bcc` with
+    /// `create_atoms 1 box basis 2 2` builds the same.
+    B2,
+}
+
+/// The scene's own word for the ordering (`ordering = "b2"`), for messages.
+impl std::fmt::Display for Ordering {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Ordering::L12 => "l12",
+            Ordering::B2 => "b2",
+        })
+    }
 }
 
 impl Ordering {
+    /// Every ordering, in the order messages list them.
+    pub const ALL: [Ordering; 2] = [Ordering::L12, Ordering::B2];
+
     /// The lattice the ordering is defined on.
     pub fn lattice(self) -> LatticeKind {
         match self {
             Ordering::L12 => LatticeKind::Fcc,
+            Ordering::B2 => LatticeKind::Bcc,
         }
+    }
+
+    /// Where its species sit, in words: `fcc: type 1 on the cube's face centres, …`.
+    pub fn placement(self) -> String {
+        let sites = match self {
+            Ordering::L12 => "type 1 on the cube's face centres, type 2 on its corners",
+            Ordering::B2 => "type 1 on the cube's corners, type 2 on its body centres",
+        };
+        format!("{}: {sites}", self.lattice())
     }
 
     /// How many species (atom types) it places.
     pub fn species(self) -> usize {
         match self {
-            Ordering::L12 => 2,
+            Ordering::L12 | Ordering::B2 => 2,
         }
     }
 
@@ -80,19 +133,21 @@ impl Ordering {
     pub fn fractions(self) -> Vec<f64> {
         match self {
             Ordering::L12 => vec![0.75, 0.25],
+            Ordering::B2 => vec![0.5, 0.5],
         }
     }
 
     /// Period of the pattern along every primitive axis, in primitive vectors.
     pub fn period(self) -> i64 {
         match self {
-            Ordering::L12 => 2,
+            Ordering::L12 | Ordering::B2 => 2,
         }
     }
 
     /// The atom type (1-based) of the site with primitive coordinates `n`. On fcc the cube
     /// coordinates in half cube edges are (n₂ + n₃, n₁ + n₃, n₁ + n₂): all even, a corner,
-    /// exactly when n₁, n₂ and n₃ have one parity.
+    /// exactly when n₁, n₂ and n₃ have one parity. On bcc they are (−n₁ + n₂ + n₃,
+    /// n₁ − n₂ + n₃, n₁ + n₂ − n₃), each of the parity of n₁ + n₂ + n₃: a corner when it is even.
     pub fn site_type(self, n: [i64; 3]) -> i32 {
         match self {
             Ordering::L12 => {
@@ -103,6 +158,7 @@ impl Ordering {
                     1
                 }
             }
+            Ordering::B2 => 1 + (n[0] + n[1] + n[2]).rem_euclid(2) as i32,
         }
     }
 }
@@ -123,6 +179,13 @@ impl Lattice {
         let basis = match kind {
             LatticeKind::Chain => [[a0, 0.0, 0.0], [0.0; 3], [0.0; 3]],
             LatticeKind::Triangular => [[a0, 0.0, 0.0], [0.5 * a0, h * a0, 0.0], [0.0; 3]],
+            LatticeKind::Sc => [[a0, 0.0, 0.0], [0.0, a0, 0.0], [0.0, 0.0, a0]],
+            // Primitive bcc vectors (c/2)(−1, 1, 1) and its permutations, c = 2 a0/√3 the cube
+            // edge: |a_d| = a0, each a nearest-neighbour bond.
+            LatticeKind::Bcc => {
+                let b = a0 / 3f64.sqrt();
+                [[-b, b, b], [b, -b, b], [b, b, -b]]
+            }
             // Primitive fcc vectors with |a_d| = a0 (the nearest-neighbour distance).
             LatticeKind::Fcc => [[0.0, s * a0, s * a0], [s * a0, 0.0, s * a0], [s * a0, s * a0, 0.0]],
             // The fcc vectors of the cube edge 4 a0/√3: |a_d| = (4/√6) a0.
@@ -153,7 +216,7 @@ impl Lattice {
         match self.kind {
             LatticeKind::Chain => 1,
             LatticeKind::Triangular => 2,
-            LatticeKind::Fcc | LatticeKind::Diamond => 3,
+            LatticeKind::Sc | LatticeKind::Bcc | LatticeKind::Fcc | LatticeKind::Diamond => 3,
         }
     }
 
@@ -277,6 +340,39 @@ mod tests {
         // Second shell of fcc at √2 a0 (6 sites), of the triangular lattice at √3 a0 (6).
         assert_eq!(Lattice::new(LatticeKind::Fcc, 2.0).bonds(3.0).len(), 18);
         assert_eq!(Lattice::new(LatticeKind::Triangular, 2.0).bonds(3.6).len(), 12);
+        // sc: 6 at a0, 12 at √2 a0. bcc: 8 at a0, 6 at the cube edge 2a0/√3, 12 at √2 of it
+        // (1.633 a0), 24 at √11/2 of it (1.915 a0).
+        let (sc, bcc) = (Lattice::new(LatticeKind::Sc, 2.0), Lattice::new(LatticeKind::Bcc, 2.0));
+        assert_eq!([2.1, 3.0].map(|c| sc.bonds(c).len()), [6, 18]);
+        assert_eq!([2.1, 2.5, 3.5, 3.9].map(|c| bcc.bonds(c).len()), [8, 14, 26, 50]);
+    }
+
+    #[test]
+    fn b2_puts_type_2_on_the_body_centres() {
+        // Half the sites of a period are type 2, exactly those off the cube-corner grid (cube
+        // edge 2 a0/√3), and every nearest neighbour of a site is of the other type.
+        let lat = Lattice::new(LatticeKind::Bcc, 1.0);
+        let edge = 2.0 / 3f64.sqrt();
+        let mut count = [0; 2];
+        for i in -2..2 {
+            for j in -2..2 {
+                for k in -2..2 {
+                    let t = Ordering::B2.site_type([i, j, k]);
+                    count[t as usize - 1] += 1;
+                    let x = lat.position([i, j, k]);
+                    let corner = x.iter().all(|c| ((c / edge).round() - c / edge).abs() < 1e-9);
+                    assert_eq!(corner, t == 1, "{:?}", [i, j, k]);
+                    for d in 0..3 {
+                        let mut n = [i, j, k];
+                        n[d] += 1;
+                        assert_ne!(Ordering::B2.site_type(n), t, "the bond along a_{d} from {:?}", [i, j, k]);
+                    }
+                }
+            }
+        }
+        assert_eq!(count, [32, 32]);
+        assert_eq!(Ordering::B2.fractions().iter().sum::<f64>(), 1.0);
+        assert_eq!(Ordering::ALL.map(|o| o.to_string()), ["l12", "b2"]);
     }
 
     #[test]
@@ -308,6 +404,12 @@ mod tests {
         // fcc: cubic constant √2 a0, 4 sites per cube.
         let cube = (2f64.sqrt() * a).powi(3);
         assert!((Lattice::new(LatticeKind::Fcc, a).site_volume() - cube / 4.0).abs() < 1e-12);
+        // Atoms per cube of LAMMPS's scale (the cube edge): sc 1, bcc 2, fcc 4, diamond 8.
+        for (kind, atoms) in [(LatticeKind::Sc, 1.0), (LatticeKind::Bcc, 2.0), (LatticeKind::Fcc, 4.0), (LatticeKind::Diamond, 8.0)] {
+            assert!(kind.is_cubic());
+            let per_cube = kind.lammps_constant(a).powi(3) / Lattice::new(kind, a).site_volume();
+            assert!((per_cube - atoms).abs() < 1e-12, "{kind}: {per_cube}");
+        }
         // Diamond: cube edge 4 a0/√3, 8 atoms per cube; the motif's two atoms are a0 apart.
         let d = Lattice::new(LatticeKind::Diamond, a);
         assert!((d.site_volume() - (4.0 * a / 3f64.sqrt()).powi(3) / 8.0).abs() < 1e-12);

@@ -563,12 +563,19 @@ pub struct Report {
     pub from_cache: bool,
 }
 
+/// The strain step of [`report`]'s direct elastic constants, the derivative at E = 0. A
+/// tabulated EAM's stiffness varies on the strain scale of its knots, so a wider step truncates
+/// it: CoAl.eam.alloy's C11 is 267.30 GPa at ±1e-4 and 270.407 at both ±1e-5 and ±1e-6,
+/// Fe_mm.eam.fs's 243.98, 244.286 and 244.305 (tests/crystals.rs). LAMMPS's lookup in such a
+/// table keeps ~1e-12 of the stress scale C, 5e-8 of the stress difference at ±1e-5.
+pub const DIRECT_STEP: f64 = 1e-5;
+
 /// The crystal's Cauchy–Born response from the table and from LAMMPS directly.
 pub fn report(crystal: &super::Crystal) -> anyhow::Result<Report> {
     let (fit, from_cache) = cached(crystal)?;
     let dim = fit.dim;
     let mut cell = LammpsCell::new(crystal, LammpsCell::reach(crystal))?;
-    let direct = direct_elastic_constants(&mut cell, dim, 1e-4)?;
+    let direct = direct_elastic_constants(&mut cell, dim, DIRECT_STEP)?;
     let (_, p0) = cell.evaluate(&crate::tensor::IDENTITY)?;
     let residual_stress = components(dim).iter().map(|&(i, j)| p0[i][j]).collect();
     let equilibrium_a0 = super::equilibrium::equilibrium_stretch(&mut cell, dim)?.map(|l| l * crystal.a0);

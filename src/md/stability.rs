@@ -137,12 +137,21 @@ mod tests {
 
     /// Against the closed forms of nearest-neighbour central springs k = φ''(a0) at φ' = 0:
     /// chain ω_max² = 4k/m (k = π/a0); triangular 6k/m (the M point, where four bonds have
-    /// k·R = π; 4.5k/m at K); fcc 8k/m (longitudinal at X, where eight bonds have k·R = π).
+    /// k·R = π; 4.5k/m at K); fcc 8k/m (longitudinal at X, where eight bonds have k·R = π);
+    /// sc 4k/m (each axis's pair of bonds at k·R = π, as the chain); bcc 16k/(3m) (at H, where
+    /// all eight bonds have k·R = π and Σ R̂R̂ᵀ = 8/3 I).
     #[test]
     fn omega_max_matches_the_nearest_neighbour_closed_forms() {
         let (m, pot) = (26.98, morse());
         let k = pot.d2(2.878) * FTM2V / m;
-        for (kind, factor) in [(LatticeKind::Chain, 4.0), (LatticeKind::Triangular, 6.0), (LatticeKind::Fcc, 8.0)] {
+        let cases = [
+            (LatticeKind::Chain, 4.0),
+            (LatticeKind::Triangular, 6.0),
+            (LatticeKind::Fcc, 8.0),
+            (LatticeKind::Sc, 4.0),
+            (LatticeKind::Bcc, 16.0 / 3.0),
+        ];
+        for (kind, factor) in cases {
             let w = omega_max(&Lattice::new(kind, 2.878), pot.as_ref(), m);
             let exact = (factor * k).sqrt();
             assert!((w / exact - 1.0).abs() < 1e-12, "{kind:?}: {w} against {exact}");

@@ -227,7 +227,7 @@ mod tests {
     /// errors are O(ε²) ≈ 1e-10 relative with ε = 1e-5.
     #[test]
     fn stress_and_tangent_are_derivatives() {
-        for kind in [LatticeKind::Chain, LatticeKind::Triangular, LatticeKind::Fcc] {
+        for kind in [LatticeKind::Chain, LatticeKind::Triangular, LatticeKind::Sc, LatticeKind::Bcc, LatticeKind::Fcc] {
             let lat = Lattice::new(kind, 2.878);
             let cb = CauchyBorn::new(morse(), &lat);
             let dim = lat.dim();
@@ -264,7 +264,7 @@ mod tests {
     /// the x axis (to round-off: the two sum the same terms in a different order).
     #[test]
     fn uniaxial_stress_is_the_xx_entry() {
-        for kind in [LatticeKind::Chain, LatticeKind::Triangular, LatticeKind::Fcc] {
+        for kind in [LatticeKind::Chain, LatticeKind::Triangular, LatticeKind::Sc, LatticeKind::Bcc, LatticeKind::Fcc] {
             let cb = CauchyBorn::new(morse(), &Lattice::new(kind, 2.878));
             for h in [-0.03, -1e-5, 0.0, 2e-4, 0.02, 0.1] {
                 let mut m = ZERO;

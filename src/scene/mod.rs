@@ -273,8 +273,9 @@ impl Default for PeridynamicsSpec {
 }
 
 /// The lattice. A scene gives its spacing as `a0`, the nearest-neighbour distance, or as
-/// `constant`, LAMMPS's own `lattice` scale (the cube edge of fcc and diamond: `lattice fcc
-/// 4.05` is a0 = 4.05/√2 = 2.864 Å); it is kept, and stored, as `a0`.
+/// `constant`, LAMMPS's own `lattice` scale (the cube edge of sc, bcc, fcc and diamond: `lattice
+/// fcc 4.05` is a0 = 4.05/√2 = 2.864 Å, `lattice bcc 2.8553` a0 = 2.8553 × √3/2 = 2.473 Å);
+/// it is kept, and stored, as `a0`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, try_from = "LatticeInput")]
 pub struct LatticeSpec {
@@ -286,8 +287,8 @@ pub struct LatticeSpec {
     /// (EAM, longer-range pairs). Displacements are measured from the relaxed positions.
     #[serde(default)]
     pub relax: bool,
-    /// Several species on the sites (`"l12"` on fcc): which atom type each site holds. The
-    /// types' elements and masses are `material.elements` and `material.masses`.
+    /// Several species on the sites (`"l12"` on fcc, `"b2"` on bcc): which atom type each site
+    /// holds. The types' elements and masses are `material.elements` and `material.masses`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ordering: Option<Ordering>,
     /// The user's own reference structure: a LAMMPS data file (`atom_style atomic`) with one
@@ -364,9 +365,9 @@ impl TryFrom<LatticeInput> for LatticeSpec {
     type Error = String;
     fn try_from(l: LatticeInput) -> Result<Self, String> {
         let constant = match l.kind {
-            LatticeKind::Fcc | LatticeKind::Diamond => "the cube edge, as in LAMMPS's `lattice fcc 4.05`",
-            LatticeKind::Triangular => "the spacing, as in LAMMPS's `lattice hex`",
-            LatticeKind::Chain => "the spacing",
+            k if k.is_cubic() => format!("the cube edge, LAMMPS's scale in `lattice {k}`"),
+            LatticeKind::Triangular => "the spacing, as in LAMMPS's `lattice hex`".into(),
+            _ => "the spacing".into(),
         };
         let a0 = match (l.a0, l.constant) {
             (Some(a0), None) => a0,

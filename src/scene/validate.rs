@@ -185,8 +185,9 @@ impl Scene {
         Err(SceneError::new(
             "lattice.kind",
             format!(
-                "{} has a two-atom motif: MD scenes and PD grids are built on Bravais lattices (chain, triangular, fcc); `peribridge material` takes this lattice",
-                self.lattice.kind
+                "{} has a two-atom motif: MD scenes and PD grids are built on Bravais lattices ({}); `peribridge material` takes this lattice",
+                self.lattice.kind,
+                LatticeKind::bravais_names()
             ),
         ))
     }
@@ -335,7 +336,8 @@ impl Scene {
             return Err(SceneError::new(
                 "material.analytic",
                 format!(
-                    "is for Bravais lattices (chain, triangular, fcc): the analytic Cauchy–Born sum over one site's bonds misses the {} motif's internal relaxation; leave it out and the material is fitted to LAMMPS with the motif relaxed",
+                    "is for Bravais lattices ({}): the analytic Cauchy–Born sum over one site's bonds misses the {} motif's internal relaxation; leave it out and the material is fitted to LAMMPS with the motif relaxed",
+                    LatticeKind::bravais_names(),
                     self.lattice.kind
                 ),
             ));
@@ -415,7 +417,10 @@ impl Scene {
             )),
             None if types > 1 => Err(SceneError::new(
                 "lattice.ordering",
-                format!("is missing: {types} atom types (material.masses) need an ordering to place them on the sites; accepted: \"l12\" (fcc: type 1 on the cube's face centres, type 2 on its corners)"),
+                format!(
+                    "is missing: {types} atom types (material.masses) need an ordering to place them on the sites; accepted: {}",
+                    crate::lattice::Ordering::ALL.map(|o| format!("{} ({})", ordering_name(o), o.placement())).join(", ")
+                ),
             )),
             _ if types > 1 && m.analytic.is_some() => Err(SceneError::new(
                 "material.analytic",
@@ -953,7 +958,7 @@ fn is_element_symbol(e: &str) -> bool {
 }
 
 fn ordering_name(o: crate::lattice::Ordering) -> String {
-    format!("\"{}\"", format!("{o:?}").to_lowercase())
+    format!("\"{o}\"")
 }
 
 /// Whether `pair_style` reads a potential (or table) file named by the third word of `pair_coeff`.
