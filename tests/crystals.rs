@@ -94,19 +94,16 @@ fn sites_and_types_are_those_of_lammps_lattice_and_create_atoms() {
 /// LAMMPS's block to 1e-11 (the same crystal: pure Co or Al, or another pattern, would differ by
 /// ~0.1 eV; LAMMPS's lookup in a table of 10⁴ knots, r/dr ≈ 5000, keeps ~1e-12 of the energy,
 /// and Fe's two cells differ by 1e-12); the scene's constant is the potential's zero-pressure one
-/// (LAMMPS's pressure below 1e-6 bar, the table's residual stress below 1e-8 eV/Å³).
-fn check_bcc_scene(path: &str, file: &str) -> [f64; 3] {
+/// (LAMMPS's pressure below 1e-6 bar, the table's residual stress below 1e-8 eV/Å³). LAMMPS's
+/// potential lines are written here as a LAMMPS user writes them, `pair_coeff * * FILE ELEMENTS`.
+fn check_bcc_scene(path: &str, pair_style: &str, file: &str, elements: &str) {
     let s = Scene::load(Path::new(path)).unwrap();
     let cube = s.lattice.kind.lammps_constant(s.lattice.a0);
-    let elements = s.material.elements.clone().unwrap_or_else(|| vec!["Fe".into()]).join(" ");
     let crystal = LammpsCrystal {
         lattice: format!("lattice bcc {cube:?}"),
         create_atoms: create_atoms(s.lattice.ordering),
         types: s.type_count(),
-        potential: vec![
-            format!("pair_style {}", s.material.pair_style),
-            format!("pair_coeff * * {} {elements}", potential(file).display()),
-        ],
+        potential: vec![format!("pair_style {pair_style}"), format!("pair_coeff * * {} {elements}", potential(file).display())],
     };
     let lammps = lammps_cubic_constants(&crystal, cube);
     let fractions = s.lattice.ordering.map_or(vec![1.0], |o| o.fractions());
@@ -117,13 +114,12 @@ fn check_bcc_scene(path: &str, file: &str) -> [f64; 3] {
     }
     assert!(lammps.pressure.abs() < 1e-6, "{path}: LAMMPS's pressure {} bar at the scene's constant", lammps.pressure);
     let r = report(&s.crystal()).unwrap();
-    let table = common::assert_table_matches_lammps(path, &r, &lammps);
+    common::assert_table_matches_lammps(path, &r, &lammps);
     let e_cell =
         LammpsCell::new(&s.crystal(), LammpsCell::reach(&s.crystal())).unwrap().site_energy(&peribridge::tensor::IDENTITY).unwrap();
     eprintln!("{path}: energy per atom, peribridge's cell {e_cell:.12} eV, LAMMPS's block {:.12} eV", lammps.energy_per_atom);
     assert!((e_cell - lammps.energy_per_atom).abs() < 1e-11 * e_cell.abs(), "{path}: {e_cell} vs {}", lammps.energy_per_atom);
     assert!(r.residual_stress.iter().all(|p| p.abs() < 1e-8), "{path}: {:?}", r.residual_stress);
-    table
 }
 
 /// bcc Fe, Mendelev et al.'s EAM (eam/fs), at the default table range ±1 %: the table within
@@ -132,7 +128,7 @@ fn check_bcc_scene(path: &str, file: &str) -> [f64; 3] {
 /// to ±1e-3).
 #[test]
 fn bcc_iron_table_has_lammps_elastic_constants() {
-    check_bcc_scene(FE, "Fe_mm.eam.fs");
+    check_bcc_scene(FE, "eam/fs", "Fe_mm.eam.fs", "Fe");
 }
 
 /// B2 CoAl, Vailhé & Farkas's EAM (eam/alloy), with the scene's table range ±1e-4: the table
@@ -145,7 +141,7 @@ fn bcc_iron_table_has_lammps_elastic_constants() {
 fn b2_coal_table_has_lammps_elastic_constants() {
     let s = Scene::load(Path::new(COAL)).unwrap();
     assert_eq!((s.lattice.kind, s.lattice.ordering, s.material.table_range), (LatticeKind::Bcc, Some(Ordering::B2), Some(1e-4)));
-    check_bcc_scene(COAL, "CoAl.eam.alloy");
+    check_bcc_scene(COAL, "eam/alloy", "CoAl.eam.alloy", "Co Al");
 }
 
 /// The baselines of both scenes, from LAMMPS's own dump: 1728 atoms, every one on the bcc

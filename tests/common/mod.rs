@@ -147,8 +147,8 @@ pub fn dump_frame(path: &Path, step: u64) -> (Vec<String>, Vec<Vec<String>>) {
 /// primitive cell (its "LAMMPS directly" column, the same step) within 1e-4 of LAMMPS's (the
 /// same potential and step on another cell: S(E) and σ(ε) differ at second order in the
 /// strain, which central differences cancel); and the fit cubic (its three normal and three
-/// shear constants alike to 0.5 %). Returns the table's C11, C12, C44.
-pub fn assert_table_matches_lammps(name: &str, r: &Report, lammps: &CubicConstants) -> [f64; 3] {
+/// shear constants alike to 0.5 %).
+pub fn assert_table_matches_lammps(name: &str, r: &Report, lammps: &CubicConstants) {
     let (table, direct) = report_constants(r);
     let derivative = lammps.derivative();
     for (k, constant) in ["C11", "C12", "C44"].iter().enumerate() {
@@ -169,5 +169,4 @@ pub fn assert_table_matches_lammps(name: &str, r: &Report, lammps: &CubicConstan
     for (a, b) in [(0, 1), (0, 2), (3, 4), (3, 5)] {
         assert!((r.table[a][a] - r.table[b][b]).abs() < 5e-3 * r.table[a][a], "{name}: {:?}", r.table);
     }
-    table
 }
