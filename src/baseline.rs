@@ -66,7 +66,7 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
         }
         let groups = [("atomistic", Region::Atomistic), ("transition", Region::Transition), ("macro", Region::Macro)]
             .map(|(g, r)| has(r).then_some(g));
-        let mut r = md::reduced::Reduced::at_reference(&mut lmp, diagnostics::MAX_DISPLACEMENT * geometry.lattice.a0)?;
+        let mut r = md::reduced::Reduced::at_reference(&mut lmp, geometry.displacement_bound())?;
         r.sum_over(&mut lmp, groups)?;
         Some(r)
     } else {
@@ -77,7 +77,9 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     let x0: Vec<f64> = geometry.sites.iter().zip(&u0).flat_map(|(s, u)| [0, 1, 2].map(|d| s.x[d] + u[d])).collect();
     lmp.scatter_subset("x", 3, &ids, &x0)?;
     lmp.scatter_subset("v", 3, &ids, &v0.concat())?;
-    lmp.command("fix integrate all nve")?;
+    for command in md::load::integration(scene, &geometry) {
+        lmp.command(&command)?;
+    }
     // LAMMPS's own log, with its thermo output, in the run directory.
     lmp.command(&format!("log {}", crate::output::lammps_file_arg(&dir.path("log.lammps"))?))?;
     if let Some(k) = scene.output.dump_every {
@@ -159,7 +161,10 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
     write_outputs(scene, &geometry, &dir, &samples, &profiles)?;
     let times =
         Times { wall: wall.elapsed().as_secs_f64(), lammps: lammps_seconds, sampling: looped.elapsed().as_secs_f64() - lammps_seconds };
-    let summary = summary(scene, &geometry, &lmp, &samples, &centroid, times);
+    let mut summary = summary(scene, &geometry, &lmp, &samples, &centroid, times);
+    if scene.load.is_some() {
+        summary.metrics.atomistic_gradient = diagnostics::atomistic_gradient(&geometry, &all_sites, &lmp.gather("x", 3)?);
+    }
     summary.write(&dir)?;
     Ok(Outcome::finished(dir.finish()?, summary))
 }

@@ -160,11 +160,8 @@ fn input_script(scene: &Scene, g: &Geometry) -> String {
     ]);
     lines.extend(initial_condition(scene, g));
     let moved = ["v_dx 0 0", "v_dx v_dy 0", "v_dx v_dy v_dz"][dim - 1];
-    lines.extend([
-        format!("displace_atoms all move {moved} units box"),
-        "velocity all set v_vx NULL NULL units box".into(),
-        "fix integrate all nve".into(),
-    ]);
+    lines.extend([format!("displace_atoms all move {moved} units box"), "velocity all set v_vx NULL NULL units box".into()]);
+    lines.extend(md::load::integration(scene, g));
     if !scene.lammps.is_empty() {
         // The scene's own commands, as peribridge issues them (their files land here); the
         // group `transition` holds the sites a coupled run gives to T. The thermo columns

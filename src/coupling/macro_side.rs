@@ -14,6 +14,7 @@ use super::interface::Join;
 use super::zone::PointVelocities;
 use crate::diagnostics::MAX_DISPLACEMENT;
 use crate::lammps::CallbackResult;
+use crate::scene::LoadSpec;
 use crate::tensor::V3;
 use crate::units::FTM2V;
 
@@ -29,6 +30,10 @@ pub struct MacroState {
     pub v_now: Vec<V3>,
     pub interface_energy: f64,
     pub lag: u64,
+    /// The work the boundary load's forces have done on M's points (eV, their kinetic energy
+    /// aside; [`MacroSide::load_work`]).
+    #[serde(default)]
+    pub load_work: f64,
 }
 
 /// The PD side of the coupled step.
@@ -59,8 +64,22 @@ pub struct MacroSide {
     eager: Vec<usize>,
     lazy: Vec<usize>,
     lag: u64,
+    /// Points held on a path rather than integrated: the join's (the ghost) and the load's.
+    held: Vec<bool>,
+    /// The displacement prescribed on M's outer points, and the work its forces have done.
+    load: Option<BoundaryLoad>,
+    load_work: f64,
     /// Scratch: the slow accelerations.
     acc: Vec<V3>,
+}
+
+/// A displacement prescribed on M's outer points ([`LoadSpec`]): each point held on its path
+/// u = s(t) H (X − C), its velocity ṡ(t) H (X − C).
+pub struct BoundaryLoad {
+    pub spec: LoadSpec,
+    pub points: Vec<usize>,
+    /// X − C of each point.
+    pub x: Vec<V3>,
 }
 
 impl MacroSide {
@@ -76,6 +95,8 @@ impl MacroSide {
         eager.sort_unstable();
         eager.dedup();
         let lazy = (0..body.len()).filter(|a| !eager.contains(a) && !held.contains(a)).collect();
+        let mut held_mask = vec![false; body.len()];
+        held.iter().for_each(|&a| held_mask[a] = true);
         let n = join.points().len();
         MacroSide {
             body,
@@ -92,8 +113,57 @@ impl MacroSide {
             eager,
             lazy,
             lag: 0,
+            held: held_mask,
+            load: None,
+            load_work: 0.0,
             acc: Vec::new(),
         }
+    }
+
+    /// M's outer points held on the load's path from here on (at rest at t = 0, where s = 0).
+    pub fn with_load(mut self, load: BoundaryLoad) -> Self {
+        for &a in &load.points {
+            self.held[a] = true;
+            self.body.state_mut().1[a] = [0.0; 3];
+            self.v_now[a] = [0.0; 3];
+        }
+        let held = &self.held;
+        self.eager.retain(|&a| !held[a]);
+        self.lazy.retain(|&a| !held[a]);
+        self.load = Some(load);
+        self
+    }
+
+    /// The work the load has done on M (eV): that of its forces, −Σ ∫ f_b · du_b with f_b the
+    /// body's force on a held point (trapezoidal over macro steps), plus the kinetic energy it
+    /// gave the held points; 0 without a load.
+    pub fn load_work(&self) -> f64 {
+        let Some(l) = &self.load else { return 0.0 };
+        let m = self.body.mass();
+        self.load_work
+            + l.points.iter().map(|&a| crate::units::kinetic_energy(m[a], crate::tensor::dot(self.v_now[a], self.v_now[a]))).sum::<f64>()
+    }
+
+    /// The load's points at their place at time `t`, and the work of M's forces on them since
+    /// the last macro step, once `finish` has computed the forces at `t`.
+    fn place_load(&mut self, t: f64, finish: impl FnOnce(&mut Self)) {
+        let Some(l) = self.load.take() else {
+            finish(self);
+            return;
+        };
+        let before: Vec<(V3, V3)> = l.points.iter().map(|&a| (self.body.u()[a], self.body.force()[a])).collect();
+        {
+            let (u, v, _) = self.body.state_mut();
+            for (&a, x) in l.points.iter().zip(&l.x) {
+                (u[a], v[a]) = l.spec.at(t, *x);
+            }
+        }
+        finish(self);
+        for (&a, (u0, f0)) in l.points.iter().zip(&before) {
+            let (u1, f1) = (self.body.u()[a], self.body.force()[a]);
+            self.load_work -= (0..3).map(|k| 0.5 * (f0[k] + f1[k]) * (u1[k] - u0[k])).sum::<f64>();
+        }
+        self.load = Some(l);
     }
 
     pub fn state(&self) -> MacroState {
@@ -107,6 +177,7 @@ impl MacroSide {
             v_now: self.v_now.clone(),
             interface_energy: self.interface_energy,
             lag: self.lag,
+            load_work: self.load_work,
         }
     }
 
@@ -115,6 +186,7 @@ impl MacroSide {
         (*u, *v, *force, self.fast, self.started) = (s.u, s.v, s.force, s.fast, s.started);
         (self.u_now, self.v_now, self.interface_energy) = (s.u_now, s.v_now, s.interface_energy);
         self.lag = s.lag;
+        self.load_work = s.load_work;
     }
 
     /// M's energy at the last macro step (eV): Σ V W + stabilisation + ½ M v², from its
@@ -145,8 +217,15 @@ impl MacroSide {
         }
     }
 
-    /// Whether point `a` is integrated (every point but the join's held ones: the ghost).
+    /// Whether point `a` is integrated (every point but those held: the join's ghost, the
+    /// load's).
     pub fn free(&self, a: usize) -> bool {
+        !self.held[a]
+    }
+
+    /// Whether point `a` is one of M's own (every point but the join's ghost, which stands for
+    /// T's cell).
+    pub fn own(&self, a: usize) -> bool {
         !self.join.held().contains(&a)
     }
 
@@ -182,7 +261,7 @@ impl MacroSide {
         if (step as u64).is_multiple_of(self.per_macro) {
             self.catch_up();
             if self.started {
-                self.body.compute_forces();
+                self.place_load(step as f64 * self.dt, |s| s.body.compute_forces());
                 self.slow_kick(0.5 * dt_m);
                 self.body.guard(step as u64, self.bound)?;
             }

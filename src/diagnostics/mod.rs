@@ -5,6 +5,7 @@ use crate::initial::chain_wave_speed;
 use crate::output::report::EnergySample;
 use crate::output::summary::{ByTime, Metrics, Residuals};
 use crate::scene::{Geometry, InitialCondition, Region, Scene};
+use crate::tensor::V3;
 
 pub use crate::scene::MAX_DISPLACEMENT;
 
@@ -17,10 +18,10 @@ pub fn guard_atoms(step: u64, geometry: &Geometry, sites: &[usize], x: &[f64], v
     }
 }
 
-/// The first atom that is not finite or has moved beyond [`MAX_DISPLACEMENT`] a0, described
+/// The first atom that is not finite or has moved beyond [`Geometry::displacement_bound`], described
 /// by its id, region, reference position, displacement and velocity.
 pub fn runaway_atom(geometry: &Geometry, sites: &[usize], x: &[f64], v: &[f64]) -> Option<String> {
-    let bound = MAX_DISPLACEMENT * geometry.lattice.a0;
+    let bound = geometry.displacement_bound();
     let place = |k: usize| {
         let s = &geometry.sites[sites[k]];
         (s.x, format!("{:?} region, ", s.region))
@@ -148,6 +149,37 @@ pub fn wave_speed(scene: &Scene, centroid: &[(f64, f64)]) -> Option<f64> {
     (window.len() >= 3).then(|| slope(&window))
 }
 
+/// The displacement gradient H that fits `u = ū + H (X − X̄)` best in least squares over the
+/// `points` (reference position X, displacement u), in the first `dim` components: the strain
+/// a loaded region's atoms carry. None for fewer points than make H determinate.
+pub fn displacement_gradient(dim: usize, points: &[(V3, V3)]) -> Option<crate::tensor::M3> {
+    let n = points.len() as f64;
+    let mean = |f: &dyn Fn(&(V3, V3)) -> V3| -> V3 { points.iter().map(f).fold([0.0; 3], |s, v| std::array::from_fn(|d| s[d] + v[d] / n)) };
+    let (xm, um) = (mean(&|p| p.0), mean(&|p| p.1));
+    let (mut c, mut b) = (crate::tensor::ZERO, crate::tensor::ZERO);
+    for (x, u) in points {
+        let dx: V3 = std::array::from_fn(|d| if d < dim { x[d] - xm[d] } else { 0.0 });
+        let du: V3 = std::array::from_fn(|d| if d < dim { u[d] - um[d] } else { 0.0 });
+        crate::tensor::add_outer(&mut c, 1.0, dx, dx);
+        crate::tensor::add_outer(&mut b, 1.0, du, dx);
+    }
+    let ci = crate::tensor::inverse(&c, dim)?;
+    Some(crate::tensor::mat_mul(&b, &ci))
+}
+
+/// A's displacement gradient ([`displacement_gradient`]) from LAMMPS's positions `x` of
+/// the atoms at `lmp_sites` (by id): what of a load reached the atoms.
+pub fn atomistic_gradient(geometry: &Geometry, lmp_sites: &[usize], x: &[f64]) -> Option<Vec<Vec<f64>>> {
+    let points: Vec<(V3, V3)> = lmp_sites
+        .iter()
+        .enumerate()
+        .filter(|(_, &i)| geometry.sites[i].region == Region::Atomistic)
+        .map(|(k, &i)| (geometry.sites[i].x, std::array::from_fn(|d| x[3 * k + d] - geometry.sites[i].x[d])))
+        .collect();
+    let dim = geometry.lattice.dim();
+    displacement_gradient(dim, &points).map(|h| h[..dim].iter().map(|r| r[..dim].to_vec()).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -156,5 +188,27 @@ mod tests {
     fn slope_of_a_line() {
         let pts: Vec<(f64, f64)> = (0..10).map(|i| (i as f64, 3.0 * i as f64 - 2.0)).collect();
         assert!((slope(&pts) - 3.0).abs() < 1e-12);
+    }
+
+    /// An affine field is fitted exactly: H back to round-off (1e-12 of |H|) from a shifted,
+    /// unevenly spaced set of points, in 2-D and 3-D.
+    #[test]
+    fn the_fit_of_an_affine_field_is_its_gradient() {
+        let h = [[2e-3, -1e-3, 5e-4], [7e-4, 3e-3, -2e-4], [1e-4, 4e-4, -1.5e-3]];
+        for dim in [2, 3] {
+            let points: Vec<(V3, V3)> = (0..40)
+                .map(|k| {
+                    let x: V3 = [k as f64 * 1.7, (k * k % 13) as f64 * 2.3, if dim == 3 { (k % 7) as f64 * 3.1 } else { 0.0 }];
+                    let u: V3 = std::array::from_fn(|i| 0.05 + (0..dim).map(|j| h[i][j] * x[j]).sum::<f64>());
+                    (x, if dim == 2 { [u[0], u[1], 0.0] } else { u })
+                })
+                .collect();
+            let fit = displacement_gradient(dim, &points).unwrap();
+            for i in 0..dim {
+                for j in 0..dim {
+                    assert!((fit[i][j] - h[i][j]).abs() < 1e-12 * 3e-3, "{dim}-D H[{i}][{j}]: {} vs {}", fit[i][j], h[i][j]);
+                }
+            }
+        }
     }
 }

@@ -1,6 +1,7 @@
 //! The LAMMPS side of a scene: the set-up commands (units, box, potential verbatim), atoms
 //! created from the scene's sites, and per-atom energies relative to the perfect lattice.
 
+pub mod load;
 pub mod reduced;
 pub mod spacing;
 pub mod stability;

@@ -122,13 +122,22 @@ impl Regions {
 pub struct Metrics {
     /// Largest |E(t) − E(0)| / E(0) over the energy samples.
     pub energy_drift: f64,
-    /// Coupled: largest |E(t) + E_absorbed(t) − E(0)| / E(0), the energy the absorber took out
-    /// counted back in.
+    /// Coupled: largest |E(t) + E_absorbed(t) − E(0) − W(t)| / E(0), the energy the absorber took
+    /// out counted back in and a load's work W out (then over the larger of E(0) and max |W|).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub energy_balance: Option<f64>,
     /// Coupled: the energy the absorber took out by the end, over E(0) (0 without one).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub absorbed_energy: Option<f64>,
+    /// Coupled, with a `[load]`: the work the load did on M by the end (eV), counted in
+    /// `energy_balance`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub load_work_ev: Option<f64>,
+    /// With a `[load]`: the displacement gradient H_A of A's atoms at the end (rows by
+    /// component), fitted in least squares (`diagnostics::displacement_gradient`): what of the
+    /// applied gradient reached the atoms.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub atomistic_gradient: Option<Vec<Vec<f64>>>,
     /// Coupled: the mass (g/mol) of LAMMPS's atom types 1, 2, … (the dumps' `type`): the 2-D
     /// seam's atoms carry their lumped masses.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -358,6 +367,8 @@ mod tests {
             energy_drift: 1.25e-5,
             energy_balance: Some(3.5e-6),
             absorbed_energy: Some(0.9731),
+            load_work_ev: Some(3.05),
+            atomistic_gradient: Some(vec![vec![9.9e-3, -1.4e-7], vec![2.6e-8, 6.1e-5]]),
             type_masses_g_per_mol: Some(vec![26.98, 13.49]),
             final_energy_fractions: Some([3.3e-4, 0.0125, 0.0143]),
             initial_energy_ev: Some(0.0123456789012345),

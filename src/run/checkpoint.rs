@@ -93,6 +93,9 @@ pub struct Checkpoint {
     pub side: MacroState,
     pub samples: Vec<EnergySample>,
     pub removed: Vec<f64>,
+    /// The load's work at each sample (eV; empty without a `[load]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub work: Vec<f64>,
     pub profiles: Vec<Profile>,
     pub loop_seconds: f64,
     /// FNV-1a of the checkpoint's own text with this field [`UNSEALED`]: an edit or a
@@ -183,7 +186,7 @@ impl Checkpoint {
                 "source" => from::<Option<SceneSource>>(v).err(),
                 "force" => from::<bool>(v).err(),
                 "step" => from::<u64>(v).err(),
-                "atom_x" | "atom_v" | "removed" => from::<Vec<f64>>(v).err(),
+                "atom_x" | "atom_v" | "removed" | "work" => from::<Vec<f64>>(v).err(),
                 "zone" => from::<ZoneState>(v).err(),
                 "side" => from::<MacroState>(v).err(),
                 "samples" => from::<Vec<EnergySample>>(v).err(),
@@ -194,8 +197,21 @@ impl Checkpoint {
             };
             err.map(|err| format!("`{k}`: {err}"))
         };
-        let fields =
-            ["source", "force", "step", "atom_x", "atom_v", "zone", "side", "samples", "removed", "profiles", "loop_seconds", "digest"];
+        let fields = [
+            "source",
+            "force",
+            "step",
+            "atom_x",
+            "atom_v",
+            "zone",
+            "side",
+            "samples",
+            "removed",
+            "work",
+            "profiles",
+            "loop_seconds",
+            "digest",
+        ];
         fields.iter().find_map(|k| bad(k)).unwrap_or_else(|| format!("is not a peribridge checkpoint: {e}"))
     }
 
@@ -241,6 +257,7 @@ impl Checkpoint {
             return Err(format!("`samples[{k}].t` is {} ps where the run samples at {} ps", self.samples[k].t, times[k]));
         }
         length("removed", self.removed.len(), times.len())?;
+        length("work", self.work.len(), if s.load.is_some() { times.len() } else { 0 })?;
         let profiles: Vec<u64> = passed
             .iter()
             .filter(|&&t| t % per_macro == 0 && s.output.profiles.contains(&(t / per_macro)))

@@ -45,6 +45,9 @@ pub struct Geometry {
     pub cell_regions: Vec<Region>,
     /// Reference centre of A.
     centre: [f64; 3],
+    /// How far a `[load]` moves the domain's farthest site at full load, max |H (X − C)| (Å;
+    /// 0 without one): the blow-up guard's bound grows by it.
+    load_reach: f64,
 }
 
 /// A box [lo, hi) of lattice (or row-offset) coordinates.
@@ -57,11 +60,28 @@ fn inside(n: [usize; 3], b: &Box3) -> bool {
 impl Geometry {
     /// The partition of a validated scene.
     pub fn new(scene: &Scene) -> Self {
-        match scene.layout() {
-            Layout::Rectangle => return Self::rectangle(scene),
-            Layout::Strip => return Self::strip(scene),
-            _ => {}
+        let mut g = match scene.layout() {
+            Layout::Rectangle => Self::rectangle(scene),
+            Layout::Strip => Self::strip(scene),
+            _ => Self::block(scene),
+        };
+        if let Some(load) = &scene.load {
+            let (c, h) = (g.domain_centre(), load.h());
+            let reach =
+                |x: &[f64; 3]| crate::tensor::mat_vec(&h, std::array::from_fn(|d| x[d] - c[d])).iter().map(|v| v * v).sum::<f64>().sqrt();
+            g.load_reach = g.sites.iter().map(|s| reach(&s.x)).fold(0.0, f64::max);
         }
+        g
+    }
+
+    /// The blow-up guard's bound on an atom's or point's displacement (Å):
+    /// [`super::MAX_DISPLACEMENT`] spacings, and a load's reach on top.
+    pub fn displacement_bound(&self) -> f64 {
+        super::MAX_DISPLACEMENT * self.lattice.a0 + self.load_reach
+    }
+
+    /// The one-sided or centred block of a chain or a cubic lattice.
+    fn block(scene: &Scene) -> Self {
         let lattice = Lattice::new(scene.lattice.kind, scene.lattice.a0);
         let r = &scene.regions;
         let dim = lattice.dim();
@@ -116,6 +136,7 @@ impl Geometry {
         let centre = lattice.position(mid).map(|v| v / 2.0);
         Geometry {
             centre,
+            load_reach: 0.0,
             lattice,
             extent,
             cells,
@@ -235,10 +256,39 @@ impl Geometry {
             (o[1], o[0])
         });
         let cells = [cells[0], cells[1], 1];
-        Geometry { centre, lattice, extent, cells, cell_size: [c[0], c[1], 1], atomistic_box, inner_box, sites, cell_centres, cell_regions }
+        Geometry {
+            centre,
+            load_reach: 0.0,
+            lattice,
+            extent,
+            cells,
+            cell_size: [c[0], c[1], 1],
+            atomistic_box,
+            inner_box,
+            sites,
+            cell_centres,
+            cell_regions,
+        }
     }
 
     /// Reference centre of A (the default centre of a `centered` or `rectangle` pulse).
+    /// The domain's outer boundary, where a load acts (`[load]`): the cells whose centres lie
+    /// within ¾ of a cell spacing `h` of the extreme cell centres along an axis of the
+    /// lattice's dimension that is not periodic (the strip's `period`).
+    pub fn outer_cells(&self, period: Option<super::Period>, h: f64) -> Vec<bool> {
+        let dim = self.lattice.dim();
+        let (lo, hi) = crate::tensor::bounding_box(&self.cell_centres);
+        let free = |d: usize| d < dim && period.is_none_or(|p| p.axis != d);
+        self.cell_centres.iter().map(|c| (0..3).filter(|&d| free(d)).any(|d| c[d] - lo[d] < 0.75 * h || hi[d] - c[d] < 0.75 * h)).collect()
+    }
+
+    /// The domain's centre C, the mean of its sites (the load's origin).
+    pub fn domain_centre(&self) -> [f64; 3] {
+        let n = self.sites.len().max(1) as f64;
+        let sum = self.sites.iter().fold([0.0; 3], |s, site| std::array::from_fn(|d| s[d] + site.x[d]));
+        sum.map(|v| v / n)
+    }
+
     pub fn atomistic_centre(&self) -> [f64; 3] {
         self.centre
     }

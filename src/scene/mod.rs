@@ -107,6 +107,48 @@ pub struct Scene {
     /// The user's own LAMMPS commands (none when absent).
     #[serde(default, skip_serializing_if = "LammpsSpec::is_empty")]
     pub lammps: LammpsSpec,
+    /// A displacement prescribed on the domain's outer boundary (none when absent: free).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load: Option<LoadSpec>,
+}
+
+/// A displacement prescribed on the domain's outer boundary ([`crate::scene::Geometry::outer_cells`]:
+/// M's outermost ring of points in a coupled run, the atoms of those cells in the baseline):
+/// u_i(X, t) = s(t) Σ_j H_ij (X_j − C_j), C the domain's centre, ramped by
+/// s(t) = t/τ − sin(2πt/τ)/2π for t < τ and 1 after: velocity and acceleration zero at both
+/// ends of the ramp, so that it starts and stops without a jerk's waves.
+/// The atoms feel it only through M and T.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadSpec {
+    /// H, the displacement gradient at full load: one row per component, one column per axis
+    /// (the lattice's dimension each).
+    pub gradient: Vec<Vec<f64>>,
+    /// τ, the ramp's length (ps).
+    pub ramp: f64,
+}
+
+impl LoadSpec {
+    /// H as an M3 (zero beyond the lattice's dimension).
+    pub fn h(&self) -> crate::tensor::M3 {
+        std::array::from_fn(|i| std::array::from_fn(|j| self.gradient.get(i).and_then(|r| r.get(j)).copied().unwrap_or(0.0)))
+    }
+
+    /// s(t) and ds/dt at time t (ps).
+    pub fn factor(&self, t: f64) -> (f64, f64) {
+        if t >= self.ramp {
+            return (1.0, 0.0);
+        }
+        let w = 2.0 * std::f64::consts::PI / self.ramp;
+        (t / self.ramp - (w * t).sin() / (2.0 * std::f64::consts::PI), (1.0 - (w * t).cos()) / self.ramp)
+    }
+
+    /// The displacement and velocity at time t of the boundary point at X − C = `x`.
+    pub fn at(&self, t: f64, x: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+        let (s, s_dot) = self.factor(t);
+        let hx = crate::tensor::mat_vec(&self.h(), x);
+        (hx.map(|c| s * c), hx.map(|c| s_dot * c))
+    }
 }
 
 /// How T and M are joined (docs/design.md section 2; docs/coupling.md compares the three).

@@ -65,6 +65,9 @@ const MAX_STABILIZATION: f64 = 100.0;
 const MASS_RANGE: (f64, f64) = (1e-3, 1e6);
 /// Largest nearest-neighbour distance (Å).
 const MAX_A0: f64 = 20.0;
+/// Largest component of a load's displacement gradient: 5 %, within the Cauchy–Born range of
+/// the potentials and the MD guard's bounds.
+const MAX_LOAD_GRADIENT: f64 = 0.05;
 
 /// A number as a message shows it: plainly in the usual range, in exponent form beyond it
 /// (1e300 in full is 301 digits).
@@ -169,6 +172,7 @@ impl Scene {
         }
         self.validate_coupling()?;
         self.validate_time()?;
+        self.validate_load()?;
         self.lammps.read()?;
         if self.is_pure_pd() && !self.lammps.commands.is_empty() {
             return Err(SceneError::new("lammps.commands", "a scene with no atoms runs no LAMMPS: leave the section out"));
@@ -831,6 +835,30 @@ impl Scene {
             return Err(SceneError::new(field, format!("{} Å is not accepted: a width of at least 0.01 a0 = {min} Å", num(width))));
         }
         Ok(())
+    }
+
+    /// `[load]`: H a dim × dim matrix of finite components within ±5 %, τ a positive time; a
+    /// pure-PD scene has no load.
+    fn validate_load(&self) -> Check {
+        let Some(load) = &self.load else { return Ok(()) };
+        if self.is_pure_pd() {
+            return Err(SceneError::new("load", "a pure-PD scene takes no load (the coupled run and the baseline do): leave [load] out"));
+        }
+        let dim = crate::lattice::Lattice::new(self.lattice.kind, self.lattice.a0).dim();
+        let square = load.gradient.len() == dim && load.gradient.iter().all(|r| r.len() == dim);
+        if !square {
+            return Err(SceneError::new(
+                "load.gradient",
+                format!("{:?} is not accepted: {dim} rows of {dim} numbers (H_ij, row i the displacement's component, column j the axis; the lattice is {dim}-D)", load.gradient),
+            ));
+        }
+        if let Some(h) = load.gradient.iter().flatten().find(|h| !h.is_finite() || h.abs() > MAX_LOAD_GRADIENT) {
+            return Err(SceneError::new(
+                "load.gradient",
+                format!("{} is not accepted: every component finite and within ±{MAX_LOAD_GRADIENT} (a strain of 5 % at most)", num(*h)),
+            ));
+        }
+        positive("load.ramp", load.ramp)
     }
 
     fn validate_time(&self) -> Check {

@@ -94,7 +94,7 @@ pub(super) fn parts(chain: Chain, scene: &Scene, geometry: &Geometry, u0: &[V3],
         }
     };
     body.compute_forces();
-    let side = macro_side(scene, Box::new(body), link);
+    let side = macro_side(scene, geometry, Box::new(body), link);
     if n_pads > 0 {
         zone = zone.pads(Pads {
             tags: atoms.pad_sites.iter().map(|&i| atoms.tag(i)).collect(),
@@ -137,7 +137,7 @@ impl Coupled {
             atoms.extend(z.positions(cell, x).iter().zip(&z.x_ref()[cell]).map(|(x, r)| (along(r), along(x) - along(r))));
         }
         let s = &self.side;
-        let points = (0..s.body.len()).filter(|&a| s.free(a)).map(|a| (chain.along(s.body.x()[a]), chain.along(s.u_now[a]))).collect();
+        let points = (0..s.body.len()).filter(|&a| s.own(a)).map(|a| (chain.along(s.body.x()[a]), chain.along(s.u_now[a]))).collect();
         (step, atoms, points)
     }
 

@@ -80,6 +80,9 @@ fn check_scope(scene: &Scene) -> Result<()> {
                 "\"seam\" is the 2-D join; the chain takes \"bond\", \"traction\" or \"displacement\"".into(),
             ));
         }
+        Dimension::Chain(_) if scene.load.is_some() => {
+            return Err(input("load", "a coupled chain takes no load (2-D coupled runs and the baseline do): leave [load] out".into()));
+        }
         Dimension::Chain(_) => return Ok(()),
         Dimension::Solid(_) => return Err(solid_refused(scene)),
         Dimension::Plane(_) => {}

@@ -149,7 +149,7 @@ fn continue_from(ck: Checkpoint, path: &std::path::Path, target: &std::path::Pat
         let side = c.side.state();
         let sites = &c.geometry.sites;
         let a_atoms = c.lmp_sites.iter().filter(|&&i| sites[i].region == Region::Atomistic).count();
-        let points = (0..side.u.len()).filter(|&a| c.side.free(a)).count();
+        let points = (0..side.u.len()).filter(|&a| c.side.own(a)).count();
         let profile_atoms = a_atoms + c.zone.atoms();
         let expected = Expected { zone: c.zone.state(), side: &side, atoms: c.lmp_sites.len(), profile_atoms, profile_points: points };
         ck.check(path, target, &expected)?;
@@ -211,10 +211,11 @@ fn drive(
     let total = scene.md_steps();
     let stops = scene.stops();
     let mut bar = report::progress_bar(total, opts.progress, format!("{} coupled", scene.name), "MD steps");
-    let (mut samples, mut removed, mut profiles, mut loop_seconds, mut step) = (Vec::new(), Vec::new(), Vec::new(), 0.0, 0u64);
+    let (mut samples, mut removed, mut work, mut profiles, mut loop_seconds, mut step) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), 0.0, 0u64);
     let mut sample_now = true;
     if let Some(ck) = resumed {
-        (samples, removed, profiles, loop_seconds, step) = (ck.samples, ck.removed, ck.profiles, ck.loop_seconds, ck.step);
+        (samples, removed, work, profiles, loop_seconds, step) = (ck.samples, ck.removed, ck.work, ck.profiles, ck.loop_seconds, ck.step);
         // The checkpoint was taken after this stop's samples.
         sample_now = false;
         bar.set_position(step);
@@ -242,6 +243,9 @@ fn drive(
         if sample_now && (step % every == 0 || step == total) {
             samples.push(c.energies(step as f64 * scene.time.md_step)?);
             removed.push(c.zone.absorbed().unwrap_or(0.0));
+            if scene.load.is_some() {
+                work.push(c.side.load_work());
+            }
         }
         if dump {
             c.write_dump(scene, &dir, step, &x, &v)?;
@@ -267,6 +271,7 @@ fn drive(
                 side: c.side.state(),
                 samples: samples.clone(),
                 removed: removed.clone(),
+                work: work.clone(),
                 profiles: profiles.clone(),
                 loop_seconds,
                 digest: String::new(),
@@ -326,7 +331,11 @@ fn drive(
     }
 
     let e0 = samples.first().map_or(1.0, EnergySample::total);
-    let balance = samples.iter().zip(&removed).map(|(s, r)| ((s.total() + r - e0) / e0).abs()).fold(0.0, f64::max);
+    // With a load, the work it did counted out, relative to the larger of E(0) and that work.
+    let work_at = |k: usize| work.get(k).copied().unwrap_or(0.0);
+    let scale = work.iter().fold(e0, |m, w| m.max(w.abs()));
+    let balance =
+        samples.iter().zip(&removed).enumerate().map(|(k, (s, r))| ((s.total() + r - e0 - work_at(k)) / scale).abs()).fold(0.0, f64::max);
     let mut metrics = Metrics {
         energy_drift: diagnostics::energy_drift(&samples),
         energy_balance: Some(balance),
@@ -342,6 +351,11 @@ fn drive(
         lammps_seconds: loop_seconds - coupler_seconds,
         coupler_seconds,
         sampling_seconds: Some(sampling_seconds),
+        load_work_ev: scene.load.as_ref().map(|_| c.side.load_work()),
+        atomistic_gradient: match &scene.load {
+            Some(_) => diagnostics::atomistic_gradient(&c.geometry, &c.lmp_sites, &c.lmp.gather("x", 3)?),
+            None => None,
+        },
         ..Metrics::default()
     };
     diagnostics::record_residuals(&mut metrics, scene, &samples);

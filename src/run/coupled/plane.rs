@@ -9,7 +9,8 @@ use super::setup::{check_macro, macro_side, open_lammps, zone_builder, Atoms, Co
 use crate::coupling::body::{free_edge_masses, MacroBody, MassCorrection, MeshBody};
 use crate::coupling::dispersion::LineCorrection;
 use crate::coupling::handles::PointIx;
-use crate::coupling::interface::SeamJoin;
+use crate::coupling::interface::{Join, SeamJoin};
+use crate::coupling::macro_side::BoundaryLoad;
 use crate::coupling::seam::{macro_mesh, Node, Seam, SeamError, SeamSpec};
 use crate::coupling::stadium::plane_absorber;
 use crate::coupling::zone::ABSORB_EVERY_2D;
@@ -17,7 +18,7 @@ use crate::diagnostics;
 use crate::lattice::Plane;
 use crate::output::RunDir;
 use crate::peridynamics::CauchyBorn;
-use crate::scene::{Dispersion, FilterKind, Geometry, Region, Scene};
+use crate::scene::{Dispersion, FilterKind, Geometry, LoadSpec, Region, Scene};
 use crate::tensor::V3;
 
 /// The plane's parts of a coupled run of `scene` (see [`Coupled::new`]); the [`Plane`] witness
@@ -29,7 +30,7 @@ pub(super) fn parts(_plane: Plane, scene: &Scene, geometry: &Geometry, u0: &[V3]
     let (mut lmp, pe_ref) = open_lammps(scene, geometry, &atoms, &mut atom_mass)?;
     // On several ranks the stops reduce what one rank would gather (md::reduced), made here
     // at the reference state.
-    let bound = diagnostics::MAX_DISPLACEMENT * geometry.lattice.a0;
+    let bound = geometry.displacement_bound();
     let reduced = if lmp.world()?.size() > 1 { Some(crate::md::reduced::Reduced::at_reference(&mut lmp, bound)?) } else { None };
     // M with the cell means of the initial state.
     let (uc, vc) = (diagnostics::coarse_grain(geometry, u0), diagnostics::coarse_grain(geometry, v0));
@@ -41,7 +42,12 @@ pub(super) fn parts(_plane: Plane, scene: &Scene, geometry: &Geometry, u0: &[V3]
     let mut zone = zone_builder(scene, geometry, &atoms, &atom_mass, u0, v0);
     // T's cells that hold the seam's atoms are read every step.
     let joined = join.cells();
-    let side = macro_side(scene, Box::new(mesh), Box::new(join));
+    let seam_points = join.points().to_vec();
+    let mut side = macro_side(scene, geometry, Box::new(mesh), Box::new(join));
+    if let Some(load) = &scene.load {
+        let load = boundary_load(load, scene, geometry, &body_cells, &seam_points, side.body.x())?;
+        side = side.with_load(load);
+    }
     let filter_cells = scene.regions.filter_cells;
     if scene.filter.kind == FilterKind::Absorber && filter_cells > 0 {
         let h = scene.pd_spacing();
@@ -70,6 +76,41 @@ pub(super) fn parts(_plane: Plane, scene: &Scene, geometry: &Geometry, u0: &[V3]
         zone = zone.absorber(Box::new(absorber), every, read.into_iter().map(PointIx).collect());
     }
     Ok(Parts { lmp, pe_ref, reduced, atoms, atom_mass, zone, joined, side, stable_step, body_cells })
+}
+
+/// M's points on the domain's outer boundary ([`Geometry::outer_cells`]), held on the load's
+/// path; refused where the boundary is not M's or touches the seam.
+fn boundary_load(
+    load: &LoadSpec,
+    scene: &Scene,
+    geometry: &Geometry,
+    body_cells: &[usize],
+    seam: &[usize],
+    x: &[V3],
+) -> Result<BoundaryLoad> {
+    let outer = geometry.outer_cells(scene.period(), scene.pd_spacing());
+    if let Some(c) = (0..outer.len()).find(|&c| outer[c] && geometry.cell_regions[c] != Region::Macro) {
+        return Err(input(
+            "load",
+            format!(
+                "the domain's boundary cell at {:.1?} Å is in {:?}, not M: the load acts on M's outer ring, so M must surround A ∪ T",
+                geometry.cell_centres[c], geometry.cell_regions[c]
+            ),
+        ));
+    }
+    let points: Vec<usize> = (0..body_cells.len()).filter(|&a| outer[body_cells[a]]).collect();
+    if let Some(&a) = points.iter().find(|a| seam.contains(a)) {
+        return Err(input(
+            "regions.macro_points",
+            format!(
+                "M's point at {:.1?} Å is both on the seam and on the loaded boundary: give M at least two rings of points between them",
+                x[a]
+            ),
+        ));
+    }
+    let c = geometry.domain_centre();
+    let x = points.iter().map(|&a| std::array::from_fn(|d| x[a][d] - c[d])).collect();
+    Ok(BoundaryLoad { spec: load.clone(), points, x })
 }
 
 /// The 2-D join and M, built from the reference geometry before LAMMPS (the seam's lumped

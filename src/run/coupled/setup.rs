@@ -158,10 +158,12 @@ pub(super) fn zone_builder(scene: &Scene, geometry: &Geometry, atoms: &Atoms, at
     zone
 }
 
-/// M's side: `body` joined to T by `join`, M's energy sampled with the scene's.
-pub(super) fn macro_side(scene: &Scene, body: Box<dyn MacroBody>, join: Box<dyn Join>) -> MacroSide {
+/// M's side: `body` joined to T by `join`, M's energy sampled with the scene's, its guard at the
+/// geometry's bound.
+pub(super) fn macro_side(scene: &Scene, geometry: &Geometry, body: Box<dyn MacroBody>, join: Box<dyn Join>) -> MacroSide {
     let mut side = MacroSide::new(body, join, scene.lattice.a0, scene.time.md_step, scene.md_steps_per_macro());
     side.energy_every = scene.energy_every();
+    side.bound = geometry.displacement_bound();
     side
 }
 
@@ -325,7 +327,7 @@ impl Coupled {
         let body = &s.body;
         let moved: Vec<V3> = (0..body.len()).map(|a| std::array::from_fn(|d| body.x()[a][d] + s.u_now[a][d])).collect();
         let points: Vec<Vec<f64>> = (0..body.len())
-            .filter(|&a| s.free(a))
+            .filter(|&a| s.own(a))
             .map(|a| [(a + 1) as f64, 1.0].into_iter().chain(moved[a]).chain(s.u_now[a]).chain([body.mass()[a]]).collect())
             .collect();
         write("dump_macro", &moved, vec!["id", "type", "x", "y", "z", "ux", "uy", "uz", "mass"], 2, points, None)

@@ -1,0 +1,39 @@
+//! A `[load]` in pure MD (the baseline and its exported input): the atoms of the domain's outer
+//! cells ([`Geometry::outer_cells`], the cells whose points a coupled run holds) moved on the
+//! load's path u = s(t) H (X − C) by LAMMPS's `fix move variable`, the others integrated by
+//! `fix nve`. The displacement is from the atoms' positions when the fix is made (their sites:
+//! the initial condition is zero at the boundary), `time` LAMMPS's elapsed simulated time.
+
+use super::id_ranges;
+use crate::lammps::Tag;
+use crate::scene::{Geometry, Scene};
+
+/// The commands that integrate the scene's atoms: `fix integrate all nve`, or with a load the
+/// outer atoms in group `pb_load` on its path and the rest (`pb_free`) under `fix nve`.
+pub fn integration(scene: &Scene, geometry: &Geometry) -> Vec<String> {
+    let Some(load) = &scene.load else { return vec!["fix integrate all nve".into()] };
+    let outer = geometry.outer_cells(scene.period(), scene.pd_spacing());
+    let ids: Vec<Tag> = (0..geometry.sites.len()).filter(|&i| outer[geometry.sites[i].cell]).map(|i| i as Tag + 1).collect();
+    let (c, h, dim) = (geometry.domain_centre(), load.h(), geometry.lattice.dim());
+    let tau = load.ramp;
+    let mut lines = vec![
+        format!("group pb_load id {}", id_ranges(&ids)),
+        "group pb_free subtract all pb_load".into(),
+        "fix integrate pb_free nve".into(),
+        "fix pb_x0 pb_load store/state 0 x y z".into(),
+        format!("variable pb_w equal 2*PI/{tau:e}"),
+        format!("variable pb_s equal (time<{tau:e})*(time/{tau:e}-sin(v_pb_w*time)/(2*PI))+(time>={tau:e})"),
+        format!("variable pb_sd equal (time<{tau:e})*(1-cos(v_pb_w*time))/{tau:e}"),
+    ];
+    let axis = ["x", "y", "z"];
+    for i in 0..dim {
+        let hx: Vec<String> = (0..dim).map(|j| format!("{:e}*(f_pb_x0[{}]-{:e})", h[i][j], j + 1, c[j])).collect();
+        let hx = hx.join("+");
+        lines.push(format!("variable pb_u{} atom v_pb_s*({hx})", axis[i]));
+        lines.push(format!("variable pb_v{} atom v_pb_sd*({hx})", axis[i]));
+    }
+    let arg = |prefix: &str, i: usize| if i < dim { format!("v_pb_{prefix}{}", axis[i]) } else { "NULL".into() };
+    let (d, v): (Vec<String>, Vec<String>) = (0..3).map(|i| (arg("u", i), arg("v", i))).unzip();
+    lines.push(format!("fix pb_load pb_load move variable {} {}", d.join(" "), v.join(" ")));
+    lines
+}

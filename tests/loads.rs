@@ -1,0 +1,82 @@
+//! Loads from far away (`[load]`, configs/wave2d-load.toml): a uniform displacement gradient H
+//! ramped on M's outer ring of points reaches A's atoms through M and T only, as it reaches them
+//! in pure MD of the same domain with the atoms of those cells on the same path.
+
+use std::path::Path;
+use std::process::Command;
+
+use peribridge::output::summary::Summary;
+
+const BIN: &str = env!("CARGO_BIN_EXE_peribridge");
+
+/// wave2d-load with the gradient `h` (rows by component).
+fn scene(h: [[f64; 2]; 2]) -> String {
+    let text = std::fs::read_to_string("configs/wave2d-load.toml").unwrap();
+    let line = text.lines().find(|l| l.starts_with("gradient =")).unwrap();
+    text.replace(line, &format!("gradient = [[{:?}, {:?}], [{:?}, {:?}]]", h[0][0], h[0][1], h[1][0], h[1][1]))
+}
+
+fn run(dir: &Path, mode: &str, text: &str) -> Summary {
+    let path = dir.join(format!("{mode}.toml"));
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join(mode);
+    let status = Command::new(BIN).args([mode, path.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(status.status.success(), "{mode}: {}", String::from_utf8_lossy(&status.stderr));
+    Summary::read(&out).unwrap()
+}
+
+/// Top-down, dynamically: each of a stretch along x, along y and a shear, ramped over 10 ps
+/// (about six crossings of the 207 Å domain; s(t) with zero velocity and acceleration at both
+/// ends) and held 4 ps. At the end, A's fitted gradient H_A (least squares over its 900 atoms)
+/// against the applied H, in the coupled run and in pure MD of the same domain:
+/// - both within 2 % of |H| (measured: coupled 0.91, 0.51 and 0.11 % of |H|; pure MD 1.30,
+///   0.32 and 0.82 %): the ramp's quasi-static residue, ~(L/cτ)³ for this s(t), which T's
+///   absorber partly takes and pure MD, with nothing to absorb it, keeps;
+/// - coupled and pure MD within 1.5 % of |H| of each other (measured 0.39, 0.22 and 0.93 %):
+///   the interface adds no reflected wave beyond the difference in what each keeps;
+/// - the load's work counted in the energy balance to 1e-4 of it (the trapezoidal work over
+///   macro steps of 8 fs).
+#[test]
+fn a_load_on_m_reaches_the_atoms_as_in_pure_md() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, h) in [("xx", [[0.01, 0.0], [0.0, 0.0]]), ("yy", [[0.0, 0.0], [0.0, 0.01]]), ("xy", [[0.0, 0.01], [0.0, 0.0]])] {
+        let case = dir.path().join(name);
+        std::fs::create_dir(&case).unwrap();
+        let text = scene(h);
+        let (coupled, md) = (run(&case, "run", &text), run(&case, "baseline", &text));
+        let (hc, hm) = (coupled.metrics.atomistic_gradient.unwrap(), md.metrics.atomistic_gradient.unwrap());
+        let off = |g: &Vec<Vec<f64>>| (0..4).map(|k| (g[k / 2][k % 2] - h[k / 2][k % 2]).abs() / 0.01).fold(0.0, f64::max);
+        let (coupled_off, md_off) = (off(&hc), off(&hm));
+        eprintln!("{name}: H_A {hc:?}, pure MD {hm:?}: |H_A − H| = {coupled_off:.2e} |H|, pure MD {md_off:.2e} |H|");
+        let apart = (0..4).map(|k| (hc[k / 2][k % 2] - hm[k / 2][k % 2]).abs() / 0.01).fold(0.0, f64::max);
+        assert!(coupled_off <= 2e-2 && md_off <= 2e-2, "{name}: coupled {hc:?} and pure MD {hm:?} against {h:?}");
+        assert!(apart <= 1.5e-2, "{name}: coupled {hc:?} against pure MD {hm:?}");
+        let (work, balance) = (coupled.metrics.load_work_ev.unwrap(), coupled.metrics.energy_balance.unwrap());
+        assert!(work > 0.0 && balance < 1e-4, "{name}: work {work} eV, balance {balance:e}");
+    }
+}
+
+/// The chain takes no load in a coupled run (`check` says so naming `load`; `run` exits 2 and
+/// writes nothing), and its baseline does: the end atoms move, and A ends stretched by H to
+/// 5 % (what is left of the ramp's waves in a chain with nothing to absorb them).
+#[test]
+fn a_coupled_chain_refuses_a_load_its_baseline_takes() {
+    let dir = tempfile::tempdir().unwrap();
+    // Ramped over 150 ps, five crossings of the 3.6 nm chain, and held 50 ps.
+    let text = std::fs::read_to_string("configs/wave1d.toml").unwrap() + "\n[load]\ngradient = [[0.005]]\nramp = 150.0\n";
+    let path = dir.path().join("chain.toml");
+    std::fs::write(&path, text.replace("duration = 50.0 ", "duration = 200.0 ")).unwrap();
+    let check = Command::new(BIN).args(["check", path.to_str().unwrap()]).output().unwrap();
+    let said = String::from_utf8_lossy(&check.stdout);
+    assert!(said.contains("coupled run: `peribridge run` refuses it (scene: `load`: a coupled chain takes no load"), "{said}");
+    assert!(said.contains("pure-MD baseline: accepted"), "{said}");
+    let refused = dir.path().join("refused");
+    let out = Command::new(BIN).args(["run", path.to_str().unwrap(), "--out", refused.to_str().unwrap()]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!refused.exists(), "a refused run wrote {}", refused.display());
+    let base = dir.path().join("base");
+    let run = Command::new(BIN).args(["baseline", path.to_str().unwrap(), "--out", base.to_str().unwrap()]).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let h = Summary::read(&base).unwrap().metrics.atomistic_gradient.unwrap();
+    assert!((h[0][0] / 0.005 - 1.0).abs() < 0.05, "A's stretch {} against 0.005", h[0][0]);
+}
