@@ -43,6 +43,7 @@ fn shipped_configs_load() {
         "configs/wave2d.toml",
         "configs/wave2d-parallelogram.toml",
         "configs/wave2d-small.toml",
+        "configs/wave2d-void.toml",
         "configs/wave1d-thermostat.toml",
     ];
     for p in configs {

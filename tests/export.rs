@@ -18,8 +18,8 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
 }
 
 /// Exports `config`, runs it with `lmp`, runs `peribridge baseline`, and compares E(0) and
-/// ε_res at `times` (ps).
-fn round_trip(config: &str, times: &[f64]) {
+/// ε_res at `times` (ps); returns `lmp`'s log.
+fn round_trip(config: &str, times: &[f64]) -> String {
     assert!(!LMP.is_empty(), "no lmp executable next to the LAMMPS library");
     let tmp = tempfile::tempdir().unwrap();
     let exported = tmp.path().join("input");
@@ -53,6 +53,7 @@ fn round_trip(config: &str, times: &[f64]) {
         eprintln!("{config}: ε_res({t} ps) = {mine:.15e} (lmp) against {theirs:.15e} (peribridge baseline)");
         assert!(close(mine, theirs, 1e-8), "{config}: ε_res({t}) {mine} against {theirs}");
     }
+    std::fs::read_to_string(exported.join("log.lammps")).unwrap()
 }
 
 #[test]
@@ -76,6 +77,15 @@ fn the_exported_2d_input_run_by_lmp_gives_the_baselines_figures() {
 #[test]
 fn the_exported_3d_input_run_by_lmp_gives_the_baselines_figures() {
     round_trip("configs/material-fe-bcc.toml", &[0.25, 0.5]);
+}
+
+/// A void in A exports as the baseline builds it: `lmp` reads 5165 atoms (LAMMPS's own
+/// `read_data` count in its log: wave2d-small's 72 × 72 sites less the void's 19) and gives the
+/// baseline's E(0) and ε_res.
+#[test]
+fn the_exported_void_gives_the_baselines_figures() {
+    let log = round_trip("configs/wave2d-void.toml", &[1.0, 2.0]);
+    assert!(log.lines().any(|l| l.trim() == "5165 atoms"), "no read_data count of 5165 atoms in lmp's log");
 }
 
 /// `lammps_inputs/` holds every runnable shipped scene's export as the command writes it now

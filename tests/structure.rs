@@ -50,7 +50,9 @@ fn a_structure_off_the_scenes_sites_is_refused() {
         format!("100 1 {} 0.0 0.0", w[2].parse::<f64>().unwrap() + 1.0)
     };
     let cases: Vec<(&str, String, &str)> = vec![
-        ("vacancy", text.replace(&format!("{}\n", atom(7)), "").replace("1250 atoms", "1249 atoms"), "holds 1249 atoms"),
+        // A vacancy in A is taken (tests/defects.rs), but LAMMPS's gather needs the ids whole.
+        ("id_gap", text.replace(&format!("{}\n", atom(7)), "").replace("1250 atoms", "1249 atoms"), "needs atom ids 1 to 1249"),
+        ("extra_atom", text.replace("1250 atoms", "1251 atoms") + "1251 1 1.0 0.0 0.0\n", "interstitials are not supported"),
         ("shifted", text.replace(&atom(100), &shifted), "atom 100"),
         (
             "type",

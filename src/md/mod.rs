@@ -165,16 +165,20 @@ pub const RELAX_FTOL: f64 = 1e-9;
 /// below round-off.
 pub const RELAX_DEPTH: f64 = 150.0;
 
-/// The scene's partition with reference positions as the runs use them: the perfect lattice,
-/// the user's own structure (`lattice.read_data`, [`structure`]),
-/// or with `lattice.relax` its free surfaces relaxed by LAMMPS (`minimize`), so that the
-/// baseline and a coupled run of the scene start from the same reference. Only atoms within
-/// [`RELAX_DEPTH`] a0 of a free end move; the bulk stays on the perfect lattice, like the PD
-/// points (cell centres) and, exactly, the transition zone's atoms: a free `minimize` of the
-/// whole domain instead leaves a long-wavelength residue (1e-5 Å, strain 1e-8) that CG cannot
-/// take out within its force tolerance, and that would be a ghost force against M.
+/// The scene's partition with reference positions as the runs use them: the perfect lattice
+/// less the sites of A's defects (`[defects]`, [`crate::scene::defects`]), the user's own
+/// structure (`lattice.read_data`, [`structure`]), or with `lattice.relax` its free surfaces
+/// and defects relaxed by LAMMPS (`minimize`), so that the baseline and a coupled run of the
+/// scene start from the same reference. Only atoms within [`RELAX_DEPTH`] a0 of a free end, and
+/// with defects every atom of A, move; the bulk stays on the perfect lattice, like the PD
+/// points (cell centres) and, exactly, the transition zone's atoms (held on their sites when A
+/// has defects): a free `minimize` of the whole domain instead leaves a long-wavelength residue
+/// (1e-5 Å, strain 1e-8) that CG cannot take out within its force tolerance, and that would be
+/// a ghost force against M.
 pub fn reference_geometry(scene: &Scene) -> anyhow::Result<crate::scene::Geometry> {
+    use crate::scene::Region;
     let mut geometry = scene.geometry();
+    geometry.remove_sites(&crate::scene::defects::removed_sites(scene, &geometry).map_err(InputError::from)?);
     structure::read_into(scene, &mut geometry)?;
     if !scene.lattice.relax {
         return Ok(geometry);
@@ -189,10 +193,13 @@ pub fn reference_geometry(scene: &Scene) -> anyhow::Result<crate::scene::Geometr
         }
     }
     let depth = RELAX_DEPTH * scene.lattice.a0;
-    let bulk: Vec<crate::lammps::Tag> = (0..sites.len())
-        .filter(|&i| (0..dim).all(|d| sites[i][d] - lo[d] > depth && hi[d] - sites[i][d] > depth))
-        .map(|i| i as crate::lammps::Tag + 1)
-        .collect();
+    let defected = !scene.defects.is_empty();
+    let held = |i: usize| match geometry.sites[i].region {
+        Region::Transition if defected => true,
+        Region::Atomistic if defected => false,
+        _ => (0..dim).all(|d| sites[i][d] - lo[d] > depth && hi[d] - sites[i][d] > depth),
+    };
+    let bulk: Vec<crate::lammps::Tag> = (0..sites.len()).filter(|&i| held(i)).map(|i| i as crate::lammps::Tag + 1).collect();
     if !bulk.is_empty() {
         lmp.command(&format!("group bulk id {}", id_ranges(&bulk)))?;
         lmp.command("fix hold bulk setforce 0.0 0.0 0.0")?;

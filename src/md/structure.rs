@@ -2,8 +2,9 @@
 //! itself (so that whatever its `read_data` accepts is accepted), each atom matched to the
 //! scene's site it sits on. The scene's partition (A, T, M, cells) stays the lattice's; the file
 //! moves the reference positions, as `lattice.relax` does with peribridge's own `minimize`.
-//! A structure that is not one atom per site — vacancies, interstitials, another lattice — is
-//! refused: every region, cell and PD point is defined on the sites.
+//! A site without an atom is a vacancy, taken if it is A's and clear of T as `[defects]` are
+//! ([`crate::scene::defects::clear_of_t`]); interstitials and another lattice are refused:
+//! every region, cell and PD point is defined on the sites.
 
 use std::collections::HashMap;
 
@@ -39,9 +40,9 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
             scan.bytes
         )));
     }
-    if scan.header.atoms != sites as u64 {
+    if scan.header.atoms > sites as u64 {
         return Err(bad(format!(
-            "holds {} atoms; the scene's domain has {sites} sites, and the structure must put one atom on each (vacancies and interstitials are not supported)",
+            "holds {} atoms; the scene's domain has {sites} sites, and the structure must put at most one atom on each (interstitials are not supported)",
             scan.header.atoms
         )));
     }
@@ -68,9 +69,9 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
     let binv = crate::tensor::inverse(&geometry.lattice.basis, dim).expect("a lattice's basis is invertible");
     let a0 = scene.lattice.a0;
     let n = lmp.natoms();
-    if n != geometry.sites.len() {
+    if n > geometry.sites.len() {
         return Err(bad(format!(
-            "holds {n} atoms; the scene's domain has {} sites, and the structure must put one atom on each (vacancies and interstitials are not supported)",
+            "holds {n} atoms; the scene's domain has {} sites, and the structure must put at most one atom on each (interstitials are not supported)",
             geometry.sites.len()
         )));
     }
@@ -105,8 +106,11 @@ pub fn read_into(scene: &Scene, geometry: &mut Geometry) -> anyhow::Result<()> {
         taken[i] = Some(id as i64);
         x_new[i] = x;
     }
+    let vacant: Vec<usize> = (0..taken.len()).filter(|&i| taken[i].is_none()).collect();
+    crate::scene::defects::clear_of_t(scene, geometry, &vacant).map_err(|why| bad(format!("has no atom on {why}")))?;
     for (s, x) in geometry.sites.iter_mut().zip(x_new) {
         s.x = x;
     }
+    geometry.remove_sites(&vacant);
     Ok(())
 }

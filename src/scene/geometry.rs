@@ -243,6 +243,18 @@ impl Geometry {
         self.centre
     }
 
+    /// The geometry without the sites `removed` (indices in order): A's defects. Cells, boxes
+    /// and A's centre stay the perfect lattice's.
+    pub fn remove_sites(&mut self, removed: &[usize]) {
+        let mut next = removed.iter().peekable();
+        let mut i = 0;
+        self.sites.retain(|_| {
+            let gone = next.next_if_eq(&&i).is_some();
+            i += 1;
+            !gone
+        });
+    }
+
     /// Number of sites in each region (A, T, M).
     pub fn region_counts(&self) -> [usize; 3] {
         let mut c = [0; 3];

@@ -5,6 +5,7 @@
 
 mod commands;
 pub mod data_file;
+pub mod defects;
 mod geometry;
 mod validate;
 
@@ -13,6 +14,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 pub use commands::{LammpsSpec, UserCommand, RESERVED_GROUPS};
+pub use defects::DefectsSpec;
 pub use geometry::{Geometry, Region, Site};
 pub use validate::SceneError;
 
@@ -107,6 +109,9 @@ pub struct Scene {
     /// The user's own LAMMPS commands (none when absent).
     #[serde(default, skip_serializing_if = "LammpsSpec::is_empty")]
     pub lammps: LammpsSpec,
+    /// Vacancies, voids and slits in A (a perfect crystal when absent).
+    #[serde(default, skip_serializing_if = "DefectsSpec::is_empty")]
+    pub defects: DefectsSpec,
 }
 
 /// How T and M are joined (docs/design.md section 2; docs/coupling.md compares the three).

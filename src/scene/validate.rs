@@ -173,7 +173,11 @@ impl Scene {
         if self.is_pure_pd() && !self.lammps.commands.is_empty() {
             return Err(SceneError::new("lammps.commands", "a scene with no atoms runs no LAMMPS: leave the section out"));
         }
-        Ok(())
+        self.defects.validate(self)?;
+        if self.defects.is_empty() {
+            return Ok(());
+        }
+        super::defects::removed_sites(self, &self.geometry()).map(drop)
     }
 
     /// What `baseline` and `run` need beyond a valid scene: a Bravais lattice. Diamond is for

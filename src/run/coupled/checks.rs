@@ -192,6 +192,14 @@ pub(super) fn check_reference_forces(
             ),
         ));
     }
+    if scene.lattice.relax && !scene.defects.is_empty() {
+        return Err(input(
+            "defects",
+            format!(
+                "{what}: the relaxation field of A's defects (lattice.relax relaxes A with T held on its sites) reaches T, whose atoms must sit at rest to {tol:.1e} eV/Å for the continuum to be joined to them; move the defects further from T, or enlarge regions.atomistic"
+            ),
+        ));
+    }
     if !scene.lattice.relax {
         if let Some(eq) =
             crate::material::equilibrium::equilibrium_a0(&scene.crystal())?.filter(|eq| (eq / scene.lattice.a0 - 1.0).abs() > 1e-10)
