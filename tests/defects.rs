@@ -166,7 +166,7 @@ fn a_defect_that_would_enter_t_is_refused_by_check_and_run() {
 /// round-off (bound 1e-12 eV; LAMMPS's per-atom energies of −0.29 eV summed over 5165 atoms
 /// round at ~1e-13), and LAMMPS puts no force on any atom of the reference (bound 1e-12 eV/Å:
 /// with this nearest-neighbour Morse every remaining bond is at r0). Measured above the
-/// perfect lattice's reference instead, E_A would be the 19 × 6 / 2 broken bonds' 5.5 eV.
+/// perfect lattice's reference instead, E_A would be the void rim's 30 cut bonds, 30 D/2 = 1.45 eV.
 #[test]
 fn a_void_at_rest_stays_at_rest() {
     let scene = Scene::load(Path::new("configs/wave2d-void.toml")).unwrap();
