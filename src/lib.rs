@@ -11,6 +11,7 @@ pub mod check;
 pub mod compare;
 pub mod coupling;
 pub mod diagnostics;
+pub mod dispersion;
 pub mod error;
 pub mod export;
 pub mod files;

@@ -63,6 +63,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Material { scene } => cli::inspect::material(scene),
         Command::Check { scene } => cli::inspect::check(scene),
+        Command::Dispersion { scene, out, cells, quiet } => cli::inspect::dispersion(scene, out, cells, quiet, &ctx),
     }
 }
 

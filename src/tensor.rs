@@ -78,6 +78,49 @@ pub fn inverse(m: &M3, dim: usize) -> Option<M3> {
     Some(inv)
 }
 
+/// The eigenvalues (ascending) and unit eigenvectors (the rows, in the same order) of a
+/// symmetric 3 × 3 matrix, by cyclic Jacobi rotations until the off-diagonal part is below
+/// 1e-15 of the matrix's norm.
+pub fn symmetric_eigen(m: &M3) -> ([f64; 3], M3) {
+    let (mut a, mut v) = (*m, IDENTITY);
+    let norm = m.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+    for _ in 0..50 {
+        let off = (a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2)).sqrt();
+        if off <= 1e-15 * norm {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q] == 0.0 {
+                continue;
+            }
+            // The rotation in the (p, q) plane that zeroes a_pq (Golub & Van Loan, 8.5.2).
+            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for k in 0..3 {
+                let (akp, akq) = (a[k][p], a[k][q]);
+                a[k][p] = c * akp - s * akq;
+                a[k][q] = s * akp + c * akq;
+            }
+            for k in 0..3 {
+                let (apk, aqk) = (a[p][k], a[q][k]);
+                a[p][k] = c * apk - s * aqk;
+                a[q][k] = s * apk + c * aqk;
+            }
+            for k in 0..3 {
+                let (vkp, vkq) = (v[k][p], v[k][q]);
+                v[k][p] = c * vkp - s * vkq;
+                v[k][q] = s * vkp + c * vkq;
+            }
+        }
+    }
+    let mut order = [0, 1, 2];
+    order.sort_by(|&i, &j| a[i][i].total_cmp(&a[j][j]));
+    (order.map(|i| a[i][i]), order.map(|i| [v[0][i], v[1][i], v[2][i]]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -93,5 +136,20 @@ mod tests {
         }
         // Only the 1×1 block is inverted in 1-D.
         assert_eq!(inverse(&[[4.0, 0.0, 0.0], [0.0; 3], [0.0; 3]], 1).unwrap()[0][0], 0.25);
+    }
+
+    /// A V diag(λ) Vᵀ of a known rotation V comes back as λ and V's columns (to sign), to 1e-13.
+    #[test]
+    fn symmetric_eigen_recovers_a_known_decomposition() {
+        let (c, s) = (0.6f64, 0.8f64);
+        let r: M3 = [[c, -s, 0.0], [s * 0.6, c * 0.6, 0.8], [-s * 0.8, -c * 0.8, 0.6]];
+        let lambda = [-1.5, 0.25, 4.0];
+        let m: M3 = std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| r[i][k] * lambda[k] * r[j][k]).sum()));
+        let (w, v) = symmetric_eigen(&m);
+        for k in 0..3 {
+            assert!((w[k] - lambda[k]).abs() < 1e-13, "{w:?}");
+            let overlap = (0..3).map(|i| v[k][i] * r[i][k]).sum::<f64>();
+            assert!((overlap.abs() - 1.0).abs() < 1e-13, "eigenvector {k}: {:?}", v[k]);
+        }
     }
 }

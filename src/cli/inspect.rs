@@ -1,4 +1,4 @@
-//! The commands that judge a scene or its material: `check`, `material`, `stability`.
+//! The commands that judge a scene or its material: `check`, `material`, `stability`, `dispersion`.
 
 use std::path::PathBuf;
 
@@ -12,6 +12,30 @@ pub fn stability(scene: PathBuf, out: PathBuf, quiet: bool, ctx: &Context) -> an
     let map = peribridge::stability::run(&s, &peribridge::stability::Options { out: ctx.stand_in(out.clone()), progress: !quiet })?;
     if !quiet {
         println!("{} rows: {}, {}", map.rows.len(), out.join("stability.csv").display(), out.join("stability.png").display());
+    }
+    Ok(())
+}
+
+/// `peribridge dispersion`: M's dispersion in 3-D against the lattice's.
+pub fn dispersion(scene: PathBuf, out: Option<PathBuf>, cells: Vec<u64>, quiet: bool, ctx: &Context) -> anyhow::Result<()> {
+    let s = load(&scene)?;
+    let kind = s.lattice.kind;
+    if !(kind.is_cubic() && kind.is_bravais()) || s.lattice.ordering.is_some() {
+        return Err(InputError(format!(
+            "{}: lattice.kind = \"{kind}\"{}: the 3-D dispersion takes one species on sc, bcc or fcc",
+            scene.display(),
+            s.lattice.ordering.map_or(String::new(), |o| format!(", ordering = \"{o}\""))
+        ))
+        .into());
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-dispersion", s.name)));
+    let cells: Vec<usize> = cells.into_iter().map(|n| n as usize).collect();
+    let measured = peribridge::dispersion::measure(&s, &cells)?;
+    peribridge::dispersion::report::write(&ctx.stand_in(out.clone()), &measured)?;
+    if !quiet {
+        println!("{}", peribridge::dispersion::report::long_wave_table(&measured));
+        println!("{}", peribridge::dispersion::report::error_table(&measured));
+        println!("written: {}, {}", out.join("dispersion.csv").display(), out.join("dispersion.png").display());
     }
     Ok(())
 }

@@ -114,6 +114,22 @@ pub enum Command {
         #[arg(required = true)]
         runs: Vec<PathBuf>,
     },
+    /// M's dispersion in 3-D against the lattice's (docs/dispersion3d.md): ω(k) along [100],
+    /// [110] and [111], all three branches, of the lattice (LAMMPS's forces), the PD body and
+    /// the Kuhn tetrahedral mesh; writes dispersion.csv and dispersion.png.
+    Dispersion {
+        /// A scene on a cubic Bravais lattice, one species, e.g. configs/dispersion-cu-fcc.toml.
+        scene: PathBuf,
+        /// Directory for dispersion.csv and dispersion.png (default runs/<scene name>-dispersion).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// M's grid spacings, in conventional cubes (h = n a), e.g. 2,3.
+        #[arg(long, value_delimiter = ',', default_value = "2,3", value_parser = clap::value_parser!(u64).range(1..=8))]
+        cells: Vec<u64>,
+        /// No tables on standard output.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// The Cauchy–Born elastic constants of the scene's potential and lattice: from the fitted
     /// table and from LAMMPS directly (finite strain of a periodic cell), side by side.
     Material { scene: PathBuf },

@@ -106,6 +106,42 @@ where
     }
 }
 
+impl Simplices<3, 4> {
+    /// Kuhn's subdivision of a block of n₀ × n₁ × n₂ cubes of edge `h`: each cube cut into the
+    /// six tetrahedra around its main diagonal, one per path 0 → e_a → e_a + e_b → (1, 1, 1)
+    /// along its edges (conforming across faces, and centrally symmetric about every node).
+    /// The nodes are the grid's points [i, j, k] h, i slowest: n_d + 1 per axis, or n_d on a
+    /// `periodic` block, whose opposite faces are one (the cubes at its far faces close onto the
+    /// first nodes; the edges stay the unwrapped vectors).
+    pub fn kuhn(n: [usize; 3], h: f64, periodic: bool) -> (Vec<V3>, Self) {
+        let m = n.map(|c| if periodic { c } else { c + 1 });
+        let id = |c: [usize; 3]| ((c[0] % m[0]) * m[1] + c[1] % m[1]) * m[2] + c[2] % m[2];
+        let x: Vec<V3> =
+            (0..m[0]).flat_map(|i| (0..m[1]).flat_map(move |j| (0..m[2]).map(move |k| [i, j, k].map(|c| c as f64 * h)))).collect();
+        let mut mesh = Self::default();
+        for corner in (0..n[0]).flat_map(|i| (0..n[1]).flat_map(move |j| (0..n[2]).map(move |k| [i, j, k]))) {
+            for perm in [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]] {
+                let mut step = [0usize; 3];
+                let (mut nodes, mut edges) = ([id(corner); 4], [[0.0; 3]; 3]);
+                for (s, &axis) in perm.iter().enumerate() {
+                    step[axis] = 1;
+                    nodes[s + 1] = id(std::array::from_fn(|d| corner[d] + step[d]));
+                    edges[s] = step.map(|c| c as f64 * h);
+                }
+                // The edges' determinant is the permutation's sign: an odd one is left-handed,
+                // and two nodes swapped orient it.
+                let inversions = (perm[0] > perm[1]) as usize + (perm[0] > perm[2]) as usize + (perm[1] > perm[2]) as usize;
+                if inversions % 2 == 1 {
+                    nodes.swap(2, 3);
+                    edges.swap(1, 2);
+                }
+                mesh.push(nodes, edges).expect("a Kuhn tetrahedron, oriented");
+            }
+        }
+        (x, mesh)
+    }
+}
+
 impl<const D: usize, const N: usize> Simplices<D, N> {
     pub fn len(&self) -> usize {
         self.simplices.len()
@@ -227,33 +263,9 @@ mod tests {
         )
     }
 
-    /// A block of n³ cubes of edge h, each cut into the six tetrahedra around its main diagonal
-    /// (Kuhn's subdivision, conforming across faces); nodes on the (n + 1)³ grid.
+    /// A free block of n³ cubes of edge h in Kuhn's subdivision.
     fn block(n: usize, h: f64) -> (Vec<V3>, CbTetrahedra) {
-        let id = |i: usize, j: usize, k: usize| (i * (n + 1) + j) * (n + 1) + k;
-        let x: Vec<V3> = (0..=n).flat_map(|i| (0..=n).flat_map(move |j| (0..=n).map(move |k| [i, j, k].map(|c| c as f64 * h)))).collect();
-        let mut mesh = CbTetrahedra::default();
-        for (i, j, k) in (0..n).flat_map(|i| (0..n).flat_map(move |j| (0..n).map(move |k| (i, j, k)))) {
-            // Each path 0 → e_a → e_a + e_b → (1,1,1) through the cube's corners is a tetrahedron.
-            for perm in [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]] {
-                let mut c = [0usize; 3];
-                let mut nodes = [id(i, j, k); 4];
-                for (s, &axis) in perm.iter().enumerate() {
-                    c[axis] = 1;
-                    nodes[s + 1] = id(i + c[0], j + c[1], k + c[2]);
-                }
-                let edges = |nodes: &[usize; 4]| -> [V3; 3] { [1, 2, 3].map(|m| std::array::from_fn(|d| x[nodes[m]][d] - x[nodes[0]][d])) };
-                // Half the permutations are left-handed: swap two nodes to orient them.
-                let e = edges(&nodes);
-                let det = e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) - e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0])
-                    + e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0]);
-                if det < 0.0 {
-                    nodes.swap(2, 3);
-                }
-                mesh.push(nodes, edges(&nodes)).unwrap();
-            }
-        }
-        (x, mesh)
+        CbTetrahedra::kuhn([n; 3], h, false)
     }
 
     /// The patch test in 3-D: under u = H X every tetrahedron's gradient is H (to 1e-14), the

@@ -7,7 +7,7 @@
 
 use crate::lattice::Lattice;
 use crate::material::PairPotential;
-use crate::tensor::{inverse, M3};
+use crate::tensor::{inverse, M3, V3};
 use crate::units::FTM2V;
 
 /// Points per reciprocal axis of the sampling grid: divisible by 2 and 3, so that the zone-edge
@@ -61,15 +61,7 @@ pub fn spectrum_on(lattice: &Lattice, pot: &dyn PairPotential, mass: f64, phases
     let stiff: Vec<([f64; 3], M3)> = bonds
         .iter()
         .map(|r| {
-            let len = crate::lattice::norm(*r);
-            let (k_par, k_perp) = (pot.d2(len), pot.d1(len) / len);
-            let rh = r.map(|c| c / len);
-            let k: M3 = std::array::from_fn(|i| {
-                std::array::from_fn(|j| {
-                    let id = if i == j && i < dim { 1.0 } else { 0.0 };
-                    (k_par * rh[i] * rh[j] + k_perp * (id - rh[i] * rh[j])) * FTM2V / mass
-                })
-            });
+            let k = bond_stiffness(pot, *r, dim).map(|row| row.map(|v| v * FTM2V / mass));
             let n: [f64; 3] = std::array::from_fn(|d| (0..dim).map(|e| r[e] * binv[e][d]).sum());
             (n, k)
         })
@@ -89,6 +81,20 @@ pub fn spectrum_on(lattice: &Lattice, pot: &dyn PairPotential, mass: f64, phases
         out = Spectrum { min: out.min.min(lo), max: out.max.max(hi) };
     }
     out
+}
+
+/// The stiffness K_R = φ''(|R|) R̂R̂ᵀ + φ'(|R|)/|R| (I − R̂R̂ᵀ) (eV/Å²) of the bond R of a pair
+/// potential, on the lattice's `dim` axes: the force constant between two atoms R apart is −K_R.
+pub fn bond_stiffness(pot: &dyn PairPotential, r: V3, dim: usize) -> M3 {
+    let len = crate::lattice::norm(r);
+    let (k_par, k_perp) = (pot.d2(len), pot.d1(len) / len);
+    let rh = r.map(|c| c / len);
+    std::array::from_fn(|i| {
+        std::array::from_fn(|j| {
+            let id = if i == j && i < dim { 1.0 } else { 0.0 };
+            k_par * rh[i] * rh[j] + k_perp * (id - rh[i] * rh[j])
+        })
+    })
 }
 
 /// The smallest and largest eigenvalues of the leading `dim` × `dim` block of a symmetric

@@ -1,6 +1,7 @@
 //! A scene's macro region as a PD body (the PD cells of its super-lattice): the set-up layer's
 //! adapter from a scene to [`crate::peridynamics`], which knows no scene.
 
+use crate::lattice::Lattice;
 use crate::peridynamics::{BuildError, CauchyBorn, Material, PdBody, PdOptions};
 use crate::scene::{CauchyBornSource, Geometry, Region, Scene};
 use crate::tensor::V3;
@@ -56,14 +57,7 @@ pub fn macro_body(
         (length, horizon) = (len, hor);
     }
     let opts = PdOptions { horizon: p.horizon * h, influence: p.influence, stabilization: p.stabilization, periodic: [0.0; 3] };
-    let material: Box<dyn Material> = match scene.cauchy_born_source() {
-        CauchyBornSource::Analytic => {
-            Box::new(CauchyBorn::new(scene.material.analytic.ok_or(MacroBodyError::NoAnalytic)?.build(), &geometry.lattice))
-        }
-        CauchyBornSource::Lammps => {
-            Box::new(crate::material::table::cached(&scene.crystal()).map_err(|e| MacroBodyError::Table(format!("{e:#}")))?.0)
-        }
-    };
+    let material = macro_material(scene, &geometry.lattice)?;
     let mass = length.iter().map(|l| l * scene.mass()).collect();
     let volume = length.iter().map(|l| l * geometry.lattice.site_volume()).collect();
     let mut body = PdBody::with_horizons(dim, x, mass, volume, material, &opts, &horizon)?;
@@ -83,6 +77,19 @@ pub fn macro_body(
 }
 
 /// Why a scene's macro region cannot become a PD body.
+/// The Cauchy–Born material of a scene's M on `lattice`: its analytic potential's, or the
+/// table fitted to its LAMMPS potential (`material.cauchy_born`; cached on disk).
+pub fn macro_material(scene: &Scene, lattice: &Lattice) -> Result<Box<dyn Material>, MacroBodyError> {
+    Ok(match scene.cauchy_born_source() {
+        CauchyBornSource::Analytic => {
+            Box::new(CauchyBorn::new(scene.material.analytic.ok_or(MacroBodyError::NoAnalytic)?.build(), lattice))
+        }
+        CauchyBornSource::Lammps => {
+            Box::new(crate::material::table::cached(&scene.crystal()).map_err(|e| MacroBodyError::Table(format!("{e:#}")))?.0)
+        }
+    })
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum MacroBodyError {
     #[error("scene: `material.analytic`: missing; material.cauchy_born = \"analytic\" needs the potential in analytic form (morse or lennard_jones)")]
