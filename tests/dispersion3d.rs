@@ -110,7 +110,7 @@ fn eam_lattice_long_waves_are_lammps_elastic_constants() {
 fn m_long_waves_are_the_lattice_and_its_errors_are_reported() {
     for path in [MORSE, CU] {
         let m = measured(path);
-        let k = 1e-3 / (m.grids[0].spacing / m.grids[0].cells as f64);
+        let k = 1e-3 / m.cube;
         for d in Direction::ALL {
             let lattice = long_wave_moduli(&m.lattice, d, k);
             for g in &m.grids {

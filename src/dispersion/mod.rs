@@ -137,9 +137,11 @@ pub struct Grid {
 
 /// Everything the report needs: the lattice's force constants from LAMMPS, the pair
 /// potential's when the scene has an analytic one, M's on each grid, and LAMMPS's elastic
-/// constants [C11, C12, C44] and residual stress σ (eV/Å³) on the scene's periodic cell.
+/// constants [C11, C12, C44] and residual stress σ (eV/Å³) on the scene's periodic cell, and the
+/// cube edge a (Å).
 pub struct Measured {
     pub scene: String,
+    pub cube: f64,
     pub lattice: ForceConstants,
     pub analytic: Option<ForceConstants>,
     pub grids: Vec<Grid>,
@@ -171,6 +173,7 @@ pub fn measure(scene: &crate::scene::Scene, cells: &[usize]) -> anyhow::Result<M
     }
     Ok(Measured {
         scene: scene.name.clone(),
+        cube,
         lattice,
         analytic,
         grids,

@@ -27,9 +27,9 @@ pub fn relative_error(model: &ForceConstants, lattice: &ForceConstants, directio
     std::array::from_fn(|b| m[b] / l[b] - 1.0)
 }
 
-/// M's models of `measured` by name: (model, cells, force constants).
-fn models(m: &Measured) -> Vec<(&'static str, usize, &ForceConstants)> {
-    m.grids.iter().flat_map(|g| [("PD", g.cells, &g.pd), ("mesh", g.cells, &g.mesh)]).collect()
+/// M's models of `measured` by name: (model, cells, grid spacing, force constants).
+fn models(m: &Measured) -> Vec<(&'static str, usize, f64, &ForceConstants)> {
+    m.grids.iter().flat_map(|g| [("PD", g.cells, g.spacing, &g.pd), ("mesh", g.cells, g.spacing, &g.mesh)]).collect()
 }
 
 /// The CSV of every sampled wave number: the lattice's ω beside M's.
@@ -65,14 +65,14 @@ pub fn csv(m: &Measured) -> String {
 /// The long-wave table: per direction and branch, ρc² (GPa) from LAMMPS's elastic constants,
 /// the lattice's, the pair potential's (if any) and each of M's.
 pub fn long_wave_table(m: &Measured) -> String {
-    let k = LONG_WAVE_KA / m.grids.first().map_or(1.0, |g| g.spacing / g.cells as f64);
+    let k = LONG_WAVE_KA / m.cube;
     let models = models(m);
     let mut out = format!("long waves: ρc² (GPa) at k a = {LONG_WAVE_KA:e}; relative to the elastic constants' in parentheses\n");
     out += &format!("  {:<6} {:<3} {:>9} {:>20}", "dir", "br", "C_ij", "lattice (LAMMPS)");
     if m.analytic.is_some() {
         out += &format!(" {:>20}", "lattice (pair)");
     }
-    for (name, n, _) in &models {
+    for (name, n, _, _) in &models {
         out += &format!(" {:>20}", format!("{name} h = {n}a"));
     }
     out += "\n";
@@ -81,7 +81,7 @@ pub fn long_wave_table(m: &Measured) -> String {
         let elastic = d.long_wave(m.constants, m.stress);
         let lattice = long_wave_moduli(&m.lattice, d, k);
         let analytic = m.analytic.as_ref().map(|a| long_wave_moduli(a, d, k));
-        let ours: Vec<[f64; 3]> = models.iter().map(|(_, _, fc)| long_wave_moduli(fc, d, k)).collect();
+        let ours: Vec<[f64; 3]> = models.iter().map(|(_, _, _, fc)| long_wave_moduli(fc, d, k)).collect();
         for b in 0..3 {
             out += &format!("  {:<6} {:<3} {:>9.3} {:>20}", d.name(), BRANCHES[b], elastic[b] * GPA, cell(lattice[b], elastic[b]));
             if let Some(a) = analytic {
@@ -101,18 +101,13 @@ pub fn error_table(m: &Measured) -> String {
     let models = models(m);
     let mut out = String::from("M's relative frequency error ω_M/ω_lattice − 1 at kh = 0.5 | 1.0\n");
     out += &format!("  {:<6} {:<3}", "dir", "br");
-    for (name, n, _) in &models {
+    for (name, n, _, _) in &models {
         out += &format!(" {:>21}", format!("{name} h = {n}a"));
     }
     out += "\n";
     for d in Direction::ALL {
-        let errors: Vec<Vec<[f64; 3]>> = models
-            .iter()
-            .map(|(_, n, fc)| {
-                let h = m.grids.iter().find(|g| g.cells == *n).expect("its grid").spacing;
-                KH.iter().map(|&kh| relative_error(fc, &m.lattice, d, kh, h)).collect()
-            })
-            .collect();
+        let errors: Vec<Vec<[f64; 3]>> =
+            models.iter().map(|(_, _, h, fc)| KH.iter().map(|&kh| relative_error(fc, &m.lattice, d, kh, *h)).collect()).collect();
         for b in 0..3 {
             out += &format!("  {:<6} {:<3}", d.name(), BRANCHES[b]);
             for e in &errors {
