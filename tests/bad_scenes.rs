@@ -44,6 +44,7 @@ fn shipped_configs_load() {
         "configs/wave2d-parallelogram.toml",
         "configs/wave2d-small.toml",
         "configs/wave2d-void.toml",
+        "configs/wave2d-load.toml",
         "configs/wave1d-thermostat.toml",
     ];
     for p in configs {

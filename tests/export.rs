@@ -56,6 +56,13 @@ fn round_trip(config: &str, times: &[f64]) -> String {
     std::fs::read_to_string(exported.join("log.lammps")).unwrap()
 }
 
+/// A `[load]` (configs/wave2d-load.toml): the outer cells' atoms on the load's path by `fix
+/// move variable` in the exported input as in the baseline, during the ramp and after.
+#[test]
+fn the_exported_loaded_input_gives_the_baselines_figures() {
+    round_trip("configs/wave2d-load.toml", &[5.0, 14.0]);
+}
+
 #[test]
 fn the_exported_wave1d_input_run_by_lmp_gives_the_baselines_figures() {
     round_trip("configs/wave1d.toml", &[30.0, 50.0]);
