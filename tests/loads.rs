@@ -80,3 +80,50 @@ fn a_coupled_chain_refuses_a_load_its_baseline_takes() {
     let h = Summary::read(&base).unwrap().metrics.atomistic_gradient.unwrap();
     assert!((h[0][0] / 0.005 - 1.0).abs() < 0.05, "A's stretch {} against 0.005", h[0][0]);
 }
+
+/// wave2d-load as a static solve: H = 1e-3 ramped over 5 ps, then `load.damping` = 2 ps⁻¹ (about
+/// critical for the domain's slowest mode, ω ≈ πc/L ≈ 0.9 rad/ps) over 25 ps more, M stepped
+/// at `macro_step` (ps).
+fn static_scene(h: [[f64; 2]; 2], macro_step: f64) -> String {
+    let steps = (30.0 / macro_step).round() as u64;
+    scene(h)
+        .replace("ramp = 10.0 ", "damping = 2.0\nramp = 5.0 ")
+        .replace("duration = 14.0", "duration = 30.0")
+        .replace("macro_step = 0.008", &format!("macro_step = {macro_step:?}"))
+        .replace("profiles = [0, 1250, 1750]", &format!("profiles = [0, {steps}]"))
+}
+
+/// The static solution under a load: damped to rest, A's atoms carry exactly the applied
+/// gradient. Pure MD of the same domain, the outer cells' atoms on the path, gives H to 6e-12
+/// of |H|; the coupled run, with M stepped with the atoms (Δt_m = Δt_a), to 1.5e-11, 4.0e-11
+/// and 9.8e-11 of |H| for xx, yy and xy (bound 1e-9: what 25 ps of damping leaves). With r-RESPA's
+/// Δt_m = k Δt_a the state at rest is not the equilibrium: M's seam points take the slow
+/// force as an impulse every k steps and the join's force every step, and move by
+/// ~(k Δt_a)² f_slow / 4m within each macro step, which offsets where the damped run comes to
+/// rest. Measured for the stretch: 3.19e-5 of H at k = 8, 7.60e-6 at k = 4 — the (k Δt_a)² law
+/// (ratio 4.2, asserted in 3.5–4.5); a static solve wants k = 1.
+#[test]
+fn at_rest_under_a_load_the_atoms_carry_the_applied_gradient() {
+    let dir = tempfile::tempdir().unwrap();
+    let off = |g: &Vec<Vec<f64>>, h: [[f64; 2]; 2]| (0..4).map(|k| (g[k / 2][k % 2] - h[k / 2][k % 2]).abs() / 1e-3).fold(0.0, f64::max);
+    for (name, h) in [("xx", [[1e-3, 0.0], [0.0, 0.0]]), ("yy", [[0.0, 0.0], [0.0, 1e-3]]), ("xy", [[0.0, 1e-3], [0.0, 0.0]])] {
+        let case = dir.path().join(name);
+        std::fs::create_dir(&case).unwrap();
+        let g = run(&case, "run", &static_scene(h, 0.001)).metrics.atomistic_gradient.unwrap();
+        eprintln!("{name}: at rest, |H_A − H| = {:.2e} |H|", off(&g, h));
+        assert!(off(&g, h) <= 1e-9, "{name}: {g:?} against {h:?}");
+        if name == "xx" {
+            let md = run(&case, "baseline", &static_scene(h, 0.001)).metrics.atomistic_gradient.unwrap();
+            assert!(off(&md, h) <= 1e-9, "pure MD at rest: {md:?}");
+        }
+    }
+    let h = [[1e-3, 0.0], [0.0, 0.0]];
+    let offset = |k: f64| {
+        let case = dir.path().join(format!("k{k}"));
+        std::fs::create_dir(&case).unwrap();
+        off(&run(&case, "run", &static_scene(h, k * 0.001)).metrics.atomistic_gradient.unwrap(), h)
+    };
+    let (k4, k8) = (offset(4.0), offset(8.0));
+    eprintln!("r-RESPA's offset at rest: {k4:.3e} of H at k = 4, {k8:.3e} at k = 8");
+    assert!((3.5..4.5).contains(&(k8 / k4)) && k8 < 1e-4, "k = 4: {k4:e}, k = 8: {k8:e}");
+}

@@ -76,6 +76,7 @@ pub struct MacroSide {
 /// A displacement prescribed on M's outer points ([`LoadSpec`]): each point held on its path
 /// u = s(t) H (X − C), its velocity ṡ(t) H (X − C).
 pub struct BoundaryLoad {
+    /// The load, its damping of M's free points included (v ← v e^{−γ Δt_m} at macro steps).
     pub spec: LoadSpec,
     pub points: Vec<usize>,
     /// X − C of each point.
@@ -265,6 +266,7 @@ impl MacroSide {
                 self.slow_kick(0.5 * dt_m);
                 self.body.guard(step as u64, self.bound)?;
             }
+            self.damp(dt_m);
             self.u_now.clear();
             self.u_now.extend_from_slice(self.body.u());
             self.v_now.clear();
@@ -283,6 +285,18 @@ impl MacroSide {
         }
         self.lag += 1;
         Ok(())
+    }
+
+    /// A load's damping of the free points over `dt` (between the macro step's two slow half
+    /// kicks).
+    fn damp(&mut self, dt: f64) {
+        let Some(g) = self.load.as_ref().and_then(|l| l.spec.damping) else { return };
+        let decay = (-g * dt).exp();
+        let held = &self.held;
+        let (_, v, _) = self.body.state_mut();
+        for (_, v) in v.iter_mut().enumerate().filter(|(a, _)| !held[*a]) {
+            *v = v.map(|c| c * decay);
+        }
     }
 
     /// The drift the lazy points owe: `lag` MD steps at their constant velocity.

@@ -44,8 +44,8 @@ pub fn lammps(crystal: &Crystal, mass: f64, volume: f64) -> Result<ForceConstant
     let mut lmp = Lammps::open_quiet()?;
     lmp.commands(crate::lammps_input::header_with(3, &[0, 1, 2]).iter().map(String::as_str))?;
     lmp.command(&format!("lattice {} {cube:?}", crystal.kind))?;
-    lmp.command(&format!("region block block 0 {cells} 0 {cells} 0 {cells}"))?;
-    lmp.command(&format!("create_box {} block", crystal.types))?;
+    lmp.command(&format!("region pb_block block 0 {cells} 0 {cells} 0 {cells}"))?;
+    lmp.command(&format!("create_box {} pb_block", crystal.types))?;
     lmp.command("create_atoms 1 box")?;
     lmp.commands(crystal.potential.iter().map(String::as_str))?;
     let x: Vec<V3> = lmp.gather("x", 3)?.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();

@@ -35,5 +35,15 @@ pub fn integration(scene: &Scene, geometry: &Geometry) -> Vec<String> {
     let arg = |prefix: &str, i: usize| if i < dim { format!("v_pb_{prefix}{}", axis[i]) } else { "NULL".into() };
     let (d, v): (Vec<String>, Vec<String>) = (0..3).map(|i| (arg("u", i), arg("v", i))).unzip();
     lines.push(format!("fix pb_load pb_load move variable {} {}", d.join(" "), v.join(" ")));
+    lines.extend(damping(scene, &scene.type_masses()));
     lines
+}
+
+/// A `[load]`'s damping as LAMMPS's `fix viscous` on every atom, f = −γ m v (in `metal` units
+/// γ m / FTM2V eV·ps/Å²), for atom types of masses `masses` (g/mol; a coupled run's seam atoms
+/// have types of their own).
+pub fn damping(scene: &Scene, masses: &[f64]) -> Option<String> {
+    let g = scene.load.as_ref()?.damping?;
+    let scale: String = masses.iter().enumerate().skip(1).map(|(t, m)| format!(" scale {} {:e}", t + 1, m / masses[0])).collect();
+    Some(format!("fix pb_damp all viscous {:e}{scale}", g * masses[0] / crate::units::FTM2V))
 }

@@ -131,6 +131,10 @@ pub struct LoadSpec {
     pub gradient: Vec<Vec<f64>>,
     /// τ, the ramp's length (ps).
     pub ramp: f64,
+    /// γ (ps⁻¹): a viscous damping of every atom and M point, v̇ = … − γ v, that takes the run
+    /// to the static solution under the load (none when absent: dynamics).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping: Option<f64>,
 }
 
 impl LoadSpec {

@@ -862,7 +862,21 @@ impl Scene {
                 format!("{} is not accepted: every component finite and within ±{MAX_LOAD_GRADIENT} (a strain of 5 % at most)", num(*h)),
             ));
         }
-        positive("load.ramp", load.ramp)
+        positive("load.ramp", load.ramp)?;
+        if let Some(g) = load.damping {
+            positive("load.damping", g)?;
+            if g * self.time.macro_step > 0.5 {
+                return Err(SceneError::new(
+                    "load.damping",
+                    format!(
+                        "{} ps⁻¹ is not accepted: at most 0.5/Δt_m = {} ps⁻¹ (M's points are damped once per macro step)",
+                        num(g),
+                        num(0.5 / self.time.macro_step)
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn validate_time(&self) -> Check {

@@ -28,6 +28,10 @@ pub(super) fn parts(_plane: Plane, scene: &Scene, geometry: &Geometry, u0: &[V3]
     let SeamPlan { join, cells: body_cells, body: mut mesh, mut atom_mass } =
         SeamPlan::new(scene, geometry, &atoms.lmp_sites, &atoms.cell_atom())?;
     let (mut lmp, pe_ref) = open_lammps(scene, geometry, &atoms, &mut atom_mass)?;
+    // Before T's `fix external`, which then reads the damped forces.
+    if let Some(damp) = crate::md::load::damping(scene, &super::setup::mass_types(&mut atom_mass.clone(), scene.mass()).1) {
+        lmp.command(&damp)?;
+    }
     // On several ranks the stops reduce what one rank would gather (md::reduced), made here
     // at the reference state.
     let bound = geometry.displacement_bound();
