@@ -173,7 +173,9 @@ fn an_atom_off_its_site_in_a_couples_and_in_t_is_refused() {
             assert!(stderr(&out).contains("lattice.read_data") && stderr(&out).contains("T's atom"), "{}", stderr(&out));
         }
     }
-    // A vacancy: refused by run and baseline alike, so by check too, with their message.
+    // A vacancy whose atom is deleted without renumbering the others' ids: refused by run and
+    // baseline alike, so by check too, with their message (a vacancy with ids 1 to N − 1 is
+    // taken: tests/defects.rs).
     let atoms = geometry.sites.len();
     let vacancy: String = data
         .lines()
@@ -185,6 +187,6 @@ fn an_atom_off_its_site_in_a_couples_and_in_t_is_refused() {
     for cmd in ["check", "run", "baseline"] {
         let out = peribridge(tmp.path(), &[cmd, "vacancy.toml", "--quiet"][..if cmd == "check" { 2 } else { 3 }]);
         assert_eq!(out.status.code(), Some(2), "{cmd}: {}", stderr(&out));
-        assert!(stderr(&out).contains("lattice.read_data") && stderr(&out).contains("vacancies"), "{cmd}: {}", stderr(&out));
+        assert!(stderr(&out).contains("lattice.read_data") && stderr(&out).contains("needs atom ids 1 to"), "{cmd}: {}", stderr(&out));
     }
 }

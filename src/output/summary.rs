@@ -120,10 +120,12 @@ impl Regions {
 /// part included), the command's and the sampling's of this process alone.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
-    /// Largest |E(t) − E(0)| / E(0) over the energy samples.
+    /// Largest |E(t) − E(0)| / E(0) over the energy samples (under a `[load]`, its work
+    /// included).
     pub energy_drift: f64,
     /// Coupled: largest |E(t) + E_absorbed(t) − E(0) − W(t)| / E(0), the energy the absorber took
-    /// out counted back in and a load's work W out (then over the larger of E(0) and max |W|).
+    /// out counted back in and a load's work W out (then over the larger of E(0) and max |W|);
+    /// absent under a load's damping, whose take no term counts.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub energy_balance: Option<f64>,
     /// Coupled: the energy the absorber took out by the end, over E(0) (0 without one).

@@ -178,9 +178,12 @@ impl Checkpoint {
         use serde_json::from_value as from;
         let field = |k: &str| value.get(k).cloned().unwrap_or(serde_json::Value::Null);
         let bad = |k: &str| -> Option<String> {
-            if value.get(k).is_none() && k != "source" {
+            // Optional: `source` (a scene given inline), `work` (empty without a load).
+            let optional = matches!(k, "source" | "work");
+            if value.get(k).is_none() && !optional {
                 return Some(format!("`{k}` is missing"));
             }
+            value.get(k)?;
             let v = field(k);
             let err = match k {
                 "source" => from::<Option<SceneSource>>(v).err(),

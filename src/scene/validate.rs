@@ -862,7 +862,30 @@ impl Scene {
                 format!("{} is not accepted: every component finite and within ±{MAX_LOAD_GRADIENT} (a strain of 5 % at most)", num(*h)),
             ));
         }
+        // Geometry::outer_cells finds the boundary of a box of cells: the chain's ends and the
+        // paper's rectangle; the parallelogram's slanted edges, the strip's periodic axis and the
+        // 3-D blocks' lattice-aligned faces it would miss in part.
+        let boxed = match dim {
+            1 => true,
+            2 => self.layout() == Layout::Rectangle,
+            _ => false,
+        };
+        if !boxed {
+            return Err(SceneError::new(
+                "load",
+                format!(
+                    "a load acts on the chain's ends or the 2-D rectangle's edges (regions.layout = \"rectangle\"); this {dim}-D scene's layout \"{}\" has a boundary the load would hold only in part: leave [load] out",
+                    serde_json::to_value(self.layout()).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()
+                ),
+            ));
+        }
         positive("load.ramp", load.ramp)?;
+        if load.ramp < 10.0 * self.time.macro_step {
+            return Err(SceneError::new(
+                "load.ramp",
+                format!("{} ps is not accepted: at least 10 macro steps, {} ps (a shorter ramp is a jerk, whose waves the ramp is there to avoid)", num(load.ramp), num(10.0 * self.time.macro_step)),
+            ));
+        }
         if let Some(g) = load.damping {
             positive("load.damping", g)?;
             if g * self.time.macro_step > 0.5 {

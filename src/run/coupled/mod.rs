@@ -276,17 +276,7 @@ fn drive(
                 loop_seconds,
                 digest: String::new(),
             };
-            let checkpointed = dir.path(checkpoint::FILE).is_file();
-            ck.write(&dir.path("")).with_context(|| {
-                if checkpointed {
-                    format!(
-                        "checkpoint at MD step {step} not written; the last good one (MD step {last_checkpoint}) is kept in {}",
-                        dir.path("").display()
-                    )
-                } else {
-                    format!("checkpoint at MD step {step} not written; the run has no other")
-                }
-            })?;
+            write_checkpoint(&ck, &dir, last_checkpoint)?;
             dir.keep_on_failure();
             last_checkpoint = step;
             if stop_now {
@@ -321,7 +311,6 @@ fn drive(
     // This process's part of the run (a resumed run's earlier part is not in it).
     let sampling_seconds = looped.elapsed().as_secs_f64() - run_seconds;
     let coupler_seconds = c.zone.state().seconds;
-    let (p, p_scale) = c.momentum()?;
 
     let filter = scene.filter.kind;
     let absorbed = c.zone.absorbed().is_some().then_some(removed.as_slice());
@@ -330,27 +319,57 @@ fn drive(
         c.write_profiles(chain, scene, &dir, &profiles)?;
     }
 
+    let times = Times { wall: wall.elapsed().as_secs_f64(), looped: loop_seconds, sampling: sampling_seconds, coupler: coupler_seconds };
+    let metrics = metrics(scene, &mut c, &samples, &removed, &work, times)?;
+    let summary = Summary::new(Mode::Coupled, scene, &c.geometry, c.lmp.build_info(), metrics);
+    // Only rank 0 stepped M: every rank returns its summary, so that what a sweep or the
+    // stability map decides from it is decided alike on all ranks.
+    let summary = c.lmp.world()?.broadcast_json(summary)?;
+    summary.write(&dir)?;
+    // Complete from here: a kill leaves a finished run that `run --resume` puts in place. The
+    // checkpoint goes only then.
+    dir.mark_complete()?;
+    crate::output::remove_if_present(&dir.path(checkpoint::FILE))?;
+    Ok(Outcome::finished(dir.finish()?, summary))
+}
+
+/// Wall seconds of the whole command, of the loop's LAMMPS runs, of the loop between them, and
+/// of the coupler's callback within the runs.
+struct Times {
+    wall: f64,
+    looped: f64,
+    sampling: f64,
+    coupler: f64,
+}
+
+/// The coupled run's figures from its energy samples, what the absorber took and the load did
+/// at each (`removed`, `work`), and its final state in `c`.
+fn metrics(scene: &Scene, c: &mut Coupled, samples: &[EnergySample], removed: &[f64], work: &[f64], times: Times) -> Result<Metrics> {
+    let total = scene.md_steps();
+    let (p, p_scale) = c.momentum()?;
     let e0 = samples.first().map_or(1.0, EnergySample::total);
     // With a load, the work it did counted out, relative to the larger of E(0) and that work.
     let work_at = |k: usize| work.get(k).copied().unwrap_or(0.0);
     let scale = work.iter().fold(e0, |m, w| m.max(w.abs()));
     let balance =
-        samples.iter().zip(&removed).enumerate().map(|(k, (s, r))| ((s.total() + r - e0 - work_at(k)) / scale).abs()).fold(0.0, f64::max);
+        samples.iter().zip(removed).enumerate().map(|(k, (s, r))| ((s.total() + r - e0 - work_at(k)) / scale).abs()).fold(0.0, f64::max);
+    // A load's damping takes energy that no term counts: then there is no balance to give.
+    let damped = scene.load.as_ref().is_some_and(|l| l.damping.is_some());
     let mut metrics = Metrics {
-        energy_drift: diagnostics::energy_drift(&samples),
-        energy_balance: Some(balance),
+        energy_drift: diagnostics::energy_drift(samples),
+        energy_balance: (!damped).then_some(balance),
         absorbed_energy: Some(removed.last().copied().unwrap_or(0.0) / e0),
         type_masses_g_per_mol: Some(mass_types(&mut c.atom_mass.clone(), scene.mass()).1),
         final_energy_fractions: samples.last().map(|s| s.regions.map(|e| e / e0)),
         initial_energy_ev: Some(e0),
         stable_macro_step: Some(c.stable_step),
         momentum_relative: Some(if p_scale > 0.0 { p.iter().map(|c| c * c).sum::<f64>().sqrt() / p_scale } else { 0.0 }),
-        wall_seconds: wall.elapsed().as_secs_f64(),
+        wall_seconds: times.wall,
         md_steps: Some(total),
-        seconds_per_md_step: Some(loop_seconds / total.max(1) as f64),
-        lammps_seconds: loop_seconds - coupler_seconds,
-        coupler_seconds,
-        sampling_seconds: Some(sampling_seconds),
+        seconds_per_md_step: Some(times.looped / total.max(1) as f64),
+        lammps_seconds: times.looped - times.coupler,
+        coupler_seconds: times.coupler,
+        sampling_seconds: Some(times.sampling),
         load_work_ev: scene.load.as_ref().map(|_| c.side.load_work()),
         atomistic_gradient: match &scene.load {
             Some(_) => diagnostics::atomistic_gradient(&c.geometry, &c.lmp_sites, &c.lmp.gather("x", 3)?),
@@ -358,7 +377,7 @@ fn drive(
         },
         ..Metrics::default()
     };
-    diagnostics::record_residuals(&mut metrics, scene, &samples);
+    diagnostics::record_residuals(&mut metrics, scene, samples);
     let traffic = c.coupler.traffic();
     if traffic.ranks > 1 {
         let per_call = |n: u64| n as f64 / traffic.calls.max(1) as f64;
@@ -374,14 +393,19 @@ fn drive(
         // The model M ran with, default or not, so that a summary says it.
         metrics.dispersion = Some(scene.dispersion());
     }
-    let summary = Summary::new(Mode::Coupled, scene, &c.geometry, c.lmp.build_info(), metrics);
-    // Only rank 0 stepped M: every rank returns its summary, so that what a sweep or the
-    // stability map decides from it is decided alike on all ranks.
-    let summary = c.lmp.world()?.broadcast_json(summary)?;
-    summary.write(&dir)?;
-    // Complete from here: a kill leaves a finished run that `run --resume` puts in place. The
-    // checkpoint goes only then.
-    dir.mark_complete()?;
-    crate::output::remove_if_present(&dir.path(checkpoint::FILE))?;
-    Ok(Outcome::finished(dir.finish()?, summary))
+    Ok(metrics)
+}
+
+/// Writes checkpoint `ck` into the run directory (the last good one, at MD step `last`, is
+/// kept if this one cannot be written).
+fn write_checkpoint(ck: &Checkpoint, dir: &RunDir, last: u64) -> Result<()> {
+    let step = ck.step;
+    let checkpointed = dir.path(checkpoint::FILE).is_file();
+    ck.write(&dir.path("")).with_context(|| {
+        if checkpointed {
+            format!("checkpoint at MD step {step} not written; the last good one (MD step {last}) is kept in {}", dir.path("").display())
+        } else {
+            format!("checkpoint at MD step {step} not written; the run has no other")
+        }
+    })
 }
