@@ -9,7 +9,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::validate::{one_command, SceneError};
+use super::validate::one_command;
+use super::SceneError;
 
 /// Groups peribridge defines in both runs (and `all`): A's atoms, and T's atoms (in the
 /// baseline, the sites the coupled run gives to T). They may be used, not redefined.

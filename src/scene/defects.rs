@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::validate::num;
+use super::error::num;
 use super::{Geometry, Region, Scene, SceneError};
 use crate::lattice::LatticeKind;
 

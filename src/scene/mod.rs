@@ -6,6 +6,7 @@
 mod commands;
 pub mod data_file;
 pub mod defects;
+mod error;
 mod geometry;
 mod validate;
 
@@ -15,8 +16,8 @@ use serde::{Deserialize, Serialize};
 
 pub use commands::{LammpsSpec, UserCommand, RESERVED_GROUPS};
 pub use defects::DefectsSpec;
+pub use error::SceneError;
 pub use geometry::{Geometry, Region, Site};
-pub use validate::SceneError;
 
 use crate::lattice::{LatticeKind, Ordering};
 use crate::material::AnalyticPotential;
