@@ -163,7 +163,8 @@ pub fn run(scene: &Scene, opts: &Options) -> Result<Outcome> {
         Times { wall: wall.elapsed().as_secs_f64(), lammps: lammps_seconds, sampling: looped.elapsed().as_secs_f64() - lammps_seconds };
     let mut summary = summary(scene, &geometry, &lmp, &samples, &centroid, times);
     if scene.load.is_some() {
-        summary.metrics.atomistic_gradient = diagnostics::atomistic_gradient(&geometry, &all_sites, &lmp.gather("x", 3)?);
+        let m = &mut summary.metrics;
+        (m.atomistic_gradient, m.atomistic_stress) = md::load::measure(&mut lmp, &geometry, &all_sites, |l| l.command("run 0 post no"))?;
     }
     summary.write(&dir)?;
     Ok(Outcome::finished(dir.finish()?, summary))

@@ -84,6 +84,19 @@ fn a_coupled_chain_refuses_a_load_its_baseline_takes() {
 /// wave2d-load as a static solve: H = 1e-3 ramped over 5 ps, then `load.damping` = 2 ps⁻¹ (about
 /// critical for the domain's slowest mode, ω ≈ πc/L ≈ 0.9 rad/ps) over 25 ps more, M stepped
 /// at `macro_step` (ps).
+/// The Cauchy stress σ = P(F) Fᵀ / det F of wave2d's triangular Morse lattice at F = I + H
+/// (eV/Å²), from the Cauchy–Born lattice sum.
+fn cauchy_born_stress(h: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
+    let s = peribridge::scene::Scene::parse(&std::fs::read_to_string("configs/wave2d-load.toml").unwrap()).unwrap();
+    let lattice = peribridge::lattice::Lattice::new(s.lattice.kind, s.lattice.a0);
+    let cb = peribridge::peridynamics::CauchyBorn::new(s.material.analytic.unwrap().build(), &lattice);
+    let hm: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| if i < 2 && j < 2 { h[i][j] } else { 0.0 }));
+    let p = cb.stress(&hm);
+    let f = |i: usize, j: usize| hm[i][j] + if i == j { 1.0 } else { 0.0 };
+    let det = f(0, 0) * f(1, 1) - f(0, 1) * f(1, 0);
+    std::array::from_fn(|i| std::array::from_fn(|j| (0..2).map(|k| p[i][k] * f(j, k)).sum::<f64>() / det))
+}
+
 fn static_scene(h: [[f64; 2]; 2], macro_step: f64) -> String {
     let steps = (30.0 / macro_step).round() as u64;
     scene(h)
@@ -94,9 +107,12 @@ fn static_scene(h: [[f64; 2]; 2], macro_step: f64) -> String {
 }
 
 /// The static solution under a load: damped to rest, A's atoms carry exactly the applied
-/// gradient. Pure MD of the same domain, the outer cells' atoms on the path, gives H to 6e-12
-/// of |H|; the coupled run, with M stepped with the atoms (Δt_m = Δt_a), to 1.5e-11, 4.0e-11
-/// and 9.8e-11 of |H| for xx, yy and xy (bound 1e-9: what 25 ps of damping leaves). With r-RESPA's
+/// gradient, and their virial stress (LAMMPS's `stress/atom` over A, at their positions) is the
+/// Cauchy–Born stress σ = P Fᵀ/J of the lattice sum (`peridynamics::CauchyBorn`) to 1e-8 of it
+/// (measured 1.7e-11, 3.6e-11 and 2.7e-11 for xx, yy, xy). Pure MD of the same domain, the
+/// outer cells' atoms on the path, gives H to 6e-12 of |H|; the coupled run, with M stepped
+/// with the atoms (Δt_m = Δt_a), to 1.5e-11, 4.0e-11 and 9.8e-11 of |H| for xx, yy and xy
+/// (bound 1e-9: what 25 ps of damping leaves). With r-RESPA's
 /// Δt_m = k Δt_a the state at rest is not the equilibrium: M's seam points take the slow
 /// force as an impulse every k steps and the join's force every step, and move by
 /// ~(k Δt_a)² f_slow / 4m within each macro step, which offsets where the damped run comes to
@@ -109,9 +125,15 @@ fn at_rest_under_a_load_the_atoms_carry_the_applied_gradient() {
     for (name, h) in [("xx", [[1e-3, 0.0], [0.0, 0.0]]), ("yy", [[0.0, 0.0], [0.0, 1e-3]]), ("xy", [[0.0, 1e-3], [0.0, 0.0]])] {
         let case = dir.path().join(name);
         std::fs::create_dir(&case).unwrap();
-        let g = run(&case, "run", &static_scene(h, 0.001)).metrics.atomistic_gradient.unwrap();
+        let m = run(&case, "run", &static_scene(h, 0.001)).metrics;
+        let g = m.atomistic_gradient.unwrap();
         eprintln!("{name}: at rest, |H_A − H| = {:.2e} |H|", off(&g, h));
         assert!(off(&g, h) <= 1e-9, "{name}: {g:?} against {h:?}");
+        let (sigma, want) = (m.atomistic_stress.unwrap(), cauchy_born_stress(h));
+        let scale = want.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
+        let worst = (0..4).map(|k| (sigma[k / 2][k % 2] - want[k / 2][k % 2]).abs()).fold(0.0, f64::max) / scale;
+        eprintln!("{name}: A's virial stress {sigma:?} against Cauchy–Born {want:?}: {worst:.2e} of it");
+        assert!(worst <= 1e-8, "{name}: {sigma:?} against {want:?}");
         if name == "xx" {
             let md = run(&case, "baseline", &static_scene(h, 0.001)).metrics.atomistic_gradient.unwrap();
             assert!(off(&md, h) <= 1e-9, "pure MD at rest: {md:?}");

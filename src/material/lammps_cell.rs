@@ -17,8 +17,7 @@ use crate::lammps::{Lammps, Result, Tag};
 use crate::lattice::Lattice;
 use crate::tensor::{inverse, mat_mul, M3, ZERO};
 
-/// LAMMPS `metal` pressure (bar) per eV/Å³: LAMMPS's own `nktv2p` (update.cpp), not the CODATA value.
-const NKTV2P: f64 = 1.602_176_5e6;
+use crate::units::NKTV2P;
 
 /// A periodic cell of a scene's lattice in LAMMPS.
 pub struct LammpsCell {

@@ -47,3 +47,51 @@ pub fn damping(scene: &Scene, masses: &[f64]) -> Option<String> {
     let scale: String = masses.iter().enumerate().skip(1).map(|(t, m)| format!(" scale {} {:e}", t + 1, m / masses[0])).collect();
     Some(format!("fix pb_damp all viscous {:e}{scale}", g * masses[0] / crate::units::FTM2V))
 }
+
+/// A dim × dim matrix as summary.json holds it, rows by component.
+type Matrix = Vec<Vec<f64>>;
+
+/// What a load left in A at the end: its fitted displacement gradient and its stress
+/// ([`atomistic_stress`]), from LAMMPS's positions and per-atom virial (a `stress/atom`
+/// compute for one `run 0`, which `run0` issues: a coupled run lends its step to it) of the
+/// atoms at `sites` (LAMMPS id = index + 1).
+pub fn measure(
+    lmp: &mut crate::lammps::Lammps,
+    geometry: &Geometry,
+    sites: &[usize],
+    run0: impl FnOnce(&mut crate::lammps::Lammps) -> crate::lammps::Result<()>,
+) -> anyhow::Result<(Option<Matrix>, Option<Matrix>)> {
+    let x = lmp.gather("x", 3)?;
+    let Some(h) = crate::diagnostics::atomistic_gradient(geometry, sites, &x) else { return Ok((None, None)) };
+    lmp.command("compute pb_stress atomistic stress/atom NULL")?;
+    run0(lmp)?;
+    let s = lmp.gather("c_pb_stress", 6)?;
+    lmp.command("uncompute pb_stress")?;
+    let a: Vec<usize> = (0..sites.len()).filter(|&k| geometry.sites[sites[k]].region == crate::scene::Region::Atomistic).collect();
+    let virial = std::array::from_fn(|q| a.iter().map(|&k| s[6 * k + q]).sum());
+    let hm = std::array::from_fn(|i| std::array::from_fn(|j| h.get(i).and_then(|r| r.get(j)).copied().unwrap_or(0.0)));
+    let stress = atomistic_stress(geometry, virial, a.len(), &hm);
+    Ok((Some(h), Some(stress)))
+}
+
+/// The Cauchy stress of A's atoms at rest under a load (eV/Å^dim, rows by component), from
+/// LAMMPS's per-atom virial (`stress/atom`, ΣS/V: σ positive in tension) at the atoms'
+/// current positions: `virial` is Σ S over A's atoms from LAMMPS (bar·Å^dim, 6 components in
+/// LAMMPS's order xx yy zz xy xz yz), `atoms` their number and `h` their displacement gradient,
+/// so that V = N Ω₀ det(I + H), Ω₀ the lattice's volume per site.
+pub fn atomistic_stress(geometry: &Geometry, virial: [f64; 6], atoms: usize, h: &crate::tensor::M3) -> Matrix {
+    let dim = geometry.lattice.dim();
+    let det = |m: &crate::tensor::M3| match dim {
+        1 => m[0][0],
+        2 => m[0][0] * m[1][1] - m[0][1] * m[1][0],
+        _ => {
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+        }
+    };
+    let f: crate::tensor::M3 = std::array::from_fn(|i| std::array::from_fn(|j| h[i][j] + if i == j { 1.0 } else { 0.0 }));
+    let volume = atoms as f64 * det(&geometry.lattice.basis).abs() * det(&f);
+    let [xx, yy, zz, xy, xz, yz] = virial;
+    let s = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]];
+    (0..dim).map(|i| (0..dim).map(|j| s[i][j] / crate::units::NKTV2P / volume).collect()).collect()
+}

@@ -140,6 +140,11 @@ pub struct Metrics {
     /// applied gradient reached the atoms.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub atomistic_gradient: Option<Vec<Vec<f64>>>,
+    /// With a `[load]`: the Cauchy stress of A's atoms at the end (eV/Å^dim, rows by
+    /// component), from LAMMPS's per-atom virial at their positions
+    /// (`md::load::atomistic_stress`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub atomistic_stress: Option<Vec<Vec<f64>>>,
     /// Coupled: the mass (g/mol) of LAMMPS's atom types 1, 2, … (the dumps' `type`): the 2-D
     /// seam's atoms carry their lumped masses.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -371,6 +376,7 @@ mod tests {
             absorbed_energy: Some(0.9731),
             load_work_ev: Some(3.05),
             atomistic_gradient: Some(vec![vec![9.9e-3, -1.4e-7], vec![2.6e-8, 6.1e-5]]),
+            atomistic_stress: Some(vec![vec![1.1e-3, 2.0e-9], vec![2.0e-9, 3.6e-4]]),
             type_masses_g_per_mol: Some(vec![26.98, 13.49]),
             final_energy_fractions: Some([3.3e-4, 0.0125, 0.0143]),
             initial_energy_ev: Some(0.0123456789012345),

@@ -371,12 +371,13 @@ fn metrics(scene: &Scene, c: &mut Coupled, samples: &[EnergySample], removed: &[
         coupler_seconds: times.coupler,
         sampling_seconds: Some(times.sampling),
         load_work_ev: scene.load.as_ref().map(|_| c.side.load_work()),
-        atomistic_gradient: match &scene.load {
-            Some(_) => diagnostics::atomistic_gradient(&c.geometry, &c.lmp_sites, &c.lmp.gather("x", 3)?),
-            None => None,
-        },
         ..Metrics::default()
     };
+    if scene.load.is_some() {
+        let Coupled { lmp, zone, side, coupler, geometry, lmp_sites, .. } = c;
+        let run0 = |lmp: &mut crate::lammps::Lammps| coupler.lend(lmp, zone, Some(side), |l| l.command("run 0 post no"))?;
+        (metrics.atomistic_gradient, metrics.atomistic_stress) = md::load::measure(lmp, geometry, lmp_sites, run0)?;
+    }
     diagnostics::record_residuals(&mut metrics, scene, samples);
     let traffic = c.coupler.traffic();
     if traffic.ranks > 1 {
