@@ -149,3 +149,35 @@ fn at_rest_under_a_load_the_atoms_carry_the_applied_gradient() {
     eprintln!("r-RESPA's offset at rest: {k4:.3e} of H at k = 4, {k8:.3e} at k = 8");
     assert!((3.5..4.5).contains(&(k8 / k4)) && k8 < 1e-4, "k = 4: {k4:e}, k = 8: {k8:e}");
 }
+
+/// The blow-up guard under a load bounds each site by its own reach: an atom at A's centre,
+/// where the load moves nothing, is flagged at 0.5 a0 + 0.05 Å although the farthest site may
+/// move 1 Å more (wave2d-load's H = 1 % over its 207 Å), and a boundary site moved along the
+/// load's path by its full reach is not.
+#[test]
+fn under_a_load_the_guard_bounds_each_site_by_its_own_reach() {
+    use peribridge::scene::Region;
+    let s = peribridge::scene::Scene::parse(&std::fs::read_to_string("configs/wave2d-load.toml").unwrap()).unwrap();
+    let g = s.geometry();
+    let base = 0.5 * s.lattice.a0;
+    assert!(g.displacement_bound() > base + 0.9, "the farthest site's reach: {}", g.displacement_bound() - base);
+    let sites: Vec<usize> = (0..g.sites.len()).collect();
+    let at_rest: Vec<f64> = g.sites.iter().flat_map(|s| s.x).collect();
+    let v = vec![0.0; at_rest.len()];
+    let c = g.domain_centre();
+    let centre = (0..g.sites.len())
+        .filter(|&i| g.sites[i].region == Region::Atomistic)
+        .min_by(|&i, &j| {
+            let d = |k: usize| (0..2).map(|q| (g.sites[k].x[q] - c[q]).powi(2)).sum::<f64>();
+            d(i).total_cmp(&d(j))
+        })
+        .unwrap();
+    let mut x = at_rest.clone();
+    x[3 * centre] += base + 0.05;
+    let flagged = peribridge::diagnostics::runaway_atom(&g, &sites, &x, &v).expect("flagged");
+    assert!(flagged.starts_with(&format!("atom {} ", centre + 1)), "{flagged}");
+    let edge = (0..g.sites.len()).max_by(|&i, &j| g.sites[i].x[0].total_cmp(&g.sites[j].x[0])).unwrap();
+    let mut x = at_rest;
+    x[3 * edge] += 0.01 * (g.sites[edge].x[0] - c[0]);
+    assert!(peribridge::diagnostics::runaway_atom(&g, &sites, &x, &v).is_none(), "a site on the load's path");
+}

@@ -18,23 +18,24 @@ pub fn guard_atoms(step: u64, geometry: &Geometry, sites: &[usize], x: &[f64], v
     }
 }
 
-/// The first atom that is not finite or has moved beyond [`Geometry::displacement_bound`], described
-/// by its id, region, reference position, displacement and velocity.
+/// The first atom that is not finite or has moved beyond its site's
+/// [`Geometry::displacement_bound_at`], described by its id, region, reference position,
+/// displacement and velocity.
 pub fn runaway_atom(geometry: &Geometry, sites: &[usize], x: &[f64], v: &[f64]) -> Option<String> {
-    let bound = geometry.displacement_bound();
     let place = |k: usize| {
         let s = &geometry.sites[sites[k]];
-        (s.x, format!("{:?} region, ", s.region))
+        (s.x, format!("{:?} region, ", s.region), geometry.displacement_bound_at(s.x))
     };
-    runaway_among(sites.len(), place, bound, x, v)
+    runaway_among(sites.len(), place, x, v)
 }
 
 /// The first of `n` atoms (LAMMPS's arrays `x`, `v` by id) that is not finite or has moved
-/// more than `bound` (Å) from its reference position: `place(k)` gives atom k's reference
-/// position and where it is (a region, or nothing for a periodic cell), for the diagnosis.
-pub fn runaway_among(n: usize, place: impl Fn(usize) -> ([f64; 3], String), bound: f64, x: &[f64], v: &[f64]) -> Option<String> {
+/// more than its bound (Å) from its reference position: `place(k)` gives atom k's reference
+/// position, where it is (a region, or nothing for a periodic cell) for the diagnosis, and its
+/// bound.
+pub fn runaway_among(n: usize, place: impl Fn(usize) -> ([f64; 3], String, f64), x: &[f64], v: &[f64]) -> Option<String> {
     (0..n).find_map(|k| {
-        let (reference, region) = place(k);
+        let (reference, region, bound) = place(k);
         let (xi, vi) = (&x[3 * k..3 * k + 3], &v[3 * k..3 * k + 3]);
         let u = [xi[0] - reference[0], xi[1] - reference[1], xi[2] - reference[2]];
         let bad = u.iter().any(|c| !c.is_finite() || c.abs() > bound) || vi.iter().any(|c| !c.is_finite());

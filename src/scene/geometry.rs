@@ -46,8 +46,9 @@ pub struct Geometry {
     /// Reference centre of A.
     centre: [f64; 3],
     /// How far a `[load]` moves the domain's farthest site at full load, max |H (X − C)| (Å;
-    /// 0 without one): the blow-up guard's bound grows by it.
+    /// 0 without one), and H and C: the blow-up guard's bound grows by a site's own reach.
     load_reach: f64,
+    load: Option<([[f64; 3]; 3], [f64; 3])>,
 }
 
 /// A box [lo, hi) of lattice (or row-offset) coordinates.
@@ -70,6 +71,7 @@ impl Geometry {
             let reach =
                 |x: &[f64; 3]| crate::tensor::mat_vec(&h, std::array::from_fn(|d| x[d] - c[d])).iter().map(|v| v * v).sum::<f64>().sqrt();
             g.load_reach = g.sites.iter().map(|s| reach(&s.x)).fold(0.0, f64::max);
+            g.load = Some((h, c));
         }
         g
     }
@@ -78,6 +80,18 @@ impl Geometry {
     /// [`super::MAX_DISPLACEMENT`] spacings, and a load's reach on top.
     pub fn displacement_bound(&self) -> f64 {
         super::MAX_DISPLACEMENT * self.lattice.a0 + self.load_reach
+    }
+
+    /// The guard's bound for the site at reference `x` (Å): [`super::MAX_DISPLACEMENT`]
+    /// spacings, and the load's reach at that site, |H (x − C)|, on top.
+    pub fn displacement_bound_at(&self, x: [f64; 3]) -> f64 {
+        let base = super::MAX_DISPLACEMENT * self.lattice.a0;
+        match &self.load {
+            None => base,
+            Some((h, c)) => {
+                base + crate::tensor::mat_vec(h, std::array::from_fn(|d| x[d] - c[d])).iter().map(|v| v * v).sum::<f64>().sqrt()
+            }
+        }
     }
 
     /// The one-sided or centred block of a chain or a cubic lattice.
@@ -137,6 +151,7 @@ impl Geometry {
         Geometry {
             centre,
             load_reach: 0.0,
+            load: None,
             lattice,
             extent,
             cells,
@@ -259,6 +274,7 @@ impl Geometry {
         Geometry {
             centre,
             load_reach: 0.0,
+            load: None,
             lattice,
             extent,
             cells,

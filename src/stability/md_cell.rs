@@ -114,7 +114,7 @@ impl LammpsCell {
 fn runaway(reference: &[V3], l: &V3, bound: f64, x: &[f64], v: &[f64]) -> Option<String> {
     let u = displacements(reference, l, x);
     let unwrapped: Vec<f64> = reference.iter().zip(&u).flat_map(|(r, u)| [0, 1, 2].map(|k| r[k] + u[k])).collect();
-    runaway_among(reference.len(), |k| (reference[k], String::new()), bound, &unwrapped, v)
+    runaway_among(reference.len(), |k| (reference[k], String::new(), bound), &unwrapped, v)
 }
 
 /// x − X by nearest image on every periodic axis of lengths `l`.
