@@ -70,6 +70,8 @@ fn a_coupled_chain_refuses_a_load_its_baseline_takes() {
     let said = String::from_utf8_lossy(&check.stdout);
     assert!(said.contains("coupled run: `peribridge run` refuses it (scene: `load`: a coupled chain takes no load"), "{said}");
     assert!(said.contains("pure-MD baseline: accepted"), "{said}");
+    // The chain's two end cells of 5 atoms; 0.5 % of the farthest end's 1.797 nm from the centre.
+    assert!(said.contains("load: 2 outer cells held (10 sites in the baseline), the farthest site moved 8.98"), "{said}");
     let refused = dir.path().join("refused");
     let out = Command::new(BIN).args(["run", path.to_str().unwrap(), "--out", refused.to_str().unwrap()]).output().unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));

@@ -132,5 +132,32 @@ pub fn check(scene: PathBuf) -> anyhow::Result<()> {
         let verdict = if s.time.md_step > limit { "above it: baseline and run refuse it without --force" } else { "below it" };
         println!("MD stable limit 2/ω_max = {limit:.6} ps; time.md_step = {} ps is {verdict}", s.time.md_step);
     }
+    if let Some(load) = &s.load {
+        print_load(&s, load);
+    }
     Ok(())
+}
+
+/// What a `[load]` holds and how far it moves it: the outer cells and their sites, the
+/// farthest site's reach at full load, and whether the ramp ends within the run.
+fn print_load(s: &peribridge::scene::Scene, load: &peribridge::scene::LoadSpec) {
+    let g = s.geometry();
+    let outer = g.outer_cells(s.period(), s.pd_spacing());
+    let sites = g.sites.iter().filter(|site| outer[site.cell]).count();
+    let reach = g.displacement_bound() - peribridge::scene::MAX_DISPLACEMENT * s.lattice.a0;
+    let ramp = if load.ramp <= s.time.duration {
+        format!("ramped over {} ps, then held {} ps", load.ramp, s.time.duration - load.ramp)
+    } else {
+        format!(
+            "ramped over {} ps, longer than the run's {} ps: it reaches s = {:.3} only",
+            load.ramp,
+            s.time.duration,
+            load.factor(s.time.duration).0
+        )
+    };
+    let damping = load.damping.map_or(String::new(), |g| format!("; damped at {g} ps⁻¹ toward the state at rest"));
+    println!(
+        "load: {} outer cells held ({sites} sites in the baseline), the farthest site moved {reach:.3} Å at full load; {ramp}{damping}",
+        outer.iter().filter(|&&o| o).count()
+    );
 }
