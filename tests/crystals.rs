@@ -156,12 +156,7 @@ fn the_bcc_and_b2_baselines_build_their_blocks() {
             .replace("relax = true ", "relax = false")
             .replace("duration = 0.5", "duration = 0.01")
             .replace("energy_interval = 0.05", "energy_interval = 0.01\ndump_every = 10");
-        let tmp = tempfile::tempdir().unwrap();
-        let scene_path = tmp.path().join("scene.toml");
-        std::fs::write(&scene_path, &text).unwrap();
-        let out = tmp.path().join("base");
-        let o = Command::new(BIN).args(["baseline", "--quiet", "--out"]).arg(&out).arg(&scene_path).output().unwrap();
-        assert!(o.status.success(), "{path}: {}", String::from_utf8_lossy(&o.stderr));
+        let (_tmp, out) = common::baseline(&text);
         let s = Scene::parse(&text).unwrap();
         let half = 0.5 * s.lattice.kind.lammps_constant(s.lattice.a0);
         let (columns, rows) = dump_frame(&out.join("dump.lammpstrj"), 0);

@@ -97,12 +97,7 @@ fn the_ni3al_baseline_runs_with_its_elements_and_masses() {
         .replace("relax = true ", "relax = false")
         .replace("duration = 0.5", "duration = 0.2")
         .replace("energy_interval = 0.05", "energy_interval = 0.05\ndump_every = 50");
-    let tmp = tempfile::tempdir().unwrap();
-    let scene_path = tmp.path().join("ni3al.toml");
-    std::fs::write(&scene_path, &text).unwrap();
-    let out = tmp.path().join("base");
-    let o = Command::new(BIN).args(["baseline", "--quiet", "--out"]).arg(&out).arg(&scene_path).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (tmp, out) = common::baseline(&text);
     let s = Scene::parse(&text).unwrap();
     let edge = cube_edge(&s);
     let (columns, rows) = dump_frame(&out.join("dump.lammpstrj"), 0);

@@ -45,9 +45,8 @@ pub struct Geometry {
     pub cell_regions: Vec<Region>,
     /// Reference centre of A.
     centre: [f64; 3],
-    /// How far a `[load]` moves the domain's farthest site at full load, max |H (X − C)| (Å;
-    /// 0 without one), and H and C: the blow-up guard's bound grows by a site's own reach.
-    load_reach: f64,
+    /// A `[load]`'s H and C: the blow-up guard's bound on a site grows by the site's reach at
+    /// full load, |H (X − C)|.
     load: Option<([[f64; 3]; 3], [f64; 3])>,
 }
 
@@ -67,19 +66,15 @@ impl Geometry {
             _ => Self::block(scene),
         };
         if let Some(load) = &scene.load {
-            let (c, h) = (g.domain_centre(), load.h());
-            let reach =
-                |x: &[f64; 3]| crate::tensor::mat_vec(&h, std::array::from_fn(|d| x[d] - c[d])).iter().map(|v| v * v).sum::<f64>().sqrt();
-            g.load_reach = g.sites.iter().map(|s| reach(&s.x)).fold(0.0, f64::max);
-            g.load = Some((h, c));
+            g.load = Some((load.h(), g.domain_centre()));
         }
         g
     }
 
-    /// The blow-up guard's bound on an atom's or point's displacement (Å):
-    /// [`super::MAX_DISPLACEMENT`] spacings, and a load's reach on top.
+    /// The blow-up guard's bound on any atom's or point's displacement (Å): the largest
+    /// [`displacement_bound_at`](Self::displacement_bound_at) over the sites.
     pub fn displacement_bound(&self) -> f64 {
-        super::MAX_DISPLACEMENT * self.lattice.a0 + self.load_reach
+        self.sites.iter().map(|s| self.displacement_bound_at(s.x)).fold(super::MAX_DISPLACEMENT * self.lattice.a0, f64::max)
     }
 
     /// The guard's bound for the site at reference `x` (Å): [`super::MAX_DISPLACEMENT`]
@@ -150,7 +145,6 @@ impl Geometry {
         let centre = lattice.position(mid).map(|v| v / 2.0);
         Geometry {
             centre,
-            load_reach: 0.0,
             load: None,
             lattice,
             extent,
@@ -273,7 +267,6 @@ impl Geometry {
         let cells = [cells[0], cells[1], 1];
         Geometry {
             centre,
-            load_reach: 0.0,
             load: None,
             lattice,
             extent,

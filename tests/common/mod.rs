@@ -11,8 +11,20 @@ use peribridge::material::table::{Report, DIRECT_STEP};
 
 pub const LMP: &str = env!("PERIBRIDGE_LAMMPS_LMP");
 /// LAMMPS `metal`: bar per eV/Å³ (its `nktv2p`) and GPa per bar.
-pub const NKTV2P: f64 = 1.602_176_5e6;
+pub use peribridge::units::NKTV2P;
 pub const GPA_PER_BAR: f64 = 1e-4;
+
+/// `peribridge baseline` of the scene `text`, quietly, in a directory of its own: the directory
+/// (kept while it lives) and the run's.
+pub fn baseline(text: &str) -> (tempfile::TempDir, PathBuf) {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene.toml");
+    std::fs::write(&scene, text).unwrap();
+    let out = tmp.path().join("base");
+    let o = Command::new(env!("CARGO_BIN_EXE_peribridge")).args(["baseline", "--quiet", "--out"]).arg(&out).arg(&scene).output().unwrap();
+    assert!(o.status.success(), "baseline: {}", String::from_utf8_lossy(&o.stderr));
+    (tmp, out)
+}
 
 /// A potential file of the LAMMPS that peribridge links (`$LAMMPS_POTENTIALS` first).
 pub fn potential(file: &str) -> PathBuf {
